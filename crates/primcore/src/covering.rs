@@ -1,0 +1,323 @@
+//! Covering a trajectory with Gaussians (thesis Alg. 5.1.1 and Sec. 4.2.1.1).
+//!
+//! A sequence is cut into consecutive segments, either of arc length about `alpha`
+//! (`Covering::ArcLength`, Ch. 5) or of about `frames` frames (`Covering::Equal`, Ch. 4).
+//! Each segment becomes one Gaussian state: the ML mean and covariance of its raw points,
+//! widened by the expected per-dimension noise variance sigma_l^2 (the closed form of the
+//! thesis's sampling of noisy copies) and floored by `min_covar`.
+//!
+//! Arc length is measured on a lightly smoothed copy, counting only displacements larger
+//! than `arc_step` from the last counted point: marker noise otherwise inflates the arc length
+//! and makes boundaries drift between repetitions, so states that should merge do not.
+//! Boundaries sit at multiples of `alpha` from the start, so a short repetition of a motion is
+//! covered by the same first states as a long one (the nesting of Fig. 4.12).
+
+use crate::error::{PrimError, Result};
+use crate::gaussian::Gaussian;
+use crate::rng::SplitMix64;
+use crate::seq::Seq;
+
+/// How a sequence is split into segments.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Covering {
+    /// Segments of arc length about `alpha` (same units as the data).
+    ArcLength { alpha: f64 },
+    /// Segments of about `frames` frames.
+    Equal { frames: usize },
+}
+
+/// Everything the covering needs; validated by [`CoverConfig::validate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoverConfig {
+    pub covering: Covering,
+    /// Expected per-dimension noise standard deviation sigma_l (data units), length d.
+    pub noise: Vec<f64>,
+    /// Added to every covariance diagonal.
+    pub min_covar: f64,
+    /// Number of sampled noisy copies (0: closed-form widening only).
+    pub n_augment: usize,
+    /// Seed of the sampled augmentation.
+    pub seed: u64,
+    /// Odd moving-average window (frames) of the copy on which arc length is measured.
+    pub smooth_window: usize,
+    /// Displacements below this (data units) do not add arc length.
+    pub arc_step: f64,
+}
+
+impl CoverConfig {
+    pub fn validate(&self, d: usize) -> Result<()> {
+        match self.covering {
+            Covering::ArcLength { alpha } if !(alpha.is_finite() && alpha > 0.0) => {
+                return Err(PrimError::param("alpha", format!("must be a positive finite arc length, got {alpha}")))
+            }
+            Covering::Equal { frames } if frames == 0 => {
+                return Err(PrimError::param("segment_frames", "must be at least 1"))
+            }
+            _ => {}
+        }
+        if self.noise.len() != d {
+            return Err(PrimError::param(
+                "noise",
+                format!("needs one value per dimension ({d}), got {}", self.noise.len()),
+            ));
+        }
+        if self.noise.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
+            return Err(PrimError::param("noise", "values must be finite and >= 0"));
+        }
+        if !(self.min_covar.is_finite() && self.min_covar >= 0.0) {
+            return Err(PrimError::param("min_covar", "must be finite and >= 0"));
+        }
+        if !(self.arc_step.is_finite() && self.arc_step >= 0.0) {
+            return Err(PrimError::param("arc_step", "must be finite and >= 0"));
+        }
+        Ok(())
+    }
+}
+
+/// The left-right chain of one sequence: one Gaussian per segment.
+#[derive(Debug, Clone)]
+pub struct Chain {
+    pub states: Vec<Gaussian>,
+    /// Frame count of each segment.
+    pub frames: Vec<usize>,
+    /// First frame of each segment (the segment ends where the next begins).
+    pub starts: Vec<usize>,
+}
+
+/// Centered moving average with an odd `window`, shrinking symmetrically at the ends so the
+/// first and last frames stay where they are. O(t d).
+pub fn smooth(seq: Seq<'_>, window: usize) -> Vec<f64> {
+    let (t, d) = (seq.t, seq.d);
+    let h = window / 2;
+    if h == 0 || t < 3 {
+        return seq.data.to_vec();
+    }
+    // prefix sums per dimension
+    let mut pre = vec![0.0; (t + 1) * d];
+    for i in 0..t {
+        for k in 0..d {
+            pre[(i + 1) * d + k] = pre[i * d + k] + seq.data[i * d + k];
+        }
+    }
+    let mut out = vec![0.0; t * d];
+    for i in 0..t {
+        let r = h.min(i).min(t - 1 - i);
+        let (a, b) = (i - r, i + r + 1);
+        for k in 0..d {
+            out[i * d + k] = (pre[b * d + k] - pre[a * d + k]) / (b - a) as f64;
+        }
+    }
+    out
+}
+
+/// Cumulative arc length at every frame of a (smoothed) row-major `t x d` path, counting a
+/// displacement only once it exceeds `min_step` from the last counted point. O(t d).
+pub fn arc_length_profile(path: &[f64], t: usize, d: usize, min_step: f64) -> Vec<f64> {
+    let mut s = vec![0.0; t];
+    if t == 0 {
+        return s;
+    }
+    let mut anchor = 0usize;
+    let mut acc = 0.0;
+    for i in 1..t {
+        let dist = dist(&path[anchor * d..(anchor + 1) * d], &path[i * d..(i + 1) * d]);
+        if dist > min_step {
+            acc += dist;
+            anchor = i;
+        }
+        s[i] = acc;
+    }
+    s
+}
+
+fn dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
+}
+
+/// Total arc length of a sequence as the covering measures it.
+pub fn arc_length(seq: Seq<'_>, smooth_window: usize, min_step: f64) -> f64 {
+    let sm = smooth(seq, smooth_window);
+    arc_length_profile(&sm, seq.t, seq.d, min_step)
+        .last()
+        .copied()
+        .unwrap_or(0.0)
+}
+
+/// Segment index of every frame (non-decreasing, starting at 0, no gaps).
+fn segment_labels(seq: Seq<'_>, cfg: &CoverConfig) -> Vec<usize> {
+    let t = seq.t;
+    let raw: Vec<usize> = match cfg.covering {
+        Covering::ArcLength { alpha } => {
+            let sm = smooth(seq, cfg.smooth_window);
+            let s = arc_length_profile(&sm, t, seq.d, cfg.arc_step);
+            let total = s.last().copied().unwrap_or(0.0);
+            let full = (total / alpha).floor() as usize;
+            let rem = total - full as f64 * alpha;
+            // A short remainder joins the last full segment instead of forming a sliver.
+            let n = if full == 0 { 1 } else if rem < 0.5 * alpha { full } else { full + 1 };
+            s.iter()
+                .map(|v| ((v / alpha).floor() as usize).min(n - 1))
+                .collect()
+        }
+        Covering::Equal { frames } => {
+            let full = t / frames;
+            let rem = t - full * frames;
+            let n = if full == 0 { 1 } else if 2 * rem < frames { full } else { full + 1 };
+            (0..t).map(|i| (i / frames).min(n - 1)).collect()
+        }
+    };
+    // Renumber so that skipped indices (a jump longer than alpha) leave no gaps.
+    let mut out = Vec::with_capacity(t);
+    let mut cur = 0usize;
+    for (i, &r) in raw.iter().enumerate() {
+        if i > 0 && r != raw[i - 1] {
+            cur += 1;
+        }
+        out.push(cur);
+    }
+    out
+}
+
+/// Covers one sequence with Gaussians. `index` names the sequence in errors; `seed` seeds the
+/// optional sampled augmentation. Cost O(t d^2).
+pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
+    cfg.validate(seq.d)?;
+    if seq.t == 0 {
+        return Err(PrimError::seq(index, "is empty"));
+    }
+    let labels = segment_labels(seq, cfg);
+    let d = seq.d;
+    let var: Vec<f64> = cfg.noise.iter().map(|s| s * s).collect();
+    let mut rng = SplitMix64::new(cfg.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let mut chain = Chain {
+        states: Vec::new(),
+        frames: Vec::new(),
+        starts: Vec::new(),
+    };
+    let mut start = 0usize;
+    for i in 1..=seq.t {
+        if i == seq.t || labels[i] != labels[start] {
+            let rows = seq.rows(start, i);
+            let g = if cfg.n_augment == 0 {
+                Gaussian::from_points(rows, d, &var, cfg.min_covar)
+            } else {
+                let mut pts = rows.to_vec();
+                for _ in 0..cfg.n_augment {
+                    for r in rows.chunks_exact(d) {
+                        for (k, v) in r.iter().enumerate() {
+                            pts.push(v + cfg.noise[k] * rng.normal());
+                        }
+                    }
+                }
+                Gaussian::from_points(&pts, d, &vec![0.0; d], cfg.min_covar)
+            }
+            .map_err(|e| PrimError::seq(index, format!("frames {start}..{i}: {e}")))?;
+            chain.states.push(g);
+            chain.frames.push(i - start);
+            chain.starts.push(start);
+            start = i;
+        }
+    }
+    Ok(chain)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(t: usize, len: f64) -> Vec<f64> {
+        (0..t)
+            .flat_map(|i| [len * i as f64 / (t - 1) as f64, 0.0])
+            .collect()
+    }
+
+    fn cfg(alpha: f64) -> CoverConfig {
+        CoverConfig {
+            covering: Covering::ArcLength { alpha },
+            noise: vec![0.1, 0.1],
+            min_covar: 1e-6,
+            n_augment: 0,
+            seed: 0,
+            smooth_window: 1,
+            arc_step: 0.0,
+        }
+    }
+
+    #[test]
+    fn arclength_cuts_at_multiples_of_alpha() {
+        let x = line(101, 10.0);
+        let seq = Seq::new(&x, 101, 2).unwrap();
+        let ch = cover(seq, &cfg(1.0), 0).unwrap();
+        assert_eq!(ch.states.len(), 10);
+        assert_eq!(ch.frames.iter().sum::<usize>(), 101);
+        // means advance by alpha
+        for w in ch.states.windows(2) {
+            let step = w[1].mean()[0] - w[0].mean()[0];
+            assert!((step - 1.0).abs() < 0.15, "step {step}");
+        }
+    }
+
+    #[test]
+    fn short_repetition_shares_the_first_boundaries() {
+        let long = line(201, 20.0);
+        let short = line(101, 10.0);
+        let a = cover(Seq::new(&long, 201, 2).unwrap(), &cfg(1.0), 0).unwrap();
+        let b = cover(Seq::new(&short, 101, 2).unwrap(), &cfg(1.0), 1).unwrap();
+        for k in 0..9 {
+            assert!((a.states[k].mean()[0] - b.states[k].mean()[0]).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn dwell_does_not_add_states() {
+        // a line followed by 200 frames of noisy rest
+        let mut x = line(101, 10.0);
+        let mut rng = SplitMix64::new(1);
+        for _ in 0..200 {
+            x.push(10.0 + 0.01 * rng.normal());
+            x.push(0.01 * rng.normal());
+        }
+        let mut c = cfg(1.0);
+        c.smooth_window = 5;
+        c.arc_step = 0.05;
+        let ch = cover(Seq::new(&x, 301, 2).unwrap(), &c, 0).unwrap();
+        assert_eq!(ch.states.len(), 10);
+    }
+
+    #[test]
+    fn equal_covering_counts_frames() {
+        let x = line(100, 1.0);
+        let mut c = cfg(1.0);
+        c.covering = Covering::Equal { frames: 10 };
+        let ch = cover(Seq::new(&x, 100, 2).unwrap(), &c, 0).unwrap();
+        assert_eq!(ch.frames, vec![10; 10]);
+    }
+
+    #[test]
+    fn constant_sequence_is_one_state() {
+        let x = vec![1.0; 20];
+        let ch = cover(Seq::new(&x, 10, 2).unwrap(), &cfg(1.0), 0).unwrap();
+        assert_eq!(ch.states.len(), 1);
+    }
+
+    #[test]
+    fn sampled_augmentation_widens_like_the_closed_form() {
+        let x = line(201, 1.0);
+        let seq = Seq::new(&x, 201, 2).unwrap();
+        let mut c = cfg(10.0);
+        let closed = cover(seq, &c, 0).unwrap();
+        c.n_augment = 200;
+        let sampled = cover(seq, &c, 0).unwrap();
+        let (a, b) = (closed.states[0].cov(), sampled.states[0].cov());
+        // sampled = (1 original + n copies) pooled; the noise part is n/(n+1) sigma^2
+        assert!((a[(1, 1)] - b[(1, 1)]).abs() < 0.1 * a[(1, 1)], "{a} vs {b}");
+    }
+
+    #[test]
+    fn smoothing_keeps_endpoints() {
+        let x = vec![0.0, 0.0, 1.0, 0.0, 2.0, 0.0, 3.0, 0.0, 10.0, 0.0];
+        let sm = smooth(Seq::new(&x, 5, 2).unwrap(), 5);
+        assert_eq!(sm[0], 0.0);
+        assert_eq!(sm[8], 10.0);
+    }
+}

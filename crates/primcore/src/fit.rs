@@ -1,0 +1,179 @@
+//! The learning pipeline of thesis Ch. 4 in one call: cover every sequence, derive theta,
+//! merge the chains one by one, decode every training sequence on the final model, and drop
+//! the states no training sequence visits (they cannot change any training path, and every
+//! remaining state then belongs to a primitive).
+
+use crate::covering::{cover, Chain, CoverConfig};
+use crate::error::{PrimError, Result};
+use crate::hmm::{MergeRule, Model};
+use crate::merge::{default_theta, MergeOutcome};
+use crate::seq::Seq;
+use crate::viterbi::{collapse, viterbi, Decoded, Lattice};
+use std::collections::BTreeSet;
+
+/// Parameters of [`fit`].
+#[derive(Debug, Clone)]
+pub struct FitConfig {
+    pub cover: CoverConfig,
+    /// Merge threshold on the symmetric KL; `None`: the rule of Sec. 5.6.5.
+    pub theta: Option<f64>,
+    pub rule: MergeRule,
+}
+
+/// A fitted model and what the fit learned about its training sequences.
+#[derive(Debug, Clone)]
+pub struct Fitted {
+    pub model: Model,
+    pub theta: f64,
+    /// Collapsed Viterbi state path of every training sequence.
+    pub paths: Vec<Vec<usize>>,
+    /// ln P(x, best path) of every training sequence.
+    pub logprob: Vec<f64>,
+    /// Merge outcome of every sequence (model ids before pruning).
+    pub outcomes: Vec<MergeOutcome>,
+}
+
+/// Viterbi decoding of one sequence on a model. O(t (N + E) + t N d^2).
+pub fn decode(model: &Model, seq: Seq<'_>) -> Result<Decoded> {
+    if seq.d != model.d {
+        return Err(PrimError::InvalidInput(format!(
+            "sequence has dimension {} but the model was fitted on dimension {}",
+            seq.d, model.d
+        )));
+    }
+    let log_b = model.log_emissions(seq.data, seq.t);
+    let preds = model.log_predecessors();
+    let start = model.log_start();
+    let lat = Lattice {
+        log_start: &start,
+        preds: &preds,
+        log_b: &log_b,
+        n_base: model.n_states(),
+        map: None,
+        accept: None,
+    };
+    viterbi(&lat, seq.t).ok_or_else(|| {
+        PrimError::InvalidInput("the sequence has zero probability under the model (no state path reaches its end)".into())
+    })
+}
+
+/// Fits the merged model to `seqs` in the given order (see the module doc).
+pub fn fit(seqs: &[Seq<'_>], cfg: &FitConfig) -> Result<Fitted> {
+    let d = crate::seq::validate(seqs, 2)?;
+    cfg.cover.validate(d)?;
+    if let Some(th) = cfg.theta {
+        if !(th.is_finite() && th > 0.0) {
+            return Err(PrimError::param("theta", format!("must be a positive finite KL distance, got {th}")));
+        }
+    }
+    let chains: Vec<Chain> = seqs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| cover(*s, &cfg.cover, i))
+        .collect::<Result<_>>()?;
+    let theta = cfg.theta.unwrap_or_else(|| default_theta(&chains));
+    let mut model = Model::empty(d, cfg.rule, cfg.cover.min_covar);
+    let mut outcomes = Vec::with_capacity(chains.len());
+    for (i, ch) in chains.iter().enumerate() {
+        let o = model
+            .merge_chain(ch, theta)
+            .map_err(|e| PrimError::seq(i, format!("could not be merged: {e}")))?;
+        outcomes.push(o);
+    }
+    let mut decoded: Vec<Decoded> = seqs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| decode(&model, *s).map_err(|e| PrimError::seq(i, e.to_string())))
+        .collect::<Result<_>>()?;
+    let used: BTreeSet<usize> = decoded.iter().flat_map(|d| d.path.iter().copied()).collect();
+    let old = model.retain(&used);
+    let mut new_of = vec![usize::MAX; old.iter().copied().max().map_or(0, |m| m + 1)];
+    for (n, &o) in old.iter().enumerate() {
+        new_of[o] = n;
+    }
+    for dd in &mut decoded {
+        for s in &mut dd.path {
+            *s = new_of[*s];
+        }
+    }
+    Ok(Fitted {
+        theta,
+        paths: decoded.iter().map(|d| collapse(&d.path)).collect(),
+        logprob: decoded.iter().map(|d| d.logprob).collect(),
+        model,
+        outcomes,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::covering::Covering;
+    use crate::primitives::extract;
+    use crate::rng::SplitMix64;
+
+    fn polyline(points: &[(f64, f64)], per: usize, noise: f64, rng: &mut SplitMix64) -> Vec<f64> {
+        let mut x = Vec::new();
+        for w in points.windows(2) {
+            for s in 0..per {
+                let a = s as f64 / per as f64;
+                x.push(w[0].0 + a * (w[1].0 - w[0].0) + noise * rng.normal());
+                x.push(w[0].1 + a * (w[1].1 - w[0].1) + noise * rng.normal());
+            }
+        }
+        x
+    }
+
+    #[test]
+    fn two_curves_end_to_end() {
+        let mut rng = SplitMix64::new(1);
+        let a = polyline(&[(0.0, 0.0), (5.0, 0.0), (10.0, 3.0)], 60, 0.01, &mut rng);
+        let b = polyline(&[(0.0, 0.0), (5.0, 0.0), (8.0, -4.0)], 60, 0.01, &mut rng);
+        let seqs = [Seq::new(&a, a.len() / 2, 2).unwrap(), Seq::new(&b, b.len() / 2, 2).unwrap()];
+        let dfl = crate::defaults::derive(&seqs, None, None).unwrap();
+        let cfg = FitConfig {
+            cover: CoverConfig {
+                covering: Covering::ArcLength { alpha: dfl.alpha },
+                noise: dfl.noise.clone(),
+                min_covar: 1e-6,
+                n_augment: 0,
+                seed: 0,
+                smooth_window: dfl.smooth_window,
+                arc_step: dfl.arc_step,
+            },
+            theta: None,
+            rule: MergeRule::Fusion,
+        };
+        let f = fit(&seqs, &cfg).unwrap();
+        let e = extract(&f.paths);
+        assert_eq!(e.primitives.len(), 3, "{:?} {:?}", f.paths, e);
+        assert_eq!(e.paths[0][0], e.paths[1][0]);
+        // rows sum to one after pruning
+        for row in f.model.transition_rows() {
+            let s: f64 = row.iter().map(|x| x.1).sum();
+            assert!((s - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn bad_sequences_are_named() {
+        let a = vec![0.0, 0.0, 1.0, 1.0];
+        let b = vec![0.0, f64::NAN, 1.0, 1.0];
+        let seqs = [Seq::new(&a, 2, 2).unwrap(), Seq::new(&b, 2, 2).unwrap()];
+        let cfg = FitConfig {
+            cover: CoverConfig {
+                covering: Covering::ArcLength { alpha: 1.0 },
+                noise: vec![0.1, 0.1],
+                min_covar: 1e-6,
+                n_augment: 0,
+                seed: 0,
+                smooth_window: 1,
+                arc_step: 0.0,
+            },
+            theta: None,
+            rule: MergeRule::Fusion,
+        };
+        let err = fit(&seqs, &cfg).unwrap_err();
+        assert!(err.to_string().starts_with("sequence 1:"), "{err}");
+    }
+}

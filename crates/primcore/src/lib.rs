@@ -1,0 +1,25 @@
+//! primcore: the numeric engine of `primitives` (no Python here).
+//!
+//! One module per step of the thesis (Ch. 4 and 5):
+//! [`covering`] (Alg. 5.1.1), [`kl`] (Eq. 4.1–4.2), [`hmm`] (Sec. 4.2.1), [`merge`]
+//! (Sec. 4.2.2–4.2.3, Eq. 5.3–5.4), [`viterbi`] (Sec. 4.2.4, 5.5), [`lcs`] and
+//! [`primitives`] (Sec. 4.2.4, Fig. 4.3), with [`defaults`] deriving unset parameters from
+//! the data and [`fit`] running the whole pipeline.
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
+
+pub mod covering;
+pub mod defaults;
+pub mod error;
+pub mod fit;
+pub mod gaussian;
+pub mod hmm;
+pub mod kl;
+pub mod lcs;
+pub mod merge;
+pub mod primitives;
+pub mod rng;
+pub mod seq;
+pub mod serial;
+pub mod viterbi;
+
+pub use error::{PrimError, Result};

@@ -1,0 +1,299 @@
+//! Log-space Viterbi on sparse models (thesis Sec. 4.2.4, 5.5).
+//!
+//! The model is given by predecessor lists, never a dense N x N matrix: one step costs
+//! O(N + E) for N states and E transitions, a sequence O(T (N + E)) time and O(T N) memory
+//! for the back-pointers (u32). Emissions come from a `t x n_base` log table; an optional
+//! `map` lets several decoding states share one emission column, which is how the
+//! grammar-constrained decoder ([`PathTrie`]) reuses the HMM's Gaussians.
+
+use std::collections::BTreeMap;
+
+/// Best state path and its natural-log joint probability ln P(x, path).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decoded {
+    pub logprob: f64,
+    pub path: Vec<usize>,
+}
+
+/// The inputs of one Viterbi run.
+pub struct Lattice<'a> {
+    /// ln start probability per decoding state (-inf: cannot start there).
+    pub log_start: &'a [f64],
+    /// `preds[j]` = (i, ln p_ij) for every transition into j.
+    pub preds: &'a [Vec<(usize, f64)>],
+    /// Row-major `t x n_base` table of ln emission densities.
+    pub log_b: &'a [f64],
+    pub n_base: usize,
+    /// Emission column of each decoding state (identity when `None`).
+    pub map: Option<&'a [usize]>,
+    /// States the path may end in (all when `None`).
+    pub accept: Option<&'a [bool]>,
+}
+
+/// Runs Viterbi over `t` frames. Returns `None` when no path has non-zero probability.
+pub fn viterbi(lat: &Lattice<'_>, t: usize) -> Option<Decoded> {
+    let n = lat.preds.len();
+    if t == 0 || n == 0 {
+        return None;
+    }
+    let col = |e: usize| lat.map.map_or(e, |m| m[e]);
+    let mut delta: Vec<f64> = (0..n).map(|e| lat.log_start[e] + lat.log_b[col(e)]).collect();
+    let mut next = vec![f64::NEG_INFINITY; n];
+    let mut back = vec![u32::MAX; t * n];
+    for f in 1..t {
+        let row = &lat.log_b[f * lat.n_base..(f + 1) * lat.n_base];
+        let bp = &mut back[f * n..(f + 1) * n];
+        for j in 0..n {
+            let mut best = f64::NEG_INFINITY;
+            let mut arg = u32::MAX;
+            for &(i, lp) in &lat.preds[j] {
+                let v = delta[i] + lp;
+                if v > best {
+                    best = v;
+                    arg = i as u32;
+                }
+            }
+            next[j] = best + row[col(j)];
+            bp[j] = arg;
+        }
+        std::mem::swap(&mut delta, &mut next);
+    }
+    let mut end = None;
+    let mut best = f64::NEG_INFINITY;
+    for (j, &v) in delta.iter().enumerate() {
+        if lat.accept.is_some_and(|a| !a[j]) {
+            continue;
+        }
+        if v > best {
+            best = v;
+            end = Some(j);
+        }
+    }
+    let mut s = end?;
+    if !best.is_finite() {
+        return None;
+    }
+    let mut path = vec![0usize; t];
+    path[t - 1] = s;
+    for f in (1..t).rev() {
+        let p = back[f * n + s];
+        if p == u32::MAX {
+            return None;
+        }
+        s = p as usize;
+        path[f - 1] = s;
+    }
+    Some(Decoded { logprob: best, path })
+}
+
+/// Collapses immediate repeats: s1 s1 s2 s2 s2 s3 -> s1 s2 s3.
+pub fn collapse(path: &[usize]) -> Vec<usize> {
+    let mut out: Vec<usize> = Vec::new();
+    for &s in path {
+        if out.last() != Some(&s) {
+            out.push(s);
+        }
+    }
+    out
+}
+
+/// The product of an HMM with the automaton of a finite set of valid state paths: a trie
+/// over the paths whose nodes are decoding states emitting through their HMM state. Viterbi
+/// on it returns the most probable *valid* path (DESIGN.md §2.10).
+#[derive(Debug, Clone)]
+pub struct PathTrie {
+    /// HMM state of each node.
+    pub base: Vec<usize>,
+    pub parent: Vec<Option<usize>>,
+    /// Index of the path that ends at the node, if any.
+    pub ends: Vec<Option<usize>>,
+}
+
+impl PathTrie {
+    /// Builds the trie of `paths` (collapsed HMM state sequences). Empty paths are ignored.
+    pub fn new(paths: &[Vec<usize>]) -> Self {
+        let mut trie = PathTrie {
+            base: Vec::new(),
+            parent: Vec::new(),
+            ends: Vec::new(),
+        };
+        let mut children: Vec<BTreeMap<usize, usize>> = Vec::new();
+        let mut roots: BTreeMap<usize, usize> = BTreeMap::new();
+        for (pi, p) in paths.iter().enumerate() {
+            let mut cur: Option<usize> = None;
+            for &s in p {
+                let map = match cur {
+                    None => &mut roots,
+                    Some(c) => &mut children[c],
+                };
+                let node = match map.get(&s) {
+                    Some(&nd) => nd,
+                    None => {
+                        let nd = trie.base.len();
+                        map.insert(s, nd);
+                        trie.base.push(s);
+                        trie.parent.push(cur);
+                        trie.ends.push(None);
+                        children.push(BTreeMap::new());
+                        nd
+                    }
+                };
+                cur = Some(node);
+            }
+            if let Some(c) = cur {
+                trie.ends[c].get_or_insert(pi);
+            }
+        }
+        trie
+    }
+
+    /// Most probable valid path of a sequence with emission table `log_b` (`t x n_base`)
+    /// under an HMM given by `log_start` and sparse transition rows. Returns the path index,
+    /// ln P(x, path) and the HMM state of every frame.
+    pub fn decode(
+        &self,
+        log_start: &[f64],
+        rows: &[Vec<(usize, f64)>],
+        log_b: &[f64],
+        n_base: usize,
+        t: usize,
+    ) -> Option<(usize, Decoded)> {
+        let n = self.base.len();
+        let lp = |i: usize, j: usize| -> f64 {
+            rows.get(i)
+                .and_then(|r| r.iter().find(|e| e.0 == j))
+                .map_or(f64::NEG_INFINITY, |e| e.1.ln())
+        };
+        let mut starts = vec![f64::NEG_INFINITY; n];
+        let mut preds: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+        for e in 0..n {
+            let b = self.base[e];
+            let self_lp = lp(b, b);
+            if self_lp.is_finite() {
+                preds[e].push((e, self_lp));
+            }
+            match self.parent[e] {
+                None => starts[e] = log_start.get(b).copied().unwrap_or(f64::NEG_INFINITY),
+                Some(p) => {
+                    let v = lp(self.base[p], b);
+                    if v.is_finite() {
+                        preds[e].push((p, v));
+                    }
+                }
+            }
+        }
+        let accept: Vec<bool> = self.ends.iter().map(|e| e.is_some()).collect();
+        let lat = Lattice {
+            log_start: &starts,
+            preds: &preds,
+            log_b,
+            n_base,
+            map: Some(&self.base),
+            accept: Some(&accept),
+        };
+        let dec = viterbi(&lat, t)?;
+        let last = *dec.path.last()?;
+        let which = self.ends[last]?;
+        let path = dec.path.iter().map(|&e| self.base[e]).collect();
+        Some((
+            which,
+            Decoded {
+                logprob: dec.logprob,
+                path,
+            },
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Enumerates every state path: the reference for tiny models.
+    fn brute_force(start: &[f64], logp: &[Vec<f64>], log_b: &[f64], t: usize) -> f64 {
+        let n = start.len();
+        let mut best = f64::NEG_INFINITY;
+        let total = n.pow(t as u32);
+        for code in 0..total {
+            let mut c = code;
+            let path: Vec<usize> = (0..t)
+                .map(|_| {
+                    let s = c % n;
+                    c /= n;
+                    s
+                })
+                .collect();
+            let mut v = start[path[0]] + log_b[path[0]];
+            for f in 1..t {
+                v += logp[path[f - 1]][path[f]] + log_b[f * n + path[f]];
+            }
+            best = best.max(v);
+        }
+        best
+    }
+
+    proptest! {
+        #[test]
+        fn equals_brute_force(
+            n in 1usize..4,
+            t in 1usize..6,
+            seed in prop::collection::vec(0.0f64..1.0, 64),
+            mask in prop::collection::vec(any::<bool>(), 16),
+        ) {
+            // random sparse model: some transitions removed, rows renormalised
+            let mut logp = vec![vec![f64::NEG_INFINITY; n]; n];
+            let mut k = 0;
+            for i in 0..n {
+                let mut row: Vec<f64> = (0..n).map(|j| {
+                    k += 1;
+                    if j == i || mask[(i * n + j) % 16] { seed[k % 64] + 0.05 } else { 0.0 }
+                }).collect();
+                let s: f64 = row.iter().sum();
+                for v in &mut row { *v /= s; }
+                for j in 0..n { if row[j] > 0.0 { logp[i][j] = row[j].ln(); } }
+            }
+            let start: Vec<f64> = (0..n).map(|i| if i == 0 || mask[i] { -(n as f64).ln() } else { f64::NEG_INFINITY }).collect();
+            let log_b: Vec<f64> = (0..t * n).map(|i| -5.0 * seed[(i * 7 + 3) % 64]).collect();
+            let preds: Vec<Vec<(usize, f64)>> = (0..n).map(|j| (0..n).filter(|&i| logp[i][j].is_finite()).map(|i| (i, logp[i][j])).collect()).collect();
+            let lat = Lattice { log_start: &start, preds: &preds, log_b: &log_b, n_base: n, map: None, accept: None };
+            let bf = brute_force(&start, &logp, &log_b, t);
+            match viterbi(&lat, t) {
+                Some(d) => {
+                    prop_assert!((d.logprob - bf).abs() < 1e-9, "{} vs {}", d.logprob, bf);
+                    // the returned path achieves the returned score
+                    let mut v = start[d.path[0]] + log_b[d.path[0]];
+                    for f in 1..t { v += logp[d.path[f-1]][d.path[f]] + log_b[f * n + d.path[f]]; }
+                    prop_assert!((v - d.logprob).abs() < 1e-9);
+                }
+                None => prop_assert!(bf == f64::NEG_INFINITY),
+            }
+        }
+    }
+
+    #[test]
+    fn trie_decoding_only_returns_valid_paths() {
+        // HMM: 0 -> 1 -> 2 and 0 -> 3; valid paths [0,1] and [0,3]; data favours 0,1,2.
+        let rows = vec![
+            vec![(0, 0.5), (1, 0.25), (3, 0.25)],
+            vec![(1, 0.5), (2, 0.5)],
+            vec![(2, 1.0)],
+            vec![(3, 1.0)],
+        ];
+        let log_start = vec![0.0, f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        let t = 3;
+        let mut log_b = vec![-10.0; t * 4];
+        log_b[0] = 0.0; // frame 0 in state 0
+        log_b[4 + 1] = 0.0; // frame 1 in state 1
+        log_b[8 + 2] = 0.0; // frame 2 in state 2 (invalid: no path ends in 2)
+        let trie = PathTrie::new(&[vec![0, 1], vec![0, 3]]);
+        let (which, d) = trie.decode(&log_start, &rows, &log_b, 4, t).unwrap();
+        assert_eq!(which, 0);
+        assert_eq!(d.path, vec![0, 1, 1]);
+    }
+
+    #[test]
+    fn collapse_removes_repeats() {
+        assert_eq!(collapse(&[1, 1, 2, 2, 2, 3, 1]), vec![1, 2, 3, 1]);
+    }
+}
