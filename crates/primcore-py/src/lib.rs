@@ -1,1 +1,579 @@
+//! `primitives._primcore`: pyo3 glue over primcore. Each function converts arguments,
+//! releases the GIL around the core call, catches panics, and converts results; no
+//! algorithm lives here.
 
+mod error;
+
+use error::{raise, PyPrimError};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
+};
+use primcore::covering::{CoverConfig, Covering};
+use primcore::fit::{FitConfig, Fitted};
+use primcore::hmm::{MergeRule, Model};
+use primcore::seq::Seq;
+use primcore::serial::ModelParts;
+use primcore::viterbi::PathTrie;
+use primcore::{PrimError, Result as CoreResult};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+/// Runs `f` without the GIL and turns both core errors and panics into Python exceptions.
+fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> CoreResult<T> + Send) -> PyResult<T> {
+    match py.detach(|| catch_unwind(AssertUnwindSafe(f))) {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(PyPrimError(e).into()),
+        Err(p) => {
+            let what = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown".into());
+            Err(raise(
+                "PrimitivesError",
+                format!("internal error in primcore ({what}); please report it"),
+            ))
+        }
+    }
+}
+
+/// Borrows C-contiguous float64 (T, d) arrays as row-major slices.
+fn slices<'a>(arrays: &'a [PyReadonlyArray2<'_, f64>]) -> PyResult<Vec<(&'a [f64], usize, usize)>> {
+    arrays
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            let shape = a.shape();
+            let s = a.as_slice().map_err(|_| {
+                raise(
+                    "InvalidInputError",
+                    format!("sequence {i}: array must be C-contiguous float64"),
+                )
+            })?;
+            Ok((s, shape[0], shape[1]))
+        })
+        .collect()
+}
+
+fn seqs<'a>(raw: &[(&'a [f64], usize, usize)]) -> CoreResult<Vec<Seq<'a>>> {
+    raw.iter()
+        .enumerate()
+        .map(|(i, (s, t, d))| {
+            Seq::new(s, *t, *d).map_err(|e| PrimError::InvalidSequence {
+                index: i,
+                problem: e.to_string(),
+            })
+        })
+        .collect()
+}
+
+/// Parameters derived from the data (see primcore::defaults).
+#[pyfunction]
+#[pyo3(signature = (xs, alpha=None, noise=None))]
+fn derive_defaults<'py>(
+    py: Python<'py>,
+    xs: Vec<PyReadonlyArray2<'py, f64>>,
+    alpha: Option<f64>,
+    noise: Option<Vec<f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let raw = slices(&xs)?;
+    let d = run(py, || {
+        let s = seqs(&raw)?;
+        primcore::seq::validate(&s, 2)?;
+        primcore::defaults::derive(&s, alpha, noise.as_deref())
+    })?;
+    let out = PyDict::new(py);
+    out.set_item("noise_floor", d.noise_floor)?;
+    out.set_item("smooth_window", d.smooth_window)?;
+    out.set_item("arc_step", d.arc_step)?;
+    out.set_item("alpha", d.alpha)?;
+    out.set_item("noise", d.noise)?;
+    out.set_item("segment_frames", d.segment_frames)?;
+    out.set_item("arc_lengths", d.arc_lengths)?;
+    Ok(out)
+}
+
+/// Symmetric KL divergence (Eq. 4.2) between two Gaussians, in nats.
+#[pyfunction]
+fn sym_kl(
+    py: Python<'_>,
+    mean_a: Vec<f64>,
+    cov_a: PyReadonlyArray2<'_, f64>,
+    mean_b: Vec<f64>,
+    cov_b: PyReadonlyArray2<'_, f64>,
+) -> PyResult<f64> {
+    let d = mean_a.len();
+    if mean_b.len() != d || cov_a.shape() != [d, d] || cov_b.shape() != [d, d] {
+        return Err(raise(
+            "InvalidInputError",
+            "means and covariances must share one dimension".into(),
+        ));
+    }
+    let ca = nalgebra::DMatrix::from_row_slice(
+        d,
+        d,
+        &cov_a
+            .to_vec()
+            .map_err(|e| raise("InvalidInputError", e.to_string()))?,
+    );
+    let cb = nalgebra::DMatrix::from_row_slice(
+        d,
+        d,
+        &cov_b
+            .to_vec()
+            .map_err(|e| raise("InvalidInputError", e.to_string()))?,
+    );
+    run(py, || {
+        let a = primcore::gaussian::Gaussian::new(mean_a, ca, 0.0)?;
+        let b = primcore::gaussian::Gaussian::new(mean_b, cb, 0.0)?;
+        Ok(primcore::kl::sym_kl(&a, &b))
+    })
+}
+
+/// Longest substring common to strings of two different owners (None if there is none).
+#[pyfunction]
+#[pyo3(signature = (strings, owners=None))]
+fn longest_common(
+    py: Python<'_>,
+    strings: Vec<Vec<u32>>,
+    owners: Option<Vec<usize>>,
+) -> PyResult<Option<Vec<u32>>> {
+    let owners = owners.unwrap_or_else(|| (0..strings.len()).collect());
+    if owners.len() != strings.len() {
+        return Err(raise(
+            "InvalidInputError",
+            "owners must have one entry per string".into(),
+        ));
+    }
+    run(py, || {
+        let refs: Vec<&[u32]> = strings.iter().map(|s| s.as_slice()).collect();
+        Ok(primcore::lcs::longest_common(&refs, &owners))
+    })
+}
+
+/// (primitives as state lists, shared flags, primitive path of every input path)
+type ExtractionParts = (Vec<Vec<usize>>, Vec<bool>, Vec<Vec<usize>>);
+
+/// Batch primitive extraction: (primitives as state lists, shared flags, primitive paths).
+#[pyfunction]
+fn extract_primitives(py: Python<'_>, paths: Vec<Vec<usize>>) -> PyResult<ExtractionParts> {
+    run(py, || {
+        let e = primcore::primitives::extract(&paths);
+        Ok((e.primitives, e.shared, e.paths))
+    })
+}
+
+/// Gaussian covering of one sequence: (means (K, d), covariances (K, d, d), frame counts).
+#[pyfunction]
+#[pyo3(signature = (x, *, covering, alpha, segment_frames, noise, min_covar, n_augment, seed, smooth_window, arc_step))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn cover<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f64>,
+    covering: &str,
+    alpha: f64,
+    segment_frames: usize,
+    noise: Vec<f64>,
+    min_covar: f64,
+    n_augment: usize,
+    seed: u64,
+    smooth_window: usize,
+    arc_step: f64,
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray3<f64>>,
+    Vec<usize>,
+)> {
+    let cfg = cover_config(
+        covering,
+        alpha,
+        segment_frames,
+        noise,
+        min_covar,
+        n_augment,
+        seed,
+        smooth_window,
+        arc_step,
+    )?;
+    let xs = [x];
+    let raw = slices(&xs)?;
+    let chain = run(py, || {
+        let s = seqs(&raw)?;
+        primcore::covering::cover(s[0], &cfg, 0)
+    })?;
+    let d = raw[0].2;
+    let k = chain.states.len();
+    let mut means = Vec::with_capacity(k * d);
+    let mut covs = Vec::with_capacity(k * d * d);
+    for g in &chain.states {
+        means.extend_from_slice(g.mean());
+        for r in 0..d {
+            for c in 0..d {
+                covs.push(g.cov()[(r, c)]);
+            }
+        }
+    }
+    Ok((
+        PyArray1::from_vec(py, means).reshape([k, d])?,
+        PyArray1::from_vec(py, covs).reshape([k, d, d])?,
+        chain.frames,
+    ))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cover_config(
+    covering: &str,
+    alpha: f64,
+    segment_frames: usize,
+    noise: Vec<f64>,
+    min_covar: f64,
+    n_augment: usize,
+    seed: u64,
+    smooth_window: usize,
+    arc_step: f64,
+) -> PyResult<CoverConfig> {
+    let covering = match covering {
+        "arclength" => Covering::ArcLength { alpha },
+        "equal" => Covering::Equal {
+            frames: segment_frames,
+        },
+        other => {
+            return Err(raise(
+                "InvalidInputError",
+                format!("invalid parameter `covering`: {other:?}; use \"arclength\" or \"equal\""),
+            ))
+        }
+    };
+    Ok(CoverConfig {
+        covering,
+        noise,
+        min_covar,
+        n_augment,
+        seed,
+        smooth_window,
+        arc_step,
+    })
+}
+
+/// The merged HMM (a fitted primcore model).
+#[pyclass(module = "primitives._primcore", frozen)]
+struct HmmModel {
+    inner: Model,
+}
+
+/// What `fit_model` returns besides the model.
+#[pyclass(module = "primitives._primcore", frozen, get_all)]
+struct FitResult {
+    model: Py<HmmModel>,
+    theta: f64,
+    paths: Vec<Vec<usize>>,
+    logprob: Vec<f64>,
+    new_type: Vec<bool>,
+    types: Vec<Vec<usize>>,
+}
+
+/// Fits the merged model (covering, merging, decoding, pruning) without the GIL.
+#[pyfunction]
+#[pyo3(signature = (xs, *, covering, alpha, segment_frames, noise, min_covar, n_augment, seed, smooth_window, arc_step, theta, merge))]
+#[allow(clippy::too_many_arguments)]
+fn fit_model<'py>(
+    py: Python<'py>,
+    xs: Vec<PyReadonlyArray2<'py, f64>>,
+    covering: &str,
+    alpha: f64,
+    segment_frames: usize,
+    noise: Vec<f64>,
+    min_covar: f64,
+    n_augment: usize,
+    seed: u64,
+    smooth_window: usize,
+    arc_step: f64,
+    theta: Option<f64>,
+    merge: &str,
+) -> PyResult<FitResult> {
+    let cover = cover_config(
+        covering,
+        alpha,
+        segment_frames,
+        noise,
+        min_covar,
+        n_augment,
+        seed,
+        smooth_window,
+        arc_step,
+    )?;
+    let rule: MergeRule = merge.parse().map_err(PyPrimError)?;
+    let cfg = FitConfig { cover, theta, rule };
+    let raw = slices(&xs)?;
+    let fitted: Fitted = run(py, || primcore::fit::fit(&seqs(&raw)?, &cfg))?;
+    Ok(FitResult {
+        model: Py::new(
+            py,
+            HmmModel {
+                inner: fitted.model,
+            },
+        )?,
+        theta: fitted.theta,
+        paths: fitted.paths,
+        logprob: fitted.logprob,
+        new_type: fitted.outcomes.iter().map(|o| o.new_type).collect(),
+        types: fitted
+            .outcomes
+            .iter()
+            .map(|o| o.types.iter().copied().collect())
+            .collect(),
+    })
+}
+
+#[pymethods]
+impl HmmModel {
+    #[getter]
+    fn n_states(&self) -> usize {
+        self.inner.n_states()
+    }
+
+    #[getter]
+    fn dim(&self) -> usize {
+        self.inner.d
+    }
+
+    /// Means (N, d); for mixture states the moment-matched mean.
+    fn means<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let d = self.inner.d;
+        let v: Vec<f64> = self
+            .inner
+            .states
+            .iter()
+            .flat_map(|s| s.moments().0)
+            .collect();
+        PyArray1::from_vec(py, v).reshape([self.inner.n_states(), d])
+    }
+
+    /// Covariances (N, d, d); for mixture states the moment-matched covariance.
+    fn covars<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let d = self.inner.d;
+        let mut v = Vec::with_capacity(self.inner.n_states() * d * d);
+        for s in &self.inner.states {
+            let c = s.moments().1;
+            for r in 0..d {
+                for k in 0..d {
+                    v.push(c[(r, k)]);
+                }
+            }
+        }
+        PyArray1::from_vec(py, v).reshape([self.inner.n_states(), d, d])
+    }
+
+    /// Transition probabilities in COO form: (rows, cols, probabilities).
+    #[allow(clippy::type_complexity)]
+    fn transitions<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (
+        Bound<'py, PyArray1<i64>>,
+        Bound<'py, PyArray1<i64>>,
+        Bound<'py, PyArray1<f64>>,
+    ) {
+        let (mut r, mut c, mut p) = (Vec::new(), Vec::new(), Vec::new());
+        for (i, row) in self.inner.transition_rows().into_iter().enumerate() {
+            for (j, pr) in row {
+                r.push(i as i64);
+                c.push(j as i64);
+                p.push(pr);
+            }
+        }
+        (r.into_pyarray(py), c.into_pyarray(py), p.into_pyarray(py))
+    }
+
+    /// Start probabilities (N,).
+    fn startprob<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let mut v = vec![0.0; self.inner.n_states()];
+        for (i, p) in self.inner.start_probs() {
+            v[i] = p;
+        }
+        v.into_pyarray(py)
+    }
+
+    /// Label set (sequence types) of every state.
+    fn labels(&self) -> Vec<Vec<usize>> {
+        self.inner
+            .states
+            .iter()
+            .map(|s| s.labels.iter().copied().collect())
+            .collect()
+    }
+
+    /// Viterbi decoding: (ln P(x, path), state per frame) for each sequence.
+    fn decode<'py>(
+        &self,
+        py: Python<'py>,
+        xs: Vec<PyReadonlyArray2<'py, f64>>,
+    ) -> PyResult<Vec<(f64, Bound<'py, PyArray1<i64>>)>> {
+        let raw = slices(&xs)?;
+        let model = &self.inner;
+        let out = run(py, || {
+            seqs(&raw)?
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    primcore::seq::validate(std::slice::from_ref(s), 1)
+                        .and_then(|_| primcore::fit::decode(model, *s))
+                        .map_err(|e| reindex(e, i))
+                })
+                .collect::<CoreResult<Vec<_>>>()
+        })?;
+        Ok(out
+            .into_iter()
+            .map(|d| {
+                (
+                    d.logprob,
+                    d.path
+                        .into_iter()
+                        .map(|s| s as i64)
+                        .collect::<Vec<_>>()
+                        .into_pyarray(py),
+                )
+            })
+            .collect())
+    }
+
+    /// Decoding constrained to the given valid state paths: for each sequence
+    /// (index of the best path or -1, ln P(x, path), state per frame).
+    #[allow(clippy::type_complexity)]
+    fn decode_paths<'py>(
+        &self,
+        py: Python<'py>,
+        xs: Vec<PyReadonlyArray2<'py, f64>>,
+        paths: Vec<Vec<usize>>,
+    ) -> PyResult<Vec<(i64, f64, Bound<'py, PyArray1<i64>>)>> {
+        let raw = slices(&xs)?;
+        let model = &self.inner;
+        let out = run(py, || {
+            let trie = PathTrie::new(&paths);
+            let rows = model.transition_rows();
+            let start = model.log_start();
+            seqs(&raw)?
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    primcore::seq::validate(std::slice::from_ref(s), 1)
+                        .map_err(|e| reindex(e, i))?;
+                    if s.d != model.d {
+                        return Err(PrimError::InvalidSequence {
+                            index: i,
+                            problem: format!(
+                                "has dimension {} but the model was fitted on dimension {}",
+                                s.d, model.d
+                            ),
+                        });
+                    }
+                    let log_b = model.log_emissions(s.data, s.t);
+                    Ok(trie.decode(&start, &rows, &log_b, model.n_states(), s.t))
+                })
+                .collect::<CoreResult<Vec<_>>>()
+        })?;
+        Ok(out
+            .into_iter()
+            .map(|r| match r {
+                Some((w, d)) => (
+                    w as i64,
+                    d.logprob,
+                    d.path
+                        .into_iter()
+                        .map(|s| s as i64)
+                        .collect::<Vec<_>>()
+                        .into_pyarray(py),
+                ),
+                None => (-1, f64::NEG_INFINITY, Vec::<i64>::new().into_pyarray(py)),
+            })
+            .collect())
+    }
+
+    /// Plain arrays of the model (for pickling and saving).
+    fn to_parts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let p = self.inner.to_parts();
+        let out = PyDict::new(py);
+        out.set_item("d", p.d)?;
+        out.set_item("rule", p.rule)?;
+        out.set_item("min_covar", p.min_covar)?;
+        out.set_item("n_types", p.n_types)?;
+        out.set_item("state_n", p.state_n)?;
+        out.set_item("state_labels", p.state_labels)?;
+        out.set_item("rank", p.rank)?;
+        out.set_item("comp_state", p.comp_state)?;
+        out.set_item("comp_weight", p.comp_weight.into_pyarray(py))?;
+        out.set_item("comp_mean", p.comp_mean.into_pyarray(py))?;
+        out.set_item("comp_cov", p.comp_cov.into_pyarray(py))?;
+        out.set_item("trans", p.trans)?;
+        out.set_item("start", p.start)?;
+        Ok(out)
+    }
+
+    /// Rebuilds a model from `to_parts` output; damaged parts raise ModelFormatError.
+    #[staticmethod]
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (*, d, rule, min_covar, n_types, state_n, state_labels, rank, comp_state, comp_weight, comp_mean, comp_cov, trans, start))]
+    fn from_parts(
+        py: Python<'_>,
+        d: usize,
+        rule: String,
+        min_covar: f64,
+        n_types: usize,
+        state_n: Vec<usize>,
+        state_labels: Vec<Vec<usize>>,
+        rank: Vec<usize>,
+        comp_state: Vec<usize>,
+        comp_weight: PyReadonlyArray1<'_, f64>,
+        comp_mean: PyReadonlyArray1<'_, f64>,
+        comp_cov: PyReadonlyArray1<'_, f64>,
+        trans: Vec<(usize, usize, f64)>,
+        start: Vec<(usize, f64)>,
+    ) -> PyResult<HmmModel> {
+        let vecf = |a: &PyReadonlyArray1<'_, f64>| {
+            a.to_vec()
+                .map_err(|e| raise("ModelFormatError", e.to_string()))
+        };
+        let parts = ModelParts {
+            d,
+            rule,
+            min_covar,
+            n_types,
+            state_n,
+            state_labels,
+            rank,
+            comp_state,
+            comp_weight: vecf(&comp_weight)?,
+            comp_mean: vecf(&comp_mean)?,
+            comp_cov: vecf(&comp_cov)?,
+            trans,
+            start,
+        };
+        let inner = run(py, || Model::from_parts(&parts))?;
+        Ok(HmmModel { inner })
+    }
+}
+
+/// Puts the batch index into a per-sequence error.
+fn reindex(e: PrimError, index: usize) -> PrimError {
+    match e {
+        PrimError::InvalidSequence { problem, .. } => PrimError::InvalidSequence { index, problem },
+        PrimError::InvalidInput(problem) => PrimError::InvalidSequence { index, problem },
+        other => other,
+    }
+}
+
+#[pymodule]
+fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(derive_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(sym_kl, m)?)?;
+    m.add_function(wrap_pyfunction!(longest_common, m)?)?;
+    m.add_function(wrap_pyfunction!(extract_primitives, m)?)?;
+    m.add_function(wrap_pyfunction!(cover, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_model, m)?)?;
+    m.add_class::<HmmModel>()?;
+    m.add_class::<FitResult>()?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

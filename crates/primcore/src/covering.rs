@@ -11,6 +11,11 @@
 //! and makes boundaries drift between repetitions, so states that should merge do not.
 //! Boundaries sit at multiples of `alpha` from the start, so a short repetition of a motion is
 //! covered by the same first states as a long one (the nesting of Fig. 4.12).
+//!
+//! Under arc-length covering each point is weighted by the arc length around it, so a state
+//! describes the piece of path it covers whatever the speed: an object that slows down and
+//! rests at the end of a short push gives the same last state as a longer push passing
+//! through at full speed (frame-weighted moments would pull that mean towards the rest).
 
 use crate::error::{PrimError, Result};
 use crate::gaussian::Gaussian;
@@ -48,9 +53,12 @@ impl CoverConfig {
     pub fn validate(&self, d: usize) -> Result<()> {
         match self.covering {
             Covering::ArcLength { alpha } if !(alpha.is_finite() && alpha > 0.0) => {
-                return Err(PrimError::param("alpha", format!("must be a positive finite arc length, got {alpha}")))
+                return Err(PrimError::param(
+                    "alpha",
+                    format!("must be a positive finite arc length, got {alpha}"),
+                ))
             }
-            Covering::Equal { frames } if frames == 0 => {
+            Covering::Equal { frames: 0 } => {
                 return Err(PrimError::param("segment_frames", "must be at least 1"))
             }
             _ => {}
@@ -58,7 +66,10 @@ impl CoverConfig {
         if self.noise.len() != d {
             return Err(PrimError::param(
                 "noise",
-                format!("needs one value per dimension ({d}), got {}", self.noise.len()),
+                format!(
+                    "needs one value per dimension ({d}), got {}",
+                    self.noise.len()
+                ),
             ));
         }
         if self.noise.iter().any(|s| !(s.is_finite() && *s >= 0.0)) {
@@ -110,28 +121,54 @@ pub fn smooth(seq: Seq<'_>, window: usize) -> Vec<f64> {
     out
 }
 
-/// Cumulative arc length at every frame of a (smoothed) row-major `t x d` path, counting a
-/// displacement only once it exceeds `min_step` from the last counted point. O(t d).
+/// Cumulative arc length at every frame of a (smoothed) row-major `t x d` path.
+///
+/// The path is measured by chords between *anchors*: a frame becomes the next anchor once it
+/// is more than `min_step` from the current one, so jitter at rest adds nothing and the
+/// noise inflation of the arc length (about sigma^2 / (2 chord) per chord) stays small. A
+/// frame between two anchors gets the arc length of the previous anchor plus its distance
+/// from it (kept monotone and below the next anchor), so boundaries are not quantised to
+/// anchors. The last frame always closes the path. O(t d).
 pub fn arc_length_profile(path: &[f64], t: usize, d: usize, min_step: f64) -> Vec<f64> {
     let mut s = vec![0.0; t];
     if t == 0 {
         return s;
     }
-    let mut anchor = 0usize;
-    let mut acc = 0.0;
+    let frame = |i: usize| &path[i * d..(i + 1) * d];
+    // anchors and their cumulative arc length
+    let mut anchors: Vec<(usize, f64)> = vec![(0, 0.0)];
     for i in 1..t {
-        let dist = dist(&path[anchor * d..(anchor + 1) * d], &path[i * d..(i + 1) * d]);
-        if dist > min_step {
-            acc += dist;
-            anchor = i;
+        let (a, sa) = anchors[anchors.len() - 1];
+        let dd = dist(frame(a), frame(i));
+        if dd > min_step || (i + 1 == t && dd > 0.0) {
+            anchors.push((i, sa + dd));
         }
-        s[i] = acc;
+    }
+    let mut k = 0;
+    let mut run = 0.0f64;
+    for (i, si) in s.iter_mut().enumerate() {
+        while k + 1 < anchors.len() && anchors[k + 1].0 <= i {
+            k += 1;
+        }
+        let (a, sa) = anchors[k];
+        let cap = anchors.get(k + 1).map_or(sa, |n| n.1);
+        let v = if i == a {
+            sa
+        } else {
+            (sa + dist(frame(a), frame(i))).min(cap)
+        };
+        run = run.max(v);
+        *si = run;
     }
     s
 }
 
 fn dist(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
 }
 
 /// Total arc length of a sequence as the covering measures it.
@@ -143,10 +180,11 @@ pub fn arc_length(seq: Seq<'_>, smooth_window: usize, min_step: f64) -> f64 {
         .unwrap_or(0.0)
 }
 
-/// Segment index of every frame (non-decreasing, starting at 0, no gaps).
-fn segment_labels(seq: Seq<'_>, cfg: &CoverConfig) -> Vec<usize> {
+/// Segment index of every frame (non-decreasing, starting at 0, no gaps) and, under
+/// arc-length covering, the arc-length weight of every frame.
+fn segment_labels(seq: Seq<'_>, cfg: &CoverConfig) -> (Vec<usize>, Option<Vec<f64>>) {
     let t = seq.t;
-    let raw: Vec<usize> = match cfg.covering {
+    let (raw, weights): (Vec<usize>, Option<Vec<f64>>) = match cfg.covering {
         Covering::ArcLength { alpha } => {
             let sm = smooth(seq, cfg.smooth_window);
             let s = arc_length_profile(&sm, t, seq.d, cfg.arc_step);
@@ -154,16 +192,38 @@ fn segment_labels(seq: Seq<'_>, cfg: &CoverConfig) -> Vec<usize> {
             let full = (total / alpha).floor() as usize;
             let rem = total - full as f64 * alpha;
             // A short remainder joins the last full segment instead of forming a sliver.
-            let n = if full == 0 { 1 } else if rem < 0.5 * alpha { full } else { full + 1 };
-            s.iter()
+            let n = if full == 0 {
+                1
+            } else if rem < 0.5 * alpha {
+                full
+            } else {
+                full + 1
+            };
+            let labels = s
+                .iter()
                 .map(|v| ((v / alpha).floor() as usize).min(n - 1))
-                .collect()
+                .collect();
+            // half of the arc length to each neighbour
+            let w = (0..t)
+                .map(|i| {
+                    let lo = if i == 0 { s[0] } else { s[i - 1] };
+                    let hi = if i + 1 == t { s[i] } else { s[i + 1] };
+                    0.5 * (hi - lo)
+                })
+                .collect();
+            (labels, Some(w))
         }
         Covering::Equal { frames } => {
             let full = t / frames;
             let rem = t - full * frames;
-            let n = if full == 0 { 1 } else if 2 * rem < frames { full } else { full + 1 };
-            (0..t).map(|i| (i / frames).min(n - 1)).collect()
+            let n = if full == 0 {
+                1
+            } else if 2 * rem < frames {
+                full
+            } else {
+                full + 1
+            };
+            ((0..t).map(|i| (i / frames).min(n - 1)).collect(), None)
         }
     };
     // Renumber so that skipped indices (a jump longer than alpha) leave no gaps.
@@ -175,7 +235,7 @@ fn segment_labels(seq: Seq<'_>, cfg: &CoverConfig) -> Vec<usize> {
         }
         out.push(cur);
     }
-    out
+    (out, weights)
 }
 
 /// Covers one sequence with Gaussians. `index` names the sequence in errors; `seed` seeds the
@@ -185,7 +245,7 @@ pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
     if seq.t == 0 {
         return Err(PrimError::seq(index, "is empty"));
     }
-    let labels = segment_labels(seq, cfg);
+    let (labels, weights) = segment_labels(seq, cfg);
     let d = seq.d;
     let var: Vec<f64> = cfg.noise.iter().map(|s| s * s).collect();
     let mut rng = SplitMix64::new(cfg.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
@@ -198,18 +258,22 @@ pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
     for i in 1..=seq.t {
         if i == seq.t || labels[i] != labels[start] {
             let rows = seq.rows(start, i);
+            let w = weights.as_ref().map(|w| &w[start..i]);
             let g = if cfg.n_augment == 0 {
-                Gaussian::from_points(rows, d, &var, cfg.min_covar)
+                Gaussian::from_weighted_points(rows, w, d, &var, cfg.min_covar)
             } else {
                 let mut pts = rows.to_vec();
+                let mut ws: Vec<f64> = w.map_or_else(|| vec![1.0; i - start], |w| w.to_vec());
+                let base = ws.clone();
                 for _ in 0..cfg.n_augment {
+                    ws.extend_from_slice(&base);
                     for r in rows.chunks_exact(d) {
                         for (k, v) in r.iter().enumerate() {
                             pts.push(v + cfg.noise[k] * rng.normal());
                         }
                     }
                 }
-                Gaussian::from_points(&pts, d, &vec![0.0; d], cfg.min_covar)
+                Gaussian::from_weighted_points(&pts, Some(&ws), d, &vec![0.0; d], cfg.min_covar)
             }
             .map_err(|e| PrimError::seq(index, format!("frames {start}..{i}: {e}")))?;
             chain.states.push(g);
@@ -285,6 +349,24 @@ mod tests {
     }
 
     #[test]
+    fn resting_at_the_end_does_not_move_the_last_mean() {
+        // one 10-unit line at constant speed vs the same line ending in a long rest
+        let moving = line(101, 10.0);
+        let mut resting = line(101, 10.0);
+        for _ in 0..300 {
+            resting.push(10.0);
+            resting.push(0.0);
+        }
+        let a = cover(Seq::new(&moving, 101, 2).unwrap(), &cfg(1.0), 0).unwrap();
+        let b = cover(Seq::new(&resting, 401, 2).unwrap(), &cfg(1.0), 0).unwrap();
+        let (ma, mb) = (
+            a.states.last().unwrap().mean()[0],
+            b.states.last().unwrap().mean()[0],
+        );
+        assert!((ma - mb).abs() < 0.05, "{ma} vs {mb}");
+    }
+
+    #[test]
     fn equal_covering_counts_frames() {
         let x = line(100, 1.0);
         let mut c = cfg(1.0);
@@ -310,7 +392,10 @@ mod tests {
         let sampled = cover(seq, &c, 0).unwrap();
         let (a, b) = (closed.states[0].cov(), sampled.states[0].cov());
         // sampled = (1 original + n copies) pooled; the noise part is n/(n+1) sigma^2
-        assert!((a[(1, 1)] - b[(1, 1)]).abs() < 0.1 * a[(1, 1)], "{a} vs {b}");
+        assert!(
+            (a[(1, 1)] - b[(1, 1)]).abs() < 0.1 * a[(1, 1)],
+            "{a} vs {b}"
+        );
     }
 
     #[test]

@@ -7,10 +7,15 @@
 //!   motion has nearly zero second difference; white noise of std s has 6 s^2), median over
 //!   sequences.
 //! * smoothing window w for arc length: 5 frames, fewer for sequences shorter than 50/20.
-//! * arc step: 3 |sigma_f| / sqrt(w), the jitter left after smoothing; smaller moves do not
-//!   add arc length, so rests do not create states.
 //! * alpha: the 10th percentile of the sequences' arc lengths / 8 (the shortest motions are
-//!   covered by about eight states, Fig. 4.6 uses 7 and 8), at least 4 arc steps.
+//!   covered by about eight states, Fig. 4.6 uses 7 and 8), at least 4 x the jitter step
+//!   3 |sigma_f| / sqrt(w) (the noise left after smoothing). Arc lengths for this rule are
+//!   measured with chords of at least one jitter step.
+//! * arc step (the shortest chord that counts as motion): max(jitter step, alpha / 2).
+//!   Jitter at rest never adds arc length, and the noise inflation of the arc length,
+//!   about sigma^2 / (2 chord) per chord, stays below a percent, so boundaries of repetitions
+//!   line up over long motions; chords of alpha / 2 misjudge a bend of radius R >= alpha by
+//!   under 1 % (c^2 / 24 R^2).
 //! * noise sigma_l (covariance widening): sqrt(sigma_f^2 + (alpha/4)^2): states are about as
 //!   wide across the path as a quarter of their length along it, so repetitions merge when
 //!   they stay within about alpha/2 of each other, whatever the units of the data.
@@ -55,7 +60,10 @@ pub fn noise_floor(seq: Seq<'_>) -> Vec<f64> {
     (0..d)
         .map(|k| {
             let mut dd: Vec<f64> = (1..t - 1)
-                .map(|i| seq.data[(i + 1) * d + k] - 2.0 * seq.data[i * d + k] + seq.data[(i - 1) * d + k])
+                .map(|i| {
+                    seq.data[(i + 1) * d + k] - 2.0 * seq.data[i * d + k]
+                        + seq.data[(i - 1) * d + k]
+                })
                 .collect();
             let med = median(&mut dd);
             let mut dev: Vec<f64> = dd.iter().map(|v| (v - med).abs()).collect();
@@ -93,15 +101,18 @@ pub fn derive(seqs: &[Seq<'_>], alpha: Option<f64>, noise: Option<&[f64]>) -> Re
     lens.sort_unstable();
     let smooth_window = smooth_window(lens[lens.len() / 2]);
     let floor_norm = noise_floor.iter().map(|s| s * s).sum::<f64>().sqrt();
-    let arc_step = 3.0 * floor_norm / (smooth_window as f64).sqrt();
-    let arc_lengths: Vec<f64> = seqs.iter().map(|s| arc_length(*s, smooth_window, arc_step)).collect();
+    let jitter = 3.0 * floor_norm / (smooth_window as f64).sqrt();
+    let arc_lengths: Vec<f64> = seqs
+        .iter()
+        .map(|s| arc_length(*s, smooth_window, jitter))
+        .collect();
     let alpha = match alpha {
         Some(a) => a,
         None => {
             let mut sorted = arc_lengths.clone();
             sorted.sort_by(|a, b| a.total_cmp(b));
             let q10 = sorted[(sorted.len() - 1) / 10];
-            let a = (q10 / 8.0).max(4.0 * arc_step);
+            let a = (q10 / 8.0).max(4.0 * jitter);
             if !(a > 0.0 && a.is_finite()) {
                 return Err(PrimError::InvalidInput(
                     "every sequence has zero arc length (the data never moves), so no covering scale can be derived; pass alpha= explicitly or give sequences that move".into(),
@@ -111,8 +122,12 @@ pub fn derive(seqs: &[Seq<'_>], alpha: Option<f64>, noise: Option<&[f64]>) -> Re
         }
     };
     if !(alpha.is_finite() && alpha > 0.0) {
-        return Err(PrimError::param("alpha", format!("must be a positive finite arc length, got {alpha}")));
+        return Err(PrimError::param(
+            "alpha",
+            format!("must be a positive finite arc length, got {alpha}"),
+        ));
     }
+    let arc_step = jitter.max(0.5 * alpha);
     let noise = match noise {
         Some(n) => n.to_vec(),
         None => noise_floor
@@ -154,7 +169,10 @@ mod tests {
         let x: Vec<f64> = (0..t)
             .flat_map(|i| {
                 let s = i as f64 / t as f64;
-                [10.0 * s + 0.3 * rng.normal(), (3.0 * s).sin() + 0.1 * rng.normal()]
+                [
+                    10.0 * s + 0.3 * rng.normal(),
+                    (3.0 * s).sin() + 0.1 * rng.normal(),
+                ]
             })
             .collect();
         let f = noise_floor(Seq::new(&x, t, 2).unwrap());
@@ -164,7 +182,8 @@ mod tests {
 
     #[test]
     fn alpha_scales_with_the_data() {
-        let mk = |scale: f64| -> Vec<f64> { (0..100).flat_map(|i| [scale * i as f64, 0.0]).collect() };
+        let mk =
+            |scale: f64| -> Vec<f64> { (0..100).flat_map(|i| [scale * i as f64, 0.0]).collect() };
         let a = mk(1.0);
         let b = mk(1000.0);
         let da = derive(&[Seq::new(&a, 100, 2).unwrap()], None, None).unwrap();

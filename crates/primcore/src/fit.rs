@@ -53,7 +53,10 @@ pub fn decode(model: &Model, seq: Seq<'_>) -> Result<Decoded> {
         accept: None,
     };
     viterbi(&lat, seq.t).ok_or_else(|| {
-        PrimError::InvalidInput("the sequence has zero probability under the model (no state path reaches its end)".into())
+        PrimError::InvalidInput(
+            "the sequence has zero probability under the model (no state path reaches its end)"
+                .into(),
+        )
     })
 }
 
@@ -63,7 +66,10 @@ pub fn fit(seqs: &[Seq<'_>], cfg: &FitConfig) -> Result<Fitted> {
     cfg.cover.validate(d)?;
     if let Some(th) = cfg.theta {
         if !(th.is_finite() && th > 0.0) {
-            return Err(PrimError::param("theta", format!("must be a positive finite KL distance, got {th}")));
+            return Err(PrimError::param(
+                "theta",
+                format!("must be a positive finite KL distance, got {th}"),
+            ));
         }
     }
     let chains: Vec<Chain> = seqs
@@ -85,7 +91,10 @@ pub fn fit(seqs: &[Seq<'_>], cfg: &FitConfig) -> Result<Fitted> {
         .enumerate()
         .map(|(i, s)| decode(&model, *s).map_err(|e| PrimError::seq(i, e.to_string())))
         .collect::<Result<_>>()?;
-    let used: BTreeSet<usize> = decoded.iter().flat_map(|d| d.path.iter().copied()).collect();
+    let used: BTreeSet<usize> = decoded
+        .iter()
+        .flat_map(|d| d.path.iter().copied())
+        .collect();
     let old = model.retain(&used);
     let mut new_of = vec![usize::MAX; old.iter().copied().max().map_or(0, |m| m + 1)];
     for (n, &o) in old.iter().enumerate() {
@@ -129,7 +138,10 @@ mod tests {
         let mut rng = SplitMix64::new(1);
         let a = polyline(&[(0.0, 0.0), (5.0, 0.0), (10.0, 3.0)], 60, 0.01, &mut rng);
         let b = polyline(&[(0.0, 0.0), (5.0, 0.0), (8.0, -4.0)], 60, 0.01, &mut rng);
-        let seqs = [Seq::new(&a, a.len() / 2, 2).unwrap(), Seq::new(&b, b.len() / 2, 2).unwrap()];
+        let seqs = [
+            Seq::new(&a, a.len() / 2, 2).unwrap(),
+            Seq::new(&b, b.len() / 2, 2).unwrap(),
+        ];
         let dfl = crate::defaults::derive(&seqs, None, None).unwrap();
         let cfg = FitConfig {
             cover: CoverConfig {

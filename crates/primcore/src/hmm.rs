@@ -229,7 +229,11 @@ impl Model {
     /// to dropped states are removed and rows renormalise through the counts. Returns the
     /// old id of every new state.
     pub fn retain(&mut self, keep: &BTreeSet<usize>) -> Vec<usize> {
-        let mut old: Vec<usize> = keep.iter().copied().filter(|&i| i < self.states.len()).collect();
+        let mut old: Vec<usize> = keep
+            .iter()
+            .copied()
+            .filter(|&i| i < self.states.len())
+            .collect();
         old.sort_by_key(|&i| self.rank[i]);
         let mut new_of = vec![usize::MAX; self.states.len()];
         for (n, &o) in old.iter().enumerate() {
@@ -267,7 +271,12 @@ fn normalise(row: &BTreeMap<usize, f64>) -> Vec<(usize, f64)> {
     let mut out: Vec<(usize, f64)> = row.iter().map(|(j, c)| (*j, c / total)).collect();
     // Let the largest entry absorb the rounding residual so the row sums to 1.
     if let Some(big) = (0..out.len()).max_by(|&a, &b| out[a].1.total_cmp(&out[b].1)) {
-        let rest: f64 = out.iter().enumerate().filter(|(k, _)| *k != big).map(|(_, e)| e.1).sum();
+        let rest: f64 = out
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != big)
+            .map(|(_, e)| e.1)
+            .sum();
         out[big].1 = 1.0 - rest;
     }
     out
@@ -280,7 +289,9 @@ mod tests {
     use crate::seq::Seq;
 
     pub(crate) fn line_chain(len: f64, t: usize) -> Chain {
-        let x: Vec<f64> = (0..t).flat_map(|i| [len * i as f64 / (t - 1) as f64, 0.0]).collect();
+        let x: Vec<f64> = (0..t)
+            .flat_map(|i| [len * i as f64 / (t - 1) as f64, 0.0])
+            .collect();
         let cfg = CoverConfig {
             covering: Covering::ArcLength { alpha: 1.0 },
             noise: vec![0.2, 0.2],

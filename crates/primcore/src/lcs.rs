@@ -200,7 +200,9 @@ mod tests {
                     if who.len() >= 2 {
                         let better = match &best {
                             None => true,
-                            Some(b) => sub.len() > b.len() || (sub.len() == b.len() && sub < &b[..]),
+                            Some(b) => {
+                                sub.len() > b.len() || (sub.len() == b.len() && sub < &b[..])
+                            }
                         };
                         if better {
                             best = Some(sub.to_vec());

@@ -39,7 +39,7 @@ pub fn default_theta(chains: &[Chain]) -> f64 {
             n += 1;
         }
     }
-    if n == 0 || !(total > 0.0) {
+    if n == 0 || total.is_nan() || total <= 0.0 {
         let d = chains
             .iter()
             .find_map(|c| c.states.first())
@@ -115,9 +115,13 @@ fn combine(state: &mut State, g: &Gaussian, rule: MergeRule, min_covar: f64) -> 
             let g0 = &state.components[0].1;
             // Eq. 5.3: Sigma^-1 = w Sigma0^-1 + (1-w) Sigma1^-1
             let prec = g0.precision() * omega + g.precision() * (1.0 - omega);
-            let cov = prec.clone().try_inverse().ok_or(PrimError::NotPositiveDefinite { floor: min_covar })?;
+            let cov = prec
+                .clone()
+                .try_inverse()
+                .ok_or(PrimError::NotPositiveDefinite { floor: min_covar })?;
             // Eq. 5.4: mu = Sigma (w Sigma0^-1 mu0 + (1-w) Sigma1^-1 mu1)
-            let rhs = g0.precision() * g0.mean_vector() * omega + g.precision() * g.mean_vector() * (1.0 - omega);
+            let rhs = g0.precision() * g0.mean_vector() * omega
+                + g.precision() * g.mean_vector() * (1.0 - omega);
             let mean = &cov * rhs;
             state.components[0].1 = Gaussian::new(mean.as_slice().to_vec(), cov, 0.0)?;
         }
@@ -125,7 +129,9 @@ fn combine(state: &mut State, g: &Gaussian, rule: MergeRule, min_covar: f64) -> 
             let g0 = &state.components[0].1;
             let dm = g0.mean_vector() - g.mean_vector();
             let mean = g0.mean_vector() * omega + g.mean_vector() * (1.0 - omega);
-            let cov = g0.cov() * omega + g.cov() * (1.0 - omega) + &dm * dm.transpose() * (omega * (1.0 - omega));
+            let cov = g0.cov() * omega
+                + g.cov() * (1.0 - omega)
+                + &dm * dm.transpose() * (omega * (1.0 - omega));
             state.components[0].1 = Gaussian::new(mean.as_slice().to_vec(), cov, 0.0)?;
         }
     }
@@ -178,19 +184,33 @@ impl Model {
         let mut i = 0;
         while i < k {
             if let Some(j) = matches[i] {
-                combine(&mut self.states[j], &chain.states[i], self.rule, self.min_covar)?;
+                combine(
+                    &mut self.states[j],
+                    &chain.states[i],
+                    self.rule,
+                    self.min_covar,
+                )?;
                 ids.push(j);
                 i += 1;
                 continue;
             }
             let run_end = (i..k).find(|&x| matches[x].is_some()).unwrap_or(k);
-            let lo = if i == 0 { -1.0 } else { fr[ids[i - 1]] };
-            let hi = if run_end < k {
-                matches[run_end].map_or(lo + 1.0, |j| fr[j])
-            } else {
-                fr.iter().copied().fold(lo, f64::max) + 1.0
-            };
             let len = (run_end - i) as f64;
+            // A leading run goes below every state and a trailing run above every state,
+            // which leaves later sequences the most freedom; a run between two matches goes
+            // between their ranks.
+            let lowest = fr.iter().copied().fold(f64::INFINITY, f64::min);
+            let highest = fr.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            let (lo, hi) = match (i, run_end < k) {
+                (0, true) => (lowest - len - 1.0, lowest),
+                (0, false) if fr.is_empty() => (-1.0, len),
+                (0, false) => (highest, highest + len + 1.0),
+                (_, true) => (
+                    fr[ids[i - 1]],
+                    matches[run_end].map_or(highest + 1.0, |j| fr[j]),
+                ),
+                (_, false) => (highest, highest + len + 1.0),
+            };
             for (step, x) in (i..run_end).enumerate() {
                 let id = self.push_state(State::new(chain.states[x].clone(), self.n_types));
                 fr.push(lo + (hi - lo) * (step as f64 + 1.0) / (len + 1.0));
@@ -262,7 +282,10 @@ mod tests {
         let o2 = m.merge_chain(&b, theta).unwrap();
         assert!(o2.new_type);
         assert_eq!(&o2.ids[..4], &o1.ids[..4], "head merges");
-        assert!(o2.ids[4..].iter().all(|id| !o1.ids.contains(id)), "tail is new");
+        assert!(
+            o2.ids[4..].iter().all(|id| !o1.ids.contains(id)),
+            "tail is new"
+        );
         assert_eq!(m.states[o1.ids[0]].labels, BTreeSet::from([0, 1]));
         assert_eq!(m.states[o1.ids[7]].labels, BTreeSet::from([0]));
         // a repetition of `a` is of type 0 and adds nothing
@@ -288,7 +311,11 @@ mod tests {
         let al = align(&m, &b, 2.0);
         let matched: Vec<usize> = al.iter().flatten().copied().collect();
         let set: BTreeSet<usize> = matched.iter().copied().collect();
-        assert_eq!(set.len(), matched.len(), "at most one chain state per model state");
+        assert_eq!(
+            set.len(),
+            matched.len(),
+            "at most one chain state per model state"
+        );
         assert!(matched.windows(2).all(|w| m.rank[w[0]] < m.rank[w[1]]));
     }
 

@@ -50,7 +50,9 @@ pub fn extract(paths: &[Vec<usize>]) -> Extraction {
     let mut pred: BTreeMap<usize, BTreeSet<usize>> = BTreeMap::new();
     for p in &distinct {
         for (i, &s) in p.iter().enumerate() {
-            succ.entry(s).or_default().insert(p.get(i + 1).copied().unwrap_or(END));
+            succ.entry(s)
+                .or_default()
+                .insert(p.get(i + 1).copied().unwrap_or(END));
             pred.entry(s)
                 .or_default()
                 .insert(if i == 0 { START } else { p[i - 1] });
@@ -94,20 +96,21 @@ pub fn extract(paths: &[Vec<usize>]) -> Extraction {
     // Canonical numbering by first appearance over the sorted distinct paths.
     let mut index: BTreeMap<Vec<usize>, usize> = BTreeMap::new();
     let mut primitives: Vec<Vec<usize>> = Vec::new();
-    let split = |p: &[usize], index: &mut BTreeMap<Vec<usize>, usize>, prims: &mut Vec<Vec<usize>>| {
-        let mut out = Vec::new();
-        let mut i = 0;
-        while i < p.len() {
-            let block = block_of.get(&p[i]).cloned().unwrap_or_else(|| vec![p[i]]);
-            let id = *index.entry(block.clone()).or_insert_with(|| {
-                prims.push(block.clone());
-                prims.len() - 1
-            });
-            out.push(id);
-            i += block.len().max(1);
-        }
-        out
-    };
+    let split =
+        |p: &[usize], index: &mut BTreeMap<Vec<usize>, usize>, prims: &mut Vec<Vec<usize>>| {
+            let mut out = Vec::new();
+            let mut i = 0;
+            while i < p.len() {
+                let block = block_of.get(&p[i]).cloned().unwrap_or_else(|| vec![p[i]]);
+                let id = *index.entry(block.clone()).or_insert_with(|| {
+                    prims.push(block.clone());
+                    prims.len() - 1
+                });
+                out.push(id);
+                i += block.len().max(1);
+            }
+            out
+        };
     let distinct_split: Vec<Vec<usize>> = distinct
         .iter()
         .map(|p| split(p, &mut index, &mut primitives))
@@ -118,7 +121,8 @@ pub fn extract(paths: &[Vec<usize>]) -> Extraction {
             n_paths[id] += 1;
         }
     }
-    let lookup: BTreeMap<&Vec<usize>, &Vec<usize>> = distinct.iter().zip(distinct_split.iter()).collect();
+    let lookup: BTreeMap<&Vec<usize>, &Vec<usize>> =
+        distinct.iter().zip(distinct_split.iter()).collect();
     let out_paths = paths
         .iter()
         .map(|p| lookup.get(p).map(|v| (*v).clone()).unwrap_or_default())
@@ -173,7 +177,10 @@ mod tests {
     use proptest::prelude::*;
 
     fn names(e: &Extraction, i: usize) -> Vec<Vec<usize>> {
-        e.paths[i].iter().map(|&p| e.primitives[p].clone()).collect()
+        e.paths[i]
+            .iter()
+            .map(|&p| e.primitives[p].clone())
+            .collect()
     }
 
     #[test]
@@ -194,13 +201,20 @@ mod tests {
         assert_eq!(e.paths[1], vec![0]);
         assert_eq!(e.paths[2], vec![0, 1]);
         assert_eq!(e.paths[0], vec![0, 1, 2]);
-        assert_eq!(e.primitives, vec![vec![0, 1, 2], vec![3, 4, 5], vec![6, 7, 8]]);
+        assert_eq!(
+            e.primitives,
+            vec![vec![0, 1, 2], vec![3, 4, 5], vec![6, 7, 8]]
+        );
     }
 
     #[test]
     fn worked_example_of_the_design() {
         // class 1 = P1 P2 P5, class 2 = P1 P2 P3, class 3 = P1 P4 P5 P6 (states 10x)
-        let p = |v: &[usize]| v.iter().flat_map(|&k| [10 * k, 10 * k + 1]).collect::<Vec<_>>();
+        let p = |v: &[usize]| {
+            v.iter()
+                .flat_map(|&k| [10 * k, 10 * k + 1])
+                .collect::<Vec<_>>()
+        };
         let e = extract(&[p(&[1, 2, 5]), p(&[1, 2, 3]), p(&[1, 4, 5, 6])]);
         assert_eq!(e.primitives.len(), 6);
     }

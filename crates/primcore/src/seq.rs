@@ -39,9 +39,9 @@ impl<'a> Seq<'a> {
 /// Checks a batch of sequences before any work: each non-empty with at least `min_frames`
 /// frames, one shared dimension `d`, all values finite. Errors name the sequence index.
 pub fn validate(seqs: &[Seq<'_>], min_frames: usize) -> Result<usize> {
-    let first = seqs
-        .first()
-        .ok_or_else(|| PrimError::InvalidInput("no sequences given: pass at least one (T, d) array".into()))?;
+    let first = seqs.first().ok_or_else(|| {
+        PrimError::InvalidInput("no sequences given: pass at least one (T, d) array".into())
+    })?;
     let d = first.d;
     for (i, s) in seqs.iter().enumerate() {
         if s.d != d {

@@ -48,7 +48,11 @@ impl Model {
             min_covar: self.min_covar,
             n_types: self.n_types,
             state_n: self.states.iter().map(|s| s.n).collect(),
-            state_labels: self.states.iter().map(|s| s.labels.iter().copied().collect()).collect(),
+            state_labels: self
+                .states
+                .iter()
+                .map(|s| s.labels.iter().copied().collect())
+                .collect(),
             rank: self.rank.clone(),
             comp_state: Vec::new(),
             comp_weight: Vec::new(),
@@ -84,7 +88,10 @@ impl Model {
         if d == 0 || d > 4096 {
             return Err(bad(format!("dimension {d} is out of range")));
         }
-        let rule: MergeRule = p.rule.parse().map_err(|_| bad(format!("unknown merge rule {:?}", p.rule)))?;
+        let rule: MergeRule = p
+            .rule
+            .parse()
+            .map_err(|_| bad(format!("unknown merge rule {:?}", p.rule)))?;
         if !(p.min_covar.is_finite() && p.min_covar >= 0.0) {
             return Err(bad("min_covar must be finite and >= 0"));
         }
@@ -92,7 +99,10 @@ impl Model {
             return Err(bad("state arrays have inconsistent lengths"));
         }
         let nc = p.comp_state.len();
-        if p.comp_weight.len() != nc || p.comp_mean.len() != nc * d || p.comp_cov.len() != nc * d * d {
+        if p.comp_weight.len() != nc
+            || p.comp_mean.len() != nc * d
+            || p.comp_cov.len() != nc * d * d
+        {
             return Err(bad("component arrays have inconsistent lengths"));
         }
         let mut rank_seen = vec![false; n];
@@ -114,11 +124,13 @@ impl Model {
             }
             let cov = DMatrix::from_row_slice(d, d, &p.comp_cov[k * d * d..(k + 1) * d * d]);
             let asym = (&cov - cov.transpose()).abs().max();
-            if !(asym <= 1e-9 * (1.0 + cov.abs().max())) {
+            if asym.is_nan() || asym > 1e-9 * (1.0 + cov.abs().max()) {
                 return Err(bad(format!("covariance of component {k} is not symmetric")));
             }
             if cov.clone().cholesky().is_none() {
-                return Err(bad(format!("covariance of component {k} is not positive definite")));
+                return Err(bad(format!(
+                    "covariance of component {k} is not positive definite"
+                )));
             }
             let g = Gaussian::new(p.comp_mean[k * d..(k + 1) * d].to_vec(), cov, 0.0)
                 .map_err(|e| bad(format!("component {k}: {e}")))?;
@@ -130,7 +142,9 @@ impl Model {
                 return Err(bad(format!("transition ({i}, {j}, {c}) is invalid")));
             }
             if i != j && p.rank[i] >= p.rank[j] {
-                return Err(bad(format!("transition {i} -> {j} goes against the rank order")));
+                return Err(bad(format!(
+                    "transition {i} -> {j} goes against the rank order"
+                )));
             }
             trans[i].insert(j, c);
         }
@@ -153,7 +167,11 @@ impl Model {
                 return Err(bad(format!("state {i} has no transitions")));
             }
             if rule != MergeRule::Mixture && cs.len() != 1 {
-                return Err(bad(format!("state {i} has {} components under merge rule {}", cs.len(), p.rule)));
+                return Err(bad(format!(
+                    "state {i} has {} components under merge rule {}",
+                    cs.len(),
+                    p.rule
+                )));
             }
             states.push(State {
                 components: cs,
@@ -182,7 +200,9 @@ mod tests {
 
     #[test]
     fn round_trip_and_damage() {
-        let x: Vec<f64> = (0..50).flat_map(|i| [i as f64 * 0.1, (i as f64 * 0.1).sin()]).collect();
+        let x: Vec<f64> = (0..50)
+            .flat_map(|i| [i as f64 * 0.1, (i as f64 * 0.1).sin()])
+            .collect();
         let cfg = CoverConfig {
             covering: Covering::ArcLength { alpha: 0.5 },
             noise: vec![0.1, 0.1],
@@ -199,7 +219,10 @@ mod tests {
         assert_eq!(back.to_parts(), parts);
         let mut broken = parts.clone();
         broken.comp_cov[0] = -1.0;
-        assert!(matches!(Model::from_parts(&broken), Err(PrimError::ModelFormat(_))));
+        assert!(matches!(
+            Model::from_parts(&broken),
+            Err(PrimError::ModelFormat(_))
+        ));
         let mut broken = parts.clone();
         broken.trans.push((5, 0, 1.0));
         assert!(Model::from_parts(&broken).is_err());

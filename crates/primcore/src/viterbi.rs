@@ -37,7 +37,9 @@ pub fn viterbi(lat: &Lattice<'_>, t: usize) -> Option<Decoded> {
         return None;
     }
     let col = |e: usize| lat.map.map_or(e, |m| m[e]);
-    let mut delta: Vec<f64> = (0..n).map(|e| lat.log_start[e] + lat.log_b[col(e)]).collect();
+    let mut delta: Vec<f64> = (0..n)
+        .map(|e| lat.log_start[e] + lat.log_b[col(e)])
+        .collect();
     let mut next = vec![f64::NEG_INFINITY; n];
     let mut back = vec![u32::MAX; t * n];
     for f in 1..t {
@@ -83,7 +85,10 @@ pub fn viterbi(lat: &Lattice<'_>, t: usize) -> Option<Decoded> {
         s = p as usize;
         path[f - 1] = s;
     }
-    Some(Decoded { logprob: best, path })
+    Some(Decoded {
+        logprob: best,
+        path,
+    })
 }
 
 /// Collapses immediate repeats: s1 s1 s2 s2 s2 s3 -> s1 s2 s3.

@@ -1,0 +1,33 @@
+"""primitives: learn action primitives from observed motion, without labels.
+
+Cover trajectories with Gaussians, merge them into one HMM, find the primitives shared by
+several actions and those unique to one, derive a stochastic grammar over them, and
+recognise actions in new recordings. The numeric engine is written in Rust (primcore).
+"""
+
+from __future__ import annotations
+
+from . import datasets, evaluate
+from ._types import Demonstration, Event, Segment
+from .errors import InvalidInputError, ModelFormatError, NotFittedError, PrimitivesError
+from .grammar import Grammar, Parse
+from .graph import PrimitiveGraph
+from .learner import PrimitiveLearner
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "PrimitiveLearner",
+    "Grammar",
+    "Parse",
+    "PrimitiveGraph",
+    "Segment",
+    "Event",
+    "Demonstration",
+    "PrimitivesError",
+    "InvalidInputError",
+    "NotFittedError",
+    "ModelFormatError",
+    "datasets",
+    "evaluate",
+]

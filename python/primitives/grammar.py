@@ -1,0 +1,452 @@
+"""Stochastic context-free grammars over primitives (thesis Sec. 4.2.5, Eq. 4.3–4.7).
+
+:func:`action_grammar` builds the grammar of the learned action classes. Its nonterminals
+carry the primitive they emit and the set of classes still consistent with the prefix
+(DESIGN.md §2.7), so a path that is valid in the HMM but was never observed (Fig. 4.5's
+P1 P2 P5 P6) has no parse. The grammar is right-linear (``A -> 'p' B | 'p'``).
+
+:class:`Grammar` reads and writes NLTK's PCFG text (fixed-point probabilities, normalised
+per left-hand side), converts to and from ``nltk.PCFG``, and parses. Right-linear grammars
+are parsed here as weighted automata in O(n x rules); other grammars go to NLTK's
+``ViterbiParser``. All log-probabilities are natural logarithms.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any, Optional, Union
+
+from .errors import InvalidInputError
+
+Symbol = tuple[str, bool]  # (name, is_terminal)
+Tree = tuple[str, tuple[Union["Tree", str], ...]]
+
+END = "</s>"
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*$")
+
+
+@dataclass(frozen=True)
+class Rule:
+    """``lhs -> rhs [prob]``; ``rhs`` is a tuple of (symbol, is_terminal)."""
+
+    lhs: str
+    rhs: tuple[Symbol, ...]
+    prob: float
+
+    def rhs_text(self) -> str:
+        return " ".join(_quote(s) if term else s for s, term in self.rhs)
+
+
+def _quote(s: str) -> str:
+    if "'" not in s:
+        return f"'{s}'"
+    return '"' + s.replace('"', '\\"') + '"'
+
+
+def format_prob(p: float) -> str:
+    """Fixed-point text (NLTK rejects exponents such as 1e-05)."""
+    text = f"{p:.10f}".rstrip("0")
+    return text + "0" if text.endswith(".") else text
+
+
+@dataclass(frozen=True)
+class Parse:
+    """A best parse: its natural-log probability and its tree ``(label, children)``."""
+
+    logprob: float
+    tree: Tree
+
+    def to_nltk(self) -> Any:
+        """The tree as ``nltk.Tree`` (the shape ``nltk.ViterbiParser`` returns)."""
+        import nltk
+
+        def build(node: Union[Tree, str]) -> Any:
+            if isinstance(node, str):
+                return node
+            label, kids = node
+            return nltk.Tree(label, [build(k) for k in kids])
+
+        return build(self.tree)
+
+    def leaves(self) -> list[str]:
+        out: list[str] = []
+
+        def walk(node: Union[Tree, str]) -> None:
+            if isinstance(node, str):
+                out.append(node)
+            else:
+                for k in node[1]:
+                    walk(k)
+
+        walk(self.tree)
+        return out
+
+
+class Grammar:
+    """A probabilistic context-free grammar (see the module documentation)."""
+
+    def __init__(self, rules: Iterable[Rule], start: str = "S"):
+        self.rules: list[Rule] = list(rules)
+        self.start = start
+        if not self.rules:
+            raise InvalidInputError("a grammar needs at least one rule")
+        self._by_lhs: dict[str, list[Rule]] = defaultdict(list)
+        for r in self.rules:
+            self._by_lhs[r.lhs].append(r)
+        if start not in self._by_lhs:
+            raise InvalidInputError(f"the start symbol {start!r} has no rule")
+        for lhs, rs in self._by_lhs.items():
+            total = sum(r.prob for r in rs)
+            if abs(total - 1.0) > 0.01:
+                raise InvalidInputError(
+                    f"the probabilities of the rules of {lhs} sum to {total:.6f}, not 1"
+                )
+        self._right_linear = all(
+            (len(r.rhs) == 1 and r.rhs[0][1])
+            or (len(r.rhs) == 2 and r.rhs[0][1] and not r.rhs[1][1])
+            for r in self.rules
+        )
+
+    # ------------------------------------------------------------------ text and NLTK
+    @property
+    def nonterminals(self) -> list[str]:
+        return list(self._by_lhs)
+
+    @property
+    def terminals(self) -> list[str]:
+        seen: dict[str, None] = {}
+        for r in self.rules:
+            for s, term in r.rhs:
+                if term:
+                    seen.setdefault(s)
+        return list(seen)
+
+    @property
+    def is_right_linear(self) -> bool:
+        return self._right_linear
+
+    def to_string(self) -> str:
+        """NLTK PCFG text: one line per left-hand side, the start symbol first."""
+        order = [self.start] + [n for n in self._by_lhs if n != self.start]
+        lines = []
+        for lhs in order:
+            alts = " | ".join(f"{r.rhs_text()} [{format_prob(r.prob)}]" for r in self._by_lhs[lhs])
+            lines.append(f"{lhs} -> {alts}")
+        return "\n".join(lines) + "\n"
+
+    def __str__(self) -> str:
+        return self.to_string()
+
+    def __repr__(self) -> str:
+        return f"Grammar({len(self._by_lhs)} nonterminals, {len(self.rules)} rules)"
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Grammar) and self.to_string() == other.to_string()
+
+    def __hash__(self) -> int:
+        return hash(self.to_string())
+
+    def to_nltk(self) -> Any:
+        """``nltk.PCFG`` of the same rules (requires the ``grammar`` extra: nltk)."""
+        import nltk
+
+        return nltk.PCFG.fromstring(self.to_string())
+
+    @classmethod
+    def from_nltk(cls, pcfg: Any) -> Grammar:
+        rules = []
+        for prod in pcfg.productions():
+            rhs = tuple((str(s), isinstance(s, str)) for s in prod.rhs())
+            rules.append(Rule(str(prod.lhs()), rhs, float(prod.prob())))
+        return cls(rules, start=str(pcfg.start()))
+
+    @classmethod
+    def from_string(cls, text: str) -> Grammar:
+        """Reads NLTK PCFG text. Bad syntax or probabilities that do not sum to 1 per
+        left-hand side raise :class:`InvalidInputError` naming the line."""
+        if not isinstance(text, str):
+            raise InvalidInputError("grammar text must be a str")
+        rules: list[Rule] = []
+        start: Optional[str] = None
+        line_of: dict[str, int] = {}
+        for no, raw in enumerate(text.splitlines(), 1):
+            line = raw.strip()
+            if not line or line.startswith("#"):
+                continue
+            if "->" not in line:
+                raise InvalidInputError(f"grammar line {no}: expected 'LHS -> RHS [p]', got {raw!r}")
+            lhs, body = line.split("->", 1)
+            lhs = lhs.strip()
+            if not _IDENT.match(lhs):
+                raise InvalidInputError(f"grammar line {no}: {lhs!r} is not a nonterminal name")
+            start = start or lhs
+            line_of.setdefault(lhs, no)
+            for rhs, prob in _alternatives(body, no):
+                rules.append(Rule(lhs, rhs, prob))
+        if not rules:
+            raise InvalidInputError("grammar text has no rules")
+        sums: dict[str, float] = defaultdict(float)
+        for r in rules:
+            sums[r.lhs] += r.prob
+        for lhs, total in sums.items():
+            if abs(total - 1.0) > 0.01:
+                raise InvalidInputError(
+                    f"grammar line {line_of[lhs]}: the probabilities of {lhs} sum to {total:.6f}, not 1"
+                )
+        assert start is not None
+        return cls(rules, start=start)
+
+    # ------------------------------------------------------------------ parsing
+    def parse(self, tokens: Sequence[str]) -> Optional[Parse]:
+        """The most probable parse of ``tokens`` or None when they are not in the language
+        (unknown symbols included)."""
+        tokens = _tokens(tokens)
+        if not tokens:
+            return None
+        if self._right_linear:
+            return self._parse_right_linear(tokens)
+        return self._parse_nltk(tokens)
+
+    def logprob(self, tokens: Sequence[str]) -> float:
+        """Natural log-probability of the best parse; ``-inf`` when there is none."""
+        p = self.parse(tokens)
+        return -math.inf if p is None else p.logprob
+
+    def accepts(self, tokens: Sequence[str]) -> bool:
+        return self.parse(tokens) is not None
+
+    def next_symbols(self, prefix: Sequence[str]) -> dict[str, float]:
+        """Distribution of the next primitive after ``prefix`` (``"</s>"``: the sequence
+        ends), from the prefix probabilities of a right-linear grammar. Empty when the
+        prefix cannot be continued."""
+        if not self._right_linear:
+            raise InvalidInputError(
+                "next_symbols needs a right-linear grammar (rules A -> 'a' B or A -> 'a')"
+            )
+        prefix = _tokens(prefix)
+        alive = {self.start: 1.0}
+        ended = 0.0
+        for i, tok in enumerate(prefix):
+            nxt: dict[str, float] = defaultdict(float)
+            ended = 0.0
+            for a, w in alive.items():
+                for r in self._by_lhs.get(a, ()):
+                    if r.rhs[0][0] != tok:
+                        continue
+                    if len(r.rhs) == 2:
+                        nxt[r.rhs[1][0]] += w * r.prob
+                    else:
+                        ended += w * r.prob
+            alive = dict(nxt)
+            if not alive and (ended == 0.0 or i < len(prefix) - 1):
+                return {}
+        out: dict[str, float] = defaultdict(float)
+        if prefix and ended > 0:
+            out[END] += ended
+        for a, w in alive.items():
+            for r in self._by_lhs.get(a, ()):
+                out[r.rhs[0][0]] += w * r.prob
+        total = sum(out.values())
+        return {k: v / total for k, v in sorted(out.items())} if total > 0 else {}
+
+    def _parse_right_linear(self, tokens: list[str]) -> Optional[Parse]:
+        # best[A] = (logprob, backpointer) of having consumed tokens[:i] and expecting A
+        best: dict[str, tuple[float, Any]] = {self.start: (0.0, None)}
+        n = len(tokens)
+        final: Optional[tuple[float, Any]] = None
+        for i, tok in enumerate(tokens):
+            nxt: dict[str, tuple[float, Any]] = {}
+            for a, (v, bp) in best.items():
+                for r in self._by_lhs.get(a, ()):
+                    if r.rhs[0][0] != tok or r.prob <= 0:
+                        continue
+                    lp = v + math.log(r.prob)
+                    if len(r.rhs) == 2:
+                        b = r.rhs[1][0]
+                        if b not in nxt or lp > nxt[b][0]:
+                            nxt[b] = (lp, (a, bp))
+                    elif i == n - 1 and (final is None or lp > final[0]):
+                        final = (lp, (a, bp))
+            best = nxt
+            if not best and i < n - 1:
+                return None
+        if final is None:
+            return None
+        lhs_chain: list[str] = []
+        node: Any = final[1]
+        while node is not None:
+            lhs_chain.append(node[0])
+            node = node[1]
+        lhs_chain.reverse()
+        tree: Union[Tree, str] = (lhs_chain[-1], (tokens[-1],))
+        for k in range(n - 2, -1, -1):
+            tree = (lhs_chain[k], (tokens[k], tree))
+        return Parse(final[0], tree)  # type: ignore[arg-type]
+
+    def _parse_nltk(self, tokens: list[str]) -> Optional[Parse]:
+        import nltk
+
+        known = set(self.terminals)
+        if any(t not in known for t in tokens):
+            return None
+        parser = nltk.ViterbiParser(self.to_nltk())
+        tree = next(iter(parser.parse(tokens)), None)
+        if tree is None:
+            return None
+
+        def conv(t: Any) -> Union[Tree, str]:
+            if isinstance(t, str):
+                return t
+            return (str(t.label()), tuple(conv(k) for k in t))
+
+        return Parse(math.log(tree.prob()), conv(tree))  # type: ignore[arg-type]
+
+
+def _tokens(tokens: Any) -> list[str]:
+    if isinstance(tokens, str):
+        return tokens.split()
+    return [str(t) for t in tokens]
+
+
+_TOKEN = re.compile(r"\s*(?:'((?:[^'\\]|\\.)*)'|\"((?:[^\"\\]|\\.)*)\"|([A-Za-z_][A-Za-z0-9_\-]*)|\[([^\]]*)\]|(\|))")
+
+
+def _alternatives(body: str, no: int) -> list[tuple[tuple[Symbol, ...], float]]:
+    out = []
+    rhs: list[Symbol] = []
+    prob: Optional[float] = None
+    pos = 0
+    body = body.rstrip()
+    while pos < len(body):
+        m = _TOKEN.match(body, pos)
+        if not m or m.end() == pos:
+            raise InvalidInputError(f"grammar line {no}: cannot read {body[pos:].strip()!r}")
+        pos = m.end()
+        sq, dq, ident, pr, bar = m.groups()
+        if bar:
+            if prob is None:
+                raise InvalidInputError(f"grammar line {no}: an alternative has no [probability]")
+            out.append((tuple(rhs), prob))
+            rhs, prob = [], None
+        elif pr is not None:
+            try:
+                prob = float(pr)
+            except ValueError:
+                raise InvalidInputError(f"grammar line {no}: [{pr}] is not a probability") from None
+            if not (0.0 <= prob <= 1.0):
+                raise InvalidInputError(f"grammar line {no}: probability {prob} is outside [0, 1]")
+        elif prob is not None:
+            raise InvalidInputError(f"grammar line {no}: symbols after the [probability] of an alternative")
+        elif sq is not None or dq is not None:
+            rhs.append(((sq if sq is not None else dq), True))
+        else:
+            rhs.append((ident, False))
+    if prob is None:
+        raise InvalidInputError(f"grammar line {no}: the last alternative has no [probability]")
+    out.append((tuple(rhs), prob))
+    return out
+
+
+def _normalise(weights: list[float]) -> list[float]:
+    """Per-left-hand-side probabilities, rounded to 8 decimals so that the printed values sum
+    to exactly 1 (the largest absorbs the rounding)."""
+    total = sum(weights)
+    probs = [round(w / total, 8) for w in weights]
+    big = max(range(len(probs)), key=lambda i: probs[i])
+    probs[big] = round(1.0 - sum(p for i, p in enumerate(probs) if i != big), 8)
+    return probs
+
+
+def action_grammar(
+    classes: Sequence[tuple[int, Sequence[tuple[tuple[str, ...], int]]]],
+    primitive_order: Sequence[str],
+    probabilities: str = "uniform",
+) -> Grammar:
+    """The grammar of the action classes (DESIGN.md §2.7).
+
+    ``classes`` lists ``(class index, [(member path, training count), ...])``; each member
+    path is accepted. The nonterminal that emits primitive ``p`` with class set ``L`` is named
+    ``B{k}C{m}`` (Appendix A), ``k`` the position of ``p`` in ``primitive_order`` (1-based),
+    ``m`` the number of the label set. ``probabilities="uniform"`` gives each expansion of a
+    nonterminal the same probability (Eq. 4.6, 4.7); ``"counts"`` weights expansions by the
+    training sequences that take them.
+    """
+    if probabilities not in ("uniform", "counts"):
+        raise InvalidInputError(f"invalid parameter `probabilities`: {probabilities!r}; use 'uniform' or 'counts'")
+    # trie: prefix -> [class set, count through, count ending]
+    node_classes: dict[tuple[str, ...], set[int]] = defaultdict(set)
+    through: dict[tuple[str, ...], int] = defaultdict(int)
+    ending: dict[tuple[str, ...], int] = defaultdict(int)
+    for ci, members in classes:
+        for path, n in members:
+            if not path:
+                continue
+            for k in range(1, len(path) + 1):
+                node_classes[path[:k]].add(ci)
+                through[path[:k]] += max(n, 1)
+            ending[path] += max(n, 1)
+    if not node_classes:
+        raise InvalidInputError("cannot build a grammar without any non-empty primitive path")
+    children: dict[tuple[str, ...], list[tuple[str, ...]]] = defaultdict(list)
+    for v in sorted(node_classes, key=lambda p: (len(p), p)):
+        if len(v) > 1:
+            children[v[:-1]].append(v)
+    prim_no = {p: i + 1 for i, p in enumerate(primitive_order)}
+
+    def signature(v: tuple[str, ...]) -> Any:
+        return (v[-1], v in ending, tuple(signature(c) for c in children[v]))
+
+    labelsets: dict[frozenset, int] = {}
+    groups: dict[tuple[str, frozenset], set] = defaultdict(set)
+    for v in sorted(node_classes, key=lambda p: (len(p), p)):
+        key = frozenset(node_classes[v])
+        labelsets.setdefault(key, len(labelsets) + 1)
+        groups[(v[-1], key)].add(signature(v))
+
+    def name(v: tuple[str, ...]) -> str:
+        key = frozenset(node_classes[v])
+        base = f"B{prim_no.get(v[-1], 0)}C{labelsets[key]}"
+        if len(groups[(v[-1], key)]) > 1:
+            base += f"D{len(v)}"
+        return base
+
+    rules: list[Rule] = []
+    # S plays the nonterminal of the first primitive of every path
+    firsts = [v for v in sorted(node_classes, key=lambda p: (len(p), p)) if len(v) == 1]
+    s_alts: list[tuple[tuple[Symbol, ...], float]] = []
+    for v in firsts:
+        for c in children[v]:
+            s_alts.append((((v[0], True), (name(c), False)), through[c]))
+        if v in ending:
+            s_alts.append((((v[0], True),), ending[v]))
+    emitted: dict[str, list[tuple[tuple[Symbol, ...], float]]] = {}
+    order: list[str] = []
+    for v in sorted(node_classes, key=lambda p: (len(p), p)):
+        if len(v) == 1:
+            continue
+        nt = name(v)
+        alts = [(((v[-1], True), (name(c), False)), float(through[c])) for c in children[v]]
+        if v in ending:
+            alts.append((((v[-1], True),), float(ending[v])))
+        if nt not in emitted:
+            emitted[nt] = alts
+            order.append(nt)
+        else:  # same nonterminal reached by another prefix: add up the counts
+            merged = dict(emitted[nt])
+            for rhs, w in alts:
+                merged[rhs] = merged.get(rhs, 0.0) + w
+            emitted[nt] = list(merged.items())
+
+    def add(lhs: str, alts: list[tuple[tuple[Symbol, ...], float]]) -> None:
+        weights = [1.0 if probabilities == "uniform" else float(w) for _, w in alts]
+        for (rhs, _), p in zip(alts, _normalise(weights)):
+            rules.append(Rule(lhs, rhs, p))
+
+    add("S", s_alts)
+    for nt in order:
+        add(nt, emitted[nt])
+    return Grammar(rules, start="S")

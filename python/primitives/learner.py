@@ -1,0 +1,384 @@
+"""``PrimitiveLearner``: the Chapter 4 pipeline behind a scikit-learn style estimator.
+
+fit: derive unset parameters from the data (``primcore::defaults``), cover every sequence
+with Gaussians, merge the per-sequence chains into one HMM, decode every training sequence,
+extract the primitives (shared and unique), group the primitive paths into action classes
+(Alg. 5.4.1/5.4.2), and build the primitive graph and the grammar.
+
+predict (``method="exact"``): with ``strict=True`` the thesis's literal rule (Viterbi, the
+primitive path, then a known path or ``"unknown"``); by default the most probable *valid*
+path (Viterbi over the product of the HMM and the grammar's paths, DESIGN.md §2.10) with
+``"unknown"`` decided by likelihood: a sequence is unknown when its best valid path scores,
+per frame, below ``min(training scores of that class) - max(3 s, d / 2)`` nats, ``s`` the
+pooled standard deviation of the training per-frame scores and ``d`` the dimension (a
+margin of one standard deviation per dimension in Mahalanobis terms).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any, Optional
+
+import numpy as np
+import scipy.sparse
+from sklearn.base import BaseEstimator
+
+from . import _primcore
+from ._types import Segment
+from ._validation import as_labels, as_sequences, check_choice, check_positive
+from .classes import ActionClass, group_paths, match_path
+from .errors import InvalidInputError, NotFittedError
+from .grammar import Grammar, action_grammar
+from .graph import PrimitiveGraph
+
+logger = logging.getLogger("primitives")
+
+UNKNOWN = "unknown"
+_METHODS = ("exact",)
+
+
+class PrimitiveLearner(BaseEstimator):
+    """Learns action primitives from unlabelled trajectories (thesis Ch. 4).
+
+    Parameters
+    ----------
+    covering : {"arclength", "equal"}
+        Split sequences into segments of arc length ``alpha`` (Ch. 5) or of
+        ``segment_frames`` frames (Ch. 4).
+    alpha : float or None
+        Arc length per Gaussian, in data units. None: a tenth-percentile sequence arc
+        length / 8 (see ``primcore::defaults``).
+    segment_frames : int or None
+        Frames per Gaussian for ``covering="equal"``. None: frames per ``alpha`` of arc.
+    noise : float, sequence of float, or None
+        Expected per-dimension noise std sigma_l (data units) that widens every state.
+        None: ``sqrt(noise_floor^2 + (alpha / 4)^2)``.
+    n_augment : int
+        Sampled noisy copies per sequence (0: the deterministic closed form, preferred).
+    min_covar : float
+        Floor added to every covariance diagonal (data units squared).
+    theta : float or None
+        Merge threshold on the symmetric KL (nats). None: half the mean KL of adjacent
+        states (Sec. 5.6.5).
+    merge : {"fusion", "mixture", "moment"}
+        How merged states combine (Eq. 5.3/5.4, Ch. 4 mixture, moment matching).
+    grouping : {"subset", "equal"}
+        Action classes by prefix (Alg. 5.4.1) or by equality (Alg. 5.4.2) of paths.
+    probabilities : {"uniform", "counts"}
+        Grammar rule probabilities (Eq. 4.6/4.7, or training counts).
+    random_state : int or None
+        Seed of the sampled augmentation; results are deterministic for a given value.
+    verbose : bool
+        Progress bars (tqdm) on prediction over many sequences.
+    """
+
+    def __init__(
+        self,
+        *,
+        covering: str = "arclength",
+        alpha: Optional[float] = None,
+        segment_frames: Optional[int] = None,
+        noise: Any = None,
+        n_augment: int = 0,
+        min_covar: float = 1e-6,
+        theta: Optional[float] = None,
+        merge: str = "fusion",
+        grouping: str = "subset",
+        probabilities: str = "uniform",
+        random_state: Optional[int] = None,
+        verbose: bool = False,
+    ):
+        self.covering = covering
+        self.alpha = alpha
+        self.segment_frames = segment_frames
+        self.noise = noise
+        self.n_augment = n_augment
+        self.min_covar = min_covar
+        self.theta = theta
+        self.merge = merge
+        self.grouping = grouping
+        self.probabilities = probabilities
+        self.random_state = random_state
+        self.verbose = verbose
+
+    # ------------------------------------------------------------------ fitting
+    def _check_params(self, d: int) -> Optional[list[float]]:
+        check_choice("covering", self.covering, ("arclength", "equal"))
+        check_choice("merge", self.merge, ("fusion", "mixture", "moment"))
+        check_choice("grouping", self.grouping, ("subset", "equal"))
+        check_choice("probabilities", self.probabilities, ("uniform", "counts"))
+        check_positive("alpha", self.alpha)
+        check_positive("theta", self.theta)
+        check_positive("segment_frames", self.segment_frames, integer=True)
+        if not (isinstance(self.n_augment, (int, np.integer)) and not isinstance(self.n_augment, bool)
+                and self.n_augment >= 0):
+            raise InvalidInputError(f"invalid parameter `n_augment`: must be an integer >= 0, got {self.n_augment!r}")
+        if not (isinstance(self.min_covar, (int, float, np.floating)) and np.isfinite(self.min_covar)
+                and self.min_covar >= 0):
+            raise InvalidInputError(f"invalid parameter `min_covar`: must be finite and >= 0, got {self.min_covar!r}")
+        if self.random_state is not None and not isinstance(self.random_state, (int, np.integer)):
+            raise InvalidInputError("invalid parameter `random_state`: must be an int or None")
+        if self.noise is None:
+            return None
+        arr = np.atleast_1d(np.asarray(self.noise, dtype=float))
+        if arr.ndim != 1 or arr.size not in (1, d) or not np.isfinite(arr).all() or (arr < 0).any():
+            raise InvalidInputError(
+                f"invalid parameter `noise`: a non-negative number or {d} of them (one per dimension), got {self.noise!r}"
+            )
+        return [float(v) for v in np.broadcast_to(arr, (d,))]
+
+    def fit(self, X: Any, y: Any = None, lengths: Any = None) -> PrimitiveLearner:
+        """Learns the model, the primitives, the classes and the grammar.
+
+        X : list of ``(T_i, d)`` arrays, or one ``(sum T_i, d)`` array with ``lengths``.
+        y : optional labels, one per sequence; each class then predicts its majority label.
+        """
+        seqs = as_sequences(X, lengths)
+        labels = as_labels(y, len(seqs))
+        d = seqs[0].shape[1]
+        noise = self._check_params(d)
+        dfl = _primcore.derive_defaults(seqs, alpha=self.alpha, noise=noise)
+        seg_frames = int(self.segment_frames or dfl["segment_frames"])
+        res = _primcore.fit_model(
+            seqs,
+            covering=self.covering,
+            alpha=float(dfl["alpha"]),
+            segment_frames=seg_frames,
+            noise=list(dfl["noise"]),
+            min_covar=float(self.min_covar),
+            n_augment=int(self.n_augment),
+            seed=int(self.random_state or 0),
+            smooth_window=int(dfl["smooth_window"]),
+            arc_step=float(dfl["arc_step"]),
+            theta=None if self.theta is None else float(self.theta),
+            merge=self.merge,
+        )
+        state = {
+            "n_features": d,
+            "alpha": float(dfl["alpha"]),
+            "noise": [float(v) for v in dfl["noise"]],
+            "noise_floor": [float(v) for v in dfl["noise_floor"]],
+            "segment_frames": seg_frames,
+            "smooth_window": int(dfl["smooth_window"]),
+            "arc_step": float(dfl["arc_step"]),
+            "theta": float(res.theta),
+            "train_state_paths": [list(p) for p in res.paths],
+            "train_labels": None if labels is None else [str(v) for v in labels],
+            "new_type": list(res.new_type),
+        }
+        self._restore(state, res.model)
+        # likelihood thresholds of the "unknown" decision, from the training sequences
+        scores = self._decode_valid(seqs)
+        per_frame = np.array([lp / len(s) for (_, lp, _), s in zip(scores, seqs)])
+        cls = [self._path_class.get(self._valid_prims[w], -1) if w >= 0 else -1 for w, _, _ in scores]
+        self.fit_state_["train_scores"] = per_frame.tolist()
+        self.fit_state_["train_score_class"] = cls
+        self._set_thresholds()
+        logger.info(
+            "fitted %d sequences: %d states, %d primitives (%d shared), %d classes, theta=%.4g, alpha=%.4g",
+            len(seqs), self.n_states_, len(self.primitives_), len(self.shared_primitives_),
+            len(self.action_classes_), self.theta_, self.alpha_,
+        )
+        return self
+
+    def _set_thresholds(self) -> None:
+        st = self.fit_state_
+        per_frame = np.asarray(st["train_scores"], dtype=float)
+        cls = np.asarray(st["train_score_class"], dtype=int)
+        ok = np.isfinite(per_frame) & (cls >= 0)
+        resid = []
+        for c in set(cls[ok].tolist()):
+            v = per_frame[ok & (cls == c)]
+            resid.extend((v - v.mean()).tolist())
+        spread = float(np.std(resid)) if resid else 0.0
+        margin = max(3.0 * spread, 0.5 * st["n_features"])
+        thr = {}
+        for c in range(len(self.action_classes_)):
+            v = per_frame[ok & (cls == c)]
+            thr[c] = float(v.min() - margin) if v.size else -math.inf
+        self.score_threshold_ = thr
+
+    def _restore(self, state: dict, model: Any) -> None:
+        """Sets every fitted attribute from the plain fit state and the Rust model."""
+        self.fit_state_ = state
+        self.model_ = model
+        self.n_features_in_ = state["n_features"]
+        self.alpha_ = state["alpha"]
+        self.noise_ = np.asarray(state["noise"])
+        self.theta_ = state["theta"]
+        self.n_states_ = model.n_states
+        self.means_ = model.means()
+        self.covars_ = model.covars()
+        rows, cols, probs = model.transitions()
+        self.transmat_ = scipy.sparse.csr_matrix(
+            (probs, (rows, cols)), shape=(self.n_states_, self.n_states_)
+        )
+        self.startprob_ = model.startprob()
+        self.state_labels_ = [tuple(v) for v in model.labels()]
+        train = [tuple(p) for p in state["train_state_paths"]]
+        prims, shared, ppaths = _primcore.extract_primitives([list(p) for p in train])
+        names = [f"p{i + 1}" for i in range(len(prims))]
+        self.primitives_ = {n: tuple(p) for n, p in zip(names, prims)}
+        self.shared_primitives_ = {n for n, s in zip(names, shared) if s}
+        self._state_prim: dict[int, tuple[int, int]] = {}
+        for k, p in enumerate(prims):
+            for off, s in enumerate(p):
+                self._state_prim[s] = (k, off)
+        self._names = names
+        self.paths_ = [tuple(names[k] for k in pp) for pp in ppaths]
+        labels = state["train_labels"]
+        self.action_classes_, self._path_class = group_paths(self.paths_, self.grouping, labels)
+        # the valid state paths of the constrained decoder, one per distinct primitive path
+        valid: dict[tuple[str, ...], tuple[int, ...]] = {}
+        for sp, pp in zip(train, self.paths_):
+            valid.setdefault(pp, sp)
+        self._valid_prims = sorted(valid)
+        self._valid_states = [list(valid[p]) for p in self._valid_prims]
+        self.classes_ = np.asarray(sorted({c.label for c in self.action_classes_}), dtype=object)
+        self.graph_ = PrimitiveGraph(
+            ((c.label, p) for c in self.action_classes_ for p in c.paths), self.shared_primitives_
+        )
+        counts: dict[tuple[str, ...], int] = {}
+        for p in self.paths_:
+            counts[p] = counts.get(p, 0) + 1
+        self.grammar_: Grammar = action_grammar(
+            [(c.index, [(p, counts.get(p, 0)) for p in c.paths]) for c in self.action_classes_],
+            names,
+            self.probabilities,
+        )
+        if "train_scores" in state:
+            self._set_thresholds()
+
+    # ------------------------------------------------------------------ helpers
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "model_"):
+            raise NotFittedError(
+                f"this {type(self).__name__} is not fitted yet; call fit(X) first"
+            )
+
+    def _inputs(self, X: Any, lengths: Any = None) -> list[np.ndarray]:
+        self._check_fitted()
+        seqs = as_sequences(X, lengths, min_frames=1)
+        for i, s in enumerate(seqs):
+            if s.shape[1] != self.n_features_in_:
+                raise InvalidInputError(
+                    f"sequence {i}: has dimension {s.shape[1]} but the model was fitted on {self.n_features_in_}"
+                )
+        return seqs
+
+    def _batches(self, seqs: list[np.ndarray], size: int = 256) -> Any:
+        chunks = [seqs[i : i + size] for i in range(0, len(seqs), size)]
+        if self.verbose and len(chunks) > 1:
+            from tqdm.auto import tqdm
+
+            return tqdm(chunks, desc="decoding", unit="batch")
+        return chunks
+
+    def _decode_valid(self, seqs: list[np.ndarray]) -> list[tuple[int, float, np.ndarray]]:
+        out: list[tuple[int, float, np.ndarray]] = []
+        for chunk in self._batches(seqs):
+            out.extend(self.model_.decode_paths(chunk, self._valid_states))
+        return out
+
+    def _decode_free(self, seqs: list[np.ndarray]) -> list[tuple[float, np.ndarray]]:
+        out: list[tuple[float, np.ndarray]] = []
+        for chunk in self._batches(seqs):
+            out.extend(self.model_.decode(chunk))
+        return out
+
+    def _tokens(self, states: np.ndarray) -> list[tuple[str, int, int]]:
+        """Primitive tokens with frame ranges of a per-frame state path. A new token starts
+        when the primitive changes or the path re-enters a primitive other than at its next
+        state."""
+        toks: list[tuple[str, int, int]] = []
+        prev: Optional[tuple[int, int]] = None
+        for f, s in enumerate(states.tolist()):
+            k, off = self._state_prim.get(int(s), (-1, 0))
+            if prev is not None and toks and k == prev[0] and off in (prev[1], prev[1] + 1):
+                name, a, _ = toks[-1]
+                toks[-1] = (name, a, f + 1)
+            else:
+                toks.append((self._names[k] if k >= 0 else f"s{s}", f, f + 1))
+            prev = (k, off)
+        return toks
+
+    def _check_method(self, method: str) -> None:
+        check_choice("method", method, _METHODS)
+
+    def _class_label(self, c: Optional[int]) -> str:
+        return UNKNOWN if c is None else self.action_classes_[c].label
+
+    # ------------------------------------------------------------------ public API
+    def decode(self, x: Any) -> tuple[float, np.ndarray]:
+        """Unconstrained Viterbi on the merged HMM: ``(ln P(x, path), state id per frame)``."""
+        seqs = self._inputs([x] if not isinstance(x, list) else x)
+        if len(seqs) != 1:
+            raise InvalidInputError("decode takes one (T, d) sequence")
+        lp, states = self.model_.decode(seqs)[0]
+        return float(lp), states
+
+    def transform(self, X: Any, lengths: Any = None, *, strict: bool = False) -> list[tuple[str, ...]]:
+        """The primitive path of every sequence: the most probable valid path (default) or,
+        with ``strict=True``, the primitives of the unconstrained Viterbi path."""
+        seqs = self._inputs(X, lengths)
+        if strict:
+            return [tuple(t[0] for t in self._tokens(st)) for _, st in self._decode_free(seqs)]
+        return [self._valid_prims[w] if w >= 0 else () for w, _, _ in self._decode_valid(seqs)]
+
+    def predict(self, X: Any, lengths: Any = None, *, method: str = "exact", strict: bool = False) -> np.ndarray:
+        """Action label of every sequence (majority training label, or ``c1, c2, ...``
+        without labels), ``"unknown"`` when it matches no class (see the module doc)."""
+        self._check_method(method)
+        seqs = self._inputs(X, lengths)
+        out = []
+        if strict:
+            for path in self.transform(seqs, strict=True):
+                out.append(self._class_label(match_path(path, self.action_classes_, self._path_class, self.grouping)))
+            return np.asarray(out, dtype=object)
+        for (w, lp, _), s in zip(self._decode_valid(seqs), seqs):
+            if w < 0:
+                out.append(UNKNOWN)
+                continue
+            c = self._path_class[self._valid_prims[w]]
+            out.append(UNKNOWN if lp / len(s) < self.score_threshold_[c] else self.action_classes_[c].label)
+        return np.asarray(out, dtype=object)
+
+    def score(self, X: Any, y: Any, lengths: Any = None, *, method: str = "exact", strict: bool = False) -> float:
+        """Accuracy of :meth:`predict` against ``y``."""
+        pred = self.predict(X, lengths, method=method, strict=strict)
+        truth = as_labels(y, len(pred))
+        return float(np.mean(pred == truth))
+
+    def segment(self, x: Any, method: str = "exact", *, strict: bool = False) -> list[Segment]:
+        """Primitive segments (``Segment(name, start, stop)``, stop exclusive) of one sequence."""
+        self._check_method(method)
+        seqs = self._inputs([x] if not isinstance(x, list) else x)
+        if len(seqs) != 1:
+            raise InvalidInputError("segment takes one (T, d) sequence")
+        if strict:
+            states = self._decode_free(seqs)[0][1]
+        else:
+            w, _, states = self._decode_valid(seqs)[0]
+            if w < 0:
+                return []
+        return [Segment(n, a, b) for n, a, b in self._tokens(states)]
+
+    # ------------------------------------------------------------------ pickling
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        model = state.pop("model_", None)
+        for k in [k for k in state if k.startswith("_") and k not in ("_sklearn_version",)]:
+            state.pop(k)
+        fitted = {k for k in state if k.endswith("_") and not k.startswith("__")}
+        for k in fitted - {"fit_state_"}:
+            state.pop(k)
+        if model is not None:
+            state["__model_parts__"] = model.to_parts()
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        parts = state.pop("__model_parts__", None)
+        self.__dict__.update(state)
+        if parts is not None:
+            self._restore(self.fit_state_, _primcore.HmmModel.from_parts(**parts))
