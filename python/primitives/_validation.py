@@ -29,9 +29,7 @@ def _as_float_array(x: Any, where: str) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
-def as_sequences(
-    X: Any, lengths: Optional[Sequence[int]] = None, *, min_frames: int = 2
-) -> list[np.ndarray]:
+def as_sequences(X: Any, lengths: Optional[Sequence[int]] = None, *, min_frames: int = 2) -> list[np.ndarray]:
     """Returns the sequences of ``X`` as a list of float64 C-contiguous ``(T_i, d)`` arrays.
 
     ``X`` is a sequence of ``(T_i, d)`` arrays, or one ``(sum T_i, d)`` array with
@@ -47,15 +45,15 @@ def as_sequences(
         if (lens <= 0).any():
             raise InvalidInputError(f"lengths: every length must be positive, got {lens.tolist()}")
         if int(lens.sum()) != arr.shape[0]:
-            raise InvalidInputError(
-                f"lengths: sum to {int(lens.sum())} but X has {arr.shape[0]} frames"
-            )
+            raise InvalidInputError(f"lengths: sum to {int(lens.sum())} but X has {arr.shape[0]} frames")
         bounds = np.concatenate([[0], np.cumsum(lens)])
         seqs = [np.ascontiguousarray(arr[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
     elif isinstance(X, np.ndarray) and X.ndim == 2 and X.dtype.kind in "fiub":
         seqs = [_as_float_array(X, "sequence 0")]
     else:
-        if isinstance(X, (str, bytes)) or not isinstance(X, (Sequence, np.ndarray)):
+        if isinstance(X, (str, bytes)):
+            raise InvalidInputError("X: got a string; pass a list of numeric (T_i, d) arrays")
+        if not isinstance(X, (Sequence, np.ndarray)):
             raise InvalidInputError(
                 "X: pass a list of (T_i, d) arrays, or one (sum T, d) array with lengths="
             )
@@ -65,7 +63,9 @@ def as_sequences(
     d = None
     for i, s in enumerate(seqs):
         if s.ndim == 1:
-            raise InvalidInputError(f"sequence {i}: is 1-D with shape {s.shape}; pass (T, d) (reshape(-1, 1) for d = 1)")
+            raise InvalidInputError(
+                f"sequence {i}: is 1-D with shape {s.shape}; pass (T, d) (reshape(-1, 1) for d = 1)"
+            )
         if s.ndim != 2:
             raise InvalidInputError(f"sequence {i}: must be a (T, d) array, got shape {s.shape}")
         if s.shape[1] == 0:

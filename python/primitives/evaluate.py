@@ -34,8 +34,10 @@ class ConfusionMatrix:
     def to_markdown(self) -> str:
         head = "| true \\ predicted | " + " | ".join(self.columns) + " |"
         sep = "|" + "---|" * (len(self.columns) + 1)
-        rows = [f"| {lab} | " + " | ".join(str(int(v)) for v in self.matrix[i]) + " |"
-                for i, lab in enumerate(self.labels)]
+        rows = [
+            f"| {lab} | " + " | ".join(str(int(v)) for v in self.matrix[i]) + " |"
+            for i, lab in enumerate(self.labels)
+        ]
         return "\n".join([head, sep, *rows])
 
     def __str__(self) -> str:

@@ -102,12 +102,9 @@ class Grammar:
         for lhs, rs in self._by_lhs.items():
             total = sum(r.prob for r in rs)
             if abs(total - 1.0) > 0.01:
-                raise InvalidInputError(
-                    f"the probabilities of the rules of {lhs} sum to {total:.6f}, not 1"
-                )
+                raise InvalidInputError(f"the probabilities of the rules of {lhs} sum to {total:.6f}, not 1")
         self._right_linear = all(
-            (len(r.rhs) == 1 and r.rhs[0][1])
-            or (len(r.rhs) == 2 and r.rhs[0][1] and not r.rhs[1][1])
+            (len(r.rhs) == 1 and r.rhs[0][1]) or (len(r.rhs) == 2 and r.rhs[0][1] and not r.rhs[1][1])
             for r in self.rules
         )
 
@@ -312,7 +309,9 @@ def _tokens(tokens: Any) -> list[str]:
     return [str(t) for t in tokens]
 
 
-_TOKEN = re.compile(r"\s*(?:'((?:[^'\\]|\\.)*)'|\"((?:[^\"\\]|\\.)*)\"|([A-Za-z_][A-Za-z0-9_\-]*)|\[([^\]]*)\]|(\|))")
+_TOKEN = re.compile(
+    r"\s*(?:'((?:[^'\\]|\\.)*)'|\"((?:[^\"\\]|\\.)*)\"|([A-Za-z_][A-Za-z0-9_\-]*)|\[([^\]]*)\]|(\|))"
+)
 
 
 def _alternatives(body: str, no: int) -> list[tuple[tuple[Symbol, ...], float]]:
@@ -376,7 +375,9 @@ def action_grammar(
     training sequences that take them.
     """
     if probabilities not in ("uniform", "counts"):
-        raise InvalidInputError(f"invalid parameter `probabilities`: {probabilities!r}; use 'uniform' or 'counts'")
+        raise InvalidInputError(
+            f"invalid parameter `probabilities`: {probabilities!r}; use 'uniform' or 'counts'"
+        )
     # trie: prefix -> [class set, count through, count ending]
     node_classes: dict[tuple[str, ...], set[int]] = defaultdict(set)
     through: dict[tuple[str, ...], int] = defaultdict(int)

@@ -41,7 +41,7 @@ class PrimitiveGraph:
             labels = ",".join(sorted(self.nodes[n]))
             extra = ", peripheries=2" if n in self.ends else ""
             lines.append(f'  "{n}" [shape={shape}{extra}, label="{n}\\n{{{labels}}}"];')
-        for (a, b) in sorted(self.edges, key=lambda e: (_natural(e[0]), _natural(e[1]))):
+        for a, b in sorted(self.edges, key=lambda e: (_natural(e[0]), _natural(e[1]))):
             labels = ",".join(sorted(self.edges[(a, b)]))
             lines.append(f'  "{a}" -> "{b}" [label="{{{labels}}}"];')
         lines.append("}")

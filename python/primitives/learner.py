@@ -27,7 +27,7 @@ from sklearn.base import BaseEstimator
 from . import _primcore
 from ._types import Segment
 from ._validation import as_labels, as_sequences, check_choice, check_positive
-from .classes import ActionClass, group_paths, match_path
+from .classes import group_paths, match_path
 from .errors import InvalidInputError, NotFittedError
 from .grammar import Grammar, action_grammar
 from .graph import PrimitiveGraph
@@ -111,12 +111,22 @@ class PrimitiveLearner(BaseEstimator):
         check_positive("alpha", self.alpha)
         check_positive("theta", self.theta)
         check_positive("segment_frames", self.segment_frames, integer=True)
-        if not (isinstance(self.n_augment, (int, np.integer)) and not isinstance(self.n_augment, bool)
-                and self.n_augment >= 0):
-            raise InvalidInputError(f"invalid parameter `n_augment`: must be an integer >= 0, got {self.n_augment!r}")
-        if not (isinstance(self.min_covar, (int, float, np.floating)) and np.isfinite(self.min_covar)
-                and self.min_covar >= 0):
-            raise InvalidInputError(f"invalid parameter `min_covar`: must be finite and >= 0, got {self.min_covar!r}")
+        if not (
+            isinstance(self.n_augment, (int, np.integer))
+            and not isinstance(self.n_augment, bool)
+            and self.n_augment >= 0
+        ):
+            raise InvalidInputError(
+                f"invalid parameter `n_augment`: must be an integer >= 0, got {self.n_augment!r}"
+            )
+        if not (
+            isinstance(self.min_covar, (int, float, np.floating))
+            and np.isfinite(self.min_covar)
+            and self.min_covar >= 0
+        ):
+            raise InvalidInputError(
+                f"invalid parameter `min_covar`: must be finite and >= 0, got {self.min_covar!r}"
+            )
         if self.random_state is not None and not isinstance(self.random_state, (int, np.integer)):
             raise InvalidInputError("invalid parameter `random_state`: must be an int or None")
         if self.noise is None:
@@ -177,8 +187,13 @@ class PrimitiveLearner(BaseEstimator):
         self._set_thresholds()
         logger.info(
             "fitted %d sequences: %d states, %d primitives (%d shared), %d classes, theta=%.4g, alpha=%.4g",
-            len(seqs), self.n_states_, len(self.primitives_), len(self.shared_primitives_),
-            len(self.action_classes_), self.theta_, self.alpha_,
+            len(seqs),
+            self.n_states_,
+            len(self.primitives_),
+            len(self.shared_primitives_),
+            len(self.action_classes_),
+            self.theta_,
+            self.alpha_,
         )
         return self
 
@@ -253,9 +268,7 @@ class PrimitiveLearner(BaseEstimator):
     # ------------------------------------------------------------------ helpers
     def _check_fitted(self) -> None:
         if not hasattr(self, "model_"):
-            raise NotFittedError(
-                f"this {type(self).__name__} is not fitted yet; call fit(X) first"
-            )
+            raise NotFittedError(f"this {type(self).__name__} is not fitted yet; call fit(X) first")
 
     def _inputs(self, X: Any, lengths: Any = None) -> list[np.ndarray]:
         self._check_fitted()
@@ -326,7 +339,9 @@ class PrimitiveLearner(BaseEstimator):
             return [tuple(t[0] for t in self._tokens(st)) for _, st in self._decode_free(seqs)]
         return [self._valid_prims[w] if w >= 0 else () for w, _, _ in self._decode_valid(seqs)]
 
-    def predict(self, X: Any, lengths: Any = None, *, method: str = "exact", strict: bool = False) -> np.ndarray:
+    def predict(
+        self, X: Any, lengths: Any = None, *, method: str = "exact", strict: bool = False
+    ) -> np.ndarray:
         """Action label of every sequence (majority training label, or ``c1, c2, ...``
         without labels), ``"unknown"`` when it matches no class (see the module doc)."""
         self._check_method(method)
@@ -334,7 +349,9 @@ class PrimitiveLearner(BaseEstimator):
         out = []
         if strict:
             for path in self.transform(seqs, strict=True):
-                out.append(self._class_label(match_path(path, self.action_classes_, self._path_class, self.grouping)))
+                out.append(
+                    self._class_label(match_path(path, self.action_classes_, self._path_class, self.grouping))
+                )
             return np.asarray(out, dtype=object)
         for (w, lp, _), s in zip(self._decode_valid(seqs), seqs):
             if w < 0:
@@ -344,7 +361,9 @@ class PrimitiveLearner(BaseEstimator):
             out.append(UNKNOWN if lp / len(s) < self.score_threshold_[c] else self.action_classes_[c].label)
         return np.asarray(out, dtype=object)
 
-    def score(self, X: Any, y: Any, lengths: Any = None, *, method: str = "exact", strict: bool = False) -> float:
+    def score(
+        self, X: Any, y: Any, lengths: Any = None, *, method: str = "exact", strict: bool = False
+    ) -> float:
         """Accuracy of :meth:`predict` against ``y``."""
         pred = self.predict(X, lengths, method=method, strict=strict)
         truth = as_labels(y, len(pred))

@@ -1,0 +1,108 @@
+"""Type stubs of the Rust extension (hand-written; checked with mypy.stubtest in CI)."""
+
+from typing import Any, Optional, final
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_F64Array = npt.NDArray[np.float64]
+_I64Array = npt.NDArray[np.int64]
+
+def derive_defaults(
+    xs: list[_F64Array], alpha: Optional[float] = None, noise: Optional[list[float]] = None
+) -> dict[str, Any]:
+    """Parameters derived from the data: noise_floor, smooth_window, arc_step, alpha,
+    noise, segment_frames, arc_lengths."""
+
+def sym_kl(mean_a: list[float], cov_a: _F64Array, mean_b: list[float], cov_b: _F64Array) -> float:
+    """Symmetric KL divergence (Eq. 4.2) in nats."""
+
+def longest_common(strings: list[list[int]], owners: Optional[list[int]] = None) -> Optional[list[int]]:
+    """Longest substring common to strings of at least two different owners."""
+
+def extract_primitives(paths: list[list[int]]) -> tuple[list[list[int]], list[bool], list[list[int]]]:
+    """(primitives as state lists, shared flags, primitive path of every input path)."""
+
+def cover(
+    x: _F64Array,
+    *,
+    covering: str,
+    alpha: float,
+    segment_frames: int,
+    noise: list[float],
+    min_covar: float,
+    n_augment: int,
+    seed: int,
+    smooth_window: int,
+    arc_step: float,
+) -> tuple[_F64Array, _F64Array, list[int]]:
+    """Gaussian covering of one (T, d) sequence: means (K, d), covariances (K, d, d),
+    frames per state."""
+
+def fit_model(
+    xs: list[_F64Array],
+    *,
+    covering: str,
+    alpha: float,
+    segment_frames: int,
+    noise: list[float],
+    min_covar: float,
+    n_augment: int,
+    seed: int,
+    smooth_window: int,
+    arc_step: float,
+    theta: Optional[float],
+    merge: str,
+) -> FitResult:
+    """Covering, merging, decoding and pruning, without the GIL."""
+
+@final
+class FitResult:
+    @property
+    def model(self) -> HmmModel: ...
+    @property
+    def theta(self) -> float: ...
+    @property
+    def paths(self) -> list[list[int]]: ...
+    @property
+    def logprob(self) -> list[float]: ...
+    @property
+    def new_type(self) -> list[bool]: ...
+    @property
+    def types(self) -> list[list[int]]: ...
+
+@final
+class HmmModel:
+    @property
+    def n_states(self) -> int: ...
+    @property
+    def dim(self) -> int: ...
+    def means(self) -> _F64Array: ...
+    def covars(self) -> _F64Array: ...
+    def transitions(self) -> tuple[_I64Array, _I64Array, _F64Array]: ...
+    def startprob(self) -> _F64Array: ...
+    def labels(self) -> list[list[int]]: ...
+    def decode(self, xs: list[_F64Array]) -> list[tuple[float, _I64Array]]: ...
+    def decode_paths(
+        self, xs: list[_F64Array], paths: list[list[int]]
+    ) -> list[tuple[int, float, _I64Array]]: ...
+    def to_parts(self) -> dict[str, Any]: ...
+    @staticmethod
+    def from_parts(
+        *,
+        d: int,
+        rule: str,
+        min_covar: float,
+        n_types: int,
+        state_n: list[int],
+        state_labels: list[list[int]],
+        rank: list[int],
+        comp_state: list[int],
+        comp_weight: _F64Array,
+        comp_mean: _F64Array,
+        comp_cov: _F64Array,
+        trans: list[tuple[int, int, float]],
+        start: list[tuple[int, float]],
+    ) -> HmmModel: ...

@@ -1,0 +1,111 @@
+"""Command line: ``primitives demo`` runs the built-in studies end to end."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections import Counter
+from collections.abc import Sequence
+from typing import Optional
+
+import numpy as np
+
+from . import datasets, evaluate
+from .learner import PrimitiveLearner
+
+
+def _summary(m: PrimitiveLearner, n: int, seconds: float) -> str:
+    return (
+        f"{n} sequences -> {m.n_states_} states, {len(m.primitives_)} primitives "
+        f"({len(m.shared_primitives_)} shared), {len(m.action_classes_)} action classes "
+        f"[alpha={m.alpha_:.3g}, theta={m.theta_:.3g}, fit {seconds * 1000:.0f} ms]"
+    )
+
+
+def _paths_by_label(m: PrimitiveLearner, y: np.ndarray) -> list[str]:
+    lines = []
+    for lab in sorted(set(y), key=str):
+        counts = Counter(p for p, v in zip(m.paths_, y) if v == lab)
+        path, k = counts.most_common(1)[0]
+        more = f"  (+{len(counts) - 1} variant{'s' if len(counts) > 2 else ''})" if len(counts) > 1 else ""
+        lines.append(f"  {lab:>18}: {' '.join(path)}  x{k}{more}")
+    return lines
+
+
+def _grammar_excerpt(m: PrimitiveLearner, max_lines: int) -> list[str]:
+    rules = m.grammar_.to_string().splitlines()
+    out = ["  " + r for r in rules[:max_lines]]
+    if len(rules) > max_lines:
+        out.append(f"  ... ({len(rules) - max_lines} more nonterminals)")
+    return out
+
+
+def study_two_curves() -> list[str]:
+    X, y = datasets.two_curves()
+    t = time.perf_counter()
+    m = PrimitiveLearner().fit(X, y)
+    dt = time.perf_counter() - t
+    lines = [
+        "== Two mouse curves (thesis Fig. 4.6: expect 3 primitives, a shared head) ==",
+        _summary(m, len(X), dt),
+        "primitive paths:",
+    ]
+    lines += _paths_by_label(m, y)
+    lines += ["grammar (NLTK PCFG text):"] + _grammar_excerpt(m, 10)
+    return lines
+
+
+def study_chess() -> list[str]:
+    ds = datasets.chess_moves()
+    X, y = ds
+    rep = np.array([i["repetition"] for i in ds.info])
+    t = time.perf_counter()
+    m = PrimitiveLearner(grouping="equal").fit(X, y)
+    dt = time.perf_counter() - t
+    lines = [
+        "== Chess moves (thesis Sec. 4.2.10: one-square primitives, knight = composition) ==",
+        _summary(m, len(X), dt),
+        "primitive paths per move:",
+    ]
+    lines += _paths_by_label(m, y)
+    lines += ["grammar excerpt:"] + _grammar_excerpt(m, 8)
+    train, test = rep < rep.max(), rep == rep.max()
+    held = PrimitiveLearner(grouping="equal").fit([x for x, k in zip(X, train) if k], y[train])
+    Xte = [x for x, k in zip(X, test) if k]
+    acc = evaluate.accuracy(y[test], held.predict(Xte))
+    strict = evaluate.accuracy(y[test], held.predict(Xte, strict=True))
+    lines.append(
+        f"held-out repetition ({int(test.sum())} moves): accuracy {acc:.3f} "
+        f"(thesis's literal path matching, strict=True: {strict:.3f})"
+    )
+    return lines
+
+
+STUDIES = {"two_curves": study_two_curves, "chess": study_chess}
+
+
+def demo(studies: Sequence[str]) -> int:
+    for name in studies:
+        print("\n".join(STUDIES[name]()))
+        print()
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="primitives", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_demo = sub.add_parser("demo", help="run the built-in studies and print primitives, paths and grammar")
+    p_demo.add_argument("--study", choices=["all", *STUDIES], default="all")
+    p_demo.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    args = parser.parse_args(argv)
+    if args.verbose:
+        logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
+    if args.command == "demo":
+        return demo(list(STUDIES) if args.study == "all" else [args.study])
+    return 2  # pragma: no cover - argparse rejects unknown commands
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

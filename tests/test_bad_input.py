@@ -1,0 +1,133 @@
+"""Bad input raises InvalidInputError naming the sequence and the problem; never a panic."""
+
+import numpy as np
+import primitives as pm
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+
+def line(n=20, d=2):
+    return np.c_[np.linspace(0, 10, n), np.zeros((n, d - 1))]
+
+
+CASES = [
+    ([], "empty"),
+    ([np.zeros((0, 2))], "sequence 0"),
+    ([line(), np.zeros((1, 2))], "sequence 1: has 1 frame"),
+    (
+        [line(), np.where(np.arange(40).reshape(20, 2) == 7, np.nan, line())],
+        "sequence 1: frame 3 dimension 1 is nan",
+    ),
+    ([line(), np.full((5, 2), np.inf)], "sequence 1: frame 0"),
+    ([line(), line(d=3)], "sequence 1: has dimension 3"),
+    ([line(), np.array([["a", "b"], ["c", "d"]])], "sequence 1"),
+    ("abc", "string"),
+    ([line(), np.arange(10.0)], "sequence 1: is 1-D"),
+    ([line(), [[1.0, 2.0], [3.0]]], "sequence 1"),
+]
+
+
+@pytest.mark.parametrize("X,needle", CASES)
+def test_fit_rejects(X, needle):
+    with pytest.raises(pm.InvalidInputError) as e:
+        pm.PrimitiveLearner().fit(X)
+    assert needle in str(e.value)
+    assert isinstance(e.value, ValueError) and isinstance(e.value, pm.PrimitivesError)
+
+
+def test_lengths_must_sum():
+    with pytest.raises(pm.InvalidInputError, match="sum to 30 but X has 20"):
+        pm.PrimitiveLearner().fit(line(), lengths=[10, 20])
+    with pytest.raises(pm.InvalidInputError, match="positive"):
+        pm.PrimitiveLearner().fit(line(), lengths=[20, 0])
+
+
+def test_labels_must_match():
+    with pytest.raises(pm.InvalidInputError, match="2 labels for 1 sequences"):
+        pm.PrimitiveLearner().fit([line()], ["a", "b"])
+
+
+@pytest.mark.parametrize(
+    "params,needle",
+    [
+        ({"covering": "cubes"}, "covering"),
+        ({"merge": "blend"}, "merge"),
+        ({"grouping": "any"}, "grouping"),
+        ({"alpha": -1.0}, "alpha"),
+        ({"alpha": float("nan")}, "alpha"),
+        ({"theta": 0.0}, "theta"),
+        ({"noise": [1.0, 2.0, 3.0]}, "noise"),
+        ({"noise": -1.0}, "noise"),
+        ({"n_augment": -2}, "n_augment"),
+        ({"min_covar": -1.0}, "min_covar"),
+        ({"segment_frames": 2.5, "covering": "equal"}, "segment_frames"),
+        ({"probabilities": "zipf"}, "probabilities"),
+    ],
+)
+def test_parameters_are_checked_at_fit(params, needle):
+    with pytest.raises(pm.InvalidInputError, match=needle):
+        pm.PrimitiveLearner(**params).fit([line(), line()])
+
+
+def test_predict_and_decode_check_dimensions(curves_model):
+    with pytest.raises(pm.InvalidInputError, match="sequence 0: has dimension 3"):
+        curves_model.predict([np.zeros((5, 3))])
+    with pytest.raises(pm.InvalidInputError, match="non-finite|nan"):
+        curves_model.decode(np.array([[0.0, np.nan], [1.0, 1.0]]))
+    with pytest.raises(pm.InvalidInputError):
+        curves_model.predict([np.zeros((0, 2))])
+    with pytest.raises(pm.InvalidInputError, match="method"):
+        curves_model.predict([np.zeros((5, 2))], method="telepathy")
+
+
+def test_constant_data_without_alpha():
+    with pytest.raises(pm.InvalidInputError, match="zero arc length"):
+        pm.PrimitiveLearner().fit([np.ones((10, 2)), np.ones((12, 2))])
+    # with an explicit scale, constant sequences are one state each
+    m = pm.PrimitiveLearner(alpha=1.0).fit([np.ones((10, 2)), np.ones((12, 2))])
+    assert m.n_states_ == 1
+
+
+def test_single_frame_prediction_is_fine(curves_model, two_curves):
+    X, _ = two_curves
+    assert curves_model.predict([X[0][:1]]).shape == (1,)
+
+
+arrays = st.one_of(
+    st.lists(
+        st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=0, max_size=4),
+        min_size=0,
+        max_size=12,
+    ),
+    st.integers(),
+    st.text(max_size=5),
+    st.none(),
+)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(arrays, min_size=0, max_size=4))
+def test_random_input_gives_a_result_or_a_primitives_error(X):
+    try:
+        m = pm.PrimitiveLearner().fit(X)
+    except pm.PrimitivesError:
+        return
+    out = m.predict(X)
+    assert len(out) == len(X)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-1e6, 1e6), min_size=2, max_size=40), st.integers(1, 3))
+def test_random_finite_data_fits_or_errors_cleanly(vals, d):
+    n = len(vals) // d
+    if n < 2:
+        return
+    x = np.asarray(vals[: n * d]).reshape(n, d)
+    try:
+        m = pm.PrimitiveLearner().fit([x, x[::-1]])
+    except pm.InvalidInputError:
+        return
+    lp, states = m.decode(x)
+    assert np.isfinite(lp)
+    assert m.predict([x]).shape == (1,)

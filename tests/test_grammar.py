@@ -1,0 +1,143 @@
+"""The action grammar (DESIGN.md §2.7) and its NLTK round trip."""
+
+import math
+
+import nltk
+import primitives as pm
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from primitives.grammar import action_grammar
+
+PRIMS = ["P1", "P2", "P3", "P4", "P5", "P6"]
+WORKED = [
+    (0, [(("P1", "P2", "P5"), 1)]),
+    (1, [(("P1", "P2", "P3"), 1)]),
+    (2, [(("P1", "P4", "P5", "P6"), 1)]),
+]
+
+
+def nltk_logprob(g, tokens):
+    parser = nltk.ViterbiParser(g.to_nltk())
+    try:
+        tree = next(iter(parser.parse(list(tokens))), None)
+    except ValueError:  # a token the grammar does not cover
+        return -math.inf, None
+    return (math.log(tree.prob()), tree) if tree is not None else (-math.inf, None)
+
+
+def shape(t):
+    return t if isinstance(t, str) else (str(t.label()), tuple(shape(k) for k in t))
+
+
+def test_worked_example_of_the_design():
+    g = action_grammar(WORKED, PRIMS)
+    rules = {(r.lhs, r.rhs_text()): r.prob for r in g.rules}
+    s_rules = {rhs: p for (lhs, rhs), p in rules.items() if lhs == "S"}
+    assert len(s_rules) == 2 and all(p == 0.5 for p in s_rules.values())
+    assert len(g.nonterminals) == 7  # S and the six N(p, L)
+    assert g.accepts(["P1", "P2", "P5"]) and g.accepts(["P1", "P2", "P3"])
+    assert g.accepts(["P1", "P4", "P5", "P6"])
+    assert not g.accepts(["P1", "P2", "P5", "P6"]), "Fig. 4.5: valid in the HMM, not observed"
+    assert g.logprob(["P1", "P2", "P5"]) == pytest.approx(math.log(0.25))
+    assert g.logprob(["P1", "P4", "P5", "P6"]) == pytest.approx(math.log(0.5))
+    assert g.logprob(["P1", "P2", "P5", "P6"]) == -math.inf
+    # nonterminal names are plain identifiers such as B5C3 (Appendix A)
+    assert all(n == "S" or n[0] == "B" and "C" in n for n in g.nonterminals)
+
+
+def test_text_is_nltk_input_and_round_trips():
+    g = action_grammar(WORKED, PRIMS)
+    text = g.to_string()
+    assert "e-" not in text and "E-" not in text
+    pcfg = nltk.PCFG.fromstring(text)
+    assert str(pcfg.start()) == "S"
+    assert pm.Grammar.from_string(text) == g
+    assert pm.Grammar.from_nltk(pcfg) == g
+    for tokens in (["P1", "P2", "P5"], ["P1", "P4", "P5", "P6"], ["P1", "P2", "P5", "P6"]):
+        ours = g.parse(tokens)
+        theirs, tree = nltk_logprob(g, tokens)
+        if ours is None:
+            assert theirs == -math.inf
+        else:
+            assert ours.logprob == pytest.approx(theirs)
+            assert shape(ours.to_nltk()) == shape(tree)
+
+
+def test_counts_probabilities_and_fixed_point():
+    g = action_grammar(
+        [(0, [(("a", "b"), 7)]), (1, [(("a", "c"), 1)]), (2, [(("a", "d"), 1)])],
+        ["a", "b", "c", "d"],
+        probabilities="counts",
+    )
+    text = g.to_string()
+    assert "[0.77777778]" in text and "[0.11111111]" in text
+    assert g.logprob(["a", "b"]) == pytest.approx(math.log(0.77777778))
+    nltk.PCFG.fromstring(text)
+
+
+def test_learned_grammar_round_trips_through_nltk(chess_model):
+    g = chess_model.grammar_
+    back = pm.Grammar.from_nltk(g.to_nltk())
+    assert back == g
+    for p in sorted(set(chess_model.paths_))[:10]:
+        theirs, _ = nltk_logprob(g, p)
+        assert g.logprob(p) == pytest.approx(theirs)
+
+
+def test_next_symbols():
+    g = action_grammar(WORKED, PRIMS)
+    assert g.next_symbols([]) == {"P1": 1.0}
+    nxt = g.next_symbols(["P1"])
+    assert nxt == pytest.approx({"P2": 0.5, "P4": 0.5})
+    assert g.next_symbols(["P1", "P2", "P5"]) == {"</s>": 1.0}
+    assert g.next_symbols(["P9"]) == {}
+
+
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("S -> 'a' [0.5]\n", "sum to 0.5"),
+        ("S -> 'a' [0.5] | 'b'\n", "line 1"),
+        ("S 'a' [1.0]\n", "line 1"),
+        ("S -> 'a' [1.0]\nA -> 'b' [2.0]\n", "line 2"),
+        ("S -> 'a' [x]\n", "line 1"),
+        ("", "no rules"),
+    ],
+)
+def test_bad_grammar_text(text, needle):
+    with pytest.raises(pm.InvalidInputError, match=needle):
+        pm.Grammar.from_string(text)
+
+
+def test_general_grammars_parse_through_nltk():
+    g = pm.Grammar.from_string("S -> A B [1.0]\nA -> 'a' [0.6] | A A [0.4]\nB -> 'b' [1.0]\n")
+    assert not g.is_right_linear
+    p = g.parse(["a", "a", "b"])
+    assert p is not None and p.leaves() == ["a", "a", "b"]
+    assert p.logprob == pytest.approx(math.log(0.6 * 0.6 * 0.4))
+    assert g.parse(["b"]) is None and g.parse(["zzz"]) is None
+
+
+paths = st.lists(st.lists(st.sampled_from("abcd"), min_size=1, max_size=4).map(tuple), min_size=1, max_size=5)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    paths,
+    st.lists(st.lists(st.sampled_from("abcde"), min_size=1, max_size=5), max_size=4),
+    st.sampled_from(["uniform", "counts"]),
+)
+def test_parser_equals_nltk_on_random_grammars(class_paths, probes, probabilities):
+    classes = [(i, [(p, i + 1)]) for i, p in enumerate(sorted(set(class_paths)))]
+    g = action_grammar(classes, list("abcd"), probabilities)
+    for tokens in [list(p) for _, [(p, _)] in classes] + probes:
+        ours = g.parse(tokens)
+        theirs, tree = nltk_logprob(g, tokens)
+        if theirs == -math.inf:
+            assert ours is None
+        else:
+            assert ours.logprob == pytest.approx(theirs, abs=1e-9)
+            assert shape(ours.to_nltk()) == shape(tree)  # our grammars are unambiguous
+    for _, [(p, _)] in classes:
+        assert g.accepts(p)

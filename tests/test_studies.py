@@ -1,0 +1,116 @@
+"""End-to-end results on the simulators and on the real LASA recordings."""
+
+from collections import Counter
+
+import numpy as np
+import primitives as pm
+import pytest
+from scipy.stats import multivariate_normal
+
+
+def test_two_curves_give_three_primitives_with_a_shared_head(curves_model):
+    m = curves_model
+    assert len(m.primitives_) == 3
+    (a0, a1), (b0, b1) = m.paths_
+    assert a0 == b0, "shared head"
+    assert a1 != b1
+    assert m.shared_primitives_ == {a0}
+
+
+def _paths(model, y):
+    return {
+        lab: Counter(p for p, v in zip(model.paths_, y) if v == lab).most_common(1)[0][0] for lab in set(y)
+    }
+
+
+def test_chess_paths_nest(chess_model, chess):
+    _, y = chess
+    paths = _paths(chess_model, y)
+    for d in ("right", "left", "up", "down"):
+        one, two, three = paths[f"{d}-1"], paths[f"{d}-2"], paths[f"{d}-3"]
+        assert two[: len(one)] == one and len(two) == len(one) + 1, (d, one, two)
+        assert three[: len(two)] == two and len(three) == len(two) + 1, (d, two, three)
+
+
+def test_knight_moves_start_with_the_one_square_primitive(chess_model, chess):
+    _, y = chess
+    paths = _paths(chess_model, y)
+    for first in ("right", "left", "up", "down"):
+        one = paths[f"{first}-1"]
+        for lab in (k for k in paths if k.startswith(f"knight-{first}-")):
+            assert paths[lab][: len(one)] == one, (lab, paths[lab], one)
+            assert len(paths[lab]) > len(one)
+
+
+def test_chess_held_out_repetition(chess):
+    X, y = chess
+    rep = np.array([i["repetition"] for i in chess.info])
+    train = rep < 2
+    m = pm.PrimitiveLearner(grouping="equal").fit([x for x, t in zip(X, train) if t], y[train])
+    Xte = [x for x, t in zip(X, ~train) if t]
+    acc = m.score(Xte, y[~train])
+    strict = m.score(Xte, y[~train], strict=True)
+    print(f"chess held-out accuracy {acc:.3f} (strict {strict:.3f})")
+    assert acc >= 0.9
+    assert acc >= strict
+
+
+def test_subset_grouping_joins_distances(chess):
+    X, y = chess
+    m = pm.PrimitiveLearner(grouping="subset").fit(X, y)
+    pred = m.predict([x for x, v in zip(X, y) if v == "up-1"])
+    # a one-square move is a prefix of the longer moves and of the knight moves
+    assert len(set(pred)) == 1
+
+
+def test_junction_paths_share_primitives_where_they_meet(junction):
+    X, y = junction
+    m = pm.PrimitiveLearner().fit(X, y)
+    paths = _paths(m, y)
+    shares = lambda a, b: bool(set(paths[a]) & set(paths[b]))  # noqa: E731
+    assert shares("west-east", "west-north")  # the west leg
+    assert shares("south-east", "south-north")  # the south leg
+    assert shares("west-east", "south-east")  # the east leg
+    assert shares("west-north", "south-north")  # the north leg
+    assert len(set(paths.values())) == 4
+    assert m.score(X, y) == 1.0
+
+
+def test_decode_matches_the_exported_parameters(curves_model, two_curves):
+    """ln P(x, path) recomputed from means_, covars_, transmat_, startprob_."""
+    m = curves_model
+    x = two_curves.X[1]
+    lp, states = m.decode(x)
+    T = m.transmat_.toarray()
+    ref = np.log(m.startprob_[states[0]])
+    ref += sum(np.log(T[a, b]) for a, b in zip(states[:-1], states[1:]))
+    ref += sum(multivariate_normal(m.means_[s], m.covars_[s]).logpdf(f) for s, f in zip(states, x))
+    assert lp == pytest.approx(ref, rel=1e-9)
+
+
+def test_grammar_accepts_training_paths_and_rejects_unseen(chess_model):
+    g = chess_model.grammar_
+    for p in set(chess_model.paths_):
+        assert g.accepts(p), p
+    # an unseen combination: the start of one move followed by the end of another
+    seen = set(chess_model.paths_)
+    bad = [a[:1] + b[1:] for a in seen for b in seen if a[0] != b[0] and len(b) > 1]
+    bad = [p for p in bad if p not in seen]
+    assert bad and not any(g.accepts(p) for p in bad[:50])
+
+
+def test_lasa_five_demonstrations_per_shape():
+    ds = pm.datasets.lasa()
+    X, y = ds
+    demo = np.array([i["demo"] for i in ds.info])
+    assert len(set(y)) == 30 and len(X) == 210 and X[0].shape == (1000, 2)
+    tr = demo < 5
+    m = pm.PrimitiveLearner().fit([x for x, t in zip(X, tr) if t], y[tr])
+    Xte = [x for x, t in zip(X, ~tr) if t]
+    acc = m.score(Xte, y[~tr])
+    strict = m.score(Xte, y[~tr], strict=True)
+    print(
+        f"LASA: 30 shapes, 5 demonstrations each for training, 2 held out: accuracy {acc:.3f} "
+        f"(thesis's literal path matching: {strict:.3f})"
+    )
+    assert acc >= 0.85
