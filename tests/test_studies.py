@@ -114,3 +114,13 @@ def test_lasa_five_demonstrations_per_shape():
         f"(thesis's literal path matching: {strict:.3f})"
     )
     assert acc >= 0.85
+
+
+def test_unseen_actions_are_unknown(chess):
+    X, y = chess
+    known = np.array([not v.startswith("knight") for v in y])
+    m = pm.PrimitiveLearner(grouping="equal").fit([x for x, k in zip(X, known) if k], y[known])
+    knights = [x for x, k in zip(X, known) if not k]
+    assert set(m.predict(knights)) == {"unknown"}
+    # while the known moves are still recognised
+    assert m.score([x for x, k in zip(X, known) if k], y[known]) == 1.0

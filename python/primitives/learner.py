@@ -9,9 +9,11 @@ predict (``method="exact"``): with ``strict=True`` the thesis's literal rule (Vi
 primitive path, then a known path or ``"unknown"``); by default the most probable *valid*
 path (Viterbi over the product of the HMM and the grammar's paths, DESIGN.md §2.10) with
 ``"unknown"`` decided by likelihood: a sequence is unknown when its best valid path scores,
-per frame, below ``min(training scores of that class) - max(3 s, d / 2)`` nats, ``s`` the
-pooled standard deviation of the training per-frame scores and ``d`` the dimension (a
-margin of one standard deviation per dimension in Mahalanobis terms).
+per frame, below ``min(training scores of that class) - max(3 s, 2 d)`` nats, ``s`` the
+pooled within-class standard deviation of the training per-frame scores and ``d`` the
+dimension. ``2 d`` nats per frame is what a sequence loses when it lies, on average, two
+standard deviations further from its states in every dimension than the worst training
+sequence of its class; a motion that leaves its class's path loses far more.
 """
 
 from __future__ import annotations
@@ -57,7 +59,9 @@ class PrimitiveLearner(BaseEstimator):
     n_augment : int
         Sampled noisy copies per sequence (0: the deterministic closed form, preferred).
     min_covar : float
-        Floor added to every covariance diagonal (data units squared).
+        Floor added to every covariance diagonal, relative to the data: the floor is
+        ``min_covar`` times the mean per-dimension variance of all training frames, so it
+        means the same in millimetres and in metres.
     theta : float or None
         Merge threshold on the symmetric KL (nats). None: half the mean KL of adjacent
         states (Sec. 5.6.5).
@@ -150,13 +154,15 @@ class PrimitiveLearner(BaseEstimator):
         noise = self._check_params(d)
         dfl = _primcore.derive_defaults(seqs, alpha=self.alpha, noise=noise)
         seg_frames = int(self.segment_frames or dfl["segment_frames"])
+        scale = float(np.mean(np.var(np.concatenate(seqs), axis=0)))
+        floor = float(self.min_covar) * (scale if scale > 0 else 1.0)
         res = _primcore.fit_model(
             seqs,
             covering=self.covering,
             alpha=float(dfl["alpha"]),
             segment_frames=seg_frames,
             noise=list(dfl["noise"]),
-            min_covar=float(self.min_covar),
+            min_covar=floor,
             n_augment=int(self.n_augment),
             seed=int(self.random_state or 0),
             smooth_window=int(dfl["smooth_window"]),
@@ -207,7 +213,7 @@ class PrimitiveLearner(BaseEstimator):
             v = per_frame[ok & (cls == c)]
             resid.extend((v - v.mean()).tolist())
         spread = float(np.std(resid)) if resid else 0.0
-        margin = max(3.0 * spread, 0.5 * st["n_features"])
+        margin = max(3.0 * spread, 2.0 * st["n_features"])
         thr = {}
         for c in range(len(self.action_classes_)):
             v = per_frame[ok & (cls == c)]

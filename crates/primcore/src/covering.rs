@@ -21,6 +21,7 @@ use crate::error::{PrimError, Result};
 use crate::gaussian::Gaussian;
 use crate::rng::SplitMix64;
 use crate::seq::Seq;
+use nalgebra::DMatrix;
 
 /// How a sequence is split into segments.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -180,40 +181,194 @@ pub fn arc_length(seq: Seq<'_>, smooth_window: usize, min_step: f64) -> f64 {
         .unwrap_or(0.0)
 }
 
-/// Segment index of every frame (non-decreasing, starting at 0, no gaps) and, under
-/// arc-length covering, the arc-length weight of every frame.
-fn segment_labels(seq: Seq<'_>, cfg: &CoverConfig) -> (Vec<usize>, Option<Vec<f64>>) {
-    let t = seq.t;
-    let (raw, weights): (Vec<usize>, Option<Vec<f64>>) = match cfg.covering {
+/// Number of arc-length segments of a path of arc length `total`: one per full `alpha`, a
+/// remainder shorter than `alpha / 2` joining the last full segment.
+fn n_arc_segments(total: f64, alpha: f64) -> usize {
+    let full = (total / alpha).floor() as usize;
+    let rem = total - full as f64 * alpha;
+    if full == 0 {
+        1
+    } else if rem < 0.5 * alpha {
+        full
+    } else {
+        full + 1
+    }
+}
+
+/// One segment of a covering: frames `start..stop`, arc range `lo..hi`.
+struct Piece {
+    start: usize,
+    stop: usize,
+    lo: f64,
+    hi: f64,
+}
+
+/// Arc-length segments of a sequence. A segment that no frame falls into (the path jumped
+/// over it between two frames) joins the next one, so every state emits at least one frame.
+fn arc_pieces(s: &[f64], alpha: f64) -> Vec<Piece> {
+    let t = s.len();
+    let total = s.last().copied().unwrap_or(0.0);
+    let n = n_arc_segments(total, alpha);
+    let label = |v: f64| ((v / alpha).floor() as usize).min(n - 1);
+    let mut pieces: Vec<Piece> = Vec::new();
+    let mut start = 0usize;
+    let mut lo = f64::NEG_INFINITY;
+    for i in 1..=t {
+        if i == t || label(s[i]) != label(s[start]) {
+            let k = label(s[start]);
+            let hi = if i == t {
+                f64::INFINITY
+            } else {
+                (k + 1) as f64 * alpha
+            };
+            pieces.push(Piece {
+                start,
+                stop: i,
+                lo,
+                hi,
+            });
+            // segments skipped before the next label belong to the next piece
+            lo = hi;
+            start = i;
+        }
+    }
+    pieces
+}
+
+/// Mean and second-moment accumulator of points spread uniformly along a polyline.
+struct Moments {
+    d: usize,
+    w: f64,
+    sum: Vec<f64>,
+    sq: Vec<f64>,
+}
+
+impl Moments {
+    fn new(d: usize) -> Self {
+        Self {
+            d,
+            w: 0.0,
+            sum: vec![0.0; d],
+            sq: vec![0.0; d * d],
+        }
+    }
+
+    /// Adds the straight piece from `a` to `b` with mass `w`: mean (a+b)/2 and second moment
+    /// (a a' + b b')/3 + (a b' + b a')/6 of the uniform distribution on it.
+    fn add_line(&mut self, a: &[f64], b: &[f64], w: f64) {
+        let d = self.d;
+        self.w += w;
+        for i in 0..d {
+            self.sum[i] += w * 0.5 * (a[i] + b[i]);
+            for j in 0..d {
+                self.sq[i * d + j] +=
+                    w * ((a[i] * a[j] + b[i] * b[j]) / 3.0 + (a[i] * b[j] + b[i] * a[j]) / 6.0);
+            }
+        }
+    }
+
+    fn add_point(&mut self, a: &[f64]) {
+        self.add_line(a, a, 1.0);
+    }
+
+    /// (mean, covariance) of the accumulated mass.
+    fn finish(&self) -> (Vec<f64>, DMatrix<f64>) {
+        let d = self.d;
+        let mean: Vec<f64> = self.sum.iter().map(|v| v / self.w).collect();
+        let mut cov = DMatrix::<f64>::zeros(d, d);
+        for i in 0..d {
+            for j in 0..d {
+                cov[(i, j)] = self.sq[i * d + j] / self.w - mean[i] * mean[j];
+            }
+        }
+        (mean, cov)
+    }
+}
+
+/// Moments of the part of the raw polyline whose arc length lies in `lo..hi` (the arc length
+/// of every frame is `s`, measured on the smoothed copy). Falls back to the frames of the
+/// piece, equally weighted, when the piece has no arc length (a sequence at rest).
+fn piece_moments(seq: Seq<'_>, s: &[f64], p: &Piece) -> (Vec<f64>, DMatrix<f64>) {
+    let d = seq.d;
+    let mut m = Moments::new(d);
+    let first = p.start.saturating_sub(1);
+    let last = (p.stop + 1).min(seq.t);
+    let mut a = vec![0.0; d];
+    let mut b = vec![0.0; d];
+    for t in first..last.saturating_sub(1) {
+        let (s0, s1) = (s[t], s[t + 1]);
+        let (u, v) = (s0.max(p.lo), s1.min(p.hi));
+        if s1 <= s0 || v <= u {
+            continue;
+        }
+        let (x0, x1) = (seq.frame(t), seq.frame(t + 1));
+        let (f0, f1) = ((u - s0) / (s1 - s0), (v - s0) / (s1 - s0));
+        for k in 0..d {
+            a[k] = x0[k] + f0 * (x1[k] - x0[k]);
+            b[k] = x0[k] + f1 * (x1[k] - x0[k]);
+        }
+        m.add_line(&a, &b, v - u);
+    }
+    if m.w.is_nan() || m.w <= 0.0 {
+        m = Moments::new(d);
+        for t in p.start..p.stop {
+            m.add_point(seq.frame(t));
+        }
+    }
+    m.finish()
+}
+
+/// Empirical covariance of `n` draws of N(0, diag(noise^2)): the sampled form of the noise
+/// widening (Sec. 4.2.1.1), equal to diag(noise^2) in expectation.
+fn sampled_noise_cov(noise: &[f64], n: usize, rng: &mut SplitMix64) -> DMatrix<f64> {
+    let d = noise.len();
+    let mut cov = DMatrix::<f64>::zeros(d, d);
+    let mut z = vec![0.0; d];
+    for _ in 0..n.max(1) {
+        for (zk, s) in z.iter_mut().zip(noise) {
+            *zk = s * rng.normal();
+        }
+        for i in 0..d {
+            for j in 0..d {
+                cov[(i, j)] += z[i] * z[j];
+            }
+        }
+    }
+    cov / n.max(1) as f64
+}
+
+/// Covers one sequence with Gaussians. `index` names the sequence in errors. Cost O(t d^2).
+///
+/// Arc-length covering: each state is the mean and covariance of the piece of path it
+/// covers, points spread uniformly along the raw polyline between frames, so neither the
+/// speed nor the sampling rate changes the states (a rest adds no mass; a coarse sampling
+/// still covers the whole piece). Equal covering: the ML moments of the frames.
+pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
+    cfg.validate(seq.d)?;
+    if seq.t == 0 {
+        return Err(PrimError::seq(index, "is empty"));
+    }
+    let d = seq.d;
+    let mut rng = SplitMix64::new(cfg.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    let mut chain = Chain {
+        states: Vec::new(),
+        frames: Vec::new(),
+        starts: Vec::new(),
+    };
+    let moments: Vec<(usize, usize, Vec<f64>, DMatrix<f64>)> = match cfg.covering {
         Covering::ArcLength { alpha } => {
             let sm = smooth(seq, cfg.smooth_window);
-            let s = arc_length_profile(&sm, t, seq.d, cfg.arc_step);
-            let total = s.last().copied().unwrap_or(0.0);
-            let full = (total / alpha).floor() as usize;
-            let rem = total - full as f64 * alpha;
-            // A short remainder joins the last full segment instead of forming a sliver.
-            let n = if full == 0 {
-                1
-            } else if rem < 0.5 * alpha {
-                full
-            } else {
-                full + 1
-            };
-            let labels = s
+            let s = arc_length_profile(&sm, seq.t, d, cfg.arc_step);
+            arc_pieces(&s, alpha)
                 .iter()
-                .map(|v| ((v / alpha).floor() as usize).min(n - 1))
-                .collect();
-            // half of the arc length to each neighbour
-            let w = (0..t)
-                .map(|i| {
-                    let lo = if i == 0 { s[0] } else { s[i - 1] };
-                    let hi = if i + 1 == t { s[i] } else { s[i + 1] };
-                    0.5 * (hi - lo)
+                .map(|p| {
+                    let (m, c) = piece_moments(seq, &s, p);
+                    (p.start, p.stop, m, c)
                 })
-                .collect();
-            (labels, Some(w))
+                .collect()
         }
         Covering::Equal { frames } => {
+            let t = seq.t;
             let full = t / frames;
             let rem = t - full * frames;
             let n = if full == 0 {
@@ -223,64 +378,32 @@ fn segment_labels(seq: Seq<'_>, cfg: &CoverConfig) -> (Vec<usize>, Option<Vec<f6
             } else {
                 full + 1
             };
-            ((0..t).map(|i| (i / frames).min(n - 1)).collect(), None)
-        }
-    };
-    // Renumber so that skipped indices (a jump longer than alpha) leave no gaps.
-    let mut out = Vec::with_capacity(t);
-    let mut cur = 0usize;
-    for (i, &r) in raw.iter().enumerate() {
-        if i > 0 && r != raw[i - 1] {
-            cur += 1;
-        }
-        out.push(cur);
-    }
-    (out, weights)
-}
-
-/// Covers one sequence with Gaussians. `index` names the sequence in errors; `seed` seeds the
-/// optional sampled augmentation. Cost O(t d^2).
-pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
-    cfg.validate(seq.d)?;
-    if seq.t == 0 {
-        return Err(PrimError::seq(index, "is empty"));
-    }
-    let (labels, weights) = segment_labels(seq, cfg);
-    let d = seq.d;
-    let var: Vec<f64> = cfg.noise.iter().map(|s| s * s).collect();
-    let mut rng = SplitMix64::new(cfg.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    let mut chain = Chain {
-        states: Vec::new(),
-        frames: Vec::new(),
-        starts: Vec::new(),
-    };
-    let mut start = 0usize;
-    for i in 1..=seq.t {
-        if i == seq.t || labels[i] != labels[start] {
-            let rows = seq.rows(start, i);
-            let w = weights.as_ref().map(|w| &w[start..i]);
-            let g = if cfg.n_augment == 0 {
-                Gaussian::from_weighted_points(rows, w, d, &var, cfg.min_covar)
-            } else {
-                let mut pts = rows.to_vec();
-                let mut ws: Vec<f64> = w.map_or_else(|| vec![1.0; i - start], |w| w.to_vec());
-                let base = ws.clone();
-                for _ in 0..cfg.n_augment {
-                    ws.extend_from_slice(&base);
-                    for r in rows.chunks_exact(d) {
-                        for (k, v) in r.iter().enumerate() {
-                            pts.push(v + cfg.noise[k] * rng.normal());
-                        }
+            (0..n)
+                .map(|k| {
+                    let (a, b) = (k * frames, if k + 1 == n { t } else { (k + 1) * frames });
+                    let mut m = Moments::new(d);
+                    for f in a..b {
+                        m.add_point(seq.frame(f));
                     }
-                }
-                Gaussian::from_weighted_points(&pts, Some(&ws), d, &vec![0.0; d], cfg.min_covar)
-            }
-            .map_err(|e| PrimError::seq(index, format!("frames {start}..{i}: {e}")))?;
-            chain.states.push(g);
-            chain.frames.push(i - start);
-            chain.starts.push(start);
-            start = i;
+                    let (mu, c) = m.finish();
+                    (a, b, mu, c)
+                })
+                .collect()
         }
+    };
+    for (start, stop, mean, mut cov) in moments {
+        if cfg.n_augment == 0 {
+            for k in 0..d {
+                cov[(k, k)] += cfg.noise[k] * cfg.noise[k];
+            }
+        } else {
+            cov += sampled_noise_cov(&cfg.noise, cfg.n_augment * (stop - start), &mut rng);
+        }
+        let g = Gaussian::new(mean, cov, cfg.min_covar)
+            .map_err(|e| PrimError::seq(index, format!("frames {start}..{stop}: {e}")))?;
+        chain.states.push(g);
+        chain.frames.push(stop - start);
+        chain.starts.push(start);
     }
     Ok(chain)
 }

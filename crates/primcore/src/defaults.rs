@@ -9,8 +9,10 @@
 //! * smoothing window w for arc length: 5 frames, fewer for sequences shorter than 50/20.
 //! * alpha: the 10th percentile of the sequences' arc lengths / 8 (the shortest motions are
 //!   covered by about eight states, Fig. 4.6 uses 7 and 8), at least 4 x the jitter step
-//!   3 |sigma_f| / sqrt(w) (the noise left after smoothing). Arc lengths for this rule are
-//!   measured with chords of at least one jitter step.
+//!   3 |sigma_f| / sqrt(w) (the noise left after smoothing), and at least twice the 90th
+//!   percentile of the frame-to-frame steps of the smoothed data, so that at the fastest
+//!   typical speed every state still spans two frames whatever the sampling rate. Arc
+//!   lengths for this rule are measured with chords of at least one jitter step.
 //! * arc step (the shortest chord that counts as motion): max(jitter step, alpha / 2).
 //!   Jitter at rest never adds arc length, and the noise inflation of the arc length,
 //!   about sigma^2 / (2 chord) per chord, stays below a percent, so boundaries of repetitions
@@ -21,7 +23,7 @@
 //!   they stay within about alpha/2 of each other, whatever the units of the data.
 //! * segment_frames (equal covering): the median number of frames per alpha of arc length.
 
-use crate::covering::arc_length;
+use crate::covering::{arc_length, smooth};
 use crate::error::{PrimError, Result};
 use crate::seq::Seq;
 
@@ -72,6 +74,31 @@ pub fn noise_floor(seq: Seq<'_>) -> Vec<f64> {
         .collect()
 }
 
+/// The `q` quantile of the frame-to-frame step lengths of the smoothed sequences. O(n d).
+pub fn step_quantile(seqs: &[Seq<'_>], smooth_window: usize, q: f64) -> f64 {
+    let mut steps: Vec<f64> = Vec::new();
+    for s in seqs {
+        let sm = smooth(*s, smooth_window);
+        for i in 1..s.t {
+            let a = &sm[(i - 1) * s.d..i * s.d];
+            let b = &sm[i * s.d..(i + 1) * s.d];
+            steps.push(
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| (x - y) * (x - y))
+                    .sum::<f64>()
+                    .sqrt(),
+            );
+        }
+    }
+    if steps.is_empty() {
+        return 0.0;
+    }
+    let k = ((steps.len() - 1) as f64 * q).round() as usize;
+    steps.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+    steps[k]
+}
+
 /// Smoothing window (odd, frames) for a data set whose median length is `t_med`.
 pub fn smooth_window(t_med: usize) -> usize {
     if t_med >= 50 {
@@ -112,7 +139,9 @@ pub fn derive(seqs: &[Seq<'_>], alpha: Option<f64>, noise: Option<&[f64]>) -> Re
             let mut sorted = arc_lengths.clone();
             sorted.sort_by(|a, b| a.total_cmp(b));
             let q10 = sorted[(sorted.len() - 1) / 10];
-            let a = (q10 / 8.0).max(4.0 * jitter);
+            let a = (q10 / 8.0)
+                .max(4.0 * jitter)
+                .max(2.0 * step_quantile(seqs, smooth_window, 0.9));
             if !(a > 0.0 && a.is_finite()) {
                 return Err(PrimError::InvalidInput(
                     "every sequence has zero arc length (the data never moves), so no covering scale can be derived; pass alpha= explicitly or give sequences that move".into(),
