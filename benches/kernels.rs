@@ -1,1 +1,142 @@
-fn main() {}
+//! Criterion benches of the primcore kernels, each at sizes growing 10x so the cost growth
+//! is visible (`cargo bench`). Expected: covering O(T), Viterbi O(T (N + E)), suffix
+//! automaton O(n log s), DP LCS O(n m), merging O(k M) per chain.
+#![allow(clippy::unwrap_used)]
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use primcore::covering::{cover, CoverConfig, Covering};
+use primcore::fit::{decode, fit, FitConfig};
+use primcore::hmm::MergeRule;
+use primcore::lcs::longest_common;
+use primcore::rng::SplitMix64;
+use primcore::seq::Seq;
+use std::hint::black_box;
+
+/// A smooth 3-D random walk of `t` frames with marker noise.
+fn trajectory(t: usize, seed: u64) -> Vec<f64> {
+    let mut rng = SplitMix64::new(seed);
+    let mut x = [0.0; 3];
+    let mut v = [1.0, 0.0, 0.0];
+    let mut out = Vec::with_capacity(t * 3);
+    for _ in 0..t {
+        for k in 0..3 {
+            v[k] = 0.98 * v[k] + 0.05 * rng.normal();
+            x[k] += v[k];
+            out.push(x[k] + 0.05 * rng.normal());
+        }
+    }
+    out
+}
+
+fn config(alpha: f64) -> CoverConfig {
+    CoverConfig {
+        covering: Covering::ArcLength { alpha },
+        noise: vec![alpha / 4.0; 3],
+        min_covar: 1e-6,
+        n_augment: 0,
+        seed: 0,
+        smooth_window: 5,
+        arc_step: alpha / 2.0,
+    }
+}
+
+fn bench_cover(c: &mut Criterion) {
+    let mut g = c.benchmark_group("cover");
+    for t in [1_000usize, 10_000, 100_000] {
+        let x = trajectory(t, 1);
+        g.throughput(Throughput::Elements(t as u64));
+        g.bench_with_input(BenchmarkId::from_parameter(t), &x, |b, x| {
+            b.iter(|| cover(black_box(Seq::new(x, t, 3).unwrap()), &config(4.0), 0).unwrap())
+        });
+    }
+    g.finish();
+}
+
+/// Near-repetitions of a few prototype paths, to fit a realistic merged model.
+fn repetitions(n: usize, t: usize) -> Vec<Vec<f64>> {
+    (0..n)
+        .map(|i| {
+            let proto = trajectory(t, (i % 8) as u64);
+            let mut rng = SplitMix64::new(1000 + i as u64);
+            proto.iter().map(|v| v + 0.2 * rng.normal()).collect()
+        })
+        .collect()
+}
+
+fn fit_config() -> FitConfig {
+    FitConfig {
+        cover: config(4.0),
+        theta: None,
+        rule: MergeRule::Fusion,
+    }
+}
+
+fn bench_fit(c: &mut Criterion) {
+    let mut g = c.benchmark_group("fit");
+    g.sample_size(10);
+    for n in [40usize, 400] {
+        let data = repetitions(n, 300);
+        let seqs: Vec<Seq<'_>> = data.iter().map(|x| Seq::new(x, 300, 3).unwrap()).collect();
+        g.throughput(Throughput::Elements((n * 300) as u64));
+        g.bench_with_input(BenchmarkId::new("sequences_x300", n), &seqs, |b, s| {
+            b.iter(|| fit(black_box(s), &fit_config()).unwrap())
+        });
+    }
+    g.finish();
+}
+
+fn bench_viterbi(c: &mut Criterion) {
+    let data = repetitions(80, 300);
+    let seqs: Vec<Seq<'_>> = data.iter().map(|x| Seq::new(x, 300, 3).unwrap()).collect();
+    let model = fit(&seqs, &fit_config()).unwrap().model;
+    let mut g = c.benchmark_group("viterbi");
+    for t in [1_000usize, 10_000, 100_000] {
+        let x: Vec<f64> = data.iter().flatten().copied().cycle().take(t * 3).collect();
+        g.throughput(Throughput::Elements(t as u64));
+        g.bench_with_input(
+            BenchmarkId::new(format!("states_{}", model.n_states()), t),
+            &x,
+            |b, x| b.iter(|| decode(&model, black_box(Seq::new(x, t, 3).unwrap())).unwrap()),
+        );
+    }
+    g.finish();
+}
+
+fn dp_lcs(a: &[u32], b: &[u32]) -> usize {
+    let mut prev = vec![0usize; b.len() + 1];
+    let mut cur = vec![0usize; b.len() + 1];
+    let mut best = 0;
+    for &x in a {
+        for (j, &y) in b.iter().enumerate() {
+            cur[j + 1] = if x == y { prev[j] + 1 } else { 0 };
+            best = best.max(cur[j + 1]);
+        }
+        std::mem::swap(&mut prev, &mut cur);
+    }
+    best
+}
+
+fn bench_lcs(c: &mut Criterion) {
+    let mut g = c.benchmark_group("longest_common");
+    for n in [1_000usize, 10_000, 100_000] {
+        let mut rng = SplitMix64::new(5);
+        let a: Vec<u32> = (0..n).map(|_| (rng.next_u64() % 50) as u32).collect();
+        let mut b: Vec<u32> = (0..n).map(|_| (rng.next_u64() % 50) as u32).collect();
+        b[n / 3..n / 3 + 20].copy_from_slice(&a[n / 2..n / 2 + 20]);
+        g.throughput(Throughput::Elements(2 * n as u64));
+        g.bench_with_input(
+            BenchmarkId::new("suffix_automaton", n),
+            &(a.clone(), b.clone()),
+            |bn, (a, b)| bn.iter(|| longest_common(&[a.as_slice(), b.as_slice()], &[0, 1])),
+        );
+        if n <= 10_000 {
+            g.bench_with_input(BenchmarkId::new("dp", n), &(a, b), |bn, (a, b)| {
+                bn.iter(|| dp_lcs(black_box(a), black_box(b)))
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_cover, bench_fit, bench_viterbi, bench_lcs);
+criterion_main!(benches);

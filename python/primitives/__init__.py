@@ -13,6 +13,7 @@ from .errors import InvalidInputError, ModelFormatError, NotFittedError, Primiti
 from .grammar import Grammar, Parse
 from .graph import PrimitiveGraph
 from .learner import PrimitiveLearner
+from .persistence import load
 
 __version__ = "0.1.0"
 
@@ -30,4 +31,5 @@ __all__ = [
     "ModelFormatError",
     "datasets",
     "evaluate",
+    "load",
 ]

@@ -389,6 +389,13 @@ class PrimitiveLearner(BaseEstimator):
                 return []
         return [Segment(n, a, b) for n, a, b in self._tokens(states)]
 
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: Any) -> None:
+        """Writes the fitted model to ``path`` (atomic; see :mod:`primitives.persistence`)."""
+        from .persistence import save
+
+        save(self, path)
+
     # ------------------------------------------------------------------ pickling
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

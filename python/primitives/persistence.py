@@ -1,0 +1,170 @@
+"""Model files: a versioned, checksummed, code-free format, written atomically.
+
+Layout (format version 1)::
+
+    8 bytes   magic  b"\\x89PRIM\\r\\n\\x1a"   (detects text-mode transfers and foreign files)
+    4 bytes   format version, little-endian uint32
+    8 bytes   payload length, little-endian uint64
+    32 bytes  SHA-256 of the payload
+    payload   UTF-8 JSON: {"format", "version", "class", "params", "fit_state", "model"}
+
+JSON floats are written with ``repr`` and read back bit-identically. Loading checks the
+magic, the version, the length, the checksum, then every array and probability (the Rust
+side rebuilds the model and rejects non-positive-definite covariances and invalid
+transitions). Nothing is ever unpickled.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import struct
+import tempfile
+from typing import Any
+
+import numpy as np
+
+from .errors import InvalidInputError, ModelFormatError
+
+MAGIC = b"\x89PRIM\r\n\x1a"
+FORMAT_VERSION = 1
+_HEADER = struct.Struct("<8sIQ32s")
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating,)):
+        return float(v)
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    return v
+
+
+def to_bytes(learner: Any) -> bytes:
+    """The file contents of a fitted learner."""
+    if not hasattr(learner, "model_"):
+        from .errors import NotFittedError
+
+        raise NotFittedError("only a fitted model can be saved; call fit(X) first")
+    doc = {
+        "format": "primitives.model",
+        "version": FORMAT_VERSION,
+        "class": type(learner).__name__,
+        "params": _jsonable(learner.get_params(deep=False)),
+        "fit_state": _jsonable(learner.fit_state_),
+        "model": _jsonable(learner.model_.to_parts()),
+    }
+    payload = json.dumps(doc, separators=(",", ":"), allow_nan=True).encode("utf-8")
+    header = _HEADER.pack(MAGIC, FORMAT_VERSION, len(payload), hashlib.sha256(payload).digest())
+    return header + payload
+
+
+def save(learner: Any, path: str | os.PathLike[str]) -> None:
+    """Writes the model to ``path`` atomically: a temporary file in the same folder, fsync,
+    then rename, so a failed save never damages an existing file."""
+    data = to_bytes(learner)
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".primitives-", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    try:  # make the rename durable
+        dfd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:
+        pass
+
+
+def from_bytes(data: bytes) -> Any:
+    """Rebuilds a learner from file contents; damaged, truncated, foreign or future files
+    raise :class:`ModelFormatError`."""
+    if not isinstance(data, (bytes, bytearray, memoryview)):
+        raise ModelFormatError("model data must be bytes")
+    data = bytes(data)
+    if len(data) < _HEADER.size:
+        raise ModelFormatError("not a primitives model file (too short)")
+    magic, version, length, digest = _HEADER.unpack_from(data)
+    if magic != MAGIC:
+        raise ModelFormatError("not a primitives model file (bad magic bytes)")
+    if version > FORMAT_VERSION:
+        raise ModelFormatError(
+            f"model format version {version} is newer than this library reads ({FORMAT_VERSION}); "
+            "upgrade primitives"
+        )
+    if version < 1:
+        raise ModelFormatError(f"unknown model format version {version}")
+    payload = data[_HEADER.size :]
+    if len(payload) != length:
+        raise ModelFormatError(f"model file is truncated or padded: {len(payload)} of {length} payload bytes")
+    if hashlib.sha256(payload).digest() != digest:
+        raise ModelFormatError("model file is damaged (checksum mismatch)")
+    try:
+        doc = json.loads(payload.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ModelFormatError(f"model payload is not valid JSON: {exc}") from None
+    return _from_doc(doc)
+
+
+def _from_doc(doc: Any) -> Any:
+    from . import _primcore
+    from .learner import PrimitiveLearner
+
+    classes = {"PrimitiveLearner": PrimitiveLearner}
+    if not isinstance(doc, dict) or doc.get("format") != "primitives.model":
+        raise ModelFormatError("model payload is not a primitives model")
+    cls = classes.get(doc.get("class"))
+    if cls is None:
+        raise ModelFormatError(f"unknown model class {doc.get('class')!r}")
+    try:
+        params = dict(doc["params"])
+        state = dict(doc["fit_state"])
+        parts = dict(doc["model"])
+        learner = cls()
+        unknown = set(params) - set(learner.get_params(deep=False))
+        if unknown:
+            raise ModelFormatError(f"unknown parameters in model file: {sorted(unknown)}")
+        learner.set_params(**params)
+        for key in ("comp_weight", "comp_mean", "comp_cov"):
+            parts[key] = np.asarray(parts[key], dtype=np.float64).ravel()
+        parts["trans"] = [(int(i), int(j), float(c)) for i, j, c in parts["trans"]]
+        parts["start"] = [(int(i), float(c)) for i, c in parts["start"]]
+        model = _primcore.HmmModel.from_parts(**parts)
+        n = model.n_states
+        paths = state["train_state_paths"]
+        if not all(isinstance(p, list) and all(isinstance(s, int) and 0 <= s < n for s in p) for p in paths):
+            raise ModelFormatError("training state paths refer to states that do not exist")
+        if state.get("n_features") != model.dim:
+            raise ModelFormatError("the recorded dimension does not match the model")
+        learner._restore(state, model)
+    except ModelFormatError:
+        raise
+    except (KeyError, TypeError, ValueError, IndexError, InvalidInputError) as exc:
+        raise ModelFormatError(f"model file has invalid contents: {exc}") from None
+    return learner
+
+
+def load(path: str | os.PathLike[str]) -> Any:
+    """Reads a model written by ``save``."""
+    try:
+        with open(os.fspath(path), "rb") as f:
+            data = f.read()
+    except IsADirectoryError:
+        raise ModelFormatError(f"{path} is a directory, not a model file") from None
+    return from_bytes(data)
