@@ -1,6 +1,6 @@
 """Best-parse log-probabilities of the learned chess grammar: primitives' right-linear
-parser against NLTK's ViterbiParser, in one process, on every training path and on streams
-of several concatenated paths. Run: python benches/grammar_vs_nltk.py"""
+parser against NLTK's ViterbiParser, in one process, on every training path.
+Run: python benches/grammar_vs_nltk.py"""
 
 from __future__ import annotations
 
@@ -10,14 +10,14 @@ import sys
 import nltk
 import primitives as pm
 from _common import best_of, machine
-from primitives.grammar import Grammar
 
 
 def main() -> int:
     print(machine())
     X, y = pm.datasets.chess_moves()
-    g = pm.PrimitiveLearner(grouping="equal").fit(X, y).grammar_
-    paths = sorted(set(pm.PrimitiveLearner(grouping="equal").fit(X, y).paths_))
+    model = pm.PrimitiveLearner(grouping="equal").fit(X, y)
+    g = model.grammar_
+    paths = sorted(set(model.paths_))
     parser = nltk.ViterbiParser(g.to_nltk())
 
     def ours_all() -> list[float]:
@@ -33,18 +33,6 @@ def main() -> int:
         f"{len(paths)} training paths: ours {t_ours * 1e3:.2f} ms, NLTK {t_nltk * 1e3:.1f} ms, "
         f"ratio {t_nltk / t_ours:.0f}x, identical log-probabilities"
     )
-    # streams: S -> PATH S | PATH
-    text = g.to_string().replace("S ->", "A0 ->", 1)
-    stream = Grammar.from_string("S -> A0 S [0.5] | A0 [0.5]\n" + text)
-    for k in (1, 4, 12):
-        tokens = [t for p in paths[:k] for t in p]
-        t_ours = best_of(lambda: stream.parse(tokens))
-        sp = nltk.ViterbiParser(stream.to_nltk())
-        t_nltk = best_of(lambda: next(iter(sp.parse(tokens)), None), repeat=1)
-        print(
-            f"stream of {k:2d} actions ({len(tokens):3d} primitives): ours {t_ours * 1e3:.2f} ms "
-            f"(NLTK route: grammar is not right-linear), NLTK {t_nltk * 1e3:.1f} ms"
-        )
     return 0
 
 

@@ -136,3 +136,18 @@ def test_cli_demo(capsys):
     assert main(["demo", "--study", "two_curves"]) == 0
     out = capsys.readouterr().out
     assert "3 primitives" in out and "S ->" in out
+
+
+def test_single_sequence_as_nested_lists(curves_model, two_curves):
+    x = two_curves.X[0]
+    lp, states = curves_model.decode(x.tolist())
+    assert lp == curves_model.decode(x)[0]
+    assert curves_model.segment(x.tolist()) == curves_model.segment(x)
+
+
+def test_majority_label_and_ties():
+    from primitives.classes import group_paths
+
+    classes, of = group_paths([("a",), ("a",), ("a",), ("b",), ("b",)], "equal", ["x", "y", "x", "z", "w"])
+    assert classes[of[("a",)]].label == "x"
+    assert classes[of[("b",)]].label == "w"  # 1-1 tie: alphabetical

@@ -77,8 +77,8 @@ def group_paths(
             labels[c][y[k]] += 1
     for c in classes:
         if y is not None and labels[c.index]:
-            top = max(labels[c.index].items(), key=lambda kv: (kv[1], [-ord(ch) for ch in kv[0]]))
-            c.label = top[0]
+            # majority label; ties go to the alphabetically first
+            c.label = min(labels[c.index].items(), key=lambda kv: (-kv[1], kv[0]))[0]
             c.label_counts = dict(labels[c.index])
         else:
             c.label = f"c{c.index + 1}"

@@ -331,9 +331,7 @@ class PrimitiveLearner(BaseEstimator):
     # ------------------------------------------------------------------ public API
     def decode(self, x: Any) -> tuple[float, np.ndarray]:
         """Unconstrained Viterbi on the merged HMM: ``(ln P(x, path), state id per frame)``."""
-        seqs = self._inputs([x] if not isinstance(x, list) else x)
-        if len(seqs) != 1:
-            raise InvalidInputError("decode takes one (T, d) sequence")
+        seqs = self._inputs([x])
         lp, states = self.model_.decode(seqs)[0]
         return float(lp), states
 
@@ -378,9 +376,7 @@ class PrimitiveLearner(BaseEstimator):
     def segment(self, x: Any, method: str = "exact", *, strict: bool = False) -> list[Segment]:
         """Primitive segments (``Segment(name, start, stop)``, stop exclusive) of one sequence."""
         self._check_method(method)
-        seqs = self._inputs([x] if not isinstance(x, list) else x)
-        if len(seqs) != 1:
-            raise InvalidInputError("segment takes one (T, d) sequence")
+        seqs = self._inputs([x])
         if strict:
             states = self._decode_free(seqs)[0][1]
         else:

@@ -1,16 +1,48 @@
 //! Longest substring common to at least two owners, by a generalised suffix automaton
 //! (thesis Sec. 4.2.4 asks for the linear-time alternative to the O(nm) DP of Alg. 4.2.1).
 //!
-//! Build: O(n log s) for total length n over an alphabet of s state ids (the transition maps
-//! are ordered maps); marking the owners of each automaton state: O(n) amortised, because a
-//! suffix-link walk stops at a state already seen by the same owner or known to have two.
+//! Build: O(n log s) for total length n over an alphabet of s state ids (transitions are
+//! sorted vectors searched by bisection: automaton states have few out-edges, and a vector
+//! keeps them in one allocation); marking the owners of each automaton state: O(n)
+//! amortised, because a suffix-link walk stops at a state already seen by the same owner or
+//! known to have two.
 
-use std::collections::BTreeMap;
+/// Sorted (symbol, target) transitions of one automaton state.
+#[derive(Clone, Default)]
+struct Edges(Vec<(u32, usize)>);
+
+impl Edges {
+    fn get(&self, c: &u32) -> Option<&usize> {
+        self.0
+            .binary_search_by_key(c, |e| e.0)
+            .ok()
+            .map(|i| &self.0[i].1)
+    }
+    fn contains_key(&self, c: &u32) -> bool {
+        self.get(c).is_some()
+    }
+    fn insert(&mut self, c: u32, to: usize) {
+        match self.0.binary_search_by_key(&c, |e| e.0) {
+            Ok(i) => self.0[i].1 = to,
+            Err(i) => self.0.insert(i, (c, to)),
+        }
+    }
+}
+
+impl std::ops::Index<&u32> for Edges {
+    type Output = usize;
+    fn index(&self, c: &u32) -> &usize {
+        match self.get(c) {
+            Some(v) => v,
+            None => &usize::MAX,
+        }
+    }
+}
 
 struct Node {
     len: usize,
     link: Option<usize>,
-    next: BTreeMap<u32, usize>,
+    next: Edges,
     /// One occurrence: (string index, end offset inclusive).
     end: (usize, usize),
     last_owner: usize,
@@ -27,7 +59,7 @@ impl Automaton {
             nodes: vec![Node {
                 len: 0,
                 link: None,
-                next: BTreeMap::new(),
+                next: Edges::default(),
                 end: (0, 0),
                 last_owner: usize::MAX,
                 owners: 0,
@@ -71,7 +103,7 @@ impl Automaton {
         self.nodes.push(Node {
             len: self.nodes[last].len + 1,
             link: None,
-            next: BTreeMap::new(),
+            next: Edges::default(),
             end,
             last_owner: usize::MAX,
             owners: 0,
