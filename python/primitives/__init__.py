@@ -13,12 +13,14 @@ from .errors import InvalidInputError, ModelFormatError, NotFittedError, Primiti
 from .grammar import Grammar, Parse
 from .graph import PrimitiveGraph
 from .learner import PrimitiveLearner
+from .object_context import ObjectContextLearner
 from .persistence import load
 
 __version__ = "0.1.0"
 
 __all__ = [
     "PrimitiveLearner",
+    "ObjectContextLearner",
     "Grammar",
     "Parse",
     "PrimitiveGraph",

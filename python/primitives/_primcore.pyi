@@ -88,6 +88,21 @@ class HmmModel:
     def decode_paths(
         self, xs: list[_F64Array], paths: list[list[int]]
     ) -> list[tuple[int, float, _I64Array]]: ...
+    def approximate(
+        self,
+        xs: list[_F64Array],
+        *,
+        covering: str,
+        alpha: float,
+        segment_frames: int,
+        noise: list[float],
+        min_covar: float,
+        smooth_window: int,
+        arc_step: float,
+        theta: float,
+        shift_cols: list[int],
+        origin: list[float],
+    ) -> list[list[tuple[int, int, list[int]]]]: ...
     def to_parts(self) -> dict[str, Any]: ...
     @staticmethod
     def from_parts(

@@ -248,4 +248,30 @@ def lasa(shapes: Optional[Sequence[str]] = None, subsample: int = 1) -> Dataset:
     return Dataset(X, np.asarray(y, dtype=object), "LASA handwriting motions (mm)", info)
 
 
-__all__ = ["Dataset", "two_curves", "chess_moves", "junction_paths", "lasa", "lasa_shapes"]
+def tabletop(
+    simple: Optional[dict[str, int]] = None,
+    complex: Optional[dict[str, int]] = None,
+    n_subjects: int = 13,
+    rate: float = 100.0,
+    noise: float = 1.0,
+    orientation: bool = False,
+    random_state: int = 0,
+) -> Dataset:
+    """The tabletop object-action set (Sec. 5.6, Table 5.1), simulated: ``X`` is a list of
+    :class:`~primitives.Demonstration` (hand ``(T, 3)`` and object ``(T, 3)`` or, with
+    ``orientation=True``, ``(T, 4)`` with the yaw in radians; mm at ``rate`` Hz), ``y`` the
+    labels (``"pr"`` push right, ``"ml"`` move left, ..., complex ``"pr-pd"``). Default counts
+    are those of Table 5.1. ``info`` gives the subject and whether the sequence is complex;
+    each demonstration carries its ground-truth segments."""
+    from ._tabletop import tabletop_demos
+
+    demos, info = tabletop_demos(simple, complex, n_subjects, rate, noise, orientation, random_state)
+    return Dataset(
+        demos,
+        np.asarray([d.label for d in demos], dtype=object),  # type: ignore[arg-type]
+        "tabletop object actions (mm)",
+        info,
+    )
+
+
+__all__ = ["Dataset", "two_curves", "chess_moves", "junction_paths", "lasa", "lasa_shapes", "tabletop"]

@@ -37,7 +37,7 @@ from .graph import PrimitiveGraph
 logger = logging.getLogger("primitives")
 
 UNKNOWN = "unknown"
-_METHODS = ("exact",)
+_METHODS = ("exact", "approximate")
 
 
 class PrimitiveLearner(BaseEstimator):
@@ -179,6 +179,8 @@ class PrimitiveLearner(BaseEstimator):
             "smooth_window": int(dfl["smooth_window"]),
             "arc_step": float(dfl["arc_step"]),
             "theta": float(res.theta),
+            "min_covar_abs": floor,
+            "start_mean": np.mean([x[0] for x in seqs], axis=0).tolist(),
             "train_state_paths": [list(p) for p in res.paths],
             "train_labels": None if labels is None else [str(v) for v in labels],
             "new_type": list(res.new_type),
@@ -347,9 +349,17 @@ class PrimitiveLearner(BaseEstimator):
         self, X: Any, lengths: Any = None, *, method: str = "exact", strict: bool = False
     ) -> np.ndarray:
         """Action label of every sequence (majority training label, or ``c1, c2, ...``
-        without labels), ``"unknown"`` when it matches no class (see the module doc)."""
+        without labels), ``"unknown"`` when it matches no class (see the module doc).
+
+        ``method="approximate"`` (Sec. 5.5.1) splits a sequence into actions where its
+        Gaussians stop matching the model and joins their labels: ``"pr-pd"``."""
         self._check_method(method)
         seqs = self._inputs(X, lengths)
+        if method == "approximate":
+            return np.asarray(
+                ["-".join(p.name for p in pieces) or UNKNOWN for pieces in self._approximate(seqs, strict)],
+                dtype=object,
+            )
         out = []
         if strict:
             for path in self.transform(seqs, strict=True):
@@ -358,12 +368,103 @@ class PrimitiveLearner(BaseEstimator):
                 )
             return np.asarray(out, dtype=object)
         for (w, lp, _), s in zip(self._decode_valid(seqs), seqs):
-            if w < 0:
-                out.append(UNKNOWN)
-                continue
-            c = self._path_class[self._valid_prims[w]]
-            out.append(UNKNOWN if lp / len(s) < self.score_threshold_[c] else self.action_classes_[c].label)
+            out.append(self._valid_label(w, lp, len(s)))
         return np.asarray(out, dtype=object)
+
+    def _valid_label(self, w: int, lp: float, n_frames: int) -> str:
+        """Label of a grammar-constrained decoding result (path index, ln P, frames), with
+        the likelihood rule for ``"unknown"``."""
+        if w < 0:
+            return UNKNOWN
+        c = self._path_class[self._valid_prims[w]]
+        return UNKNOWN if lp / n_frames < self.score_threshold_[c] else self.action_classes_[c].label
+
+    # the columns translated when the approximate method starts a new action (all by default;
+    # ObjectContextLearner sets the object position columns)
+    _shift_cols: Optional[list[int]] = None
+
+    def _shift_setup(self) -> tuple[list[int], np.ndarray]:
+        cols = list(range(self.n_features_in_)) if self._shift_cols is None else list(self._shift_cols)
+        return cols, np.asarray([self.fit_state_["start_mean"][c] for c in cols])
+
+    def _approximate(self, seqs: list[np.ndarray], strict: bool) -> list[list[Segment]]:
+        """Approximate recognition: the recognised actions of every sequence as segments
+        named by their labels (``"unknown"`` for a piece that matches no class). Pieces that
+        match no model state and span less than two ``alpha`` of arc length (rests, the
+        jitter at the end) are dropped."""
+        st = self.fit_state_
+        cols, origin = self._shift_setup()
+        pieces = self.model_.approximate(
+            seqs,
+            covering=self.covering,
+            alpha=st["alpha"],
+            segment_frames=st["segment_frames"],
+            noise=st["noise"],
+            min_covar=st["min_covar_abs"],
+            smooth_window=st["smooth_window"],
+            arc_step=st["arc_step"],
+            theta=self.theta_,
+            shift_cols=cols,
+            origin=origin.tolist(),
+        )
+        out: list[list[Segment]] = []
+        for x, ps in zip(seqs, pieces):
+            segs: list[Segment] = []
+            for a, b, states in ps:
+                part = self._shifted(x, a, b, cols, origin)
+                if not states:
+                    length = (
+                        np.linalg.norm(np.diff(part[:, cols], axis=0), axis=1).sum() if b - a > 1 else 0.0
+                    )
+                    if length >= 2 * st["alpha"]:
+                        segs.append(Segment(UNKNOWN, a, b))
+                    continue
+                if strict:
+                    tokens: list[str] = []
+                    for s_ in states:
+                        k = self._state_prim.get(int(s_), (-1, 0))[0]
+                        name = self._names[k] if k >= 0 else f"s{s_}"
+                        if not tokens or tokens[-1] != name:
+                            tokens.append(name)
+                    c = match_path(tuple(tokens), self.action_classes_, self._path_class, self.grouping)
+                    segs.append(Segment(self._class_label(c), a, b))
+                else:
+                    segs.append(Segment(self._label_part(part), a, b))
+            out.append(segs if strict else self._join_pieces(x, segs, cols, origin))
+        return out
+
+    @staticmethod
+    def _shifted(x: np.ndarray, a: int, b: int, cols: list[int], origin: np.ndarray) -> np.ndarray:
+        part = x[a:b].copy()
+        part[:, cols] += origin - part[0, cols]
+        return part
+
+    def _label_part(self, part: np.ndarray) -> str:
+        w, lp, _ = self.model_.decode_paths([part], self._valid_states)[0]
+        return self._valid_label(w, lp, len(part))
+
+    def _join_pieces(
+        self, x: np.ndarray, segs: list[Segment], cols: list[int], origin: np.ndarray
+    ) -> list[Segment]:
+        """Where the KL walk split one action in two (a Gaussian of a variant the model has
+        not seen, such as a placement at a new distance), the pieces are joined back: a piece
+        is appended to the previous one when the joined frames, decoded under the grammar,
+        are still recognised as the previous piece's action (or, after an unknown piece, as
+        any action)."""
+        out: list[Segment] = []
+        for seg in segs:
+            if out and (out[-1].name == seg.name or UNKNOWN in (out[-1].name, seg.name)):
+                joined = self._label_part(self._shifted(x, out[-1].start, seg.stop, cols, origin))
+                if joined != UNKNOWN and (out[-1].name in (joined, UNKNOWN)):
+                    out[-1] = Segment(joined, out[-1].start, seg.stop)
+                    continue
+            out.append(seg)
+        return out
+
+    def recognise(self, x: Any, *, strict: bool = False) -> list[Segment]:
+        """The actions of one long sequence by the approximate method: segments named by
+        their labels over frames ``start..stop``."""
+        return self._approximate(self._inputs([x]), strict)[0]
 
     def score(
         self, X: Any, y: Any, lengths: Any = None, *, method: str = "exact", strict: bool = False
@@ -377,6 +478,8 @@ class PrimitiveLearner(BaseEstimator):
         """Primitive segments (``Segment(name, start, stop)``, stop exclusive) of one sequence."""
         self._check_method(method)
         seqs = self._inputs([x])
+        if method == "approximate":
+            return self._segment_approximate(seqs[0], strict)
         if strict:
             states = self._decode_free(seqs)[0][1]
         else:
@@ -384,6 +487,25 @@ class PrimitiveLearner(BaseEstimator):
             if w < 0:
                 return []
         return [Segment(n, a, b) for n, a, b in self._tokens(states)]
+
+    def _segment_approximate(self, x: np.ndarray, strict: bool) -> list[Segment]:
+        cols, origin = self._shift_setup()
+        out: list[Segment] = []
+        for action in self._approximate([x], strict):
+            if action.name == UNKNOWN:
+                out.append(action)
+                continue
+            part = x[action.start : action.stop].copy()
+            part[:, cols] += origin - part[0, cols]
+            if strict:
+                states = self.model_.decode([part])[0][1]
+            else:
+                w, _, states = self.model_.decode_paths([part], self._valid_states)[0]
+                if w < 0:
+                    out.append(Segment(UNKNOWN, action.start, action.stop))
+                    continue
+            out.extend(Segment(n, action.start + a, action.start + b) for n, a, b in self._tokens(states))
+        return out
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: Any) -> None:

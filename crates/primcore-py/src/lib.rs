@@ -491,6 +491,62 @@ impl HmmModel {
             .collect())
     }
 
+    /// Approximate recognition (Sec. 5.5.1): for each sequence the pieces
+    /// (start, stop, matched states) it splits into.
+    #[pyo3(signature = (xs, *, covering, alpha, segment_frames, noise, min_covar, smooth_window, arc_step, theta, shift_cols, origin))]
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    fn approximate<'py>(
+        &self,
+        py: Python<'py>,
+        xs: Vec<PyReadonlyArray2<'py, f64>>,
+        covering: &str,
+        alpha: f64,
+        segment_frames: usize,
+        noise: Vec<f64>,
+        min_covar: f64,
+        smooth_window: usize,
+        arc_step: f64,
+        theta: f64,
+        shift_cols: Vec<usize>,
+        origin: Vec<f64>,
+    ) -> PyResult<Vec<Vec<(usize, usize, Vec<usize>)>>> {
+        let cover = cover_config(
+            covering,
+            alpha,
+            segment_frames,
+            noise,
+            min_covar,
+            0,
+            0,
+            smooth_window,
+            arc_step,
+        )?;
+        let cfg = primcore::recognise::ApproxConfig {
+            cover,
+            theta,
+            shift_cols,
+            origin,
+        };
+        let raw = slices(&xs)?;
+        let model = &self.inner;
+        run(py, || {
+            seqs(&raw)?
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    primcore::seq::validate(std::slice::from_ref(s), 1)
+                        .and_then(|_| primcore::recognise::approximate(model, *s, &cfg))
+                        .map(|ps| {
+                            ps.into_iter()
+                                .map(|p| (p.start, p.stop, p.states))
+                                .collect()
+                        })
+                        .map_err(|e| reindex(e, i))
+                })
+                .collect::<CoreResult<Vec<_>>>()
+        })
+    }
+
     /// Plain arrays of the model (for pickling and saving).
     fn to_parts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let p = self.inner.to_parts();

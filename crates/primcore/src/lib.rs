@@ -17,6 +17,7 @@ pub mod kl;
 pub mod lcs;
 pub mod merge;
 pub mod primitives;
+pub mod recognise;
 pub mod rng;
 pub mod seq;
 pub mod serial;

@@ -1,0 +1,198 @@
+//! The approximate recognition method of thesis Sec. 5.5.1.
+//!
+//! Cover the new sequence with Gaussians; walk through them, matching each to a model state
+//! by symmetric KL among the states the path can reach next (the start states at the
+//! beginning of an action, else the current state and the states one or two transitions
+//! ahead). When a Gaussian matches none, the current action has ended: the rest of the
+//! sequence is shifted so that it starts where the training sequences start (the origin, for
+//! object-space models) and covered again. A long sequence with several manipulations
+//! splits into one piece per action. Cost: O(T d^2) covering per action plus O(K r) KL
+//! evaluations for K Gaussians and r reachable states.
+
+use crate::covering::{cover, CoverConfig};
+use crate::error::{PrimError, Result};
+use crate::hmm::Model;
+use crate::seq::Seq;
+use std::collections::BTreeSet;
+
+/// Parameters of [`approximate`].
+#[derive(Debug, Clone)]
+pub struct ApproxConfig {
+    pub cover: CoverConfig,
+    /// A Gaussian matches a model state when their symmetric KL is below this (nats).
+    pub theta: f64,
+    /// Columns that are translated when a new action starts (all when empty).
+    pub shift_cols: Vec<usize>,
+    /// Where the shifted columns start (the mean start of the training sequences).
+    pub origin: Vec<f64>,
+}
+
+/// One recognised piece: frames `start..stop` of the input and the matched model states
+/// (empty: no Gaussian of the piece matched the model).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ApproxPiece {
+    pub start: usize,
+    pub stop: usize,
+    pub states: Vec<usize>,
+}
+
+fn reachable(model: &Model, rows: &[Vec<(usize, f64)>], cur: Option<usize>) -> BTreeSet<usize> {
+    match cur {
+        None => model.start.keys().copied().collect(),
+        Some(c) => {
+            let mut out = BTreeSet::from([c]);
+            for &(j, _) in &rows[c] {
+                out.insert(j);
+                for &(k, _) in &rows[j] {
+                    out.insert(k);
+                }
+            }
+            out
+        }
+    }
+}
+
+/// Splits `seq` into recognised pieces (see the module doc).
+pub fn approximate(model: &Model, seq: Seq<'_>, cfg: &ApproxConfig) -> Result<Vec<ApproxPiece>> {
+    let d = seq.d;
+    if d != model.d {
+        return Err(PrimError::InvalidInput(format!(
+            "sequence has dimension {d} but the model was fitted on dimension {}",
+            model.d
+        )));
+    }
+    let cols: Vec<usize> = if cfg.shift_cols.is_empty() {
+        (0..d).collect()
+    } else {
+        cfg.shift_cols.clone()
+    };
+    if cols.iter().any(|&c| c >= d) || cfg.origin.len() != cols.len() {
+        return Err(PrimError::InvalidInput(
+            "shift columns and origin do not match the data".into(),
+        ));
+    }
+    if !(cfg.theta.is_finite() && cfg.theta > 0.0) {
+        return Err(PrimError::param("theta", "must be positive and finite"));
+    }
+    let rows = model.transition_rows();
+    let mut pieces: Vec<ApproxPiece> = Vec::new();
+    let mut pos = 0usize;
+    let mut buf: Vec<f64> = Vec::new();
+    while pos < seq.t {
+        // the rest of the sequence, shifted to the training start
+        buf.clear();
+        buf.extend_from_slice(&seq.data[pos * d..]);
+        let first: Vec<f64> = cols.iter().map(|&c| seq.data[pos * d + c]).collect();
+        for row in buf.chunks_exact_mut(d) {
+            for (k, &c) in cols.iter().enumerate() {
+                row[c] += cfg.origin[k] - first[k];
+            }
+        }
+        let rest = Seq::new(&buf, seq.t - pos, d)?;
+        let chain = cover(rest, &cfg.cover, 0)?;
+        let mut cur: Option<usize> = None;
+        let mut states = Vec::new();
+        let mut end = chain.states.len();
+        for (i, g) in chain.states.iter().enumerate() {
+            let best = reachable(model, &rows, cur)
+                .into_iter()
+                .map(|j| (model.states[j].distance(g), j))
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            match best {
+                Some((dist, j)) if dist < cfg.theta => {
+                    if cur != Some(j) {
+                        states.push(j);
+                    }
+                    cur = Some(j);
+                }
+                _ => {
+                    end = i;
+                    break;
+                }
+            }
+        }
+        // frames of this piece; an unmatched first Gaussian becomes an unknown piece of its own
+        let (stop, states) = if end == 0 {
+            (chain.starts.get(1).map_or(seq.t, |s| pos + s), Vec::new())
+        } else {
+            (chain.starts.get(end).map_or(seq.t, |s| pos + s), states)
+        };
+        match pieces.last_mut() {
+            Some(last) if last.states.is_empty() && states.is_empty() => last.stop = stop,
+            _ => pieces.push(ApproxPiece {
+                start: pos,
+                stop,
+                states,
+            }),
+        }
+        pos = stop;
+    }
+    Ok(pieces)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::covering::Covering;
+    use crate::fit::{fit, FitConfig};
+    use crate::hmm::MergeRule;
+
+    fn line(dx: f64, dy: f64, t: usize) -> Vec<f64> {
+        (0..t)
+            .flat_map(|i| {
+                let a = i as f64 / (t - 1) as f64;
+                [a * dx, a * dy]
+            })
+            .collect()
+    }
+
+    fn cfg() -> CoverConfig {
+        CoverConfig {
+            covering: Covering::ArcLength { alpha: 1.0 },
+            noise: vec![0.25, 0.25],
+            min_covar: 1e-6,
+            n_augment: 0,
+            seed: 0,
+            smooth_window: 1,
+            arc_step: 0.0,
+        }
+    }
+
+    #[test]
+    fn splits_two_actions_and_shifts_the_second() {
+        let right = line(8.0, 0.0, 81);
+        let down = line(0.0, -8.0, 81);
+        let seqs = [
+            Seq::new(&right, 81, 2).unwrap(),
+            Seq::new(&down, 81, 2).unwrap(),
+        ];
+        let f = fit(
+            &seqs,
+            &FitConfig {
+                cover: cfg(),
+                theta: None,
+                rule: MergeRule::Fusion,
+            },
+        )
+        .unwrap();
+        // right then down, continuing from where the first push ended
+        let mut both = line(8.0, 0.0, 81);
+        for v in line(0.0, -8.0, 81).chunks_exact(2).skip(1) {
+            both.push(8.0 + v[0]);
+            both.push(v[1]);
+        }
+        let t = both.len() / 2;
+        let ac = ApproxConfig {
+            cover: cfg(),
+            theta: f.theta,
+            shift_cols: vec![],
+            origin: vec![0.0, 0.0],
+        };
+        let pieces = approximate(&f.model, Seq::new(&both, t, 2).unwrap(), &ac).unwrap();
+        assert_eq!(pieces.len(), 2, "{pieces:?}");
+        let split = pieces[0].stop as i64;
+        assert!((split - 81).abs() <= 12, "split at {split}");
+        assert_eq!(pieces[0].states, f.paths[0]);
+        assert_eq!(pieces[1].states, f.paths[1]);
+    }
+}

@@ -1,0 +1,295 @@
+"""``ObjectContextLearner``: primitives learned in the space of the manipulated object
+(thesis Ch. 5), inducing the segmentation of the hand movement.
+
+For each demonstration the object speed is estimated from its positions (smoothed over
+0.1 s, or 9 frames when ``rate`` is unknown, then a central difference), and the act part is
+``[t1, t2]``: the first and last frames whose speed exceeds ``velocity_threshold``
+(Sec. 5.1, Fig. 5.3). ``velocity_threshold=None`` derives it from the data: eight standard
+deviations of the speed that pure marker noise produces after this smoothing (the noise
+floor of the object positions, from their second differences), and at least 5 % of the
+median peak speed of the demonstrations, so a slow drift or a marker slip does not open the
+act early. The object positions of the act part are translated to start at the origin (only
+the three position columns; orientation columns stay as they are) and learned by a
+:class:`PrimitiveLearner` (arc-length covering and fusion merging by default). Frames
+before ``t1`` are the ``approach``, frames after ``t2`` the ``retrieve``; the object-space
+primitive boundaries in between segment the hand trajectory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, Optional
+
+import numpy as np
+from sklearn.base import BaseEstimator
+
+from ._types import Demonstration, Segment
+from ._validation import as_labels, check_positive
+from .errors import InvalidInputError, NotFittedError
+from .learner import PrimitiveLearner
+
+_LEARNER_PARAMS = (
+    "covering",
+    "alpha",
+    "segment_frames",
+    "noise",
+    "n_augment",
+    "min_covar",
+    "theta",
+    "merge",
+    "grouping",
+    "probabilities",
+    "random_state",
+    "verbose",
+)
+
+
+def _as_demo(d: Any, i: int) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(d, Demonstration):
+        hand, obj = d.hand, d.obj
+    else:
+        try:
+            hand, obj = d
+        except (TypeError, ValueError):
+            raise InvalidInputError(
+                f"demonstration {i}: pass a (hand (T, 3), obj (T, k)) pair or a pm.Demonstration"
+            ) from None
+    out = []
+    for name, a in (("hand", hand), ("obj", obj)):
+        if isinstance(a, (str, bytes)):
+            raise InvalidInputError(f"demonstration {i}: {name} is a string; pass a numeric array")
+        try:
+            arr = np.asarray(a)
+        except (ValueError, TypeError):
+            raise InvalidInputError(f"demonstration {i}: {name} is not a numeric array") from None
+        if arr.dtype.kind not in "fiub":
+            raise InvalidInputError(f"demonstration {i}: {name} has dtype {arr.dtype}; pass numbers")
+        arr = np.ascontiguousarray(arr, dtype=np.float64)
+        if arr.ndim != 2:
+            raise InvalidInputError(
+                f"demonstration {i}: {name} must be 2-D (T, columns), got shape {arr.shape}"
+            )
+        if not np.isfinite(arr).all():
+            f, c = np.argwhere(~np.isfinite(arr))[0]
+            raise InvalidInputError(
+                f"demonstration {i}: {name} frame {f} column {c} is {arr[f, c]}; remove or interpolate it"
+            )
+        out.append(arr)
+    hand, obj = out
+    if hand.shape[1] != 3:
+        raise InvalidInputError(f"demonstration {i}: hand must have 3 columns (x, y, z), got {hand.shape[1]}")
+    if obj.shape[1] < 3:
+        raise InvalidInputError(
+            f"demonstration {i}: obj needs at least the 3 position columns, got {obj.shape[1]}"
+        )
+    if hand.shape[0] != obj.shape[0]:
+        raise InvalidInputError(
+            f"demonstration {i}: hand has {hand.shape[0]} frames but obj has {obj.shape[0]}"
+        )
+    if hand.shape[0] < 3:
+        raise InvalidInputError(f"demonstration {i}: has {hand.shape[0]} frames; at least 3 are needed")
+    return hand, obj
+
+
+def _window(rate: Optional[float]) -> int:
+    w = 9 if rate is None else max(3, int(round(0.1 * rate)))
+    return w + 1 - w % 2
+
+
+def object_speed(pos: np.ndarray, rate: Optional[float]) -> np.ndarray:
+    """Object speed per frame (units/s with ``rate`` in Hz, else units/frame), smoothed over
+    0.1 s (9 frames without a rate), central differences."""
+    w = _window(rate)
+    k = np.ones(w) / w
+    pad = np.pad(pos, ((w // 2, w // 2), (0, 0)), mode="edge")
+    sm = np.stack([np.convolve(pad[:, j], k, mode="valid") for j in range(pos.shape[1])], axis=1)
+    h = max(1, w // 2)
+    padded = np.pad(sm, ((h, h), (0, 0)), mode="edge")
+    v = (padded[2 * h :] - padded[: -2 * h]) / (2 * h)
+    return np.linalg.norm(v, axis=1) * (rate if rate else 1.0)
+
+
+def _noise_floor(pos: np.ndarray) -> float:
+    dd = pos[2:] - 2 * pos[1:-1] + pos[:-2]
+    mad = np.median(np.abs(dd - np.median(dd, axis=0)), axis=0)
+    return float(np.linalg.norm(1.4826 * mad / np.sqrt(6)))
+
+
+class ObjectContextLearner(BaseEstimator):
+    """Primitives in the object space, inducing the hand segmentation (thesis Ch. 5).
+
+    Parameters
+    ----------
+    velocity_threshold : float or None
+        Object speed above which the object is moving (units/s with ``rate``, else units
+        per frame). None: derived from the marker noise (see the module doc).
+    rate : float or None
+        Sampling rate in Hz, used for the speed and its smoothing window.
+    The other parameters are those of :class:`PrimitiveLearner`, applied in the object space.
+    """
+
+    def __init__(
+        self,
+        *,
+        velocity_threshold: Optional[float] = None,
+        rate: Optional[float] = None,
+        covering: str = "arclength",
+        alpha: Optional[float] = None,
+        segment_frames: Optional[int] = None,
+        noise: Any = None,
+        n_augment: int = 0,
+        min_covar: float = 1e-6,
+        theta: Optional[float] = None,
+        merge: str = "fusion",
+        grouping: str = "subset",
+        probabilities: str = "uniform",
+        random_state: Optional[int] = None,
+        verbose: bool = False,
+    ):
+        self.velocity_threshold = velocity_threshold
+        self.rate = rate
+        self.covering = covering
+        self.alpha = alpha
+        self.segment_frames = segment_frames
+        self.noise = noise
+        self.n_augment = n_augment
+        self.min_covar = min_covar
+        self.theta = theta
+        self.merge = merge
+        self.grouping = grouping
+        self.probabilities = probabilities
+        self.random_state = random_state
+        self.verbose = verbose
+
+    # ------------------------------------------------------------------ gating
+    def _demos(self, demos: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+        if isinstance(demos, (Demonstration, str, bytes)) or not isinstance(demos, (Sequence, np.ndarray)):
+            raise InvalidInputError("demos: pass a list of (hand, obj) pairs or pm.Demonstration objects")
+        if len(demos) == 0:
+            raise InvalidInputError("demos: is empty")
+        out = [_as_demo(d, i) for i, d in enumerate(demos)]
+        k = out[0][1].shape[1]
+        for i, (_, obj) in enumerate(out):
+            if obj.shape[1] != k:
+                raise InvalidInputError(
+                    f"demonstration {i}: obj has {obj.shape[1]} columns but demonstration 0 has {k}"
+                )
+        return out
+
+    def _derive_threshold(self, demos: list[tuple[np.ndarray, np.ndarray]]) -> float:
+        w = _window(self.rate)
+        h = max(1, w // 2)
+        scale = self.rate if self.rate else 1.0
+        sigma = float(np.median([_noise_floor(o[:, :3]) for _, o in demos]))
+        # per-dimension speed std after a w-frame mean and a 2h-frame difference
+        speed_noise = sigma / np.sqrt(3) / np.sqrt(w) * np.sqrt(2) / (2 * h) * scale
+        peaks = [object_speed(o[:, :3], self.rate).max() for _, o in demos]
+        return float(max(8.0 * speed_noise * np.sqrt(3), 0.05 * np.median(peaks)))
+
+    def _gate(self, demos: list[tuple[np.ndarray, np.ndarray]], threshold: float) -> list[tuple[int, int]]:
+        gates = []
+        for i, (_, obj) in enumerate(demos):
+            speed = object_speed(obj[:, :3], self.rate)
+            moving = np.flatnonzero(speed > threshold)
+            if moving.size == 0:
+                raise InvalidInputError(
+                    f"demonstration {i}: the object never moves (peak speed {speed.max():.4g} "
+                    f"<= velocity_threshold {threshold:.4g})"
+                )
+            t1, t2 = int(moving[0]), int(moving[-1])
+            if t2 - t1 < 1:
+                t2 = min(t1 + 1, len(obj) - 1)
+                t1 = t2 - 1
+            gates.append((t1, t2))
+        return gates
+
+    @staticmethod
+    def _act_parts(
+        demos: list[tuple[np.ndarray, np.ndarray]], gates: list[tuple[int, int]]
+    ) -> list[np.ndarray]:
+        parts = []
+        for (_, obj), (t1, t2) in zip(demos, gates):
+            part = obj[t1 : t2 + 1].copy()
+            part[:, :3] -= part[0, :3]
+            parts.append(part)
+        return parts
+
+    def _learner(self) -> PrimitiveLearner:
+        m = PrimitiveLearner(**{k: getattr(self, k) for k in _LEARNER_PARAMS})
+        m._shift_cols = [0, 1, 2]
+        return m
+
+    # ------------------------------------------------------------------ API
+    def fit(self, demos: Any, y: Any = None) -> ObjectContextLearner:
+        """Learns the object-space primitives from demonstrations (hand, obj)."""
+        check_positive("velocity_threshold", self.velocity_threshold)
+        check_positive("rate", self.rate)
+        ds = self._demos(demos)
+        labels = as_labels(y, len(ds))
+        thr = self.velocity_threshold if self.velocity_threshold is not None else self._derive_threshold(ds)
+        gates = self._gate(ds, thr)
+        learner = self._learner()
+        learner.fit(self._act_parts(ds, gates), labels)
+        self.velocity_threshold_ = float(thr)
+        self.object_learner_ = learner
+        self.n_features_in_ = ds[0][1].shape[1]
+        self.gates_ = gates
+        self.classes_ = learner.classes_
+        return self
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "object_learner_"):
+            raise NotFittedError(f"this {type(self).__name__} is not fitted yet; call fit(demos) first")
+
+    def _prepare(
+        self, demos: Any
+    ) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[tuple[int, int]], list[np.ndarray]]:
+        self._check_fitted()
+        ds = self._demos(demos)
+        for i, (_, obj) in enumerate(ds):
+            if obj.shape[1] != self.n_features_in_:
+                raise InvalidInputError(
+                    f"demonstration {i}: obj has {obj.shape[1]} columns but the model was fitted on "
+                    f"{self.n_features_in_}"
+                )
+        gates = self._gate(ds, self.velocity_threshold_)
+        return ds, gates, self._act_parts(ds, gates)
+
+    def transform(self, demos: Any, *, strict: bool = False) -> list[tuple[str, ...]]:
+        """Object-space primitive path of every demonstration."""
+        return self.object_learner_.transform(self._prepare(demos)[2], strict=strict)
+
+    def predict(self, demos: Any, method: str = "exact", *, strict: bool = False) -> np.ndarray:
+        """Action label of every demonstration; ``method="approximate"`` splits a sequence of
+        several manipulations into actions (``"pr-pd"``)."""
+        return self.object_learner_.predict(self._prepare(demos)[2], method=method, strict=strict)
+
+    def score(self, demos: Any, y: Any, method: str = "exact", *, strict: bool = False) -> float:
+        pred = self.predict(demos, method, strict=strict)
+        return float(np.mean(pred == as_labels(y, len(pred))))
+
+    def segment(self, demo: Any, method: str = "exact", *, strict: bool = False) -> list[Segment]:
+        """Segments over the hand frames: ``approach``, the object-space primitives (or, with
+        ``method="approximate"``, the primitives of each recognised action), ``retrieve``."""
+        ds, gates, parts = self._prepare([demo])
+        (t1, t2), part, T = gates[0], parts[0], len(ds[0][0])
+        inner = self.object_learner_.segment(part, method, strict=strict)
+        out = [Segment("approach", 0, t1)] if t1 > 0 else []
+        out += [Segment(s.name, t1 + s.start, t1 + s.stop) for s in inner]
+        if t2 + 1 < T:
+            out.append(Segment("retrieve", t2 + 1, T))
+        return out
+
+    def recognise(self, demo: Any, *, strict: bool = False) -> list[Segment]:
+        """The actions of one demonstration by the approximate method, over hand frames."""
+        ds, gates, parts = self._prepare([demo])
+        t1 = gates[0][0]
+        return [
+            Segment(s.name, t1 + s.start, t1 + s.stop)
+            for s in self.object_learner_.recognise(parts[0], strict=strict)
+        ]
+
+    def save(self, path: Any) -> None:
+        from .persistence import save
+
+        save(self, path)
