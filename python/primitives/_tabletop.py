@@ -162,14 +162,14 @@ def _demo(
         obj_parts.append(np.repeat(obj_pos[None], len(part), axis=0))
         yaw_parts.append(np.full(len(part), yaw))
     segments.append(Segment("retrieve", segments[-1].stop, t + len(retrieve) + len(tail)))
-    H = np.vstack(hand_parts)
-    O = np.vstack(obj_parts)
-    H = H + rng.normal(0, noise, size=H.shape)
-    O = O + rng.normal(0, noise, size=O.shape)
+    hand_xyz = np.vstack(hand_parts)
+    obj_feat = np.vstack(obj_parts)
+    hand_xyz = hand_xyz + rng.normal(0, noise, size=hand_xyz.shape)
+    obj_feat = obj_feat + rng.normal(0, noise, size=obj_feat.shape)
     if orientation:
-        Y = np.concatenate(yaw_parts) + rng.normal(0, noise / 200.0, size=len(O))
-        O = np.c_[O, Y]
-    return Demonstration(np.ascontiguousarray(H), np.ascontiguousarray(O), label, segments)
+        yaw_col = np.concatenate(yaw_parts) + rng.normal(0, noise / 200.0, size=len(obj_feat))
+        obj_feat = np.c_[obj_feat, yaw_col]
+    return Demonstration(np.ascontiguousarray(hand_xyz), np.ascontiguousarray(obj_feat), label, segments)
 
 
 def tabletop_demos(
