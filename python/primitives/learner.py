@@ -352,7 +352,11 @@ class PrimitiveLearner(BaseEstimator):
         without labels), ``"unknown"`` when it matches no class (see the module doc).
 
         ``method="approximate"`` (Sec. 5.5.1) splits a sequence into actions where its
-        Gaussians stop matching the model and joins their labels: ``"pr-pd"``."""
+        Gaussians stop matching the model and joins their labels: ``"pr-pd"``. A Gaussian
+        matches a state when their symmetric KL is below twice the mean KL of adjacent
+        training states (4 ``theta_``); each piece is then labelled by the grammar-constrained
+        decoder, and pieces that one action explains about as well are joined (see
+        ``_join_pieces``)."""
         self._check_method(method)
         seqs = self._inputs(X, lengths)
         if method == "approximate":
@@ -382,6 +386,11 @@ class PrimitiveLearner(BaseEstimator):
     # the columns translated when the approximate method starts a new action (all by default;
     # ObjectContextLearner sets the object position columns)
     _shift_cols: Optional[list[int]] = None
+    # A Gaussian belongs to the current action while it is closer (symmetric KL) to a known
+    # state than two adjacent states of one training sequence are, on average, to each
+    # other: twice the mean adjacent KL, i.e. 4 theta under the rule of Sec. 5.6.5. (theta,
+    # the merge criterion, is half the adjacent KL.)
+    _approx_factor = 4.0
 
     def _shift_setup(self) -> tuple[list[int], np.ndarray]:
         cols = list(range(self.n_features_in_)) if self._shift_cols is None else list(self._shift_cols)
@@ -403,7 +412,7 @@ class PrimitiveLearner(BaseEstimator):
             min_covar=st["min_covar_abs"],
             smooth_window=st["smooth_window"],
             arc_step=st["arc_step"],
-            theta=self.theta_,
+            theta=self.theta_ * self._approx_factor,
             shift_cols=cols,
             origin=origin.tolist(),
         )
@@ -439,27 +448,34 @@ class PrimitiveLearner(BaseEstimator):
         part[:, cols] += origin - part[0, cols]
         return part
 
-    def _label_part(self, part: np.ndarray) -> str:
+    def _decode_part(self, part: np.ndarray) -> tuple[str, float]:
+        """(label, ln P) of one piece under the grammar-constrained decoder."""
         w, lp, _ = self.model_.decode_paths([part], self._valid_states)[0]
-        return self._valid_label(w, lp, len(part))
+        return self._valid_label(w, lp, len(part)), lp
 
-    def _join_pieces(
-        self, x: np.ndarray, segs: list[Segment], cols: list[int], origin: np.ndarray
-    ) -> list[Segment]:
-        """Where the KL walk split one action in two (a Gaussian of a variant the model has
-        not seen, such as a placement at a new distance), the pieces are joined back: a piece
-        is appended to the previous one when the joined frames, decoded under the grammar,
-        are still recognised as the previous piece's action (or, after an unknown piece, as
-        any action)."""
-        out: list[Segment] = []
+    def _label_part(self, part: np.ndarray) -> str:
+        return self._decode_part(part)[0]
+
+    def _join_pieces(self, x: np.ndarray, segs: list[Segment], cols: list[int], origin: np.ndarray) -> list[Segment]:
+        """Joins pieces where the KL walk split one action in two (a Gaussian of a variant
+        the model has not seen, such as a placement at a new distance). Adjacent pieces are
+        joined when the joined frames are recognised as an action and explain the data about
+        as well as the two pieces apart: ln P(joined) >= ln P(first) + ln P(second) - c, where
+        c = 2 ln(frames of the second piece) is a BIC-style price of the extra action (a new
+        origin and a new class, four free parameters)."""
+        out: list[tuple[Segment, float]] = []
         for seg in segs:
-            if out and (out[-1].name == seg.name or UNKNOWN in (out[-1].name, seg.name)):
-                joined = self._label_part(self._shifted(x, out[-1].start, seg.stop, cols, origin))
-                if joined != UNKNOWN and (out[-1].name in (joined, UNKNOWN)):
-                    out[-1] = Segment(joined, out[-1].start, seg.stop)
+            label, lp = self._decode_part(self._shifted(x, seg.start, seg.stop, cols, origin))
+            seg = Segment(label, seg.start, seg.stop)
+            if out:
+                prev, prev_lp = out[-1]
+                joined, jlp = self._decode_part(self._shifted(x, prev.start, seg.stop, cols, origin))
+                price = 2.0 * np.log(max(seg.stop - seg.start, 2))
+                if joined != UNKNOWN and jlp >= prev_lp + lp - price:
+                    out[-1] = (Segment(joined, prev.start, seg.stop), jlp)
                     continue
-            out.append(seg)
-        return out
+            out.append((seg, lp))
+        return [s for s, _ in out]
 
     def recognise(self, x: Any, *, strict: bool = False) -> list[Segment]:
         """The actions of one long sequence by the approximate method: segments named by

@@ -1,9 +1,10 @@
 //! The approximate recognition method of thesis Sec. 5.5.1.
 //!
 //! Cover the new sequence with Gaussians; walk through them, matching each to a model state
-//! by symmetric KL among the states the path can reach next (the start states at the
+//! by symmetric KL, preferring the states the path can reach next (the start states at the
 //! beginning of an action, else the current state and the states one or two transitions
-//! ahead). When a Gaussian matches none, the current action has ended: the rest of the
+//! ahead) and otherwise any model state (a variant seen in another training sequence).
+//! When a Gaussian is different from every known state, the current action has ended: the rest of the
 //! sequence is shifted so that it starts where the training sequences start (the origin, for
 //! object-space models) and covered again. A long sequence with several manipulations
 //! splits into one piece per action. Cost: O(T d^2) covering per action plus O(K r) KL
@@ -94,10 +95,13 @@ pub fn approximate(model: &Model, seq: Seq<'_>, cfg: &ApproxConfig) -> Result<Ve
         let mut states = Vec::new();
         let mut end = chain.states.len();
         for (i, g) in chain.states.iter().enumerate() {
-            let best = reachable(model, &rows, cur)
-                .into_iter()
-                .map(|j| (model.states[j].distance(g), j))
-                .min_by(|a, b| a.0.total_cmp(&b.0));
+            let nearest = |it: &mut dyn Iterator<Item = usize>| {
+                it.map(|j| (model.states[j].distance(g), j)).min_by(|a, b| a.0.total_cmp(&b.0))
+            };
+            let mut best = nearest(&mut reachable(model, &rows, cur).into_iter());
+            if cur.is_some() && best.is_none_or(|(dist, _)| dist >= cfg.theta) {
+                best = nearest(&mut (0..model.n_states()));
+            }
             match best {
                 Some((dist, j)) if dist < cfg.theta => {
                     if cur != Some(j) {
