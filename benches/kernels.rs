@@ -68,6 +68,7 @@ fn fit_config() -> FitConfig {
         cover: config(4.0),
         theta: None,
         rule: MergeRule::Fusion,
+        online: false,
     }
 }
 

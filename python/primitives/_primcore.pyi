@@ -55,6 +55,7 @@ def fit_model(
     arc_step: float,
     theta: Optional[float],
     merge: str,
+    online: bool = False,
 ) -> FitResult:
     """Covering, merging, decoding and pruning, without the GIL."""
 
@@ -103,6 +104,21 @@ class HmmModel:
         shift_cols: list[int],
         origin: list[float],
     ) -> list[list[tuple[int, int, list[int]]]]: ...
+    def partial_fit(
+        self,
+        xs: list[_F64Array],
+        *,
+        covering: str,
+        alpha: float,
+        segment_frames: int,
+        noise: list[float],
+        min_covar: float,
+        n_augment: int,
+        seed: int,
+        smooth_window: int,
+        arc_step: float,
+        theta: float,
+    ) -> tuple[HmmModel, list[int], list[list[int]], list[bool], list[list[int]]]: ...
     def to_parts(self) -> dict[str, Any]: ...
     @staticmethod
     def from_parts(

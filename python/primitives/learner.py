@@ -71,6 +71,10 @@ class PrimitiveLearner(BaseEstimator):
         Action classes by prefix (Alg. 5.4.1) or by equality (Alg. 5.4.2) of paths.
     probabilities : {"uniform", "counts"}
         Grammar rule probabilities (Eq. 4.6/4.7, or training counts).
+    detection : {"batch", "online"}
+        Primitives from the Viterbi paths of the training sequences on the final model
+        (Sec. 4.2.4) or from the state paths assigned while the model was built (the online
+        detection of Sec. 5.2, Fig. 5.7). :meth:`partial_fit` always adds assigned paths.
     random_state : int or None
         Seed of the sampled augmentation; results are deterministic for a given value.
     verbose : bool
@@ -90,6 +94,7 @@ class PrimitiveLearner(BaseEstimator):
         merge: str = "fusion",
         grouping: str = "subset",
         probabilities: str = "uniform",
+        detection: str = "batch",
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
@@ -103,6 +108,7 @@ class PrimitiveLearner(BaseEstimator):
         self.merge = merge
         self.grouping = grouping
         self.probabilities = probabilities
+        self.detection = detection
         self.random_state = random_state
         self.verbose = verbose
 
@@ -112,6 +118,7 @@ class PrimitiveLearner(BaseEstimator):
         check_choice("merge", self.merge, ("fusion", "mixture", "moment"))
         check_choice("grouping", self.grouping, ("subset", "equal"))
         check_choice("probabilities", self.probabilities, ("uniform", "counts"))
+        check_choice("detection", self.detection, ("batch", "online"))
         check_positive("alpha", self.alpha)
         check_positive("theta", self.theta)
         check_positive("segment_frames", self.segment_frames, integer=True)
@@ -169,6 +176,7 @@ class PrimitiveLearner(BaseEstimator):
             arc_step=float(dfl["arc_step"]),
             theta=None if self.theta is None else float(self.theta),
             merge=self.merge,
+            online=self.detection == "online",
         )
         state = {
             "n_features": d,
@@ -186,13 +194,7 @@ class PrimitiveLearner(BaseEstimator):
             "new_type": list(res.new_type),
         }
         self._restore(state, res.model)
-        # likelihood thresholds of the "unknown" decision, from the training sequences
-        scores = self._decode_valid(seqs)
-        per_frame = np.array([lp / len(s) for (_, lp, _), s in zip(scores, seqs)])
-        cls = [self._path_class.get(self._valid_prims[w], -1) if w >= 0 else -1 for w, _, _ in scores]
-        self.fit_state_["train_scores"] = per_frame.tolist()
-        self.fit_state_["train_score_class"] = cls
-        self._set_thresholds()
+        self._score_training(seqs)
         logger.info(
             "fitted %d sequences: %d states, %d primitives (%d shared), %d classes, theta=%.4g, alpha=%.4g",
             len(seqs),
@@ -205,10 +207,70 @@ class PrimitiveLearner(BaseEstimator):
         )
         return self
 
+    def _score_training(self, seqs: list[np.ndarray]) -> None:
+        """Per-frame scores of the training sequences under the grammar-constrained decoder
+        (for the likelihood thresholds of the "unknown" decision)."""
+        scores = self._decode_valid(seqs)
+        per_frame = [lp / len(s) for (_, lp, _), s in zip(scores, seqs)]
+        self.fit_state_["train_scores"] = per_frame
+        self._set_thresholds()
+
+    def partial_fit(self, X: Any, y: Any = None, lengths: Any = None) -> PrimitiveLearner:
+        """Adds sequences to the model without the earlier data (Sec. 5.6.3): their chains
+        are merged into the current model, their assigned state paths join the stored ones,
+        and primitives, classes and grammar are derived again. The first call on an unfitted
+        estimator fits with ``detection="online"`` semantics. ``alpha``, ``noise`` and
+        ``theta`` left at None are derived from the first call's data and then kept; pass
+        them explicitly for results that do not depend on how the data is chunked."""
+        if not hasattr(self, "model_"):
+            detection, self.detection = self.detection, "online"
+            try:
+                return self.fit(X, y, lengths)
+            finally:
+                self.detection = detection
+        seqs = self._inputs(X, lengths)
+        labels = as_labels(y, len(seqs))
+        st = self.fit_state_
+        if (labels is None) != (st["train_labels"] is None):
+            raise InvalidInputError(
+                "y: give labels to every partial_fit call or to none (the model was fitted "
+                + ("with" if st["train_labels"] is not None else "without")
+                + " labels)"
+            )
+        for i, s in enumerate(seqs):
+            if len(s) < 2:
+                raise InvalidInputError(f"sequence {i}: has {len(s)} frame(s); at least 2 are needed")
+        model, renumber, paths, new_type, _ = self.model_.partial_fit(
+            seqs,
+            covering=self.covering,
+            alpha=st["alpha"],
+            segment_frames=st["segment_frames"],
+            noise=st["noise"],
+            min_covar=st["min_covar_abs"],
+            n_augment=int(self.n_augment),
+            seed=int(self.random_state or 0),
+            smooth_window=st["smooth_window"],
+            arc_step=st["arc_step"],
+            theta=self.theta_,
+        )
+        state = dict(st)
+        state["train_state_paths"] = [[renumber[s] for s in p] for p in st["train_state_paths"]] + [
+            list(p) for p in paths
+        ]
+        if labels is not None:
+            state["train_labels"] = list(st["train_labels"]) + [str(v) for v in labels]
+        state["new_type"] = list(st["new_type"]) + list(new_type)
+        old_scores = list(state.pop("train_scores", []))
+        self._restore(state, model)
+        new = self._decode_valid(seqs)
+        self.fit_state_["train_scores"] = old_scores + [lp / len(s) for (_, lp, _), s in zip(new, seqs)]
+        self._set_thresholds()
+        return self
+
     def _set_thresholds(self) -> None:
         st = self.fit_state_
         per_frame = np.asarray(st["train_scores"], dtype=float)
-        cls = np.asarray(st["train_score_class"], dtype=int)
+        cls = np.asarray([self._path_class.get(p, -1) for p in self.paths_], dtype=int)
         ok = np.isfinite(per_frame) & (cls >= 0)
         resid = []
         for c in set(cls[ok].tolist()):
@@ -456,7 +518,9 @@ class PrimitiveLearner(BaseEstimator):
     def _label_part(self, part: np.ndarray) -> str:
         return self._decode_part(part)[0]
 
-    def _join_pieces(self, x: np.ndarray, segs: list[Segment], cols: list[int], origin: np.ndarray) -> list[Segment]:
+    def _join_pieces(
+        self, x: np.ndarray, segs: list[Segment], cols: list[int], origin: np.ndarray
+    ) -> list[Segment]:
         """Joins pieces where the KL walk split one action in two (a Gaussian of a variant
         the model has not seen, such as a placement at a new distance). Adjacent pieces are
         joined when the joined frames are recognised as an action and explain the data about

@@ -143,6 +143,7 @@ class ObjectContextLearner(BaseEstimator):
         merge: str = "fusion",
         grouping: str = "subset",
         probabilities: str = "uniform",
+        detection: str = "batch",
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
@@ -158,6 +159,7 @@ class ObjectContextLearner(BaseEstimator):
         self.merge = merge
         self.grouping = grouping
         self.probabilities = probabilities
+        self.detection = detection
         self.random_state = random_state
         self.verbose = verbose
 
@@ -235,6 +237,21 @@ class ObjectContextLearner(BaseEstimator):
         self.n_features_in_ = ds[0][1].shape[1]
         self.gates_ = gates
         self.classes_ = learner.classes_
+        return self
+
+    def partial_fit(self, demos: Any, y: Any = None) -> ObjectContextLearner:
+        """Adds demonstrations without the earlier ones (Sec. 5.6.3). The velocity threshold
+        is derived on the first call (unless given) and then kept."""
+        if not hasattr(self, "object_learner_"):
+            detection, self.detection = self.detection, "online"
+            try:
+                return self.fit(demos, y)
+            finally:
+                self.detection = detection
+        ds, gates, parts = self._prepare(demos)
+        self.object_learner_.partial_fit(parts, as_labels(y, len(ds)))
+        self.gates_ = list(self.gates_) + gates
+        self.classes_ = self.object_learner_.classes_
         return self
 
     def _check_fitted(self) -> None:

@@ -276,7 +276,7 @@ struct FitResult {
 
 /// Fits the merged model (covering, merging, decoding, pruning) without the GIL.
 #[pyfunction]
-#[pyo3(signature = (xs, *, covering, alpha, segment_frames, noise, min_covar, n_augment, seed, smooth_window, arc_step, theta, merge))]
+#[pyo3(signature = (xs, *, covering, alpha, segment_frames, noise, min_covar, n_augment, seed, smooth_window, arc_step, theta, merge, online=false))]
 #[allow(clippy::too_many_arguments)]
 fn fit_model<'py>(
     py: Python<'py>,
@@ -292,6 +292,7 @@ fn fit_model<'py>(
     arc_step: f64,
     theta: Option<f64>,
     merge: &str,
+    online: bool,
 ) -> PyResult<FitResult> {
     let cover = cover_config(
         covering,
@@ -305,7 +306,12 @@ fn fit_model<'py>(
         arc_step,
     )?;
     let rule: MergeRule = merge.parse().map_err(PyPrimError)?;
-    let cfg = FitConfig { cover, theta, rule };
+    let cfg = FitConfig {
+        cover,
+        theta,
+        rule,
+        online,
+    };
     let raw = slices(&xs)?;
     let fitted: Fitted = run(py, || primcore::fit::fit(&seqs(&raw)?, &cfg))?;
     Ok(FitResult {
@@ -545,6 +551,59 @@ impl HmmModel {
                 })
                 .collect::<CoreResult<Vec<_>>>()
         })
+    }
+
+    /// Merges more sequences into a copy of the model (the original is unchanged):
+    /// (new model, new id of every old state, assigned state paths, new-type flags, types).
+    #[pyo3(signature = (xs, *, covering, alpha, segment_frames, noise, min_covar, n_augment, seed, smooth_window, arc_step, theta))]
+    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    fn partial_fit<'py>(
+        &self,
+        py: Python<'py>,
+        xs: Vec<PyReadonlyArray2<'py, f64>>,
+        covering: &str,
+        alpha: f64,
+        segment_frames: usize,
+        noise: Vec<f64>,
+        min_covar: f64,
+        n_augment: usize,
+        seed: u64,
+        smooth_window: usize,
+        arc_step: f64,
+        theta: f64,
+    ) -> PyResult<(
+        HmmModel,
+        Vec<usize>,
+        Vec<Vec<usize>>,
+        Vec<bool>,
+        Vec<Vec<usize>>,
+    )> {
+        let cover = cover_config(
+            covering,
+            alpha,
+            segment_frames,
+            noise,
+            min_covar,
+            n_augment,
+            seed,
+            smooth_window,
+            arc_step,
+        )?;
+        let raw = slices(&xs)?;
+        let model = &self.inner;
+        let up = run(py, || {
+            primcore::fit::partial_fit(model, &seqs(&raw)?, &cover, theta)
+        })?;
+        Ok((
+            HmmModel { inner: up.model },
+            up.renumber,
+            up.paths,
+            up.outcomes.iter().map(|o| o.new_type).collect(),
+            up.outcomes
+                .iter()
+                .map(|o| o.types.iter().copied().collect())
+                .collect(),
+        ))
     }
 
     /// Plain arrays of the model (for pickling and saving).

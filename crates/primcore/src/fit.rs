@@ -2,6 +2,11 @@
 //! merge the chains one by one, decode every training sequence on the final model, and drop
 //! the states no training sequence visits (they cannot change any training path, and every
 //! remaining state then belongs to a primitive).
+//!
+//! With `online` the state paths are those assigned while the model was built (Sec. 5.2,
+//! Fig. 5.7: the online primitive detection) instead of the Viterbi paths on the final model
+//! (Sec. 4.2.4, batch). [`partial_fit`] merges further sequences into a fitted model without
+//! the earlier data.
 
 use crate::covering::{cover, Chain, CoverConfig};
 use crate::error::{PrimError, Result};
@@ -18,6 +23,8 @@ pub struct FitConfig {
     /// Merge threshold on the symmetric KL; `None`: the rule of Sec. 5.6.5.
     pub theta: Option<f64>,
     pub rule: MergeRule,
+    /// Use the paths assigned during merging (online primitives) instead of Viterbi paths.
+    pub online: bool,
 }
 
 /// A fitted model and what the fit learned about its training sequences.
@@ -79,27 +86,36 @@ pub fn fit(seqs: &[Seq<'_>], cfg: &FitConfig) -> Result<Fitted> {
         .collect::<Result<_>>()?;
     let theta = cfg.theta.unwrap_or_else(|| default_theta(&chains));
     let mut model = Model::empty(d, cfg.rule, cfg.cover.min_covar);
-    let mut outcomes = Vec::with_capacity(chains.len());
-    for (i, ch) in chains.iter().enumerate() {
+    let mut outcomes: Vec<Option<MergeOutcome>> = vec![None; chains.len()];
+    for i in canonical_order(seqs, &chains) {
         let o = model
-            .merge_chain(ch, theta)
+            .merge_chain(&chains[i], theta)
             .map_err(|e| PrimError::seq(i, format!("could not be merged: {e}")))?;
-        outcomes.push(o);
+        outcomes[i] = Some(o);
     }
+    let outcomes: Vec<MergeOutcome> = outcomes.into_iter().flatten().collect();
     let mut decoded: Vec<Decoded> = seqs
         .iter()
         .enumerate()
         .map(|(i, s)| decode(&model, *s).map_err(|e| PrimError::seq(i, e.to_string())))
         .collect::<Result<_>>()?;
+    if cfg.online {
+        let paths: Vec<Vec<usize>> = outcomes.iter().map(|o| collapse(&o.ids)).collect();
+        let (model, paths) = canonical(model, paths);
+        return Ok(Fitted {
+            theta,
+            paths,
+            logprob: decoded.iter().map(|d| d.logprob).collect(),
+            model,
+            outcomes,
+        });
+    }
     let used: BTreeSet<usize> = decoded
         .iter()
         .flat_map(|d| d.path.iter().copied())
         .collect();
     let old = model.retain(&used);
-    let mut new_of = vec![usize::MAX; old.iter().copied().max().map_or(0, |m| m + 1)];
-    for (n, &o) in old.iter().enumerate() {
-        new_of[o] = n;
-    }
+    let new_of = inverse(&old);
     for dd in &mut decoded {
         for s in &mut dd.path {
             *s = new_of[*s];
@@ -110,6 +126,94 @@ pub fn fit(seqs: &[Seq<'_>], cfg: &FitConfig) -> Result<Fitted> {
         paths: decoded.iter().map(|d| collapse(&d.path)).collect(),
         logprob: decoded.iter().map(|d| d.logprob).collect(),
         model,
+        outcomes,
+    })
+}
+
+/// The order in which [`fit`] merges the chains, a function of the data alone so that the
+/// fitted model does not depend on the order of the input: the chains with the most states
+/// first (a long motion lays down the states that shorter repetitions then merge into as
+/// prefixes), ties broken by the bits of the data.
+fn canonical_order(seqs: &[Seq<'_>], chains: &[Chain]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..chains.len()).collect();
+    let key = |i: usize| {
+        let s = &seqs[i];
+        (
+            std::cmp::Reverse(chains[i].states.len()),
+            s.t,
+            s.data.iter().map(|v| v.to_bits()).collect::<Vec<u64>>(),
+        )
+    };
+    order.sort_by_cached_key(|&i| key(i));
+    order
+}
+
+fn inverse(old: &[usize]) -> Vec<usize> {
+    let mut new_of = vec![usize::MAX; old.iter().copied().max().map_or(0, |m| m + 1)];
+    for (n, &o) in old.iter().enumerate() {
+        new_of[o] = n;
+    }
+    new_of
+}
+
+/// Keeps the states on `paths`, renumbered in rank (topological) order, and maps the paths.
+fn canonical(mut model: Model, paths: Vec<Vec<usize>>) -> (Model, Vec<Vec<usize>>) {
+    let used: BTreeSet<usize> = paths.iter().flatten().copied().collect();
+    let new_of = inverse(&model.retain(&used));
+    let paths = paths
+        .into_iter()
+        .map(|p| p.into_iter().map(|s| new_of[s]).collect())
+        .collect();
+    (model, paths)
+}
+
+/// The result of [`partial_fit`].
+#[derive(Debug, Clone)]
+pub struct Update {
+    pub model: Model,
+    /// New id of every state of the previous model.
+    pub renumber: Vec<usize>,
+    /// Collapsed assigned state path of every new sequence (new ids).
+    pub paths: Vec<Vec<usize>>,
+    pub outcomes: Vec<MergeOutcome>,
+}
+
+/// Merges `seqs` into a copy of `model` with the covering and threshold of the original fit
+/// (the model is left unchanged on error). Only the model is needed, never earlier data.
+/// States are renumbered in rank order afterwards; `renumber` maps the old ids.
+pub fn partial_fit(
+    model: &Model,
+    seqs: &[Seq<'_>],
+    cover_cfg: &CoverConfig,
+    theta: f64,
+) -> Result<Update> {
+    let d = crate::seq::validate(seqs, 2)?;
+    if model.n_states() > 0 && d != model.d {
+        return Err(PrimError::InvalidInput(format!(
+            "sequences have dimension {d} but the model was fitted on dimension {}",
+            model.d
+        )));
+    }
+    cover_cfg.validate(d)?;
+    let mut m = model.clone();
+    let n_old = m.n_states();
+    let mut outcomes = Vec::with_capacity(seqs.len());
+    for (i, s) in seqs.iter().enumerate() {
+        let ch = cover(*s, cover_cfg, i)?;
+        outcomes.push(
+            m.merge_chain(&ch, theta)
+                .map_err(|e| PrimError::seq(i, format!("could not be merged: {e}")))?,
+        );
+    }
+    let all: BTreeSet<usize> = (0..m.n_states()).collect();
+    let new_of = inverse(&m.retain(&all));
+    Ok(Update {
+        renumber: new_of[..n_old].to_vec(),
+        paths: outcomes
+            .iter()
+            .map(|o| collapse(&o.ids).into_iter().map(|s| new_of[s]).collect())
+            .collect(),
+        model: m,
         outcomes,
     })
 }
@@ -155,6 +259,7 @@ mod tests {
             },
             theta: None,
             rule: MergeRule::Fusion,
+            online: false,
         };
         let f = fit(&seqs, &cfg).unwrap();
         let e = extract(&f.paths);
@@ -165,6 +270,40 @@ mod tests {
             let s: f64 = row.iter().map(|x| x.1).sum();
             assert!((s - 1.0).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn partial_fit_matches_fit_on_the_same_order() {
+        let mut rng = SplitMix64::new(3);
+        let a = polyline(&[(0.0, 0.0), (5.0, 0.0), (10.0, 3.0)], 60, 0.01, &mut rng);
+        let b = polyline(&[(0.0, 0.0), (5.0, 0.0), (8.0, -4.0)], 60, 0.01, &mut rng);
+        let seqs = [
+            Seq::new(&a, a.len() / 2, 2).unwrap(),
+            Seq::new(&b, b.len() / 2, 2).unwrap(),
+        ];
+        let cover = CoverConfig {
+            covering: Covering::ArcLength { alpha: 1.0 },
+            noise: vec![0.25, 0.25],
+            min_covar: 1e-6,
+            n_augment: 0,
+            seed: 0,
+            smooth_window: 1,
+            arc_step: 0.0,
+        };
+        let cfg = FitConfig {
+            cover: cover.clone(),
+            theta: Some(1.5),
+            rule: MergeRule::Fusion,
+            online: true,
+        };
+        let whole = fit(&seqs, &cfg).unwrap();
+        let first = fit(&seqs[..1], &cfg).unwrap();
+        let up = partial_fit(&first.model, &seqs[1..], &cover, 1.5).unwrap();
+        assert_eq!(up.model.n_states(), whole.model.n_states());
+        let old: Vec<usize> = first.paths[0].iter().map(|&s| up.renumber[s]).collect();
+        assert_eq!(extract(&[old, up.paths[0].clone()]), extract(&whole.paths));
+        // the model passed in is untouched
+        assert_eq!(first.model.n_states(), first.paths[0].len());
     }
 
     #[test]
@@ -184,6 +323,7 @@ mod tests {
             },
             theta: None,
             rule: MergeRule::Fusion,
+            online: false,
         };
         let err = fit(&seqs, &cfg).unwrap_err();
         assert!(err.to_string().starts_with("sequence 1:"), "{err}");

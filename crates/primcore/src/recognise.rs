@@ -96,7 +96,8 @@ pub fn approximate(model: &Model, seq: Seq<'_>, cfg: &ApproxConfig) -> Result<Ve
         let mut end = chain.states.len();
         for (i, g) in chain.states.iter().enumerate() {
             let nearest = |it: &mut dyn Iterator<Item = usize>| {
-                it.map(|j| (model.states[j].distance(g), j)).min_by(|a, b| a.0.total_cmp(&b.0))
+                it.map(|j| (model.states[j].distance(g), j))
+                    .min_by(|a, b| a.0.total_cmp(&b.0))
             };
             let mut best = nearest(&mut reachable(model, &rows, cur).into_iter());
             if cur.is_some() && best.is_none_or(|(dist, _)| dist >= cfg.theta) {
@@ -176,6 +177,7 @@ mod tests {
                 cover: cfg(),
                 theta: None,
                 rule: MergeRule::Fusion,
+                online: false,
             },
         )
         .unwrap();
