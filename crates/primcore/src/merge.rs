@@ -2,17 +2,24 @@
 //!
 //! Each state of a new chain is compared with every model state by symmetric KL (Eq. 4.2).
 //! Pairs below `theta` may merge. The merged pairs form an *alignment*: increasing along the
-//! chain and along the model's topological rank, at most one chain state per model state,
-//! chosen by dynamic programming to merge as many states as possible (ties: smaller total
-//! KL). Because every new edge goes from a lower to a higher rank, merging never creates a
-//! back-edge and the model stays left-right (a DAG plus self-loops).
+//! chain and along a topological order of the model, at most one chain state per model
+//! state, chosen by dynamic programming to merge as many states as possible (ties: smaller
+//! total KL). Because every new edge goes forward in a topological order, merging never
+//! creates a back-edge and the model stays left-right (a DAG plus self-loops).
+//!
+//! A DAG has many topological orders, and parts of the model that no path connects (the legs
+//! of different actions) may come in either order. The order used for a chain is the one
+//! that follows the chain: among the states that may come next, the one the chain would
+//! match earliest goes first (Kahn's algorithm with that priority), so a chain can join
+//! parts of the model in the order it visits them whenever that keeps the model acyclic.
 
 use crate::covering::Chain;
 use crate::error::{PrimError, Result};
 use crate::gaussian::Gaussian;
 use crate::hmm::{MergeRule, Model, State};
 use crate::kl::sym_kl;
-use std::collections::BTreeSet;
+use std::cmp::Reverse;
+use std::collections::{BTreeSet, BinaryHeap};
 
 /// What happened to one sequence when it was merged.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,18 +60,69 @@ pub fn default_theta(chains: &[Chain]) -> f64 {
 /// chain state, the model state it merges into. O(k M) time and memory for a chain of k
 /// states and a model of M states, plus the k*M KL evaluations (O(d^2) each).
 pub fn align(model: &Model, chain: &Chain, theta: f64) -> Vec<Option<usize>> {
-    let k = chain.states.len();
-    let mut by_rank: Vec<usize> = (0..model.n_states()).collect();
-    by_rank.sort_by_key(|&i| model.rank[i]);
-    let m = by_rank.len();
-    if k == 0 || m == 0 {
-        return vec![None; k];
+    align_with_order(model, chain, theta).0
+}
+
+/// The chain-aware topological order of the model (see the module doc): O((N + E) log N).
+fn chain_order(model: &Model, best_pos: &[usize]) -> Vec<usize> {
+    let n = model.n_states();
+    let mut indeg = vec![0usize; n];
+    for (i, row) in model.trans.iter().enumerate() {
+        for &j in row.keys() {
+            if j != i {
+                indeg[j] += 1;
+            }
+        }
     }
-    // weight of matching chain state i with the model state at rank position j
+    let mut heap: BinaryHeap<Reverse<(usize, usize, usize)>> = (0..n)
+        .filter(|&i| indeg[i] == 0)
+        .map(|i| Reverse((best_pos[i], model.rank[i], i)))
+        .collect();
+    let mut order = Vec::with_capacity(n);
+    while let Some(Reverse((_, _, i))) = heap.pop() {
+        order.push(i);
+        for &j in model.trans[i].keys() {
+            if j != i {
+                indeg[j] -= 1;
+                if indeg[j] == 0 {
+                    heap.push(Reverse((best_pos[j], model.rank[j], j)));
+                }
+            }
+        }
+    }
+    if order.len() < n {
+        // not a DAG (cannot happen for models built here): fall back to the stored rank
+        order = (0..n).collect();
+        order.sort_by_key(|&i| model.rank[i]);
+    }
+    order
+}
+
+/// [`align`] and the topological order it used.
+fn align_with_order(model: &Model, chain: &Chain, theta: f64) -> (Vec<Option<usize>>, Vec<usize>) {
+    let k = chain.states.len();
+    let m = model.n_states();
+    if k == 0 || m == 0 {
+        return (vec![None; k], (0..m).collect());
+    }
+    let dist: Vec<f64> = (0..m)
+        .flat_map(|j| chain.states.iter().map(move |g| (j, g)))
+        .map(|(j, g)| model.states[j].distance(g))
+        .collect();
+    // earliest chain state that could merge into each model state
+    let best_pos: Vec<usize> = (0..m)
+        .map(|j| {
+            (0..k)
+                .find(|&i| dist[j * k + i] < theta)
+                .unwrap_or(usize::MAX)
+        })
+        .collect();
+    let by_rank = chain_order(model, &best_pos);
+    // weight of matching chain state i with the model state at order position j
     let w = |i: usize, j: usize| -> f64 {
-        let dist = model.states[by_rank[j]].distance(&chain.states[i]);
-        if dist < theta {
-            2.0 - dist / theta
+        let dd = dist[by_rank[j] * k + i];
+        if dd < theta {
+            2.0 - dd / theta
         } else {
             0.0
         }
@@ -102,7 +160,7 @@ pub fn align(model: &Model, chain: &Chain, theta: f64) -> Vec<Option<usize>> {
             j -= 1;
         }
     }
-    out
+    (out, by_rank)
 }
 
 /// Combines a model state with a matched Gaussian by the chosen rule.
@@ -156,7 +214,7 @@ impl Model {
                 )));
             }
         }
-        let matches = align(self, chain, theta);
+        let (matches, order) = align_with_order(self, chain, theta);
         let n_added = matches.iter().filter(|m| m.is_none()).count();
         // Types shared by every matched state.
         let mut common: Option<BTreeSet<usize>> = None;
@@ -178,7 +236,11 @@ impl Model {
         };
 
         // Ranks: new states go evenly between the ranks of their matched neighbours.
-        let mut fr: Vec<f64> = self.rank.iter().map(|&r| r as f64).collect();
+        // ranks follow the order the alignment used, so they stay topological
+        let mut fr: Vec<f64> = vec![0.0; self.n_states()];
+        for (pos, &s) in order.iter().enumerate() {
+            fr[s] = pos as f64;
+        }
         let k = chain.states.len();
         let mut ids = Vec::with_capacity(k);
         let mut i = 0;
