@@ -151,3 +151,13 @@ def test_majority_label_and_ties():
     classes, of = group_paths([("a",), ("a",), ("a",), ("b",), ("b",)], "equal", ["x", "y", "x", "z", "w"])
     assert classes[of[("a",)]].label == "x"
     assert classes[of[("b",)]].label == "w"  # 1-1 tie: alphabetical
+
+
+def test_cli_tabletop_demo_writes_report_and_figures(tmp_path, capsys):
+    from primitives.cli import main
+
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "Table 5.2" in out and "| exact |" in out
+    for f in ("report.md", "object_states.png", "segmentation.png", "primitive_graph.png"):
+        assert (tmp_path / f).stat().st_size > 0

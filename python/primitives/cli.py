@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from collections import Counter
@@ -83,12 +84,30 @@ def study_chess() -> list[str]:
     return lines
 
 
-STUDIES = {"two_curves": study_two_curves, "chess": study_chess}
+def study_tabletop(out: str) -> list[str]:
+    """The main job: the tabletop study of Sec. 5.6 on the built-in simulator (quick form:
+    no parameter sweeps), with the report and figures written to ``out``."""
+    from .experiments import thesis
+
+    rep = thesis.run(out, quick=True)
+    with open(os.path.join(out, "report.md")) as f:
+        text = f.read().split("## Figures")[0].rstrip()
+    files = ", ".join(os.path.basename(p) for p in rep.figures)
+    return [
+        "== Tabletop object actions (thesis Sec. 5.6) ==",
+        text,
+        "",
+        f"report and figures ({files}) written to {os.path.abspath(out)}/",
+    ]
 
 
-def demo(studies: Sequence[str]) -> int:
+STUDIES = {"tabletop": study_tabletop, "two_curves": study_two_curves, "chess": study_chess}
+
+
+def demo(studies: Sequence[str], out: str) -> int:
     for name in studies:
-        print("\n".join(STUDIES[name]()))
+        lines = STUDIES[name](out) if name == "tabletop" else STUDIES[name]()
+        print("\n".join(lines))
         print()
     return 0
 
@@ -96,14 +115,22 @@ def demo(studies: Sequence[str]) -> int:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="primitives", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    p_demo = sub.add_parser("demo", help="run the built-in studies and print primitives, paths and grammar")
-    p_demo.add_argument("--study", choices=["all", *STUDIES], default="all")
+    p_demo = sub.add_parser(
+        "demo", help="run the tabletop study on the built-in data: primitives, paths, grammar, recognition"
+    )
+    p_demo.add_argument(
+        "--study",
+        choices=["all", *STUDIES],
+        default="tabletop",
+        help="which study (default: the tabletop study; 'all' adds two curves and chess)",
+    )
+    p_demo.add_argument("--out", default="primitives-demo", help="folder for report.md and the figures")
     p_demo.add_argument("-v", "--verbose", action="store_true", help="log progress")
     args = parser.parse_args(argv)
     if args.verbose:
         logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
     if args.command == "demo":
-        return demo(list(STUDIES) if args.study == "all" else [args.study])
+        return demo(list(STUDIES) if args.study == "all" else [args.study], args.out)
     return 2  # pragma: no cover - argparse rejects unknown commands
 
 

@@ -571,7 +571,7 @@ class PrimitiveLearner(BaseEstimator):
     def _segment_approximate(self, x: np.ndarray, strict: bool) -> list[Segment]:
         cols, origin = self._shift_setup()
         out: list[Segment] = []
-        for action in self._approximate([x], strict):
+        for action in self._approximate([x], strict)[0]:
             if action.name == UNKNOWN:
                 out.append(action)
                 continue
@@ -598,7 +598,8 @@ class PrimitiveLearner(BaseEstimator):
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         model = state.pop("model_", None)
-        for k in [k for k in state if k.startswith("_") and k not in ("_sklearn_version",)]:
+        # derived caches are rebuilt by _restore; configuration set by a wrapper is kept
+        for k in [k for k in state if k.startswith("_") and k not in ("_sklearn_version", "_shift_cols")]:
             state.pop(k)
         fitted = {k for k in state if k.endswith("_") and not k.startswith("__")}
         for k in fitted - {"fit_state_"}:

@@ -46,20 +46,41 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
-def to_bytes(learner: Any) -> bytes:
-    """The file contents of a fitted learner."""
-    if not hasattr(learner, "model_"):
-        from .errors import NotFittedError
+def _doc(learner: Any) -> dict:
+    """The JSON document of a fitted PrimitiveLearner or ObjectContextLearner."""
+    from .errors import NotFittedError
+    from .object_context import ObjectContextLearner
 
+    if isinstance(learner, ObjectContextLearner):
+        if not hasattr(learner, "object_learner_"):
+            raise NotFittedError("only a fitted model can be saved; call fit(demos) first")
+        return {
+            "format": "primitives.model",
+            "version": FORMAT_VERSION,
+            "class": "ObjectContextLearner",
+            "params": _jsonable(learner.get_params(deep=False)),
+            "fitted": {
+                "velocity_threshold": float(learner.velocity_threshold_),
+                "n_features": int(learner.n_features_in_),
+            },
+            "object_learner": _doc(learner.object_learner_),
+        }
+    if not hasattr(learner, "model_"):
         raise NotFittedError("only a fitted model can be saved; call fit(X) first")
-    doc = {
+    return {
         "format": "primitives.model",
         "version": FORMAT_VERSION,
         "class": type(learner).__name__,
         "params": _jsonable(learner.get_params(deep=False)),
         "fit_state": _jsonable(learner.fit_state_),
+        "shift_cols": learner._shift_cols,
         "model": _jsonable(learner.model_.to_parts()),
     }
+
+
+def to_bytes(learner: Any) -> bytes:
+    """The file contents of a fitted learner."""
+    doc = _doc(learner)
     payload = json.dumps(doc, separators=(",", ":"), allow_nan=True).encode("utf-8")
     header = _HEADER.pack(MAGIC, FORMAT_VERSION, len(payload), hashlib.sha256(payload).digest())
     return header + payload
@@ -125,10 +146,36 @@ def from_bytes(data: bytes) -> Any:
 def _from_doc(doc: Any) -> Any:
     from . import _primcore
     from .learner import PrimitiveLearner
+    from .object_context import ObjectContextLearner
 
     classes = {"PrimitiveLearner": PrimitiveLearner}
     if not isinstance(doc, dict) or doc.get("format") != "primitives.model":
         raise ModelFormatError("model payload is not a primitives model")
+    if doc.get("class") == "ObjectContextLearner":
+        try:
+            ocl = ObjectContextLearner()
+            params = dict(doc["params"])
+            unknown = set(params) - set(ocl.get_params(deep=False))
+            if unknown:
+                raise ModelFormatError(f"unknown parameters in model file: {sorted(unknown)}")
+            ocl.set_params(**params)
+            inner = _from_doc(doc["object_learner"])
+            fitted = dict(doc["fitted"])
+            thr = float(fitted["velocity_threshold"])
+            if not (np.isfinite(thr) and thr > 0):
+                raise ModelFormatError("velocity threshold must be positive")
+            ocl.velocity_threshold_ = thr
+            ocl.n_features_in_ = int(fitted["n_features"])
+            if ocl.n_features_in_ != inner.n_features_in_:
+                raise ModelFormatError("object feature count does not match the object-space model")
+        except ModelFormatError:
+            raise
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelFormatError(f"model file has invalid contents: {exc}") from None
+        ocl.object_learner_ = inner
+        ocl.classes_ = inner.classes_
+        ocl.gates_ = []
+        return ocl
     cls = classes.get(doc.get("class"))
     if cls is None:
         raise ModelFormatError(f"unknown model class {doc.get('class')!r}")
@@ -152,6 +199,11 @@ def _from_doc(doc: Any) -> Any:
             raise ModelFormatError("training state paths refer to states that do not exist")
         if state.get("n_features") != model.dim:
             raise ModelFormatError("the recorded dimension does not match the model")
+        cols = doc.get("shift_cols")
+        if cols is not None:
+            if not (isinstance(cols, list) and all(isinstance(c, int) and 0 <= c < model.dim for c in cols)):
+                raise ModelFormatError("shift columns do not fit the model's dimension")
+            learner._shift_cols = cols
         learner._restore(state, model)
     except ModelFormatError:
         raise

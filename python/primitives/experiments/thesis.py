@@ -1,0 +1,469 @@
+"""The thesis's tabletop experiments (Sec. 5.6) on the built-in simulator, with our numbers
+beside the thesis's. ``python -m primitives.experiments.thesis --out DIR`` writes
+``DIR/report.md`` and PNG figures.
+
+Split: 70 % of the simple demonstrations of every label for learning (seeded), the other 30 %
+and the complex sequences for recognition, as in Sec. 5.6.1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+from .. import datasets, evaluate
+from .._types import Segment
+from ..learner import PrimitiveLearner
+from ..object_context import ObjectContextLearner
+
+THESIS = {
+    "exact": 138 / 165,
+    "approximate": 132 / 165,
+    "online": 114 / 165,
+    "supervised_table_4_1": 0.758,
+}
+RATE = 100.0
+
+
+@dataclass
+class Split:
+    demos: list
+    y: np.ndarray
+    train: np.ndarray
+    test: np.ndarray
+    complex_: np.ndarray
+
+    def take(self, idx: np.ndarray) -> tuple[list, np.ndarray]:
+        return [self.demos[i] for i in idx], self.y[idx]
+
+
+def make_split(random_state: int = 0, **tabletop: Any) -> Split:
+    ds = datasets.tabletop(random_state=random_state, **tabletop)
+    y = ds.y
+    cx = np.array([i["complex"] for i in ds.info])
+    rng = np.random.default_rng(random_state)
+    train, test = [], []
+    for lab in sorted(set(y[~cx])):
+        idx = np.flatnonzero((y == lab) & ~cx)
+        rng.shuffle(idx)
+        k = int(round(0.7 * len(idx)))
+        train.extend(idx[:k])
+        test.extend(idx[k:])
+    return Split(ds.X, y, np.array(sorted(train)), np.array(sorted(test)), np.flatnonzero(cx))
+
+
+@dataclass
+class Report:
+    sections: list[str] = field(default_factory=list)
+    figures: list[str] = field(default_factory=list)
+    summary: dict[str, float] = field(default_factory=dict)
+
+    def add(self, title: str, *lines: str) -> None:
+        self.sections.append("\n".join([f"## {title}", "", *lines, ""]))
+
+    def write(self, out: str, header: str) -> str:
+        path = os.path.join(out, "report.md")
+        figs = [f"![{os.path.basename(f)}]({os.path.basename(f)})" for f in self.figures]
+        with open(path, "w") as f:
+            f.write("\n".join([header, "", *self.sections, "## Figures", "", *figs, ""]))
+        return path
+
+
+def _cm(y_true: Sequence[str], y_pred: Sequence[str], labels: Sequence[str]) -> str:
+    return evaluate.confusion_matrix(y_true, y_pred, labels).to_markdown()
+
+
+def fit_object_model(split: Split, idx: Optional[np.ndarray] = None, **params: Any) -> ObjectContextLearner:
+    demos, y = split.take(split.train if idx is None else idx)
+    return ObjectContextLearner(rate=RATE, **params).fit(demos, y)
+
+
+def table_recognition(
+    rep: Report,
+    model: ObjectContextLearner,
+    split: Split,
+    name: str,
+    method: str,
+    thesis: Optional[float],
+    table: str,
+) -> float:
+    demos, y = split.take(split.test)
+    labels = sorted(set(y))
+    t = time.perf_counter()
+    ours = model.predict(demos, method)
+    dt = (time.perf_counter() - t) / len(demos)
+    strict = model.predict(demos, method, strict=True)
+    acc, acc_s = evaluate.accuracy(y, ours), evaluate.accuracy(y, strict)
+    rep.summary[name] = acc
+    rep.summary[name + "_strict"] = acc_s
+    rep.add(
+        f"{table}: {name} recognition of held-out simple actions ({len(y)} demonstrations)",
+        f"Ours, decoding under the grammar: **{acc:.3f}** ({int(round(acc * len(y)))}/{len(y)}); "
+        f"the thesis's literal path matching (`strict=True`) on the same model: {acc_s:.3f}; "
+        + (f"the thesis reports {thesis:.3f}. " if thesis is not None else "")
+        + f"Recognition time {dt * 1e3:.2f} ms per demonstration.",
+        "",
+        "Ours (true labels in rows):",
+        "",
+        _cm(y, ours, labels),
+        "",
+        "Literal path matching (`strict=True`):",
+        "",
+        _cm(y, strict, labels),
+    )
+    return acc
+
+
+def table_complex(
+    rep: Report, model: ObjectContextLearner, split: Split, title: str, idx: np.ndarray, method: str
+) -> float:
+    demos, y = split.take(idx)
+    pred = model.predict(demos, method)
+    acc = evaluate.accuracy(y, pred)
+    rep.summary[f"complex_{method}"] = acc
+    wrong = Counter((a, b) for a, b in zip(y, pred) if a != b).most_common(6)
+    rep.add(
+        title,
+        f"Accuracy **{acc:.3f}** ({int(round(acc * len(y)))}/{len(y)}), method `{method}`.",
+        "",
+        _cm(y, pred, sorted(set(y))),
+        "",
+        "Most frequent errors: " + (", ".join(f"{a} -> {b} ({n})" for (a, b), n in wrong) or "none"),
+    )
+    return acc
+
+
+def section_paths(rep: Report, model: ObjectContextLearner, split: Split) -> list[str]:
+    ol = model.object_learner_
+    _, y = split.take(split.train)
+    lines = [
+        f"{ol.n_states_} states, {len(ol.primitives_)} primitives ({len(ol.shared_primitives_)} shared), "
+        f"{len(ol.action_classes_)} action classes; alpha = {ol.alpha_:.3g} mm, theta = {ol.theta_:.3g} nats, "
+        f"velocity threshold = {model.velocity_threshold_:.3g} mm/s.",
+        "",
+        "| action | most common primitive path | share | distinct paths |",
+        "|---|---|---|---|",
+    ]
+    for lab in sorted(set(y)):
+        c = Counter(p for p, v in zip(ol.paths_, y) if v == lab)
+        path, k = c.most_common(1)[0]
+        lines.append(f"| {lab} | {' '.join(path)} | {k}/{sum(c.values())} | {len(c)} |")
+    rep.add("Primitive paths per action (object space)", *lines)
+    return lines
+
+
+def section_grammar(rep: Report, model: ObjectContextLearner, n: int = 12) -> list[str]:
+    text = model.object_learner_.grammar_.to_string().splitlines()
+    excerpt = text[:n] + ([f"... ({len(text) - n} more nonterminals)"] if len(text) > n else [])
+    rep.add("Grammar excerpt (NLTK PCFG text, Fig. 5.19)", "```", *excerpt, "```")
+    return excerpt
+
+
+def section_boundaries(rep: Report, model: ObjectContextLearner, split: Split) -> float:
+    demos, _ = split.take(split.test)
+    errs = []
+    for d in demos:
+        segs = model.segment(d)
+        inner = [s for s in segs if s.name not in ("approach", "retrieve")]
+        ours = [s for s in segs if s.name == "approach"]
+        ours += [Segment("act", inner[0].start, inner[-1].stop)] if inner else []
+        ours += [s for s in segs if s.name == "retrieve"]
+        truth = [d.segments[0], Segment("act", d.segments[1].start, d.segments[-2].stop), d.segments[-1]]
+        errs.append(evaluate.boundary_error(ours, truth))
+    err = float(np.mean(errs))
+    rep.summary["boundary_error_frames"] = err
+    rep.add(
+        "Approach / act / retrieve boundaries of the hand segmentation",
+        f"Mean distance of the two ground-truth boundaries to ours: **{err:.1f} frames** "
+        f"({err / RATE * 1000:.0f} ms at {RATE:.0f} Hz), over {len(demos)} held-out demonstrations.",
+    )
+    return err
+
+
+def section_hand_only(rep: Report, split: Split) -> float:
+    demos, y = split.take(split.train)
+    tdemos, ty = split.take(split.test)
+    m = PrimitiveLearner().fit([d.hand for d in demos], y)
+    acc = m.score([d.hand for d in tdemos], ty)
+    rep.summary["hand_only"] = acc
+    rep.add(
+        "Baseline without object context (hand trajectories only, Ch. 4 style)",
+        f"Exact recognition of the held-out simple actions: **{acc:.3f}** "
+        f"(object context: {rep.summary.get('exact', float('nan')):.3f}); "
+        f"{m.n_states_} states, {len(m.primitives_)} primitives. Subjects stand at different places, "
+        "so the same action gives different hand trajectories (Sec. 4.3).",
+    )
+    return acc
+
+
+def section_merge_variants(rep: Report, split: Split) -> None:
+    lines = ["| merge | states | primitives | exact | approximate |", "|---|---|---|---|---|"]
+    demos, y = split.take(split.test)
+    for merge in ("fusion", "moment", "mixture"):
+        m = fit_object_model(split, merge=merge)
+        ol = m.object_learner_
+        lines.append(
+            f"| {merge} | {ol.n_states_} | {len(ol.primitives_)} | "
+            f"{m.score(demos, y):.3f} | {m.score(demos, y, 'approximate'):.3f} |"
+        )
+    rep.add("Merge variants (Eq. 5.3/5.4 fusion, moment matching, Ch. 4 mixtures)", *lines)
+
+
+def section_order(rep: Report, split: Split) -> None:
+    demos, y = split.take(split.train)
+    base = ObjectContextLearner(rate=RATE).fit(demos, y)
+    ol = base.object_learner_
+    fixed = {
+        "alpha": ol.alpha_,
+        "noise": list(ol.noise_),
+        "theta": ol.theta_,
+        "velocity_threshold": base.velocity_threshold_,
+    }
+    ref = ObjectContextLearner(rate=RATE, **fixed).fit(demos, y).object_learner_
+    rng = np.random.default_rng(1)
+    same = []
+    for _ in range(3):
+        perm = rng.permutation(len(demos))
+        m = ObjectContextLearner(rate=RATE, **fixed).fit([demos[i] for i in perm], y[perm]).object_learner_
+        back = np.argsort(perm)
+        same.append(
+            all(m.paths_[back[k]] == ref.paths_[k] for k in range(len(demos)))
+            and m.primitives_ == ref.primitives_
+        )
+    tdemos, ty = split.take(split.test)
+    rows = []
+    for chunks in (2, 5):
+        m = ObjectContextLearner(rate=RATE, **fixed)
+        for part in np.array_split(np.arange(len(demos)), chunks):
+            m.partial_fit([demos[i] for i in part], y[part])
+        mo = m.object_learner_
+        rows.append(
+            f"| partial_fit in {chunks} chunks | {mo.n_states_} | {len(mo.primitives_)} | {m.score(tdemos, ty):.3f} |"
+        )
+    rep.add(
+        "Order independence and sequential learning (Sec. 5.6.3)",
+        f"`fit` on 3 random permutations of the training set: identical primitives and paths: "
+        f"**{all(same)}** (fit merges in a canonical order derived from the data).",
+        "",
+        "| model | states | primitives | exact accuracy |",
+        "|---|---|---|---|",
+        f"| fit (all at once) | {ref.n_states_} | {len(ref.primitives_)} | "
+        f"{ObjectContextLearner(rate=RATE, **fixed).fit(demos, y).score(tdemos, ty):.3f} |",
+        *rows,
+        "",
+        "`partial_fit` never sees earlier data; on this simulator, where distances vary continuously, "
+        "its primitives differ in detail from those of one `fit` (merge decisions depend on which "
+        "repetitions came first), while recognition stays comparable.",
+    )
+
+
+def section_sweeps(rep: Report, split: Split) -> None:
+    demos, y = split.take(split.test)
+    base = fit_object_model(split)
+    a0, t0 = base.object_learner_.alpha_, base.object_learner_.theta_
+    lines = ["| alpha (x derived) | alpha (mm) | states | primitives | exact |", "|---|---|---|---|---|"]
+    for f in (0.5, 1.0, 2.0, 4.0):
+        m = fit_object_model(split, alpha=a0 * f)
+        lines.append(
+            f"| {f:g} | {a0 * f:.3g} | {m.object_learner_.n_states_} | "
+            f"{len(m.object_learner_.primitives_)} | {m.score(demos, y):.3f} |"
+        )
+    lines += [
+        "",
+        "| theta (x derived) | theta (nats) | states | primitives | exact |",
+        "|---|---|---|---|---|",
+    ]
+    for f in (0.25, 0.5, 1.0, 2.0, 4.0):
+        m = fit_object_model(split, theta=t0 * f)
+        lines.append(
+            f"| {f:g} | {t0 * f:.3g} | {m.object_learner_.n_states_} | "
+            f"{len(m.object_learner_.primitives_)} | {m.score(demos, y):.3f} |"
+        )
+    rep.add("Effect of alpha and theta (Sec. 5.6.5)", *lines)
+
+
+def figures(rep: Report, model: ObjectContextLearner, split: Split, out: str) -> None:
+    from .. import plots
+
+    ol = model.object_learner_
+    rep.figures.append(plots.states_figure(ol, os.path.join(out, "object_states.png")))
+    rep.figures.append(
+        plots.states_figure(
+            ol,
+            os.path.join(out, "object_states_xz.png"),
+            dims=(0, 2),
+            title="States in the object space, x-z (moves are lifted)",
+        )
+    )
+    cx = split.complex_
+    d = split.demos[cx[0]] if len(cx) else split.demos[split.test[0]]
+    ours = model.segment(d, "approximate")
+    acts = model.recognise(d)
+    rep.figures.append(
+        plots.segmentation_figure(
+            d.hand,
+            ours,
+            d.segments,
+            os.path.join(out, "segmentation.png"),
+            title=f"Hand trajectory of a '{d.label}' sequence, coloured by primitive",
+            actions=acts,
+        )
+    )
+    rep.figures.append(plots.graph_figure(ol.graph_, os.path.join(out, "primitive_graph.png")))
+
+
+def run(out: str, quick: bool = False, progress: bool = True, random_state: int = 0) -> Report:
+    """Runs the study; ``quick`` (the demo) skips the sweeps and variants."""
+    os.makedirs(out, exist_ok=True)
+    rep = Report()
+    steps: list[tuple[str, Callable[[], Any]]] = []
+    state: dict[str, Any] = {}
+
+    def learn() -> None:
+        state["split"] = make_split(random_state)
+        state["model"] = fit_object_model(state["split"])
+
+    def complex_models() -> None:
+        sp = state["split"]
+        table_complex(
+            rep,
+            state["model"],
+            sp,
+            "Table 5.7: complex sequences, approximate method, model learned from simple actions only",
+            sp.complex_,
+            "approximate",
+        )
+        rng = np.random.default_rng(random_state)
+        cx = sp.complex_.copy()
+        rng.shuffle(cx)
+        k = int(round(0.7 * len(cx)))
+        mixed = fit_object_model(sp, np.concatenate([sp.train, cx[:k]]))
+        test = np.sort(np.concatenate([sp.test, cx[k:]]))
+        demos, y = sp.take(test)
+        for method, table in (("exact", "Table 5.5"), ("approximate", "Table 5.6")):
+            pred = mixed.predict(demos, method)
+            acc = evaluate.accuracy(y, pred)
+            rep.summary[f"mixed_{method}"] = acc
+            rep.add(
+                f"{table}: model learned with simple and complex sequences, {method} method",
+                f"Accuracy **{acc:.3f}** on {len(y)} held-out sequences (simple and complex).",
+                "",
+                _cm(y, pred, sorted(set(y))),
+            )
+
+    steps.append(("learn the object-space model", learn))
+    steps.append(
+        (
+            "Table 5.2 (exact)",
+            lambda: table_recognition(
+                rep, state["model"], state["split"], "exact", "exact", THESIS["exact"], "Table 5.2"
+            ),
+        )
+    )
+    steps.append(
+        (
+            "Table 5.3 (approximate)",
+            lambda: table_recognition(
+                rep,
+                state["model"],
+                state["split"],
+                "approximate",
+                "approximate",
+                THESIS["approximate"],
+                "Table 5.3",
+            ),
+        )
+    )
+    steps.append(("Tables 5.5-5.7 (complex sequences)", complex_models))
+    steps.append(
+        (
+            "primitive paths and grammar",
+            lambda: (
+                section_paths(rep, state["model"], state["split"]),
+                section_grammar(rep, state["model"]),
+            ),
+        )
+    )
+    steps.append(
+        ("hand segmentation boundaries", lambda: section_boundaries(rep, state["model"], state["split"]))
+    )
+    steps.append(("hand-only baseline", lambda: section_hand_only(rep, state["split"])))
+    if not quick:
+        steps.append(
+            (
+                "Table 5.4 (online primitives)",
+                lambda: table_recognition(
+                    rep,
+                    fit_object_model(state["split"], detection="online"),
+                    state["split"],
+                    "online",
+                    "exact",
+                    THESIS["online"],
+                    "Table 5.4",
+                ),
+            )
+        )
+        steps.append(("merge variants", lambda: section_merge_variants(rep, state["split"])))
+        steps.append(("order independence (5.6.3)", lambda: section_order(rep, state["split"])))
+        steps.append(("alpha and theta sweeps (5.6.5)", lambda: section_sweeps(rep, state["split"])))
+    steps.append(("figures", lambda: figures(rep, state["model"], state["split"], out)))
+    it: Any = steps
+    if progress:
+        from tqdm.auto import tqdm
+
+        it = tqdm(steps, desc="tabletop study", unit="step")
+    for name, fn in it:
+        if progress:
+            it.set_postfix_str(name)
+        fn()
+    header = (
+        "# Tabletop study (thesis Sec. 5.6) on the built-in simulator\n\n"
+        f"{len(state['split'].train)} simple demonstrations for learning, {len(state['split'].test)} held out, "
+        f"{len(state['split'].complex_)} complex sequences (Table 5.1 counts). "
+        "Reproduce: `python -m primitives.experiments.thesis --out DIR`.\n\n"
+        "| measure | ours | thesis |\n|---|---|---|\n"
+        + "".join(
+            f"| {k} | {rep.summary[k]:.3f} | {THESIS[t]:.3f} |\n"
+            if t
+            else f"| {k} | {rep.summary[k]:.3f} | |\n"
+            for k, t in (
+                ("exact", "exact"),
+                ("exact_strict", "exact"),
+                ("approximate", "approximate"),
+                ("approximate_strict", "approximate"),
+                ("online", "online"),
+                ("complex_approximate", None),
+                ("mixed_exact", None),
+                ("mixed_approximate", None),
+                ("hand_only", None),
+            )
+            if k in rep.summary
+        )
+    )
+    rep.write(out, header)
+    return rep
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m primitives.experiments.thesis", description=__doc__)
+    p.add_argument("--out", default="thesis-report", help="output folder (report.md and figures)")
+    p.add_argument("--quick", action="store_true", help="skip the sweeps and variants")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    rep = run(args.out, quick=args.quick, random_state=args.seed)
+    for k, v in rep.summary.items():
+        print(f"{k:>24}: {v:.3f}")
+    print(f"wrote {os.path.join(args.out, 'report.md')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,161 @@
+"""Object context, recognition and the tabletop study (thesis Ch. 5, issue 3)."""
+
+import pickle
+
+import numpy as np
+import primitives as pm
+import pytest
+from primitives.experiments import thesis
+
+
+@pytest.fixture(scope="module")
+def split():
+    return thesis.make_split(0)
+
+
+@pytest.fixture(scope="module")
+def model(split):
+    return thesis.fit_object_model(split)
+
+
+def test_tabletop_follows_table_5_1():
+    ds = pm.datasets.tabletop()
+    counts = {lab: int(np.sum(ds.y == lab)) for lab in set(ds.y)}
+    assert counts["pl"] == 64 and counts["md"] == 42 and counts["pf-pl"] == 6 and counts["pd-ml-pd"] == 2
+    assert len(ds) == 381 + 29
+    assert len({i["subject"] for i in ds.info}) == 13
+    d = ds.X[0]
+    assert d.hand.shape[1] == 3 and d.obj.shape == (len(d.hand), 3)
+    assert d.segments[0].name == "approach" and d.segments[-1].name == "retrieve"
+    assert d.segments[0].start == 0 and d.segments[-1].stop == len(d.hand)
+    four = pm.datasets.tabletop(simple={"pr": 2}, complex={}, orientation=True)
+    assert four.X[0].obj.shape[1] == 4
+    again = pm.datasets.tabletop(simple={"pr": 2}, complex={})
+    np.testing.assert_array_equal(
+        again.X[1].hand, pm.datasets.tabletop(simple={"pr": 2}, complex={}).X[1].hand
+    )
+
+
+def test_recognition_floors(model, split):
+    demos, y = split.take(split.test)
+    exact = model.score(demos, y)
+    approx = model.score(demos, y, "approximate")
+    strict = model.score(demos, y, strict=True)
+    print(f"tabletop exact {exact:.3f} approximate {approx:.3f} strict {strict:.3f}")
+    assert exact >= 0.9
+    assert approx >= 0.85
+    assert exact > strict
+
+
+def test_complex_sequences_split_into_actions(model, split):
+    demos, y = split.take(split.complex_)
+    pred = model.predict(demos, "approximate")
+    acc = float(np.mean(pred == y))
+    print(f"complex sequences (approximate): {acc:.3f}")
+    assert acc >= 0.7
+    assert any("-" in p for p in pred)
+    acts = model.recognise(demos[0])
+    assert [a.name for a in acts] == y[0].split("-") or len(acts) >= 2
+
+
+def test_hand_only_baseline_is_clearly_worse(model, split):
+    demos, y = split.take(split.train)
+    tdemos, ty = split.take(split.test)
+    hand = pm.PrimitiveLearner().fit([d.hand for d in demos], y).score([d.hand for d in tdemos], ty)
+    assert hand < model.score(tdemos, ty) - 0.2
+
+
+def test_segment_induces_the_hand_segmentation(model, split):
+    from primitives import evaluate
+
+    errs = []
+    for i in split.test[:20]:
+        d = split.demos[i]
+        segs = model.segment(d)
+        assert segs[0].name == "approach" and segs[0].start == 0
+        assert segs[-1].name == "retrieve" and segs[-1].stop == len(d.hand)
+        assert all(a.stop == b.start for a, b in zip(segs[:-1], segs[1:]))
+        inner = [s for s in segs[1:-1]]
+        assert inner and all(s.name.startswith("p") for s in inner)
+        ours = [segs[0], pm.Segment("act", inner[0].start, inner[-1].stop), segs[-1]]
+        errs.append(
+            evaluate.boundary_error(
+                ours,
+                [d.segments[0], pm.Segment("act", d.segments[1].start, d.segments[-2].stop), d.segments[-1]],
+            )
+        )
+    assert np.mean(errs) < 20, errs
+
+
+def test_transform_gives_object_space_paths(model, split):
+    demos, _ = split.take(split.test[:5])
+    paths = model.transform(demos)
+    assert len(paths) == 5 and all(isinstance(p, tuple) and p for p in paths)
+
+
+def test_order_of_the_data_does_not_matter(split):
+    demos, y = split.take(split.train[::3])
+    a = pm.ObjectContextLearner(rate=100.0).fit(demos, y)
+    perm = np.random.default_rng(5).permutation(len(demos))
+    b = pm.ObjectContextLearner(rate=100.0).fit([demos[i] for i in perm], y[perm])
+    back = np.argsort(perm)
+    assert a.object_learner_.primitives_ == b.object_learner_.primitives_
+    assert [b.object_learner_.paths_[back[k]] for k in range(len(demos))] == a.object_learner_.paths_
+
+
+def test_partial_fit_learns_without_earlier_data(split):
+    demos, y = split.take(split.train)
+    tdemos, ty = split.take(split.test)
+    m = pm.ObjectContextLearner(rate=100.0)
+    for part in np.array_split(np.arange(len(demos)), 3):
+        m.partial_fit([demos[i] for i in part], y[part])
+    assert len(m.object_learner_.paths_) == len(demos)
+    assert m.score(tdemos, ty) >= 0.85
+
+
+def test_online_primitive_detection(split):
+    demos, y = split.take(split.train)
+    m = pm.ObjectContextLearner(rate=100.0, detection="online").fit(demos, y)
+    tdemos, ty = split.take(split.test)
+    assert m.score(tdemos, ty) >= 0.85
+
+
+def test_pickle_and_save(model, split, tmp_path):
+    demos, y = split.take(split.test[:30])
+    back = pickle.loads(pickle.dumps(model))
+    assert list(back.predict(demos, "approximate")) == list(model.predict(demos, "approximate"))
+    model.save(tmp_path / "ocl.prim")
+    loaded = pm.load(tmp_path / "ocl.prim")
+    assert isinstance(loaded, pm.ObjectContextLearner)
+    assert list(loaded.predict(demos)) == list(model.predict(demos))
+    assert list(loaded.predict(demos, "approximate")) == list(model.predict(demos, "approximate"))
+
+
+def _demo(T=200, k=3):
+    t = np.linspace(0, 1, T)
+    obj = np.zeros((T, k))
+    obj[:, 0] = 200 * (10 * t**3 - 15 * t**4 + 6 * t**5)
+    hand = obj[:, :3] + 5.0
+    return hand, obj
+
+
+@pytest.mark.parametrize(
+    "mutate,needle",
+    [
+        (lambda h, o: (h[:-5], o), "hand has 195 frames but obj has 200"),
+        (lambda h, o: (h, o[:, :2]), "at least the 3 position columns"),
+        (lambda h, o: (h, np.zeros_like(o)), "never moves"),
+        (
+            lambda h, o: (h, np.where(np.arange(o.size).reshape(o.shape) == 30, np.nan, o)),
+            "obj frame 10 column 0 is nan",
+        ),
+        (lambda h, o: (h[:, :2], o), "hand must have 3 columns"),
+        (lambda h, o: ("hand", o), "string"),
+    ],
+)
+def test_bad_demonstrations_are_named(mutate, needle):
+    good = _demo()
+    bad = mutate(*_demo())
+    with pytest.raises(pm.InvalidInputError, match=needle) as e:
+        pm.ObjectContextLearner(rate=100.0).fit([good, bad])
+    assert "demonstration 1" in str(e.value)
