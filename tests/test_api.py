@@ -121,7 +121,7 @@ def test_float32_and_int_input(two_curves):
     X, y = two_curves
     m = pm.PrimitiveLearner().fit([x.astype(np.float32) for x in X], y)
     assert len(m.primitives_) == 3
-    m.predict([np.round(X[0]).astype(int)])
+    assert list(m.predict([np.round(X[0]).astype(int)])) == [y[0]]
 
 
 def test_graph_dot(curves_model):

@@ -111,23 +111,69 @@ arrays = st.one_of(
 def test_random_input_gives_a_result_or_a_primitives_error(X):
     try:
         m = pm.PrimitiveLearner().fit(X)
-    except pm.PrimitivesError:
+    except pm.InvalidInputError as e:
+        assert "internal error" not in str(e)
         return
     out = m.predict(X)
     assert len(out) == len(X)
+    assert all(isinstance(v, str) for v in out)
 
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(-1e6, 1e6), min_size=2, max_size=40), st.integers(1, 3))
 def test_random_finite_data_fits_or_errors_cleanly(vals, d):
+    """Finite data: a model (the only clean refusal is constant data without alpha)."""
     n = len(vals) // d
     if n < 2:
         return
     x = np.asarray(vals[: n * d]).reshape(n, d)
     try:
         m = pm.PrimitiveLearner().fit([x, x[::-1]])
-    except pm.InvalidInputError:
+    except pm.InvalidInputError as e:
+        assert "zero arc length" in str(e), str(e)
         return
     lp, states = m.decode(x)
     assert np.isfinite(lp)
     assert m.predict([x]).shape == (1,)
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e6, 1e9])
+def test_large_offsets_keep_the_structure(offset):
+    t = np.linspace(0, 1, 80)
+    a, b = np.c_[10 * t, 3 * t**2], np.c_[10 * t, -3 * t**2]
+    ref = pm.PrimitiveLearner().fit([a, b])
+    m = pm.PrimitiveLearner().fit([a + offset, b + offset])
+    assert len(m.primitives_) == len(ref.primitives_)
+    assert m.n_states_ == ref.n_states_
+
+
+@pytest.mark.parametrize("scale", [1e-60, 1e-20, 1e20, 1e60])
+def test_extreme_scales_give_the_same_model_or_a_clear_error(scale):
+    t = np.linspace(0, 1, 80)
+    a, b = np.c_[10 * t, 3 * t**2], np.c_[10 * t, -3 * t**2]
+    ref = pm.PrimitiveLearner().fit([a, b])
+    m = pm.PrimitiveLearner().fit([a * scale, b * scale])
+    assert m.n_states_ == ref.n_states_ and len(m.primitives_) == len(ref.primitives_)
+    np.testing.assert_allclose(m.means_ / scale, ref.means_, rtol=1e-6, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"random_state": -1},
+        {"random_state": 2**70},
+        {"segment_frames": 2**64, "covering": "equal"},
+        {"alpha": 10**400},
+        {"n_augment": 10**9},
+        {"alpha": 1e-300},
+    ],
+)
+def test_parameter_errors_are_invalid_input(params):
+    t = np.linspace(0, 1, 80)
+    with pytest.raises(pm.InvalidInputError):
+        pm.PrimitiveLearner(**params).fit([np.c_[10 * t, t], np.c_[10 * t, -t]])
+
+
+def test_decoding_against_unknown_states_is_a_clean_result(curves_model, two_curves):
+    w, lp, states = curves_model.model_.decode_paths([two_curves.X[0]], [[999]])[0]
+    assert w == -1 and lp == -np.inf and states.size == 0

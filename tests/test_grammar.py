@@ -141,3 +141,19 @@ def test_parser_equals_nltk_on_random_grammars(class_paths, probes, probabilitie
             assert shape(ours.to_nltk()) == shape(tree)  # our grammars are unambiguous
     for _, [(p, _)] in classes:
         assert g.accepts(p)
+
+
+def test_same_primitive_and_classes_with_different_futures_are_kept_apart():
+    # one class with members a x y and b x z: the two x nodes have the same label set but
+    # different continuations, and must not share a nonterminal
+    g = action_grammar([(0, [(("a", "x", "y"), 1), (("b", "x", "z"), 1)])], list("abxyz"))
+    assert g.accepts(["a", "x", "y"]) and g.accepts(["b", "x", "z"])
+    assert not g.accepts(["a", "x", "z"]) and not g.accepts(["b", "x", "y"])
+
+
+def test_quotes_in_terminals():
+    g = pm.Grammar.from_string('S -> "it\'s" [1.0]\n')
+    assert g.accepts(["it's"])
+    assert pm.Grammar.from_string(g.to_string()) == g
+    with pytest.raises(pm.InvalidInputError, match="quote"):
+        pm.Grammar([pm.grammar.Rule("S", (("a'b\"c", True),), 1.0)]).to_string()

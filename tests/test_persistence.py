@@ -76,3 +76,58 @@ def test_failed_save_keeps_the_old_file(tmp_path, curves_model, monkeypatch):
 def test_unfitted_cannot_be_saved(tmp_path):
     with pytest.raises(pm.NotFittedError):
         pm.PrimitiveLearner().save(tmp_path / "x")
+
+
+def _reblob(doc):
+    import hashlib
+    import json
+    import struct
+
+    payload = json.dumps(doc).encode()
+    return (
+        struct.pack("<8sIQ32s", persistence.MAGIC, 1, len(payload), hashlib.sha256(payload).digest())
+        + payload
+    )
+
+
+def _doc(model):
+    import json
+
+    return json.loads(persistence.to_bytes(model)[52:])
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        lambda d: d["model"].__setitem__("d", -3),
+        lambda d: d["model"]["rank"].__setitem__(0, 2**70),
+        lambda d: d["model"]["trans"].__setitem__(0, [0, -1, 1.0]),
+        lambda d: d["fit_state"].pop("train_scores"),
+        lambda d: d["params"].__setitem__("grouping", "bogus"),
+        lambda d: d["params"].__setitem__("alpha", -1.0),
+        lambda d: d["fit_state"]["train_state_paths"].__setitem__(0, [10**6]),
+        lambda d: d.__setitem__("class", "Pickle"),
+        lambda d: d["model"].__setitem__("comp_mean", "x"),
+    ],
+)
+def test_documents_with_valid_checksums_but_bad_contents(curves_model, damage):
+    doc = _doc(curves_model)
+    damage(doc)
+    with pytest.raises(pm.ModelFormatError):
+        persistence.from_bytes(_reblob(doc))
+
+
+def test_deeply_nested_payload(curves_model):
+    import hashlib
+    import json
+    import struct
+
+    doc = _doc(curves_model)
+    doc["params"]["noise"] = "NEST"
+    payload = json.dumps(doc).replace('"NEST"', "[" * 100_000 + "]" * 100_000).encode()
+    blob = (
+        struct.pack("<8sIQ32s", persistence.MAGIC, 1, len(payload), hashlib.sha256(payload).digest())
+        + payload
+    )
+    with pytest.raises(pm.ModelFormatError):
+        persistence.from_bytes(blob)

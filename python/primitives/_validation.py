@@ -115,8 +115,24 @@ def check_positive(name: str, value: Any, *, allow_none: bool = True, integer: b
         return None
     ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
     if ok:
-        ok = np.isfinite(value) and value > 0 and (not integer or float(value).is_integer())
+        try:
+            v = float(value)
+        except OverflowError:
+            ok = False
+        else:
+            ok = bool(np.isfinite(v) and v > 0 and (not integer or (v.is_integer() and v < 2**63)))
     if not ok:
         kind = "a positive integer" if integer else "a positive finite number"
         raise InvalidInputError(f"invalid parameter `{name}`: must be {kind} or None, got {value!r}")
     return value
+
+
+def check_seed(value: Any) -> int:
+    """A ``random_state``: None or an integer in [0, 2**64)."""
+    if value is None:
+        return 0
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not (0 <= int(value) < 2**64):
+        raise InvalidInputError(
+            f"invalid parameter `random_state`: must be None or an integer in [0, 2**64), got {value!r}"
+        )
+    return int(value)

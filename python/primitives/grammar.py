@@ -44,7 +44,11 @@ class Rule:
 def _quote(s: str) -> str:
     if "'" not in s:
         return f"'{s}'"
-    return '"' + s.replace('"', '\\"') + '"'
+    if '"' not in s:
+        return f'"{s}"'
+    raise InvalidInputError(
+        f"terminal {s!r} contains both quote characters, which NLTK's text cannot represent"
+    )
 
 
 def format_prob(p: float) -> str:
@@ -341,7 +345,7 @@ def _alternatives(body: str, no: int) -> list[tuple[tuple[Symbol, ...], float]]:
         elif prob is not None:
             raise InvalidInputError(f"grammar line {no}: symbols after the [probability] of an alternative")
         elif sq is not None or dq is not None:
-            rhs.append(((sq if sq is not None else dq), True))
+            rhs.append((re.sub(r"\\(.)", r"\1", sq if sq is not None else dq), True))
         else:
             rhs.append((ident, False))
     if prob is None:
@@ -402,17 +406,21 @@ def action_grammar(
         return (v[-1], v in ending, tuple(signature(c) for c in children[v]))
 
     labelsets: dict[frozenset, int] = {}
-    groups: dict[tuple[str, frozenset], set] = defaultdict(set)
+    # distinct futures of the nodes that share (primitive, label set), in order of appearance
+    groups: dict[tuple[str, frozenset], list] = defaultdict(list)
     for v in sorted(node_classes, key=lambda p: (len(p), p)):
         key = frozenset(node_classes[v])
         labelsets.setdefault(key, len(labelsets) + 1)
-        groups[(v[-1], key)].add(signature(v))
+        sig = signature(v)
+        if sig not in groups[(v[-1], key)]:
+            groups[(v[-1], key)].append(sig)
 
     def name(v: tuple[str, ...]) -> str:
         key = frozenset(node_classes[v])
         base = f"B{prim_no.get(v[-1], 0)}C{labelsets[key]}"
-        if len(groups[(v[-1], key)]) > 1:
-            base += f"D{len(v)}"
+        sigs = groups[(v[-1], key)]
+        if len(sigs) > 1:  # same primitive and classes but different continuations
+            base += f"D{sigs.index(signature(v)) + 1}"
         return base
 
     rules: list[Rule] = []

@@ -28,7 +28,7 @@ from sklearn.base import BaseEstimator
 
 from . import _primcore
 from ._types import Segment
-from ._validation import as_labels, as_sequences, check_choice, check_positive
+from ._validation import as_labels, as_sequences, check_choice, check_positive, check_seed
 from .classes import group_paths, match_path
 from .errors import InvalidInputError, NotFittedError
 from .grammar import Grammar, action_grammar
@@ -38,6 +38,17 @@ logger = logging.getLogger("primitives")
 
 UNKNOWN = "unknown"
 _METHODS = ("exact", "approximate")
+
+
+def _data_scale(seqs: list[np.ndarray]) -> float:
+    """Mean per-dimension standard deviation of all frames (1 for constant data), computed
+    without overflow for values up to the float64 limit."""
+    allx = np.concatenate(seqs)
+    peak = float(np.max(np.abs(allx)))
+    if peak == 0.0:
+        return 1.0
+    sd = float(np.mean(np.std(allx / peak, axis=0))) * peak
+    return sd if sd > 0 and np.isfinite(sd) else peak
 
 
 class PrimitiveLearner(BaseEstimator):
@@ -125,10 +136,10 @@ class PrimitiveLearner(BaseEstimator):
         if not (
             isinstance(self.n_augment, (int, np.integer))
             and not isinstance(self.n_augment, bool)
-            and self.n_augment >= 0
+            and 0 <= self.n_augment <= 10_000
         ):
             raise InvalidInputError(
-                f"invalid parameter `n_augment`: must be an integer >= 0, got {self.n_augment!r}"
+                f"invalid parameter `n_augment`: must be an integer in [0, 10000], got {self.n_augment!r}"
             )
         if not (
             isinstance(self.min_covar, (int, float, np.floating))
@@ -138,8 +149,7 @@ class PrimitiveLearner(BaseEstimator):
             raise InvalidInputError(
                 f"invalid parameter `min_covar`: must be finite and >= 0, got {self.min_covar!r}"
             )
-        if self.random_state is not None and not isinstance(self.random_state, (int, np.integer)):
-            raise InvalidInputError("invalid parameter `random_state`: must be an int or None")
+        check_seed(self.random_state)
         if self.noise is None:
             return None
         arr = np.atleast_1d(np.asarray(self.noise, dtype=float))
@@ -155,14 +165,22 @@ class PrimitiveLearner(BaseEstimator):
         X : list of ``(T_i, d)`` arrays, or one ``(sum T_i, d)`` array with ``lengths``.
         y : optional labels, one per sequence; each class then predicts its majority label.
         """
-        seqs = as_sequences(X, lengths)
-        labels = as_labels(y, len(seqs))
-        d = seqs[0].shape[1]
+        raw = as_sequences(X, lengths)
+        labels = as_labels(y, len(raw))
+        d = raw[0].shape[1]
         noise = self._check_params(d)
-        dfl = _primcore.derive_defaults(seqs, alpha=self.alpha, noise=noise)
+        # The core works on data divided by one global scale (the mean per-dimension std of
+        # all frames), so that values of 1e-150 or 1e150 neither underflow nor overflow;
+        # fitted attributes are reported in the data's own units.
+        scale = _data_scale(raw)
+        seqs = [x / scale for x in raw]
+        dfl = _primcore.derive_defaults(
+            seqs,
+            alpha=None if self.alpha is None else float(self.alpha) / scale,
+            noise=None if noise is None else [v / scale for v in noise],
+        )
         seg_frames = int(self.segment_frames or dfl["segment_frames"])
-        scale = float(np.mean(np.var(np.concatenate(seqs), axis=0)))
-        floor = float(self.min_covar) * (scale if scale > 0 else 1.0)
+        floor = float(self.min_covar)  # relative: the scaled data has unit variance
         res = _primcore.fit_model(
             seqs,
             covering=self.covering,
@@ -171,7 +189,7 @@ class PrimitiveLearner(BaseEstimator):
             noise=list(dfl["noise"]),
             min_covar=floor,
             n_augment=int(self.n_augment),
-            seed=int(self.random_state or 0),
+            seed=check_seed(self.random_state),
             smooth_window=int(dfl["smooth_window"]),
             arc_step=float(dfl["arc_step"]),
             theta=None if self.theta is None else float(self.theta),
@@ -188,6 +206,7 @@ class PrimitiveLearner(BaseEstimator):
             "arc_step": float(dfl["arc_step"]),
             "theta": float(res.theta),
             "min_covar_abs": floor,
+            "scale": scale,
             "start_mean": np.mean([x[0] for x in seqs], axis=0).tolist(),
             "train_state_paths": [list(p) for p in res.paths],
             "train_labels": None if labels is None else [str(v) for v in labels],
@@ -248,7 +267,7 @@ class PrimitiveLearner(BaseEstimator):
             noise=st["noise"],
             min_covar=st["min_covar_abs"],
             n_augment=int(self.n_augment),
-            seed=int(self.random_state or 0),
+            seed=check_seed(self.random_state),
             smooth_window=st["smooth_window"],
             arc_step=st["arc_step"],
             theta=self.theta_,
@@ -289,12 +308,14 @@ class PrimitiveLearner(BaseEstimator):
         self.fit_state_ = state
         self.model_ = model
         self.n_features_in_ = state["n_features"]
-        self.alpha_ = state["alpha"]
-        self.noise_ = np.asarray(state["noise"])
+        scale = float(state.get("scale", 1.0))
+        self.scale_ = scale
+        self.alpha_ = state["alpha"] * scale
+        self.noise_ = np.asarray(state["noise"]) * scale
         self.theta_ = state["theta"]
         self.n_states_ = model.n_states
-        self.means_ = model.means()
-        self.covars_ = model.covars()
+        self.means_ = model.means() * scale
+        self.covars_ = model.covars() * scale**2
         rows, cols, probs = model.transitions()
         self.transmat_ = scipy.sparse.csr_matrix(
             (probs, (rows, cols)), shape=(self.n_states_, self.n_states_)
@@ -348,7 +369,7 @@ class PrimitiveLearner(BaseEstimator):
                 raise InvalidInputError(
                     f"sequence {i}: has dimension {s.shape[1]} but the model was fitted on {self.n_features_in_}"
                 )
-        return seqs
+        return [x / self.scale_ for x in seqs]
 
     def _batches(self, seqs: list[np.ndarray], size: int = 256) -> Any:
         chunks = [seqs[i : i + size] for i in range(0, len(seqs), size)]
@@ -397,12 +418,16 @@ class PrimitiveLearner(BaseEstimator):
         """Unconstrained Viterbi on the merged HMM: ``(ln P(x, path), state id per frame)``."""
         seqs = self._inputs([x])
         lp, states = self.model_.decode(seqs)[0]
-        return float(lp), states
+        # densities of the scaled data -> densities in the data's units
+        return float(lp) - seqs[0].size * np.log(self.scale_), states
 
     def transform(self, X: Any, lengths: Any = None, *, strict: bool = False) -> list[tuple[str, ...]]:
         """The primitive path of every sequence: the most probable valid path (default) or,
         with ``strict=True``, the primitives of the unconstrained Viterbi path."""
-        seqs = self._inputs(X, lengths)
+        return self._paths(self._inputs(X, lengths), strict)
+
+    def _paths(self, seqs: list[np.ndarray], strict: bool) -> list[tuple[str, ...]]:
+        """Primitive paths of sequences already in the model's (scaled) units."""
         if strict:
             return [tuple(t[0] for t in self._tokens(st)) for _, st in self._decode_free(seqs)]
         return [self._valid_prims[w] if w >= 0 else () for w, _, _ in self._decode_valid(seqs)]
@@ -428,7 +453,7 @@ class PrimitiveLearner(BaseEstimator):
             )
         out = []
         if strict:
-            for path in self.transform(seqs, strict=True):
+            for path in self._paths(seqs, strict=True):
                 out.append(
                     self._class_label(match_path(path, self.action_classes_, self._path_class, self.grouping))
                 )

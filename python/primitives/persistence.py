@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ._validation import check_positive
 from .errors import InvalidInputError, ModelFormatError
 
 MAGIC = b"\x89PRIM\r\n\x1a"
@@ -138,12 +139,26 @@ def from_bytes(data: bytes) -> Any:
         raise ModelFormatError("model file is damaged (checksum mismatch)")
     try:
         doc = json.loads(payload.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
         raise ModelFormatError(f"model payload is not valid JSON: {exc}") from None
-    return _from_doc(doc)
+    try:
+        return _from_doc(doc)
+    except ModelFormatError:
+        raise
+    except (
+        KeyError,
+        TypeError,
+        ValueError,
+        IndexError,
+        OverflowError,
+        RecursionError,
+        AttributeError,
+    ) as exc:
+        # anything a damaged document can provoke while being rebuilt
+        raise ModelFormatError(f"model file has invalid contents: {type(exc).__name__}: {exc}") from None
 
 
-def _from_doc(doc: Any) -> Any:
+def _from_doc(doc: Any, inner: bool = False) -> Any:
     from . import _primcore
     from .learner import PrimitiveLearner
     from .object_context import ObjectContextLearner
@@ -152,6 +167,8 @@ def _from_doc(doc: Any) -> Any:
     if not isinstance(doc, dict) or doc.get("format") != "primitives.model":
         raise ModelFormatError("model payload is not a primitives model")
     if doc.get("class") == "ObjectContextLearner":
+        if inner:
+            raise ModelFormatError("an ObjectContextLearner cannot contain another one")
         try:
             ocl = ObjectContextLearner()
             params = dict(doc["params"])
@@ -159,7 +176,9 @@ def _from_doc(doc: Any) -> Any:
             if unknown:
                 raise ModelFormatError(f"unknown parameters in model file: {sorted(unknown)}")
             ocl.set_params(**params)
-            inner = _from_doc(doc["object_learner"])
+            check_positive("velocity_threshold", ocl.velocity_threshold)
+            check_positive("rate", ocl.rate)
+            inner = _from_doc(doc["object_learner"], inner=True)
             fitted = dict(doc["fitted"])
             thr = float(fitted["velocity_threshold"])
             if not (np.isfinite(thr) and thr > 0):
@@ -170,8 +189,8 @@ def _from_doc(doc: Any) -> Any:
                 raise ModelFormatError("object feature count does not match the object-space model")
         except ModelFormatError:
             raise
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ModelFormatError(f"model file has invalid contents: {exc}") from None
+        except InvalidInputError as exc:
+            raise ModelFormatError(f"model file has invalid parameters: {exc}") from None
         ocl.object_learner_ = inner
         ocl.classes_ = inner.classes_
         ocl.gates_ = []
@@ -199,6 +218,10 @@ def _from_doc(doc: Any) -> Any:
             raise ModelFormatError("training state paths refer to states that do not exist")
         if state.get("n_features") != model.dim:
             raise ModelFormatError("the recorded dimension does not match the model")
+        learner._check_params(model.dim)
+        scores = state["train_scores"]
+        if not (isinstance(scores, list) and len(scores) == len(paths)):
+            raise ModelFormatError("training scores are missing or do not match the training paths")
         cols = doc.get("shift_cols")
         if cols is not None:
             if not (isinstance(cols, list) and all(isinstance(c, int) and 0 <= c < model.dim for c in cols)):
@@ -207,7 +230,7 @@ def _from_doc(doc: Any) -> Any:
         learner._restore(state, model)
     except ModelFormatError:
         raise
-    except (KeyError, TypeError, ValueError, IndexError, InvalidInputError) as exc:
+    except InvalidInputError as exc:
         raise ModelFormatError(f"model file has invalid contents: {exc}") from None
     return learner
 

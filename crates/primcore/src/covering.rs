@@ -184,14 +184,16 @@ pub fn arc_length(seq: Seq<'_>, smooth_window: usize, min_step: f64) -> f64 {
 /// Number of arc-length segments of a path of arc length `total`: one per full `alpha`, a
 /// remainder shorter than `alpha / 2` joining the last full segment.
 fn n_arc_segments(total: f64, alpha: f64) -> usize {
-    let full = (total / alpha).floor() as usize;
+    // saturating: a tiny alpha gives at most one segment per frame anyway (empty segments
+    // join their neighbours)
+    let full = (total / alpha).floor().min(1e15) as usize;
     let rem = total - full as f64 * alpha;
     if full == 0 {
         1
     } else if rem < 0.5 * alpha {
         full
     } else {
-        full + 1
+        full.saturating_add(1)
     }
 }
 
@@ -236,9 +238,12 @@ fn arc_pieces(s: &[f64], alpha: f64) -> Vec<Piece> {
 }
 
 /// Mean and second-moment accumulator of points spread uniformly along a polyline.
+/// Sums are kept relative to the first point added, so that data far from the origin
+/// (large offsets) keeps its precision.
 struct Moments {
     d: usize,
     w: f64,
+    origin: Option<Vec<f64>>,
     sum: Vec<f64>,
     sq: Vec<f64>,
 }
@@ -248,6 +253,7 @@ impl Moments {
         Self {
             d,
             w: 0.0,
+            origin: None,
             sum: vec![0.0; d],
             sq: vec![0.0; d * d],
         }
@@ -257,12 +263,14 @@ impl Moments {
     /// (a a' + b b')/3 + (a b' + b a')/6 of the uniform distribution on it.
     fn add_line(&mut self, a: &[f64], b: &[f64], w: f64) {
         let d = self.d;
+        let o = self.origin.get_or_insert_with(|| a.to_vec()).clone();
         self.w += w;
         for i in 0..d {
-            self.sum[i] += w * 0.5 * (a[i] + b[i]);
+            let (ai, bi) = (a[i] - o[i], b[i] - o[i]);
+            self.sum[i] += w * 0.5 * (ai + bi);
             for j in 0..d {
-                self.sq[i * d + j] +=
-                    w * ((a[i] * a[j] + b[i] * b[j]) / 3.0 + (a[i] * b[j] + b[i] * a[j]) / 6.0);
+                let (aj, bj) = (a[j] - o[j], b[j] - o[j]);
+                self.sq[i * d + j] += w * ((ai * aj + bi * bj) / 3.0 + (ai * bj + bi * aj) / 6.0);
             }
         }
     }
@@ -274,14 +282,15 @@ impl Moments {
     /// (mean, covariance) of the accumulated mass.
     fn finish(&self) -> (Vec<f64>, DMatrix<f64>) {
         let d = self.d;
-        let mean: Vec<f64> = self.sum.iter().map(|v| v / self.w).collect();
+        let rel: Vec<f64> = self.sum.iter().map(|v| v / self.w).collect();
         let mut cov = DMatrix::<f64>::zeros(d, d);
         for i in 0..d {
             for j in 0..d {
-                cov[(i, j)] = self.sq[i * d + j] / self.w - mean[i] * mean[j];
+                cov[(i, j)] = self.sq[i * d + j] / self.w - rel[i] * rel[j];
             }
         }
-        (mean, cov)
+        let o = self.origin.clone().unwrap_or_else(|| vec![0.0; d]);
+        (rel.iter().zip(&o).map(|(r, o)| r + o).collect(), cov)
     }
 }
 
@@ -359,6 +368,13 @@ pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
         Covering::ArcLength { alpha } => {
             let sm = smooth(seq, cfg.smooth_window);
             let s = arc_length_profile(&sm, seq.t, d, cfg.arc_step);
+            let total = s.last().copied().unwrap_or(0.0);
+            if total / alpha > 1e12 {
+                return Err(PrimError::seq(
+                    index,
+                    format!("alpha = {alpha:e} is too small for its arc length {total:e}: it would need more than 1e12 states; use alpha >= {:e}", total * 1e-9),
+                ));
+            }
             arc_pieces(&s, alpha)
                 .iter()
                 .map(|p| {
@@ -487,6 +503,32 @@ mod tests {
             b.states.last().unwrap().mean()[0],
         );
         assert!((ma - mb).abs() < 0.05, "{ma} vs {mb}");
+    }
+
+    #[test]
+    fn far_from_the_origin_keeps_precision() {
+        let x = line(101, 10.0);
+        let far: Vec<f64> = x.iter().map(|v| v + 1e9).collect();
+        let a = cover(Seq::new(&x, 101, 2).unwrap(), &cfg(1.0), 0).unwrap();
+        let b = cover(Seq::new(&far, 101, 2).unwrap(), &cfg(1.0), 0).unwrap();
+        assert_eq!(a.states.len(), b.states.len());
+        for (p, q) in a.states.iter().zip(&b.states) {
+            assert!(
+                (p.cov() - q.cov()).abs().max() < 1e-4,
+                "{} vs {}",
+                p.cov(),
+                q.cov()
+            );
+        }
+    }
+
+    #[test]
+    fn tiny_alpha_is_an_error_not_an_overflow() {
+        let x = line(80, 10.0);
+        let err = cover(Seq::new(&x, 80, 2).unwrap(), &cfg(1e-300), 3).unwrap_err();
+        assert!(err.to_string().contains("sequence 3: alpha"), "{err}");
+        let ch = cover(Seq::new(&x, 80, 2).unwrap(), &cfg(1e-6), 0).unwrap();
+        assert_eq!(ch.states.len(), 80, "one state per frame at most");
     }
 
     #[test]

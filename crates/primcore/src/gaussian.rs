@@ -51,8 +51,8 @@ impl Gaussian {
             if let Some(ch) = c.clone().cholesky() {
                 let l = ch.l();
                 let log_det = 2.0 * (0..d).map(|i| l[(i, i)].ln()).sum::<f64>();
-                if log_det.is_finite() {
-                    let prec = ch.inverse();
+                let prec = ch.inverse();
+                if log_det.is_finite() && prec.iter().all(|v| v.is_finite()) {
                     let mut chol = vec![0.0; d * d];
                     for i in 0..d {
                         for j in 0..=i {

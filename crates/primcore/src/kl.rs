@@ -14,7 +14,17 @@ pub fn kl(a: &Gaussian, b: &Gaussian) -> f64 {
         }
     }
     let maha = quad(pb, a.mean(), b.mean());
-    (0.5 * (b.log_det() - a.log_det() + tr + maha - d as f64)).max(0.0)
+    finite_distance(0.5 * (b.log_det() - a.log_det() + tr + maha - d as f64))
+}
+
+/// Clamps rounding below zero; a NaN (an overflowed precision) is an infinite distance, so
+/// it never passes a merge threshold.
+fn finite_distance(v: f64) -> f64 {
+    if v.is_nan() {
+        f64::INFINITY
+    } else {
+        v.max(0.0)
+    }
 }
 
 /// Symmetric KL divergence (D(a||b) + D(b||a)) / 2, Eq. 4.2. The log-determinants cancel,
@@ -30,7 +40,7 @@ pub fn sym_kl(a: &Gaussian, b: &Gaussian) -> f64 {
         }
     }
     let maha = quad(pa, a.mean(), b.mean()) + quad(pb, a.mean(), b.mean());
-    (0.25 * (tr + maha - 2.0 * d as f64)).max(0.0)
+    finite_distance(0.25 * (tr + maha - 2.0 * d as f64))
 }
 
 /// (x - y)^T P (x - y)

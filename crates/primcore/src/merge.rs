@@ -118,11 +118,14 @@ fn align_with_order(model: &Model, chain: &Chain, theta: f64) -> (Vec<Option<usi
         })
         .collect();
     let by_rank = chain_order(model, &best_pos);
-    // weight of matching chain state i with the model state at order position j
+    // weight of matching chain state i with the model state at order position j: one match
+    // is worth more than any KL saving (k + 1 > k x 1), so the alignment merges as many
+    // states as possible and, among those, the closest
+    let big = (k + 1) as f64;
     let w = |i: usize, j: usize| -> f64 {
         let dd = dist[by_rank[j] * k + i];
         if dd < theta {
-            2.0 - dd / theta
+            big + (1.0 - dd / theta)
         } else {
             0.0
         }
@@ -379,6 +382,49 @@ mod tests {
             "at most one chain state per model state"
         );
         assert!(matched.windows(2).all(|w| m.rank[w[0]] < m.rank[w[1]]));
+    }
+
+    #[test]
+    fn alignment_maximises_the_number_of_merges() {
+        // model states at 0, 1, 2 (unit variance); chain at 1.3, 2.3, 3.3: all pairs within
+        // theta = 1 are at KL 0.845 or more; three merges beat two closer ones
+        let g = |m: f64| Gaussian::new(vec![m], nalgebra::DMatrix::identity(1, 1), 0.0).unwrap();
+        let mut model = Model::empty(1, MergeRule::Fusion, 0.0);
+        let base = Chain {
+            states: vec![g(0.0), g(1.0), g(2.0)],
+            frames: vec![3; 3],
+            starts: vec![0, 3, 6],
+        };
+        model.merge_chain(&base, 1.0).unwrap();
+        let new = Chain {
+            states: vec![g(1.3), g(2.3), g(3.3)],
+            frames: vec![3; 3],
+            starts: vec![0, 3, 6],
+        };
+        let al = align(&model, &new, 1.0);
+        let n = al.iter().filter(|m| m.is_some()).count();
+        let best: usize = {
+            // brute force over monotone matchings
+            let mut best = 0;
+            for a in 0..4usize.pow(3) {
+                let pick: Vec<usize> = (0..3).map(|i| (a / 4usize.pow(i)) % 4).collect();
+                let sel: Vec<(usize, usize)> = pick
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, &p)| p < 3)
+                    .map(|(i, &p)| (i, p))
+                    .collect();
+                let mono = sel.windows(2).all(|w| w[0].1 < w[1].1);
+                let ok = sel
+                    .iter()
+                    .all(|&(i, p)| model.states[p].distance(&new.states[i]) < 1.0);
+                if mono && ok {
+                    best = best.max(sel.len());
+                }
+            }
+            best
+        };
+        assert_eq!(n, best);
     }
 
     #[test]

@@ -7,8 +7,10 @@
 //! When a Gaussian is different from every known state, the current action has ended: the rest of the
 //! sequence is shifted so that it starts where the training sequences start (the origin, for
 //! object-space models) and covered again. A long sequence with several manipulations
-//! splits into one piece per action. Cost: O(T d^2) covering per action plus O(K r) KL
-//! evaluations for K Gaussians and r reachable states.
+//! splits into one piece per action. Cost: O(T d^2) covering (a window ahead of the current
+//! piece, doubled when too short, so the total stays near-linear in T) plus O(K r) KL
+//! evaluations for K Gaussians and r reachable states, and O(K N) when a Gaussian falls back
+//! to the nearest of all N states.
 
 use crate::covering::{cover, CoverConfig};
 use crate::error::{PrimError, Result};
@@ -79,17 +81,22 @@ pub fn approximate(model: &Model, seq: Seq<'_>, cfg: &ApproxConfig) -> Result<Ve
     let mut pieces: Vec<ApproxPiece> = Vec::new();
     let mut pos = 0usize;
     let mut buf: Vec<f64> = Vec::new();
+    let mut window = 256usize;
     while pos < seq.t {
-        // the rest of the sequence, shifted to the training start
-        buf.clear();
-        buf.extend_from_slice(&seq.data[pos * d..]);
+        // Cover a window ahead rather than the whole rest (which would make long sequences
+        // quadratic); the last two Gaussians of a window that ends before the sequence are
+        // provisional (the covering of a truncated piece differs at its end), so a walk that
+        // reaches them grows the window and starts again.
+        let stop_at = (pos + window).min(seq.t);
         let first: Vec<f64> = cols.iter().map(|&c| seq.data[pos * d + c]).collect();
+        buf.clear();
+        buf.extend_from_slice(&seq.data[pos * d..stop_at * d]);
         for row in buf.chunks_exact_mut(d) {
             for (k, &c) in cols.iter().enumerate() {
                 row[c] += cfg.origin[k] - first[k];
             }
         }
-        let rest = Seq::new(&buf, seq.t - pos, d)?;
+        let rest = Seq::new(&buf, stop_at - pos, d)?;
         let chain = cover(rest, &cfg.cover, 0)?;
         let mut cur: Option<usize> = None;
         let mut states = Vec::new();
@@ -116,11 +123,16 @@ pub fn approximate(model: &Model, seq: Seq<'_>, cfg: &ApproxConfig) -> Result<Ve
                 }
             }
         }
+        let truncated = stop_at < seq.t;
+        if truncated && end + 2 >= chain.states.len() {
+            window *= 2;
+            continue;
+        }
         // frames of this piece; an unmatched first Gaussian becomes an unknown piece of its own
         let (stop, states) = if end == 0 {
-            (chain.starts.get(1).map_or(seq.t, |s| pos + s), Vec::new())
+            (chain.starts.get(1).map_or(stop_at, |s| pos + s), Vec::new())
         } else {
-            (chain.starts.get(end).map_or(seq.t, |s| pos + s), states)
+            (chain.starts.get(end).map_or(stop_at, |s| pos + s), states)
         };
         match pieces.last_mut() {
             Some(last) if last.states.is_empty() && states.is_empty() => last.stop = stop,
@@ -131,6 +143,7 @@ pub fn approximate(model: &Model, seq: Seq<'_>, cfg: &ApproxConfig) -> Result<Ve
             }),
         }
         pos = stop;
+        window = 256;
     }
     Ok(pieces)
 }
@@ -200,5 +213,45 @@ mod tests {
         assert!((split - 81).abs() <= 12, "split at {split}");
         assert_eq!(pieces[0].states, f.paths[0]);
         assert_eq!(pieces[1].states, f.paths[1]);
+    }
+
+    #[test]
+    fn long_streams_are_windowed_and_split_per_action() {
+        let right = line(8.0, 0.0, 81);
+        let down = line(0.0, -8.0, 81);
+        let seqs = [
+            Seq::new(&right, 81, 2).unwrap(),
+            Seq::new(&down, 81, 2).unwrap(),
+        ];
+        let cfg_fit = FitConfig {
+            cover: cfg(),
+            theta: None,
+            rule: MergeRule::Fusion,
+            online: false,
+        };
+        let f = fit(&seqs, &cfg_fit).unwrap();
+        // 12 actions alternating right and down: 960 frames, several covering windows
+        let mut x: Vec<f64> = vec![0.0, 0.0];
+        let (mut ox, mut oy) = (0.0, 0.0);
+        for k in 0..12 {
+            let leg = if k % 2 == 0 { &right } else { &down };
+            for v in leg.chunks_exact(2).skip(1) {
+                x.push(ox + v[0]);
+                x.push(oy + v[1]);
+            }
+            ox = x[x.len() - 2];
+            oy = x[x.len() - 1];
+        }
+        let t = x.len() / 2;
+        let ac = ApproxConfig {
+            cover: cfg(),
+            theta: 4.0 * f.theta,
+            shift_cols: vec![],
+            origin: vec![0.0, 0.0],
+        };
+        let pieces = approximate(&f.model, Seq::new(&x, t, 2).unwrap(), &ac).unwrap();
+        let actions: Vec<&ApproxPiece> = pieces.iter().filter(|p| !p.states.is_empty()).collect();
+        assert_eq!(actions.len(), 12, "{pieces:?}");
+        assert_eq!(pieces.last().unwrap().stop, t);
     }
 }

@@ -164,6 +164,9 @@ impl PathTrie {
         t: usize,
     ) -> Option<(usize, Decoded)> {
         let n = self.base.len();
+        if self.base.iter().any(|&b| b >= n_base) {
+            return None; // a path names a state the model does not have
+        }
         let lp = |i: usize, j: usize| -> f64 {
             rows.get(i)
                 .and_then(|r| r.iter().find(|e| e.0 == j))
