@@ -113,6 +113,17 @@ def test_partial_fit_learns_without_earlier_data(split):
     assert m.score(tdemos, ty) >= 0.85
 
 
+def test_every_learner_parameter_reaches_the_object_learner():
+    from primitives.learner import PrimitiveLearner
+
+    shared = set(PrimitiveLearner().get_params())
+    assert shared <= set(pm.ObjectContextLearner().get_params())
+    demos = [_demo(), _demo()]
+    m = pm.ObjectContextLearner(rate=100.0, detection="online", beam=300.0, merge="moment").fit(demos)
+    inner = m.object_learner_.get_params()
+    assert inner["detection"] == "online" and inner["beam"] == 300.0 and inner["merge"] == "moment"
+
+
 def test_online_primitive_detection(split):
     demos, y = split.take(split.train)
     m = pm.ObjectContextLearner(rate=100.0, detection="online").fit(demos, y)

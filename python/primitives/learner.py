@@ -86,6 +86,11 @@ class PrimitiveLearner(BaseEstimator):
         Primitives from the Viterbi paths of the training sequences on the final model
         (Sec. 4.2.4) or from the state paths assigned while the model was built (the online
         detection of Sec. 5.2, Fig. 5.7). :meth:`partial_fit` always adds assigned paths.
+    beam : float or None
+        Beam (nats) of the grammar-constrained decoder used by predict, transform and
+        segment: decoding states further below the best are pruned and emissions are only
+        evaluated for the states kept. None: exact. 500 gives the exact result on the
+        tabletop study at a third of the cost (see BENCHMARKS.md).
     random_state : int or None
         Seed of the sampled augmentation; results are deterministic for a given value.
     verbose : bool
@@ -106,6 +111,7 @@ class PrimitiveLearner(BaseEstimator):
         grouping: str = "subset",
         probabilities: str = "uniform",
         detection: str = "batch",
+        beam: Optional[float] = None,
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
@@ -120,6 +126,7 @@ class PrimitiveLearner(BaseEstimator):
         self.grouping = grouping
         self.probabilities = probabilities
         self.detection = detection
+        self.beam = beam
         self.random_state = random_state
         self.verbose = verbose
 
@@ -133,6 +140,7 @@ class PrimitiveLearner(BaseEstimator):
         check_positive("alpha", self.alpha)
         check_positive("theta", self.theta)
         check_positive("segment_frames", self.segment_frames, integer=True)
+        check_positive("beam", self.beam)
         if not (
             isinstance(self.n_augment, (int, np.integer))
             and not isinstance(self.n_augment, bool)
@@ -379,10 +387,13 @@ class PrimitiveLearner(BaseEstimator):
             return tqdm(chunks, desc="decoding", unit="batch")
         return chunks
 
+    def _beam(self) -> float:
+        return float("inf") if self.beam is None else float(self.beam)
+
     def _decode_valid(self, seqs: list[np.ndarray]) -> list[tuple[int, float, np.ndarray]]:
         out: list[tuple[int, float, np.ndarray]] = []
         for chunk in self._batches(seqs):
-            out.extend(self.model_.decode_paths(chunk, self._valid_states))
+            out.extend(self.model_.decode_paths(chunk, self._valid_states, self._beam()))
         return out
 
     def _decode_free(self, seqs: list[np.ndarray]) -> list[tuple[float, np.ndarray]]:
@@ -537,7 +548,7 @@ class PrimitiveLearner(BaseEstimator):
 
     def _decode_part(self, part: np.ndarray) -> tuple[str, float]:
         """(label, ln P) of one piece under the grammar-constrained decoder."""
-        w, lp, _ = self.model_.decode_paths([part], self._valid_states)[0]
+        w, lp, _ = self.model_.decode_paths([part], self._valid_states, self._beam())[0]
         return self._valid_label(w, lp, len(part)), lp
 
     def _label_part(self, part: np.ndarray) -> str:
@@ -605,7 +616,7 @@ class PrimitiveLearner(BaseEstimator):
             if strict:
                 states = self.model_.decode([part])[0][1]
             else:
-                w, _, states = self.model_.decode_paths([part], self._valid_states)[0]
+                w, _, states = self.model_.decode_paths([part], self._valid_states, self._beam())[0]
                 if w < 0:
                     out.append(Segment(UNKNOWN, action.start, action.stop))
                     continue

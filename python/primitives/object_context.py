@@ -39,6 +39,8 @@ _LEARNER_PARAMS = (
     "merge",
     "grouping",
     "probabilities",
+    "detection",
+    "beam",
     "random_state",
     "verbose",
 )
@@ -144,6 +146,7 @@ class ObjectContextLearner(BaseEstimator):
         grouping: str = "subset",
         probabilities: str = "uniform",
         detection: str = "batch",
+        beam: Optional[float] = None,
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
@@ -160,6 +163,7 @@ class ObjectContextLearner(BaseEstimator):
         self.grouping = grouping
         self.probabilities = probabilities
         self.detection = detection
+        self.beam = beam
         self.random_state = random_state
         self.verbose = verbose
 

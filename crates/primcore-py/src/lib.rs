@@ -446,13 +446,17 @@ impl HmmModel {
     }
 
     /// Decoding constrained to the given valid state paths: for each sequence
-    /// (index of the best path or -1, ln P(x, path), state per frame).
+    /// (index of the best path or -1, ln P(x, path), state per frame). Emissions are
+    /// evaluated only for the decoding states alive at each frame; `beam` (nats) prunes the
+    /// states that far below the best (infinite: exact).
+    #[pyo3(signature = (xs, paths, beam=f64::INFINITY))]
     #[allow(clippy::type_complexity)]
     fn decode_paths<'py>(
         &self,
         py: Python<'py>,
         xs: Vec<PyReadonlyArray2<'py, f64>>,
         paths: Vec<Vec<usize>>,
+        beam: f64,
     ) -> PyResult<Vec<(i64, f64, Bound<'py, PyArray1<i64>>)>> {
         let raw = slices(&xs)?;
         let model = &self.inner;
@@ -475,8 +479,14 @@ impl HmmModel {
                             ),
                         });
                     }
-                    let log_b = model.log_emissions(s.data, s.t);
-                    Ok(trie.decode(&start, &rows, &log_b, model.n_states(), s.t))
+                    if beam.is_finite() {
+                        let mut emit = |f: usize, b: usize| model.states[b].log_pdf(s.frame(f));
+                        Ok(trie.decode_lazy(&start, &rows, model.n_states(), s.t, &mut emit, beam))
+                    } else {
+                        // exact: with every state alive the table is the faster layout
+                        let log_b = model.log_emissions(s.data, s.t);
+                        Ok(trie.decode(&start, &rows, &log_b, model.n_states(), s.t))
+                    }
                 })
                 .collect::<CoreResult<Vec<_>>>()
         })?;

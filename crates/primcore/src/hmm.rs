@@ -264,11 +264,13 @@ impl Model {
 }
 
 fn normalise(row: &BTreeMap<usize, f64>) -> Vec<(usize, f64)> {
-    let total: f64 = row.values().sum();
-    if total <= 0.0 {
+    // divide by the largest count first so that huge counts cannot overflow the sum
+    let top = row.values().copied().fold(0.0, f64::max);
+    if !(top > 0.0 && top.is_finite()) {
         return Vec::new();
     }
-    let mut out: Vec<(usize, f64)> = row.iter().map(|(j, c)| (*j, c / total)).collect();
+    let total: f64 = row.values().map(|c| c / top).sum();
+    let mut out: Vec<(usize, f64)> = row.iter().map(|(j, c)| (*j, c / top / total)).collect();
     // Let the largest entry absorb the rounding residual so the row sums to 1.
     if let Some(big) = (0..out.len()).max_by(|&a, &b| out[a].1.total_cmp(&out[b].1)) {
         let rest: f64 = out

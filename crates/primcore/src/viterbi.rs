@@ -213,6 +213,162 @@ impl PathTrie {
     }
 }
 
+impl PathTrie {
+    /// As [`PathTrie::decode`] but evaluating emissions lazily, only for the decoding states
+    /// alive at each frame, and keeping per frame only the states within `beam` nats of the
+    /// best (`f64::INFINITY`: exact, the same result as `decode`). `emit(frame, state)` is
+    /// the ln emission density. Cost O(sum over frames of the alive states x d^2); memory
+    /// O(sum of alive states) for the back-pointers.
+    pub fn decode_lazy(
+        &self,
+        log_start: &[f64],
+        rows: &[Vec<(usize, f64)>],
+        n_base: usize,
+        t: usize,
+        emit: &mut dyn FnMut(usize, usize) -> f64,
+        beam: f64,
+    ) -> Option<(usize, Decoded)> {
+        let n = self.base.len();
+        if t == 0 || n == 0 || self.base.iter().any(|&b| b >= n_base) {
+            return None;
+        }
+        let lp = |i: usize, j: usize| -> f64 {
+            rows.get(i)
+                .and_then(|r| r.iter().find(|e| e.0 == j))
+                .map_or(f64::NEG_INFINITY, |e| e.1.ln())
+        };
+        let mut children: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
+        let self_lp: Vec<f64> = self.base.iter().map(|&b| lp(b, b)).collect();
+        let mut roots = Vec::new();
+        for e in 0..n {
+            match self.parent[e] {
+                None => roots.push(e),
+                Some(p) => {
+                    let v = lp(self.base[p], self.base[e]);
+                    if v.is_finite() {
+                        children[p].push((e, v));
+                    }
+                }
+            }
+        }
+        // emission cache for the current frame
+        let mut em = vec![0.0f64; n_base];
+        let mut em_stamp = vec![usize::MAX; n_base];
+        let mut emission = |f: usize, b: usize, em: &mut Vec<f64>, st: &mut Vec<usize>| -> f64 {
+            if st[b] != f {
+                st[b] = f;
+                em[b] = emit(f, b);
+            }
+            em[b]
+        };
+        let mut delta = vec![f64::NEG_INFINITY; n];
+        let mut next = vec![f64::NEG_INFINITY; n];
+        let mut pred = vec![u32::MAX; n];
+        // per frame: alive (node, predecessor) sorted by node
+        let mut back: Vec<Vec<(u32, u32)>> = Vec::with_capacity(t);
+        let mut alive: Vec<usize> = Vec::new();
+        for &r in &roots {
+            let s0 = log_start
+                .get(self.base[r])
+                .copied()
+                .unwrap_or(f64::NEG_INFINITY);
+            if s0.is_finite() {
+                delta[r] = s0 + emission(0, self.base[r], &mut em, &mut em_stamp);
+                alive.push(r);
+            }
+        }
+        alive.sort_unstable();
+        prune(&mut alive, &mut delta, beam);
+        back.push(alive.iter().map(|&e| (e as u32, u32::MAX)).collect());
+        let mut touched: Vec<usize> = Vec::new();
+        for f in 1..t {
+            touched.clear();
+            for &a in &alive {
+                let da = delta[a];
+                let mut relax = |c: usize, v: f64, touched: &mut Vec<usize>| {
+                    if next[c] == f64::NEG_INFINITY {
+                        touched.push(c);
+                    }
+                    if v > next[c] {
+                        next[c] = v;
+                        pred[c] = a as u32;
+                    }
+                };
+                if self_lp[a].is_finite() {
+                    relax(a, da + self_lp[a], &mut touched);
+                }
+                for &(c, v) in &children[a] {
+                    relax(c, da + v, &mut touched);
+                }
+            }
+            for &a in &alive {
+                delta[a] = f64::NEG_INFINITY;
+            }
+            for &c in &touched {
+                delta[c] = next[c] + emission(f, self.base[c], &mut em, &mut em_stamp);
+                next[c] = f64::NEG_INFINITY;
+            }
+            alive.clear();
+            alive.extend(
+                touched
+                    .iter()
+                    .copied()
+                    .filter(|&c| delta[c] > f64::NEG_INFINITY),
+            );
+            alive.sort_unstable();
+            prune(&mut alive, &mut delta, beam);
+            back.push(alive.iter().map(|&e| (e as u32, pred[e])).collect());
+            if alive.is_empty() {
+                return None;
+            }
+        }
+        let (end, best) = alive
+            .iter()
+            .filter(|&&e| self.ends[e].is_some())
+            .map(|&e| (e, delta[e]))
+            .max_by(|a, b| a.1.total_cmp(&b.1))?;
+        if !best.is_finite() {
+            return None;
+        }
+        let mut path = vec![0usize; t];
+        let mut s = end;
+        for f in (0..t).rev() {
+            path[f] = self.base[s];
+            if f == 0 {
+                break;
+            }
+            let row = &back[f];
+            let k = row.binary_search_by_key(&(s as u32), |e| e.0).ok()?;
+            s = row[k].1 as usize;
+        }
+        Some((
+            self.ends[end]?,
+            Decoded {
+                logprob: best,
+                path,
+            },
+        ))
+    }
+}
+
+/// Drops the alive states more than `beam` nats below the best (and resets their scores).
+fn prune(alive: &mut Vec<usize>, delta: &mut [f64], beam: f64) {
+    if !beam.is_finite() || alive.is_empty() {
+        return;
+    }
+    let best = alive
+        .iter()
+        .map(|&e| delta[e])
+        .fold(f64::NEG_INFINITY, f64::max);
+    alive.retain(|&e| {
+        let keep = delta[e] >= best - beam;
+        if !keep {
+            delta[e] = f64::NEG_INFINITY;
+        }
+        keep
+    });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -298,6 +454,39 @@ mod tests {
         let (which, d) = trie.decode(&log_start, &rows, &log_b, 4, t).unwrap();
         assert_eq!(which, 0);
         assert_eq!(d.path, vec![0, 1, 1]);
+    }
+
+    proptest! {
+        /// The lazy decoder with an unbounded beam equals the table-based one.
+        #[test]
+        fn lazy_equals_table(
+            seed in prop::collection::vec(0.0f64..1.0, 64),
+            t in 1usize..12,
+        ) {
+            // chain model 0->1->2->3 with a branch 1->4; paths [0,1,2,3], [0,1,4], [0,1]
+            let rows = vec![
+                vec![(0, 0.6), (1, 0.4)],
+                vec![(1, 0.5), (2, 0.3), (4, 0.2)],
+                vec![(2, 0.7), (3, 0.3)],
+                vec![(3, 1.0)],
+                vec![(4, 1.0)],
+            ];
+            let start = vec![0.0, f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+            let log_b: Vec<f64> = (0..t * 5).map(|i| -10.0 * seed[(i * 13 + 5) % 64]).collect();
+            let trie = PathTrie::new(&[vec![0, 1, 2, 3], vec![0, 1, 4], vec![0, 1]]);
+            let a = trie.decode(&start, &rows, &log_b, 5, t);
+            let mut emit = |f: usize, b: usize| log_b[f * 5 + b];
+            let b = trie.decode_lazy(&start, &rows, 5, t, &mut emit, f64::INFINITY);
+            match (a, b) {
+                (None, None) => {}
+                (Some((wa, da)), Some((wb, db))) => {
+                    prop_assert!((da.logprob - db.logprob).abs() < 1e-9);
+                    prop_assert_eq!(wa, wb);
+                    prop_assert_eq!(da.path, db.path);
+                }
+                (x, y) => prop_assert!(false, "{:?} vs {:?}", x, y),
+            }
+        }
     }
 
     #[test]
