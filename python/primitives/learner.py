@@ -234,6 +234,19 @@ class PrimitiveLearner(BaseEstimator):
         )
         return self
 
+    def _covering_args(self) -> dict[str, Any]:
+        """The covering of the fit (scaled units), for covering new data the same way."""
+        st = self.fit_state_
+        return {
+            "covering": self.covering,
+            "alpha": st["alpha"],
+            "segment_frames": st["segment_frames"],
+            "noise": st["noise"],
+            "min_covar": st["min_covar_abs"],
+            "smooth_window": st["smooth_window"],
+            "arc_step": st["arc_step"],
+        }
+
     def _score_training(self, seqs: list[np.ndarray]) -> None:
         """Per-frame scores of the training sequences under the grammar-constrained decoder
         (for the likelihood thresholds of the "unknown" decision)."""
@@ -269,15 +282,9 @@ class PrimitiveLearner(BaseEstimator):
                 raise InvalidInputError(f"sequence {i}: has {len(s)} frame(s); at least 2 are needed")
         model, renumber, paths, new_type, _ = self.model_.partial_fit(
             seqs,
-            covering=self.covering,
-            alpha=st["alpha"],
-            segment_frames=st["segment_frames"],
-            noise=st["noise"],
-            min_covar=st["min_covar_abs"],
+            **self._covering_args(),
             n_augment=int(self.n_augment),
             seed=check_seed(self.random_state),
-            smooth_window=st["smooth_window"],
-            arc_step=st["arc_step"],
             theta=self.theta_,
         )
         state = dict(st)
@@ -503,13 +510,7 @@ class PrimitiveLearner(BaseEstimator):
         cols, origin = self._shift_setup()
         pieces = self.model_.approximate(
             seqs,
-            covering=self.covering,
-            alpha=st["alpha"],
-            segment_frames=st["segment_frames"],
-            noise=st["noise"],
-            min_covar=st["min_covar_abs"],
-            smooth_window=st["smooth_window"],
-            arc_step=st["arc_step"],
+            **self._covering_args(),
             theta=self.theta_ * self._approx_factor,
             shift_cols=cols,
             origin=origin.tolist(),

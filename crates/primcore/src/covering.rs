@@ -424,6 +424,20 @@ pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
     Ok(chain)
 }
 
+/// Arc-length covering of 2-D test data: no smoothing, no arc step, isotropic noise.
+#[cfg(test)]
+pub(crate) fn test_config(alpha: f64, noise: f64) -> CoverConfig {
+    CoverConfig {
+        covering: Covering::ArcLength { alpha },
+        noise: vec![noise, noise],
+        min_covar: 1e-6,
+        n_augment: 0,
+        seed: 0,
+        smooth_window: 1,
+        arc_step: 0.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -435,15 +449,7 @@ mod tests {
     }
 
     fn cfg(alpha: f64) -> CoverConfig {
-        CoverConfig {
-            covering: Covering::ArcLength { alpha },
-            noise: vec![0.1, 0.1],
-            min_covar: 1e-6,
-            n_augment: 0,
-            seed: 0,
-            smooth_window: 1,
-            arc_step: 0.0,
-        }
+        test_config(alpha, 0.1)
     }
 
     #[test]

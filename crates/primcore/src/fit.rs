@@ -282,15 +282,7 @@ mod tests {
             Seq::new(&a, a.len() / 2, 2).unwrap(),
             Seq::new(&b, b.len() / 2, 2).unwrap(),
         ];
-        let cover = CoverConfig {
-            covering: Covering::ArcLength { alpha: 1.0 },
-            noise: vec![0.25, 0.25],
-            min_covar: 1e-6,
-            n_augment: 0,
-            seed: 0,
-            smooth_window: 1,
-            arc_step: 0.0,
-        };
+        let cover = crate::covering::test_config(1.0, 0.25);
         let cfg = FitConfig {
             cover: cover.clone(),
             theta: Some(1.5),
@@ -327,15 +319,7 @@ mod tests {
         let b = vec![0.0, f64::NAN, 1.0, 1.0];
         let seqs = [Seq::new(&a, 2, 2).unwrap(), Seq::new(&b, 2, 2).unwrap()];
         let cfg = FitConfig {
-            cover: CoverConfig {
-                covering: Covering::ArcLength { alpha: 1.0 },
-                noise: vec![0.1, 0.1],
-                min_covar: 1e-6,
-                n_augment: 0,
-                seed: 0,
-                smooth_window: 1,
-                arc_step: 0.0,
-            },
+            cover: crate::covering::test_config(1.0, 0.1),
             theta: None,
             rule: MergeRule::Fusion,
             online: false,

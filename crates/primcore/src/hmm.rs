@@ -287,22 +287,14 @@ fn normalise(row: &BTreeMap<usize, f64>) -> Vec<(usize, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::covering::{cover, CoverConfig, Covering};
+    use crate::covering::cover;
     use crate::seq::Seq;
 
     pub(crate) fn line_chain(len: f64, t: usize) -> Chain {
         let x: Vec<f64> = (0..t)
             .flat_map(|i| [len * i as f64 / (t - 1) as f64, 0.0])
             .collect();
-        let cfg = CoverConfig {
-            covering: Covering::ArcLength { alpha: 1.0 },
-            noise: vec![0.2, 0.2],
-            min_covar: 1e-6,
-            n_augment: 0,
-            seed: 0,
-            smooth_window: 1,
-            arc_step: 0.0,
-        };
+        let cfg = crate::covering::test_config(1.0, 0.2);
         cover(Seq::new(&x, t, 2).unwrap(), &cfg, 0).unwrap()
     }
 

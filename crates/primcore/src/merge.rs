@@ -307,7 +307,7 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::covering::{cover, CoverConfig, Covering};
+    use crate::covering::cover;
     use crate::seq::Seq;
 
     fn chain(points: &[(f64, f64)], per: usize) -> Chain {
@@ -324,15 +324,7 @@ mod tests {
         x.push(last.0);
         x.push(last.1);
         let t = x.len() / 2;
-        let cfg = CoverConfig {
-            covering: Covering::ArcLength { alpha: 1.0 },
-            noise: vec![0.25, 0.25],
-            min_covar: 1e-6,
-            n_augment: 0,
-            seed: 0,
-            smooth_window: 1,
-            arc_step: 0.0,
-        };
+        let cfg = crate::covering::test_config(1.0, 0.25);
         cover(Seq::new(&x, t, 2).unwrap(), &cfg, 0).unwrap()
     }
 

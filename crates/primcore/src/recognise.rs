@@ -151,7 +151,6 @@ pub fn approximate(model: &Model, seq: Seq<'_>, cfg: &ApproxConfig) -> Result<Ve
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::covering::Covering;
     use crate::fit::{fit, FitConfig};
     use crate::hmm::MergeRule;
 
@@ -165,15 +164,7 @@ mod tests {
     }
 
     fn cfg() -> CoverConfig {
-        CoverConfig {
-            covering: Covering::ArcLength { alpha: 1.0 },
-            noise: vec![0.25, 0.25],
-            min_covar: 1e-6,
-            n_augment: 0,
-            seed: 0,
-            smooth_window: 1,
-            arc_step: 0.0,
-        }
+        crate::covering::test_config(1.0, 0.25)
     }
 
     #[test]

@@ -195,7 +195,7 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::covering::{cover, CoverConfig, Covering};
+    use crate::covering::cover;
     use crate::seq::Seq;
 
     #[test]
@@ -203,15 +203,7 @@ mod tests {
         let x: Vec<f64> = (0..50)
             .flat_map(|i| [i as f64 * 0.1, (i as f64 * 0.1).sin()])
             .collect();
-        let cfg = CoverConfig {
-            covering: Covering::ArcLength { alpha: 0.5 },
-            noise: vec![0.1, 0.1],
-            min_covar: 1e-6,
-            n_augment: 0,
-            seed: 0,
-            smooth_window: 1,
-            arc_step: 0.0,
-        };
+        let cfg = crate::covering::test_config(0.5, 0.1);
         let ch = cover(Seq::new(&x, 50, 2).unwrap(), &cfg, 0).unwrap();
         let m = Model::from_chain(&ch, MergeRule::Fusion, 1e-6);
         let parts = m.to_parts();
