@@ -8,6 +8,10 @@ import numpy.typing as npt
 __version__: str
 
 _F64Array = npt.NDArray[np.float64]
+
+# covering parameters, one mapping: covering ("arclength" | "equal"), alpha, segment_frames,
+# noise (per dimension), min_covar, smooth_window, arc_step
+_CoverArgs = dict[str, Any]
 _I64Array = npt.NDArray[np.int64]
 
 def derive_defaults(
@@ -26,33 +30,17 @@ def extract_primitives(paths: list[list[int]]) -> tuple[list[list[int]], list[bo
     """(primitives as state lists, shared flags, primitive path of every input path)."""
 
 def cover(
-    x: _F64Array,
-    *,
-    covering: str,
-    alpha: float,
-    segment_frames: int,
-    noise: list[float],
-    min_covar: float,
-    n_augment: int,
-    seed: int,
-    smooth_window: int,
-    arc_step: float,
+    x: _F64Array, cover: _CoverArgs, *, n_augment: int = 0, seed: int = 0
 ) -> tuple[_F64Array, _F64Array, list[int]]:
     """Gaussian covering of one (T, d) sequence: means (K, d), covariances (K, d, d),
     frames per state."""
 
 def fit_model(
     xs: list[_F64Array],
+    cover: _CoverArgs,
     *,
-    covering: str,
-    alpha: float,
-    segment_frames: int,
-    noise: list[float],
-    min_covar: float,
     n_augment: int,
     seed: int,
-    smooth_window: int,
-    arc_step: float,
     theta: Optional[float],
     merge: str,
     online: bool = False,
@@ -92,32 +80,14 @@ class HmmModel:
     def approximate(
         self,
         xs: list[_F64Array],
+        cover: _CoverArgs,
         *,
-        covering: str,
-        alpha: float,
-        segment_frames: int,
-        noise: list[float],
-        min_covar: float,
-        smooth_window: int,
-        arc_step: float,
         theta: float,
         shift_cols: list[int],
         origin: list[float],
     ) -> list[list[tuple[int, int, list[int]]]]: ...
     def partial_fit(
-        self,
-        xs: list[_F64Array],
-        *,
-        covering: str,
-        alpha: float,
-        segment_frames: int,
-        noise: list[float],
-        min_covar: float,
-        n_augment: int,
-        seed: int,
-        smooth_window: int,
-        arc_step: float,
-        theta: float,
+        self, xs: list[_F64Array], cover: _CoverArgs, *, n_augment: int, seed: int, theta: float
     ) -> tuple[HmmModel, list[int], list[list[int]], list[bool], list[list[int]]]: ...
     def to_parts(self) -> dict[str, Any]: ...
     @staticmethod

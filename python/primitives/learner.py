@@ -51,6 +51,19 @@ def _data_scale(seqs: list[np.ndarray]) -> float:
     return sd if sd > 0 and np.isfinite(sd) else peak
 
 
+def _covering_args(covering: str, st: dict[str, Any]) -> dict[str, Any]:
+    """The covering parameters of a fit state (scaled units), as primcore takes them."""
+    return {
+        "covering": covering,
+        "alpha": st["alpha"],
+        "segment_frames": st["segment_frames"],
+        "noise": st["noise"],
+        "min_covar": st["min_covar_abs"],
+        "smooth_window": st["smooth_window"],
+        "arc_step": st["arc_step"],
+    }
+
+
 class PrimitiveLearner(BaseEstimator):
     """Learns action primitives from unlabelled trajectories (thesis Ch. 4).
 
@@ -189,22 +202,7 @@ class PrimitiveLearner(BaseEstimator):
         )
         seg_frames = int(self.segment_frames or dfl["segment_frames"])
         floor = float(self.min_covar)  # relative: the scaled data has unit variance
-        res = _primcore.fit_model(
-            seqs,
-            covering=self.covering,
-            alpha=float(dfl["alpha"]),
-            segment_frames=seg_frames,
-            noise=list(dfl["noise"]),
-            min_covar=floor,
-            n_augment=int(self.n_augment),
-            seed=check_seed(self.random_state),
-            smooth_window=int(dfl["smooth_window"]),
-            arc_step=float(dfl["arc_step"]),
-            theta=None if self.theta is None else float(self.theta),
-            merge=self.merge,
-            online=self.detection == "online",
-        )
-        state = {
+        state: dict[str, Any] = {
             "n_features": d,
             "alpha": float(dfl["alpha"]),
             "noise": [float(v) for v in dfl["noise"]],
@@ -212,14 +210,27 @@ class PrimitiveLearner(BaseEstimator):
             "segment_frames": seg_frames,
             "smooth_window": int(dfl["smooth_window"]),
             "arc_step": float(dfl["arc_step"]),
-            "theta": float(res.theta),
             "min_covar_abs": floor,
             "scale": scale,
-            "start_mean": np.mean([x[0] for x in seqs], axis=0).tolist(),
-            "train_state_paths": [list(p) for p in res.paths],
-            "train_labels": None if labels is None else [str(v) for v in labels],
-            "new_type": list(res.new_type),
         }
+        res = _primcore.fit_model(
+            seqs,
+            _covering_args(self.covering, state),
+            n_augment=int(self.n_augment),
+            seed=check_seed(self.random_state),
+            theta=None if self.theta is None else float(self.theta),
+            merge=self.merge,
+            online=self.detection == "online",
+        )
+        state.update(
+            {
+                "theta": float(res.theta),
+                "start_mean": np.mean([x[0] for x in seqs], axis=0).tolist(),
+                "train_state_paths": [list(p) for p in res.paths],
+                "train_labels": None if labels is None else [str(v) for v in labels],
+                "new_type": list(res.new_type),
+            }
+        )
         self._restore(state, res.model)
         self._score_training(seqs)
         logger.info(
@@ -233,19 +244,6 @@ class PrimitiveLearner(BaseEstimator):
             self.alpha_,
         )
         return self
-
-    def _covering_args(self) -> dict[str, Any]:
-        """The covering of the fit (scaled units), for covering new data the same way."""
-        st = self.fit_state_
-        return {
-            "covering": self.covering,
-            "alpha": st["alpha"],
-            "segment_frames": st["segment_frames"],
-            "noise": st["noise"],
-            "min_covar": st["min_covar_abs"],
-            "smooth_window": st["smooth_window"],
-            "arc_step": st["arc_step"],
-        }
 
     def _score_training(self, seqs: list[np.ndarray]) -> None:
         """Per-frame scores of the training sequences under the grammar-constrained decoder
@@ -282,7 +280,7 @@ class PrimitiveLearner(BaseEstimator):
                 raise InvalidInputError(f"sequence {i}: has {len(s)} frame(s); at least 2 are needed")
         model, renumber, paths, new_type, _ = self.model_.partial_fit(
             seqs,
-            **self._covering_args(),
+            _covering_args(self.covering, st),
             n_augment=int(self.n_augment),
             seed=check_seed(self.random_state),
             theta=self.theta_,
@@ -510,7 +508,7 @@ class PrimitiveLearner(BaseEstimator):
         cols, origin = self._shift_setup()
         pieces = self.model_.approximate(
             seqs,
-            **self._covering_args(),
+            _covering_args(self.covering, st),
             theta=self.theta_ * self._approx_factor,
             shift_cols=cols,
             origin=origin.tolist(),

@@ -167,36 +167,20 @@ fn extract_primitives(py: Python<'_>, paths: Vec<Vec<usize>>) -> PyResult<Extrac
 
 /// Gaussian covering of one sequence: (means (K, d), covariances (K, d, d), frame counts).
 #[pyfunction]
-#[pyo3(signature = (x, *, covering, alpha, segment_frames, noise, min_covar, n_augment, seed, smooth_window, arc_step))]
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+#[pyo3(signature = (x, cover, *, n_augment=0, seed=0))]
+#[allow(clippy::type_complexity)]
 fn cover<'py>(
     py: Python<'py>,
     x: PyReadonlyArray2<'py, f64>,
-    covering: &str,
-    alpha: f64,
-    segment_frames: usize,
-    noise: Vec<f64>,
-    min_covar: f64,
+    cover: CoverArgs,
     n_augment: usize,
     seed: u64,
-    smooth_window: usize,
-    arc_step: f64,
 ) -> PyResult<(
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray3<f64>>,
     Vec<usize>,
 )> {
-    let cfg = cover_config(
-        covering,
-        alpha,
-        segment_frames,
-        noise,
-        min_covar,
-        n_augment,
-        seed,
-        smooth_window,
-        arc_step,
-    )?;
+    let cfg = cover.config(n_augment, seed)?;
     let xs = [x];
     let raw = slices(&xs)?;
     let chain = run(py, || {
@@ -222,39 +206,45 @@ fn cover<'py>(
     ))
 }
 
-#[allow(clippy::too_many_arguments)]
-fn cover_config(
-    covering: &str,
+/// The covering parameters as the Python side passes them: one mapping with the keys
+/// covering, alpha, segment_frames, noise, min_covar, smooth_window, arc_step.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct CoverArgs {
+    covering: String,
     alpha: f64,
     segment_frames: usize,
     noise: Vec<f64>,
     min_covar: f64,
-    n_augment: usize,
-    seed: u64,
     smooth_window: usize,
     arc_step: f64,
-) -> PyResult<CoverConfig> {
-    let covering = match covering {
-        "arclength" => Covering::ArcLength { alpha },
-        "equal" => Covering::Equal {
-            frames: segment_frames,
-        },
-        other => {
-            return Err(raise(
-                "InvalidInputError",
-                format!("invalid parameter `covering`: {other:?}; use \"arclength\" or \"equal\""),
-            ))
-        }
-    };
-    Ok(CoverConfig {
-        covering,
-        noise,
-        min_covar,
-        n_augment,
-        seed,
-        smooth_window,
-        arc_step,
-    })
+}
+
+impl CoverArgs {
+    fn config(self, n_augment: usize, seed: u64) -> PyResult<CoverConfig> {
+        let covering =
+            match self.covering.as_str() {
+                "arclength" => Covering::ArcLength { alpha: self.alpha },
+                "equal" => Covering::Equal {
+                    frames: self.segment_frames,
+                },
+                other => return Err(raise(
+                    "InvalidInputError",
+                    format!(
+                        "invalid parameter `covering`: {other:?}; use \"arclength\" or \"equal\""
+                    ),
+                )),
+            };
+        Ok(CoverConfig {
+            covering,
+            noise: self.noise,
+            min_covar: self.min_covar,
+            n_augment,
+            seed,
+            smooth_window: self.smooth_window,
+            arc_step: self.arc_step,
+        })
+    }
 }
 
 /// The merged HMM (a fitted primcore model).
@@ -276,35 +266,19 @@ struct FitResult {
 
 /// Fits the merged model (covering, merging, decoding, pruning) without the GIL.
 #[pyfunction]
-#[pyo3(signature = (xs, *, covering, alpha, segment_frames, noise, min_covar, n_augment, seed, smooth_window, arc_step, theta, merge, online=false))]
+#[pyo3(signature = (xs, cover, *, n_augment, seed, theta, merge, online=false))]
 #[allow(clippy::too_many_arguments)]
 fn fit_model<'py>(
     py: Python<'py>,
     xs: Vec<PyReadonlyArray2<'py, f64>>,
-    covering: &str,
-    alpha: f64,
-    segment_frames: usize,
-    noise: Vec<f64>,
-    min_covar: f64,
+    cover: CoverArgs,
     n_augment: usize,
     seed: u64,
-    smooth_window: usize,
-    arc_step: f64,
     theta: Option<f64>,
     merge: &str,
     online: bool,
 ) -> PyResult<FitResult> {
-    let cover = cover_config(
-        covering,
-        alpha,
-        segment_frames,
-        noise,
-        min_covar,
-        n_augment,
-        seed,
-        smooth_window,
-        arc_step,
-    )?;
+    let cover = cover.config(n_augment, seed)?;
     let rule: MergeRule = merge.parse().map_err(PyPrimError)?;
     let cfg = FitConfig {
         cover,
@@ -509,34 +483,18 @@ impl HmmModel {
 
     /// Approximate recognition (Sec. 5.5.1): for each sequence the pieces
     /// (start, stop, matched states) it splits into.
-    #[pyo3(signature = (xs, *, covering, alpha, segment_frames, noise, min_covar, smooth_window, arc_step, theta, shift_cols, origin))]
-    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[pyo3(signature = (xs, cover, *, theta, shift_cols, origin))]
+    #[allow(clippy::type_complexity)]
     fn approximate<'py>(
         &self,
         py: Python<'py>,
         xs: Vec<PyReadonlyArray2<'py, f64>>,
-        covering: &str,
-        alpha: f64,
-        segment_frames: usize,
-        noise: Vec<f64>,
-        min_covar: f64,
-        smooth_window: usize,
-        arc_step: f64,
+        cover: CoverArgs,
         theta: f64,
         shift_cols: Vec<usize>,
         origin: Vec<f64>,
     ) -> PyResult<Vec<Vec<(usize, usize, Vec<usize>)>>> {
-        let cover = cover_config(
-            covering,
-            alpha,
-            segment_frames,
-            noise,
-            min_covar,
-            0,
-            0,
-            smooth_window,
-            arc_step,
-        )?;
+        let cover = cover.config(0, 0)?;
         let cfg = primcore::recognise::ApproxConfig {
             cover,
             theta,
@@ -565,21 +523,15 @@ impl HmmModel {
 
     /// Merges more sequences into a copy of the model (the original is unchanged):
     /// (new model, new id of every old state, assigned state paths, new-type flags, types).
-    #[pyo3(signature = (xs, *, covering, alpha, segment_frames, noise, min_covar, n_augment, seed, smooth_window, arc_step, theta))]
-    #[allow(clippy::too_many_arguments, clippy::type_complexity)]
+    #[pyo3(signature = (xs, cover, *, n_augment, seed, theta))]
+    #[allow(clippy::type_complexity)]
     fn partial_fit<'py>(
         &self,
         py: Python<'py>,
         xs: Vec<PyReadonlyArray2<'py, f64>>,
-        covering: &str,
-        alpha: f64,
-        segment_frames: usize,
-        noise: Vec<f64>,
-        min_covar: f64,
+        cover: CoverArgs,
         n_augment: usize,
         seed: u64,
-        smooth_window: usize,
-        arc_step: f64,
         theta: f64,
     ) -> PyResult<(
         HmmModel,
@@ -588,17 +540,7 @@ impl HmmModel {
         Vec<bool>,
         Vec<Vec<usize>>,
     )> {
-        let cover = cover_config(
-            covering,
-            alpha,
-            segment_frames,
-            noise,
-            min_covar,
-            n_augment,
-            seed,
-            smooth_window,
-            arc_step,
-        )?;
+        let cover = cover.config(n_augment, seed)?;
         let raw = slices(&xs)?;
         let model = &self.inner;
         let up = run(py, || {
