@@ -217,9 +217,12 @@ mod tests {
         ));
         let mut broken = parts.clone();
         broken.trans.push((5, 0, 1.0));
-        assert!(Model::from_parts(&broken).is_err());
-        let mut broken = parts;
+        assert!(matches!(Model::from_parts(&broken), Err(PrimError::ModelFormat(_))));
+        let mut broken = parts.clone();
         broken.comp_mean.pop();
-        assert!(Model::from_parts(&broken).is_err());
+        assert!(matches!(Model::from_parts(&broken), Err(PrimError::ModelFormat(_))));
+        let mut broken = parts;
+        broken.trans.push((1, 0, 1.0)); // against the rank order: a back-edge
+        assert!(matches!(Model::from_parts(&broken), Err(PrimError::ModelFormat(_))));
     }
 }
