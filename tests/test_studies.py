@@ -92,11 +92,11 @@ def test_grammar_accepts_training_paths_and_rejects_unseen(chess_model):
     g = chess_model.grammar_
     for p in set(chess_model.paths_):
         assert g.accepts(p), p
-    # an unseen combination: the start of one move followed by the end of another
+    # unseen combinations: the start of one move followed by the end of another
     seen = set(chess_model.paths_)
-    bad = [a[:1] + b[1:] for a in seen for b in seen if a[0] != b[0] and len(b) > 1]
-    bad = [p for p in bad if p not in seen]
-    assert bad and not any(g.accepts(p) for p in bad[:50])
+    bad = {a[:i] + b[j:] for a in seen for b in seen for i in range(1, len(a)) for j in range(1, len(b))}
+    bad = sorted(p for p in bad if p not in seen)
+    assert bad and not any(g.accepts(p) for p in bad[:200])
 
 
 def test_lasa_five_demonstrations_per_shape():

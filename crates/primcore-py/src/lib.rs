@@ -222,19 +222,20 @@ struct CoverArgs {
 
 impl CoverArgs {
     fn config(self, n_augment: usize, seed: u64) -> PyResult<CoverConfig> {
-        let covering =
-            match self.covering.as_str() {
-                "arclength" => Covering::ArcLength { alpha: self.alpha },
-                "equal" => Covering::Equal {
-                    frames: self.segment_frames,
-                },
-                other => return Err(raise(
+        let covering = match self.covering.as_str() {
+            "arclength" => Covering::ArcLength { alpha: self.alpha },
+            "equal" => Covering::Equal {
+                frames: self.segment_frames,
+            },
+            other => {
+                return Err(raise(
                     "InvalidInputError",
                     format!(
                         "invalid parameter `covering`: {other:?}; use \"arclength\" or \"equal\""
                     ),
-                )),
-            };
+                ))
+            }
+        };
         Ok(CoverConfig {
             covering,
             noise: self.noise,

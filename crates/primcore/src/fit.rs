@@ -1,5 +1,7 @@
 //! The learning pipeline of thesis Ch. 4 in one call: cover every sequence, derive theta,
-//! merge the chains one by one, decode every training sequence on the final model, and drop
+//! merge the chains one by one (in a canonical order), consolidate the states the greedy pass
+//! left closer than theta ([`crate::consolidate`]), decode every training sequence on the
+//! final model, and drop
 //! the states no training sequence visits (they cannot change any training path, and every
 //! remaining state then belongs to a primitive).
 //!
@@ -93,7 +95,13 @@ pub fn fit(seqs: &[Seq<'_>], cfg: &FitConfig) -> Result<Fitted> {
             .map_err(|e| PrimError::seq(i, format!("could not be merged: {e}")))?;
         outcomes[i] = Some(o);
     }
-    let outcomes: Vec<MergeOutcome> = outcomes.into_iter().flatten().collect();
+    let mut outcomes: Vec<MergeOutcome> = outcomes.into_iter().flatten().collect();
+    let map = crate::consolidate::consolidate(&mut model, theta);
+    for o in &mut outcomes {
+        for s in &mut o.ids {
+            *s = map[*s];
+        }
+    }
     let mut decoded: Vec<Decoded> = seqs
         .iter()
         .enumerate()
@@ -206,8 +214,7 @@ pub fn partial_fit(
                 .map_err(|e| PrimError::seq(i, format!("could not be merged: {e}")))?,
         );
     }
-    let all: BTreeSet<usize> = (0..m.n_states()).collect();
-    let new_of = inverse(&m.retain(&all));
+    let new_of = crate::consolidate::consolidate(&mut m, theta);
     Ok(Update {
         renumber: new_of[..n_old].to_vec(),
         paths: outcomes

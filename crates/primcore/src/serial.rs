@@ -217,12 +217,21 @@ mod tests {
         ));
         let mut broken = parts.clone();
         broken.trans.push((5, 0, 1.0));
-        assert!(matches!(Model::from_parts(&broken), Err(PrimError::ModelFormat(_))));
+        assert!(matches!(
+            Model::from_parts(&broken),
+            Err(PrimError::ModelFormat(_))
+        ));
         let mut broken = parts.clone();
         broken.comp_mean.pop();
-        assert!(matches!(Model::from_parts(&broken), Err(PrimError::ModelFormat(_))));
+        assert!(matches!(
+            Model::from_parts(&broken),
+            Err(PrimError::ModelFormat(_))
+        ));
         let mut broken = parts;
         broken.trans.push((1, 0, 1.0)); // against the rank order: a back-edge
-        assert!(matches!(Model::from_parts(&broken), Err(PrimError::ModelFormat(_))));
+        assert!(matches!(
+            Model::from_parts(&broken),
+            Err(PrimError::ModelFormat(_))
+        ));
     }
 }

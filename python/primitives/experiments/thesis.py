@@ -259,9 +259,10 @@ def section_order(rep: Report, split: Split) -> None:
         f"{ObjectContextLearner(rate=RATE, **fixed).fit(demos, y).score(tdemos, ty):.3f} |",
         *rows,
         "",
-        "`partial_fit` never sees earlier data; on this simulator, where distances vary continuously, "
-        "its primitives differ in detail from those of one `fit` (merge decisions depend on which "
-        "repetitions came first), while recognition stays comparable.",
+        "`partial_fit` never sees earlier data. Merging is greedy, so which repetitions came first "
+        "still decides some merges; a consolidation pass (states left closer than theta are merged "
+        "afterwards) brings chunked learning close to one `fit`, but on this simulator, where "
+        "distances and lift heights vary continuously, the primitives are not identical.",
     )
 
 
