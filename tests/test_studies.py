@@ -124,3 +124,18 @@ def test_unseen_actions_are_unknown(chess):
     assert set(m.predict(knights)) == {"unknown"}
     # while the known moves are still recognised
     assert m.score([x for x, k in zip(X, known) if k], y[known]) == 1.0
+
+
+def test_approximate_method_without_object_context(chess_model, chess):
+    X, y = chess
+    pred = chess_model.predict(X, method="approximate")
+    assert np.mean(pred == y) >= 0.95
+    # the approximate method is translation invariant (each action is shifted to the start)
+    moved = [x + 500.0 for x in X[:3]]
+    assert list(chess_model.predict(moved, method="approximate")) == list(y[:3])
+    # and a motion the model has never seen (a circle) is unknown
+    t = np.linspace(0, 2 * np.pi, 300)[:, None]
+    circle = 100.0 * np.c_[np.cos(t) - 1, np.sin(t)]
+    label = chess_model.predict([circle], method="approximate")[0]
+    assert "unknown" in label.split("-") and label not in set(y)
+    assert "unknown-unknown" not in label

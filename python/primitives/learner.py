@@ -566,6 +566,10 @@ class PrimitiveLearner(BaseEstimator):
         for seg in segs:
             label, lp = self._decode_part(self._shifted(x, seg.start, seg.stop, cols, origin))
             seg = Segment(label, seg.start, seg.stop)
+            if out and label == UNKNOWN and out[-1][0].name == UNKNOWN:
+                # consecutive unknown pieces are one unknown stretch
+                out[-1] = (Segment(UNKNOWN, out[-1][0].start, seg.stop), out[-1][1] + lp)
+                continue
             if out:
                 prev, prev_lp = out[-1]
                 joined, jlp = self._decode_part(self._shifted(x, prev.start, seg.stop, cols, origin))
