@@ -170,3 +170,29 @@ def test_bad_demonstrations_are_named(mutate, needle):
     with pytest.raises(pm.InvalidInputError, match=needle) as e:
         pm.ObjectContextLearner(rate=100.0).fit([good, bad])
     assert "demonstration 1" in str(e.value)
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.integers(0, 40),
+    st.integers(0, 40),
+    st.integers(0, 5),
+    st.sampled_from([0.0, 1e-3, 1.0, 1e3, np.nan, np.inf]),
+    st.integers(0, 2**32 - 1),
+)
+def test_random_demonstrations_give_a_result_or_a_clean_error(t_hand, t_obj, k, value, seed):
+    rng = np.random.default_rng(seed)
+    hand = rng.normal(size=(t_hand, 3))
+    with np.errstate(invalid="ignore", over="ignore"):
+        obj = np.cumsum(rng.normal(size=(t_obj, k)) * value, axis=0) if k else np.zeros((t_obj, 0))
+    good = _demo()
+    try:
+        m = pm.ObjectContextLearner(rate=100.0).fit([good, (hand, obj)])
+    except pm.InvalidInputError as e:
+        assert "internal error" not in str(e) and "demonstration" in str(e)
+        return
+    assert m.predict([good, (hand, obj)]).shape == (2,)
