@@ -161,3 +161,24 @@ def test_cli_tabletop_demo_writes_report_and_figures(tmp_path, capsys):
     assert "Table 5.2" in out and "| exact |" in out
     for f in ("report.md", "object_states.png", "segmentation.png", "primitive_graph.png"):
         assert (tmp_path / f).stat().st_size > 0
+
+
+def test_ctrl_c_interrupts_a_long_fit_and_leaves_the_model_unchanged(curves_model, two_curves):
+    import copy
+    import os
+    import signal
+    import threading
+
+    rng = np.random.default_rng(0)
+    X = [np.cumsum(rng.normal(size=(300, 2)), axis=0) for _ in range(3000)]  # many seconds to fit
+    m = copy.deepcopy(curves_model)
+    before = m.means_.copy()
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            m.fit(X)
+    finally:
+        timer.cancel()
+    np.testing.assert_array_equal(m.means_, before)
+    assert list(m.predict(two_curves.X)) == list(two_curves.y)

@@ -24,6 +24,7 @@ fn class_name(e: &PrimError) -> &'static str {
         | PrimError::NotPositiveDefinite { .. } => "InvalidInputError",
         PrimError::ModelFormat(_) => "ModelFormatError",
         PrimError::NotFitted(_) => "NotFittedError",
+        PrimError::Interrupted => "PrimitivesError",
     }
 }
 

@@ -12,6 +12,7 @@ use numpy::{
 use primcore::covering::{CoverConfig, Covering};
 use primcore::fit::{FitConfig, Fitted};
 use primcore::hmm::{MergeRule, Model};
+use primcore::interrupt::Interrupt;
 use primcore::seq::Seq;
 use primcore::serial::ModelParts;
 use primcore::viterbi::PathTrie;
@@ -19,6 +20,60 @@ use primcore::{PrimError, Result as CoreResult};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// Checks for Ctrl-C from inside a detached computation, at most every 20 ms; keeps the
+/// `KeyboardInterrupt` raised by the signal handler to re-raise it afterwards.
+struct Signals {
+    last: Mutex<Instant>,
+    error: Mutex<Option<PyErr>>,
+}
+
+impl Signals {
+    fn new() -> Self {
+        Self {
+            last: Mutex::new(Instant::now()),
+            error: Mutex::new(None),
+        }
+    }
+}
+
+impl Interrupt for Signals {
+    fn interrupted(&self) -> bool {
+        match self.last.lock() {
+            Ok(mut last) if last.elapsed() >= Duration::from_millis(20) => *last = Instant::now(),
+            _ => return false,
+        }
+        Python::attach(|py| match py.check_signals() {
+            Ok(()) => false,
+            Err(e) => {
+                if let Ok(mut slot) = self.error.lock() {
+                    *slot = Some(e);
+                }
+                true
+            }
+        })
+    }
+}
+
+/// [`run`] for long computations that can be interrupted with Ctrl-C: `f` gets the
+/// [`Interrupt`] to ask, and an interruption re-raises the `KeyboardInterrupt`.
+fn run_interruptible<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce(&dyn Interrupt) -> CoreResult<T> + Send,
+) -> PyResult<T> {
+    let signals = Signals::new();
+    match run(py, || f(&signals)) {
+        Err(e) if e.get_type(py).name().is_ok_and(|n| n == "PrimitivesError") => {
+            match signals.error.lock().ok().and_then(|mut s| s.take()) {
+                Some(kbd) => Err(kbd),
+                None => Err(e),
+            }
+        }
+        other => other,
+    }
+}
 
 /// Runs `f` without the GIL and turns both core errors and panics into Python exceptions.
 fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> CoreResult<T> + Send) -> PyResult<T> {
@@ -288,7 +343,8 @@ fn fit_model<'py>(
         online,
     };
     let raw = slices(&xs)?;
-    let fitted: Fitted = run(py, || primcore::fit::fit(&seqs(&raw)?, &cfg))?;
+    let fitted: Fitted =
+        run_interruptible(py, |stop| primcore::fit::fit_with(&seqs(&raw)?, &cfg, stop))?;
     Ok(FitResult {
         model: Py::new(
             py,
@@ -504,13 +560,13 @@ impl HmmModel {
         };
         let raw = slices(&xs)?;
         let model = &self.inner;
-        run(py, || {
+        run_interruptible(py, |stop| {
             seqs(&raw)?
                 .iter()
                 .enumerate()
                 .map(|(i, s)| {
                     primcore::seq::validate(std::slice::from_ref(s), 1)
-                        .and_then(|_| primcore::recognise::approximate(model, *s, &cfg))
+                        .and_then(|_| primcore::recognise::approximate_with(model, *s, &cfg, stop))
                         .map(|ps| {
                             ps.into_iter()
                                 .map(|p| (p.start, p.stop, p.states))

@@ -29,6 +29,10 @@ pub enum PrimError {
     /// The operation needs a fitted model.
     #[error("{0}")]
     NotFitted(String),
+
+    /// A long computation was asked to stop (Ctrl-C); nothing was changed.
+    #[error("interrupted; nothing was changed")]
+    Interrupted,
 }
 
 /// Result alias of primcore.

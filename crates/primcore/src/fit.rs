@@ -13,6 +13,7 @@
 use crate::covering::{cover, Chain, CoverConfig};
 use crate::error::{PrimError, Result};
 use crate::hmm::{MergeRule, Model};
+use crate::interrupt::{check, Interrupt, Never};
 use crate::merge::{default_theta, MergeOutcome};
 use crate::seq::Seq;
 use crate::viterbi::{collapse, viterbi, Decoded, Lattice};
@@ -69,8 +70,13 @@ pub fn decode(model: &Model, seq: Seq<'_>) -> Result<Decoded> {
     })
 }
 
-/// Fits the merged model to `seqs` in the given order (see the module doc).
+/// Fits the merged model to `seqs` (see the module doc).
 pub fn fit(seqs: &[Seq<'_>], cfg: &FitConfig) -> Result<Fitted> {
+    fit_with(seqs, cfg, &Never)
+}
+
+/// [`fit`], asking `stop` between sequences whether to give up.
+pub fn fit_with(seqs: &[Seq<'_>], cfg: &FitConfig, stop: &dyn Interrupt) -> Result<Fitted> {
     let d = crate::seq::validate(seqs, 2)?;
     cfg.cover.validate(d)?;
     if let Some(th) = cfg.theta {
@@ -84,12 +90,13 @@ pub fn fit(seqs: &[Seq<'_>], cfg: &FitConfig) -> Result<Fitted> {
     let chains: Vec<Chain> = seqs
         .iter()
         .enumerate()
-        .map(|(i, s)| cover(*s, &cfg.cover, i))
+        .map(|(i, s)| check(stop).and_then(|_| cover(*s, &cfg.cover, i)))
         .collect::<Result<_>>()?;
     let theta = cfg.theta.unwrap_or_else(|| default_theta(&chains));
     let mut model = Model::empty(d, cfg.rule, cfg.cover.min_covar);
     let mut outcomes: Vec<Option<MergeOutcome>> = vec![None; chains.len()];
     for i in canonical_order(seqs, &chains) {
+        check(stop)?;
         let o = model
             .merge_chain(&chains[i], theta)
             .map_err(|e| PrimError::seq(i, format!("could not be merged: {e}")))?;
@@ -105,7 +112,10 @@ pub fn fit(seqs: &[Seq<'_>], cfg: &FitConfig) -> Result<Fitted> {
     let mut decoded: Vec<Decoded> = seqs
         .iter()
         .enumerate()
-        .map(|(i, s)| decode(&model, *s).map_err(|e| PrimError::seq(i, e.to_string())))
+        .map(|(i, s)| {
+            check(stop)?;
+            decode(&model, *s).map_err(|e| PrimError::seq(i, e.to_string()))
+        })
         .collect::<Result<_>>()?;
     if cfg.online {
         let paths: Vec<Vec<usize>> = outcomes.iter().map(|o| collapse(&o.ids)).collect();
@@ -196,6 +206,17 @@ pub fn partial_fit(
     cover_cfg: &CoverConfig,
     theta: f64,
 ) -> Result<Update> {
+    partial_fit_with(model, seqs, cover_cfg, theta, &Never)
+}
+
+/// [`partial_fit`], asking `stop` between sequences whether to give up.
+pub fn partial_fit_with(
+    model: &Model,
+    seqs: &[Seq<'_>],
+    cover_cfg: &CoverConfig,
+    theta: f64,
+    stop: &dyn Interrupt,
+) -> Result<Update> {
     let d = crate::seq::validate(seqs, 2)?;
     if model.n_states() > 0 && d != model.d {
         return Err(PrimError::InvalidInput(format!(
@@ -208,6 +229,7 @@ pub fn partial_fit(
     let n_old = m.n_states();
     let mut outcomes = Vec::with_capacity(seqs.len());
     for (i, s) in seqs.iter().enumerate() {
+        check(stop)?;
         let ch = cover(*s, cover_cfg, i)?;
         outcomes.push(
             m.merge_chain(&ch, theta)

@@ -14,6 +14,7 @@ pub mod error;
 pub mod fit;
 pub mod gaussian;
 pub mod hmm;
+pub mod interrupt;
 pub mod kl;
 pub mod lcs;
 pub mod merge;

@@ -57,6 +57,16 @@ fn reachable(model: &Model, rows: &[Vec<(usize, f64)>], cur: Option<usize>) -> B
 
 /// Splits `seq` into recognised pieces (see the module doc).
 pub fn approximate(model: &Model, seq: Seq<'_>, cfg: &ApproxConfig) -> Result<Vec<ApproxPiece>> {
+    approximate_with(model, seq, cfg, &crate::interrupt::Never)
+}
+
+/// [`approximate`], asking `stop` before each covering window whether to give up.
+pub fn approximate_with(
+    model: &Model,
+    seq: Seq<'_>,
+    cfg: &ApproxConfig,
+    stop: &dyn crate::interrupt::Interrupt,
+) -> Result<Vec<ApproxPiece>> {
     let d = seq.d;
     if d != model.d {
         return Err(PrimError::InvalidInput(format!(
@@ -83,6 +93,7 @@ pub fn approximate(model: &Model, seq: Seq<'_>, cfg: &ApproxConfig) -> Result<Ve
     let mut buf: Vec<f64> = Vec::new();
     let mut window = 256usize;
     while pos < seq.t {
+        crate::interrupt::check(stop)?;
         // Cover a window ahead rather than the whole rest (which would make long sequences
         // quadratic); the last two Gaussians of a window that ends before the sequence are
         // provisional (the covering of a truncated piece differs at its end), so a walk that
