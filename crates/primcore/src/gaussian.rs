@@ -83,60 +83,28 @@ impl Gaussian {
     /// `extra_var` (added to the diagonal: the expected per-dimension noise variance) and
     /// floored by `min_covar`. Cost O(n d^2).
     pub fn from_points(rows: &[f64], d: usize, extra_var: &[f64], min_covar: f64) -> Result<Self> {
-        Self::from_weighted_points(rows, None, d, extra_var, min_covar)
-    }
-
-    /// As [`Gaussian::from_points`] with non-negative per-point weights (uniform when `None`
-    /// or when all weights are zero).
-    pub fn from_weighted_points(
-        rows: &[f64],
-        weights: Option<&[f64]>,
-        d: usize,
-        extra_var: &[f64],
-        min_covar: f64,
-    ) -> Result<Self> {
         let n = rows.len() / d.max(1);
         if n == 0 || rows.len() != n * d {
             return Err(PrimError::InvalidInput(
                 "a Gaussian needs at least one point".to_string(),
             ));
         }
-        let w: Vec<f64> = match weights {
-            Some(w)
-                if w.len() == n
-                    && w.iter().all(|v| v.is_finite() && *v >= 0.0)
-                    && w.iter().sum::<f64>() > 0.0 =>
-            {
-                w.to_vec()
-            }
-            _ => vec![1.0; n],
-        };
-        let total: f64 = w.iter().sum();
         let mut mean = vec![0.0; d];
-        for (r, wi) in rows.chunks_exact(d).zip(&w) {
+        for r in rows.chunks_exact(d) {
             for (m, v) in mean.iter_mut().zip(r) {
-                *m += wi * v;
+                *m += v / n as f64;
             }
-        }
-        for m in &mut mean {
-            *m /= total;
         }
         let mut cov = DMatrix::<f64>::zeros(d, d);
-        for (r, wi) in rows.chunks_exact(d).zip(&w) {
+        for r in rows.chunks_exact(d) {
             for i in 0..d {
-                let di = r[i] - mean[i];
-                for j in 0..=i {
-                    cov[(i, j)] += wi * di * (r[j] - mean[j]);
+                for j in 0..d {
+                    cov[(i, j)] += (r[i] - mean[i]) * (r[j] - mean[j]) / n as f64;
                 }
             }
         }
-        for i in 0..d {
-            for j in 0..=i {
-                let v = cov[(i, j)] / total;
-                cov[(i, j)] = v;
-                cov[(j, i)] = v;
-            }
-            cov[(i, i)] += extra_var.get(i).copied().unwrap_or(0.0);
+        for (i, v) in extra_var.iter().enumerate().take(d) {
+            cov[(i, i)] += v;
         }
         Self::new(mean, cov, min_covar)
     }
