@@ -1,13 +1,16 @@
-"""Best-parse log-probabilities of the learned chess grammar: primitives' right-linear
-parser against NLTK's ViterbiParser, in one process, on every training path.
-Run: python benches/grammar_vs_nltk.py"""
+"""Best-parse log-probabilities of the learned chess grammar: primitives' Rust right-linear
+engine against NLTK's ViterbiParser, in one process: every training path, then streams of
+1-12 actions under the stream grammar (S -> ACTION S | ACTION), then 10^3..10^6 primitives
+(ours only). Run: python benches/grammar_vs_nltk.py"""
 
 from __future__ import annotations
 
 import math
 import sys
+import time
 
 import nltk
+import numpy as np
 import primitives as pm
 from _common import best_of, machine
 
@@ -33,6 +36,27 @@ def main() -> int:
         f"{len(paths)} training paths: ours {t_ours * 1e3:.2f} ms, NLTK {t_nltk * 1e3:.1f} ms, "
         f"ratio {t_nltk / t_ours:.0f}x, identical log-probabilities"
     )
+    stream = g.stream(0.5)
+    sparser = nltk.ViterbiParser(stream.to_nltk())
+    rng = np.random.default_rng(0)
+    for k in (1, 4, 12):
+        tokens = [t for i in rng.integers(0, len(paths), k) for t in paths[i]]
+        ours = stream.logprob(tokens)
+        t_ours = best_of(lambda: stream.logprob(tokens))
+        t0 = time.perf_counter()
+        tree = next(iter(sparser.parse(tokens)), None)
+        t_nltk = time.perf_counter() - t0
+        assert tree is not None and abs(math.log(tree.prob()) - ours) < 1e-9
+        print(
+            f"stream of {k:2d} actions ({len(tokens):3d} primitives): ours {t_ours * 1e3:.3f} ms, "
+            f"NLTK {t_nltk * 1e3:.1f} ms, ratio {t_nltk / t_ours:.0f}x, identical log-probabilities"
+        )
+    for n in (10**3, 10**4, 10**5, 10**6):
+        tokens = []
+        while len(tokens) < n:
+            tokens.extend(paths[int(rng.integers(0, len(paths)))])
+        t = best_of(lambda: stream.logprob(tokens), repeat=1 if n >= 10**6 else 3)
+        print(f"{len(tokens):8d} primitives: {t * 1e3:8.1f} ms ({len(tokens) / t / 1e6:.1f} M primitives/s)")
     return 0
 
 

@@ -157,3 +157,25 @@ def test_quotes_in_terminals():
     assert pm.Grammar.from_string(g.to_string()) == g
     with pytest.raises(pm.InvalidInputError, match="quote"):
         pm.Grammar([pm.grammar.Rule("S", (("a'b\"c", True),), 1.0)]).to_string()
+
+
+def test_stream_grammar_parses_sequences_of_actions():
+    g = action_grammar(WORKED, PRIMS)
+    s = g.stream(0.25)
+    one, two = ["P1", "P2", "P5"], ["P1", "P4", "P5", "P6"]
+    assert s.accepts(one) and s.accepts(one + two + one)
+    assert not s.accepts(one + ["P2"]) and not s.accepts(["P1", "P2", "P5", "P6"])
+    expect = g.logprob(one) + g.logprob(two) + g.logprob(one) + 2 * math.log(0.25) + math.log(0.75)
+    assert s.logprob(one + two + one) == pytest.approx(expect)
+    theirs, _ = nltk_logprob(s, one + two)
+    assert s.logprob(one + two) == pytest.approx(theirs)
+    nltk.PCFG.fromstring(s.to_string())
+
+
+def test_long_streams_parse_in_rust():
+    g = action_grammar(WORKED, PRIMS).stream(0.5)
+    tokens = ["P1", "P2", "P3"] * 30_000
+    lp = g.logprob(tokens)
+    assert lp == pytest.approx(30_000 * math.log(0.25 * 0.5) - math.log(0.5) + math.log(0.5))
+    assert g.inside_logprob(tokens) == pytest.approx(lp)  # unambiguous: inside = best
+    assert g.next_symbols(tokens[:3]) == pytest.approx({"</s>": 0.5, "P1": 0.5})

@@ -111,6 +111,22 @@ class Grammar:
             (len(r.rhs) == 1 and r.rhs[0][1]) or (len(r.rhs) == 2 and r.rhs[0][1] and not r.rhs[1][1])
             for r in self.rules
         )
+        self._automaton: Any = None  # the Rust weighted automaton, compiled on first use
+
+    def _engine(self) -> Any:
+        """The compiled right-linear automaton (primcore::grammar)."""
+        if self._automaton is None:
+            from . import _primcore
+
+            self._automaton = _primcore.RightLinearGrammar.compile(
+                [(r.lhs, [(sym, term) for sym, term in r.rhs], r.prob) for r in self.rules], self.start
+            )
+        return self._automaton
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_automaton"] = None
+        return state
 
     # ------------------------------------------------------------------ text and NLTK
     @property
@@ -213,80 +229,59 @@ class Grammar:
         return self._parse_nltk(tokens)
 
     def logprob(self, tokens: Sequence[str]) -> float:
-        """Natural log-probability of the best parse; ``-inf`` when there is none."""
+        """Natural log-probability of the best parse; ``-inf`` when there is none. For
+        right-linear grammars this runs in O(n x rules) in Rust, for streams of any length."""
+        tokens = _tokens(tokens)
+        if self._right_linear:
+            return self._engine().best_logprob(tokens) if tokens else -math.inf
         p = self.parse(tokens)
         return -math.inf if p is None else p.logprob
 
+    def inside_logprob(self, tokens: Sequence[str]) -> float:
+        """Natural log of the total probability of ``tokens`` over all derivations
+        (right-linear grammars)."""
+        if not self._right_linear:
+            raise InvalidInputError("inside_logprob needs a right-linear grammar (rules A -> 'a' B or A -> 'a')")
+        return self._engine().inside(_tokens(tokens))
+
     def accepts(self, tokens: Sequence[str]) -> bool:
-        return self.parse(tokens) is not None
+        return self.logprob(tokens) > -math.inf
 
     def next_symbols(self, prefix: Sequence[str]) -> dict[str, float]:
         """Distribution of the next primitive after ``prefix`` (``"</s>"``: the sequence
         ends), from the prefix probabilities of a right-linear grammar. Empty when the
         prefix cannot be continued."""
         if not self._right_linear:
-            raise InvalidInputError(
-                "next_symbols needs a right-linear grammar (rules A -> 'a' B or A -> 'a')"
-            )
-        prefix = _tokens(prefix)
-        alive = {self.start: 1.0}
-        ended = 0.0
-        for i, tok in enumerate(prefix):
-            nxt: dict[str, float] = defaultdict(float)
-            ended = 0.0
-            for a, w in alive.items():
-                for r in self._by_lhs.get(a, ()):
-                    if r.rhs[0][0] != tok:
-                        continue
-                    if len(r.rhs) == 2:
-                        nxt[r.rhs[1][0]] += w * r.prob
-                    else:
-                        ended += w * r.prob
-            alive = dict(nxt)
-            if not alive and (ended == 0.0 or i < len(prefix) - 1):
-                return {}
-        out: dict[str, float] = defaultdict(float)
-        if prefix and ended > 0:
-            out[END] += ended
-        for a, w in alive.items():
-            for r in self._by_lhs.get(a, ()):
-                out[r.rhs[0][0]] += w * r.prob
-        total = sum(out.values())
-        return {k: v / total for k, v in sorted(out.items())} if total > 0 else {}
+            raise InvalidInputError("next_symbols needs a right-linear grammar (rules A -> 'a' B or A -> 'a')")
+        return dict(sorted(self._engine().next_symbols(_tokens(prefix))))
+
+    def stream(self, p_continue: float = 0.5) -> Grammar:
+        """The grammar of streams of actions: every way this grammar can end an action may
+        instead go on with a new action (``S -> ACTION S | ACTION`` in right-linear form),
+        with probability ``p_continue``. Long recordings then parse as sequences of actions."""
+        if not self._right_linear:
+            raise InvalidInputError("stream() needs a right-linear grammar")
+        if not (0.0 < p_continue < 1.0):
+            raise InvalidInputError(f"p_continue must lie in (0, 1), got {p_continue!r}")
+        probs: dict[tuple[str, tuple[Symbol, ...]], float] = {}
+        for r in self.rules:
+            if len(r.rhs) == 1:
+                probs[(r.lhs, r.rhs)] = probs.get((r.lhs, r.rhs), 0.0) + r.prob * (1 - p_continue)
+                cont = (r.rhs[0], (self.start, False))
+                probs[(r.lhs, cont)] = probs.get((r.lhs, cont), 0.0) + r.prob * p_continue
+            else:
+                probs[(r.lhs, r.rhs)] = probs.get((r.lhs, r.rhs), 0.0) + r.prob
+        return Grammar([Rule(lhs, rhs, p) for (lhs, rhs), p in probs.items()], start=self.start)
 
     def _parse_right_linear(self, tokens: list[str]) -> Optional[Parse]:
-        # best[A] = (logprob, backpointer) of having consumed tokens[:i] and expecting A
-        best: dict[str, tuple[float, Any]] = {self.start: (0.0, None)}
-        n = len(tokens)
-        final: Optional[tuple[float, Any]] = None
-        for i, tok in enumerate(tokens):
-            nxt: dict[str, tuple[float, Any]] = {}
-            for a, (v, bp) in best.items():
-                for r in self._by_lhs.get(a, ()):
-                    if r.rhs[0][0] != tok or r.prob <= 0:
-                        continue
-                    lp = v + math.log(r.prob)
-                    if len(r.rhs) == 2:
-                        b = r.rhs[1][0]
-                        if b not in nxt or lp > nxt[b][0]:
-                            nxt[b] = (lp, (a, bp))
-                    elif i == n - 1 and (final is None or lp > final[0]):
-                        final = (lp, (a, bp))
-            best = nxt
-            if not best and i < n - 1:
-                return None
-        if final is None:
+        best = self._engine().best(tokens)
+        if best is None:
             return None
-        lhs_chain: list[str] = []
-        node: Any = final[1]
-        while node is not None:
-            lhs_chain.append(node[0])
-            node = node[1]
-        lhs_chain.reverse()
-        tree: Union[Tree, str] = (lhs_chain[-1], (tokens[-1],))
-        for k in range(n - 2, -1, -1):
-            tree = (lhs_chain[k], (tokens[k], tree))
-        return Parse(final[0], tree)  # type: ignore[arg-type]
+        logprob, nts = best
+        tree: Union[Tree, str] = (nts[-1], (tokens[-1],))
+        for k in range(len(tokens) - 2, -1, -1):
+            tree = (nts[k], (tokens[k], tree))
+        return Parse(logprob, tree)  # type: ignore[arg-type]
 
     def _parse_nltk(self, tokens: list[str]) -> Optional[Parse]:
         import nltk

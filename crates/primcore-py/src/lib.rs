@@ -679,6 +679,95 @@ impl HmmModel {
     }
 }
 
+/// A right-linear grammar compiled to a weighted automaton (primcore::grammar).
+#[pyclass(module = "primitives._primcore", frozen)]
+struct RightLinearGrammar {
+    pcfg: primcore::grammar::Pcfg,
+    automaton: primcore::grammar::RightLinear,
+}
+
+impl RightLinearGrammar {
+    /// Token ids, or None when a token is not a terminal of the grammar.
+    fn ids(&self, tokens: &[String]) -> Option<Vec<u32>> {
+        let index: std::collections::HashMap<&str, u32> = self
+            .pcfg
+            .terminals
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (t.as_str(), i as u32))
+            .collect();
+        tokens
+            .iter()
+            .map(|t| index.get(t.as_str()).copied())
+            .collect()
+    }
+}
+
+#[pymethods]
+impl RightLinearGrammar {
+    /// Compiles rules `(lhs, [(symbol, is_terminal), ...], probability)`; returns None when
+    /// the grammar is not right-linear.
+    #[staticmethod]
+    #[pyo3(signature = (rules, start))]
+    fn compile(rules: Vec<primcore::grammar::NamedRule>, start: String) -> PyResult<Option<Self>> {
+        let pcfg =
+            primcore::grammar::Pcfg::from_named(&rules, Some(&start)).map_err(PyPrimError)?;
+        Ok(primcore::grammar::RightLinear::new(&pcfg).map(|automaton| Self { pcfg, automaton }))
+    }
+
+    /// Best derivation: (ln p, the nonterminal expanded at every token) or None.
+    fn best(&self, py: Python<'_>, tokens: Vec<String>) -> PyResult<Option<(f64, Vec<String>)>> {
+        let Some(ids) = self.ids(&tokens) else {
+            return Ok(None);
+        };
+        let best = run(py, || self.automaton.best(&ids))?;
+        Ok(best.map(|b| {
+            let names = b
+                .nonterminals
+                .iter()
+                .map(|&n| self.pcfg.nonterminals[n as usize].clone())
+                .collect();
+            (b.logprob, names)
+        }))
+    }
+
+    /// ln of the best derivation's probability (-inf when not in the language).
+    fn best_logprob(&self, py: Python<'_>, tokens: Vec<String>) -> PyResult<f64> {
+        let Some(ids) = self.ids(&tokens) else {
+            return Ok(f64::NEG_INFINITY);
+        };
+        Ok(run(py, || self.automaton.best(&ids))?.map_or(f64::NEG_INFINITY, |b| b.logprob))
+    }
+
+    /// ln of the total (inside) probability.
+    fn inside(&self, py: Python<'_>, tokens: Vec<String>) -> PyResult<f64> {
+        let Some(ids) = self.ids(&tokens) else {
+            return Ok(f64::NEG_INFINITY);
+        };
+        run(py, || self.automaton.inside(&ids))
+    }
+
+    /// Next-terminal distribution after `prefix` ("</s>" for the end).
+    fn next_symbols(&self, py: Python<'_>, prefix: Vec<String>) -> PyResult<Vec<(String, f64)>> {
+        let Some(ids) = self.ids(&prefix) else {
+            return Ok(Vec::new());
+        };
+        let out = run(py, || self.automaton.next_symbols(&ids))?;
+        Ok(out
+            .into_iter()
+            .map(|(t, p)| {
+                (
+                    t.map_or_else(
+                        || "</s>".to_string(),
+                        |t| self.pcfg.terminals[t as usize].clone(),
+                    ),
+                    p,
+                )
+            })
+            .collect())
+    }
+}
+
 /// Puts the batch index into a per-sequence error.
 fn reindex(e: PrimError, index: usize) -> PrimError {
     match e {
@@ -698,6 +787,7 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit_model, m)?)?;
     m.add_class::<HmmModel>()?;
     m.add_class::<FitResult>()?;
+    m.add_class::<RightLinearGrammar>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

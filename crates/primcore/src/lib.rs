@@ -13,6 +13,7 @@ pub mod defaults;
 pub mod error;
 pub mod fit;
 pub mod gaussian;
+pub mod grammar;
 pub mod hmm;
 pub mod interrupt;
 pub mod kl;
