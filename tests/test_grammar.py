@@ -179,3 +179,46 @@ def test_long_streams_parse_in_rust():
     assert lp == pytest.approx(30_000 * math.log(0.25 * 0.5) - math.log(0.5) + math.log(0.5))
     assert g.inside_logprob(tokens) == pytest.approx(lp)  # unambiguous: inside = best
     assert g.next_symbols(tokens[:3]) == pytest.approx({"</s>": 0.5, "P1": 0.5})
+
+
+_NT = ["S", "A", "B"]
+_T = ["a", "b", "c"]
+
+
+@st.composite
+def general_grammars(draw):
+    """Random small PCFGs of any rule shape: binary, mixed terminals, unary (cycles too)."""
+    lines = []
+    for lhs in _NT:
+        k = draw(st.integers(1, 3))
+        alts = []
+        for _ in range(k):
+            n = draw(st.integers(1, 3))
+            rhs = [draw(st.sampled_from(_NT + _T)) for _ in range(n)]
+            if rhs == [lhs]:
+                rhs = ["a"]
+            alts.append(" ".join(f"'{x}'" if x in _T else x for x in rhs))
+        alts = sorted(set(alts))
+        ws = [draw(st.integers(1, 5)) for _ in alts]
+        probs = [round(w / sum(ws), 6) for w in ws]
+        probs[-1] = round(1 - sum(probs[:-1]), 6)
+        lines.append(f"{lhs} -> " + " | ".join(f"{a} [{p}]" for a, p in zip(alts, probs)))
+    return "\n".join(lines) + "\n"
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    general_grammars(),
+    st.lists(st.lists(st.sampled_from(_T), min_size=1, max_size=5), min_size=1, max_size=4),
+)
+def test_cky_equals_nltk_on_random_general_grammars(text, probes):
+    g = pm.Grammar.from_string(text)
+    for tokens in probes:
+        ours = g.parse(tokens)
+        theirs, tree = nltk_logprob(g, tokens)
+        if theirs == -math.inf:
+            assert ours is None
+        else:
+            assert ours is not None
+            assert ours.logprob == pytest.approx(theirs, abs=1e-9)
+            assert ours.leaves() == tokens

@@ -6,9 +6,9 @@ carry the primitive they emit and the set of classes still consistent with the p
 P1 P2 P5 P6) has no parse. The grammar is right-linear (``A -> 'p' B | 'p'``).
 
 :class:`Grammar` reads and writes NLTK's PCFG text (fixed-point probabilities, normalised
-per left-hand side), converts to and from ``nltk.PCFG``, and parses. Right-linear grammars
-are parsed here as weighted automata in O(n x rules); other grammars go to NLTK's
-``ViterbiParser``. All log-probabilities are natural logarithms.
+per left-hand side), converts to and from ``nltk.PCFG``, and parses in Rust: right-linear
+grammars as weighted automata in O(n x rules), other grammars by probabilistic CKY (NLTK is
+only needed for ``to_nltk``). All log-probabilities are natural logarithms.
 """
 
 from __future__ import annotations
@@ -112,6 +112,7 @@ class Grammar:
             for r in self.rules
         )
         self._automaton: Any = None  # the Rust weighted automaton, compiled on first use
+        self._cky: Any = None  # the Rust CKY parser of general grammars, compiled on first use
 
     def _engine(self) -> Any:
         """The compiled right-linear automaton (primcore::grammar)."""
@@ -126,6 +127,7 @@ class Grammar:
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_automaton"] = None
+        state["_cky"] = None
         return state
 
     # ------------------------------------------------------------------ text and NLTK
@@ -226,7 +228,7 @@ class Grammar:
             return None
         if self._right_linear:
             return self._parse_right_linear(tokens)
-        return self._parse_nltk(tokens)
+        return self._parse_general(tokens)
 
     def logprob(self, tokens: Sequence[str]) -> float:
         """Natural log-probability of the best parse; ``-inf`` when there is none. For
@@ -241,7 +243,9 @@ class Grammar:
         """Natural log of the total probability of ``tokens`` over all derivations
         (right-linear grammars)."""
         if not self._right_linear:
-            raise InvalidInputError("inside_logprob needs a right-linear grammar (rules A -> 'a' B or A -> 'a')")
+            raise InvalidInputError(
+                "inside_logprob needs a right-linear grammar (rules A -> 'a' B or A -> 'a')"
+            )
         return self._engine().inside(_tokens(tokens))
 
     def accepts(self, tokens: Sequence[str]) -> bool:
@@ -252,7 +256,9 @@ class Grammar:
         ends), from the prefix probabilities of a right-linear grammar. Empty when the
         prefix cannot be continued."""
         if not self._right_linear:
-            raise InvalidInputError("next_symbols needs a right-linear grammar (rules A -> 'a' B or A -> 'a')")
+            raise InvalidInputError(
+                "next_symbols needs a right-linear grammar (rules A -> 'a' B or A -> 'a')"
+            )
         return dict(sorted(self._engine().next_symbols(_tokens(prefix))))
 
     def stream(self, p_continue: float = 0.5) -> Grammar:
@@ -283,23 +289,18 @@ class Grammar:
             tree = (nts[k], (tokens[k], tree))
         return Parse(logprob, tree)  # type: ignore[arg-type]
 
-    def _parse_nltk(self, tokens: list[str]) -> Optional[Parse]:
-        import nltk
+    def _parse_general(self, tokens: list[str]) -> Optional[Parse]:
+        """Probabilistic CKY in Rust (binarised grammar, unary closure)."""
+        if self._cky is None:
+            from . import _primcore
 
-        known = set(self.terminals)
-        if any(t not in known for t in tokens):
+            self._cky = _primcore.PcfgParser.compile(
+                [(r.lhs, [(sym, term) for sym, term in r.rhs], r.prob) for r in self.rules], self.start
+            )
+        best = self._cky.best(tokens)
+        if best is None:
             return None
-        parser = nltk.ViterbiParser(self.to_nltk())
-        tree = next(iter(parser.parse(tokens)), None)
-        if tree is None:
-            return None
-
-        def conv(t: Any) -> Union[Tree, str]:
-            if isinstance(t, str):
-                return t
-            return (str(t.label()), tuple(conv(k) for k in t))
-
-        return Parse(math.log(tree.prob()), conv(tree))  # type: ignore[arg-type]
+        return Parse(best[0], best[1])
 
 
 def _tokens(tokens: Any) -> list[str]:

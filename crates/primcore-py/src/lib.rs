@@ -768,6 +768,64 @@ impl RightLinearGrammar {
     }
 }
 
+/// A general PCFG compiled for CKY parsing (primcore::grammar::cky).
+#[pyclass(module = "primitives._primcore", frozen)]
+struct PcfgParser {
+    pcfg: primcore::grammar::Pcfg,
+    cky: primcore::grammar::cky::Cky,
+}
+
+fn tree_to_py<'py>(
+    py: Python<'py>,
+    g: &primcore::grammar::Pcfg,
+    t: &primcore::grammar::cky::Tree,
+) -> PyResult<Bound<'py, PyAny>> {
+    use primcore::grammar::cky::Tree;
+    Ok(match t {
+        Tree::Leaf(a) => g.terminals[*a as usize]
+            .clone()
+            .into_pyobject(py)?
+            .into_any(),
+        Tree::Node(n, kids) => {
+            let children = kids
+                .iter()
+                .map(|k| tree_to_py(py, g, k))
+                .collect::<PyResult<Vec<_>>>()?;
+            let label = g.nonterminals[*n as usize].clone();
+            (label, pyo3::types::PyTuple::new(py, children)?)
+                .into_pyobject(py)?
+                .into_any()
+        }
+    })
+}
+
+#[pymethods]
+impl PcfgParser {
+    /// Compiles rules `(lhs, [(symbol, is_terminal), ...], probability)`.
+    #[staticmethod]
+    fn compile(rules: Vec<primcore::grammar::NamedRule>, start: String) -> PyResult<Self> {
+        let pcfg =
+            primcore::grammar::Pcfg::from_named(&rules, Some(&start)).map_err(PyPrimError)?;
+        let cky = primcore::grammar::cky::Cky::new(&pcfg).map_err(PyPrimError)?;
+        Ok(Self { pcfg, cky })
+    }
+
+    /// Best parse: (ln p, tree as nested (label, children) tuples) or None.
+    fn best<'py>(
+        &self,
+        py: Python<'py>,
+        tokens: Vec<String>,
+    ) -> PyResult<Option<(f64, Bound<'py, PyAny>)>> {
+        let ids: Option<Vec<u32>> = tokens.iter().map(|t| self.pcfg.terminal(t)).collect();
+        let Some(ids) = ids else { return Ok(None) };
+        let best = run(py, || self.cky.best(&ids))?;
+        match best {
+            None => Ok(None),
+            Some((lp, tree)) => Ok(Some((lp, tree_to_py(py, &self.pcfg, &tree)?))),
+        }
+    }
+}
+
 /// Puts the batch index into a per-sequence error.
 fn reindex(e: PrimError, index: usize) -> PrimError {
     match e {
@@ -788,6 +846,7 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<HmmModel>()?;
     m.add_class::<FitResult>()?;
     m.add_class::<RightLinearGrammar>()?;
+    m.add_class::<PcfgParser>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

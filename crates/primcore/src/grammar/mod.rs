@@ -7,6 +7,7 @@
 //! and the next-symbol distribution in O(n x rules) time.
 
 pub mod automaton;
+pub mod cky;
 
 pub use automaton::RightLinear;
 

@@ -1,0 +1,349 @@
+//! Viterbi parsing of general PCFGs (any rule shape NLTK accepts: terminals mixed with
+//! nonterminals, unary rules, unary cycles) by probabilistic CKY over a binarised grammar
+//! with a max-product unary closure.
+//!
+//! Binarisation adds helper nonterminals that are spliced out of the returned trees, so a
+//! tree has the shape NLTK's `ViterbiParser` returns. Cost O(n^3 B + n^2 N^2) for n tokens,
+//! B binary rules and N nonterminals; the unary closure is O(N^3) once. Grammars beyond
+//! 4,096 nonterminals after binarisation are refused (the closure table is N^2).
+#![allow(clippy::needless_range_loop)] // dense index arithmetic reads clearer as loops
+
+use super::{Pcfg, Sym};
+use crate::error::{PrimError, Result};
+
+const MAX_NONTERMINALS: usize = 4096;
+
+/// A parse tree: a nonterminal with children (trees or terminal indices).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Tree {
+    Node(u32, Vec<Tree>),
+    Leaf(u32),
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Back {
+    None,
+    Lex,
+    Bin(u32, u32, usize),
+    Unary(u32),
+}
+
+/// A grammar compiled for CKY.
+#[derive(Debug, Clone)]
+pub struct Cky {
+    n: usize,
+    /// Names of the original nonterminals (helpers are `>= n_orig`).
+    n_orig: usize,
+    lexical: Vec<Vec<(u32, f64)>>,
+    binary: Vec<(u32, u32, u32, f64)>,
+    /// closure[a * n + b]: best ln p of a =>* b by unary rules (0 for a == b).
+    closure: Vec<f64>,
+    /// first unary step of that best chain
+    via: Vec<u32>,
+    start: u32,
+}
+
+impl Cky {
+    pub fn new(g: &Pcfg) -> Result<Self> {
+        let n_orig = g.nonterminals.len();
+        let mut n = n_orig;
+        let mut lexical: Vec<Vec<(u32, f64)>> = vec![Vec::new(); g.terminals.len()];
+        let mut binary = Vec::new();
+        let mut unary: Vec<(u32, u32, f64)> = Vec::new();
+        let mut preterminal: Vec<Option<u32>> = vec![None; g.terminals.len()];
+        for r in &g.rules {
+            if r.logp == f64::NEG_INFINITY {
+                continue;
+            }
+            match r.rhs.as_slice() {
+                [] => {
+                    return Err(PrimError::InvalidInput(format!(
+                        "rule of {} has an empty right-hand side",
+                        g.nonterminals[r.lhs as usize]
+                    )))
+                }
+                [Sym::T(a)] => lexical[*a as usize].push((r.lhs, r.logp)),
+                [Sym::N(b)] => unary.push((r.lhs, *b, r.logp)),
+                rhs => {
+                    let mut ids = Vec::with_capacity(rhs.len());
+                    for s in rhs {
+                        ids.push(match *s {
+                            Sym::N(b) => b,
+                            Sym::T(a) => *preterminal[a as usize].get_or_insert_with(|| {
+                                let id = n as u32;
+                                n += 1;
+                                lexical[a as usize].push((id, 0.0));
+                                id
+                            }),
+                        });
+                    }
+                    // A -> X1 H1, H1 -> X2 H2, ..., H -> X(k-1) Xk
+                    let mut lhs = r.lhs;
+                    let mut lp = r.logp;
+                    for k in 0..ids.len() - 2 {
+                        let h = n as u32;
+                        n += 1;
+                        binary.push((lhs, ids[k], h, lp));
+                        lhs = h;
+                        lp = 0.0;
+                    }
+                    binary.push((lhs, ids[ids.len() - 2], ids[ids.len() - 1], lp));
+                }
+            }
+            if n > MAX_NONTERMINALS {
+                return Err(PrimError::InvalidInput(format!(
+                    "the grammar needs more than {MAX_NONTERMINALS} nonterminals after binarisation; split it"
+                )));
+            }
+        }
+        // max-product unary closure (Floyd–Warshall; cycles never improve since ln p <= 0)
+        let mut closure = vec![f64::NEG_INFINITY; n * n];
+        let mut via = vec![u32::MAX; n * n];
+        for a in 0..n {
+            closure[a * n + a] = 0.0;
+        }
+        for &(a, b, lp) in &unary {
+            let (a, b) = (a as usize, b as usize);
+            if a != b && lp > closure[a * n + b] {
+                closure[a * n + b] = lp;
+                via[a * n + b] = b as u32;
+            }
+        }
+        for k in 0..n {
+            for a in 0..n {
+                let ak = closure[a * n + k];
+                if ak == f64::NEG_INFINITY || a == k {
+                    continue;
+                }
+                for b in 0..n {
+                    if b == a {
+                        continue;
+                    }
+                    let v = ak + closure[k * n + b];
+                    if v > closure[a * n + b] {
+                        closure[a * n + b] = v;
+                        via[a * n + b] = via[a * n + k];
+                    }
+                }
+            }
+        }
+        Ok(Self {
+            n,
+            n_orig,
+            lexical,
+            binary,
+            closure,
+            via,
+            start: g.start,
+        })
+    }
+
+    fn close(&self, cell: &mut [(f64, Back)]) {
+        let n = self.n;
+        let before: Vec<f64> = cell.iter().map(|c| c.0).collect();
+        for b in 0..n {
+            if before[b] == f64::NEG_INFINITY {
+                continue;
+            }
+            for a in 0..n {
+                if a == b {
+                    continue;
+                }
+                let c = self.closure[a * n + b];
+                if c == f64::NEG_INFINITY {
+                    continue;
+                }
+                let v = before[b] + c;
+                if v > cell[a].0 {
+                    cell[a] = (v, Back::Unary(b as u32));
+                }
+            }
+        }
+    }
+
+    /// Best parse of `tokens` (terminal ids): (ln p, tree), or None.
+    pub fn best(&self, tokens: &[u32]) -> Result<Option<(f64, Tree)>> {
+        let t = tokens.len();
+        if t == 0 {
+            return Ok(None);
+        }
+        if let Some(bad) = tokens.iter().find(|&&x| x as usize >= self.lexical.len()) {
+            return Err(PrimError::InvalidInput(format!(
+                "token id {bad} is not a terminal of the grammar"
+            )));
+        }
+        let n = self.n;
+        let idx = |i: usize, j: usize| i * (t + 1) + j;
+        let mut chart: Vec<Vec<(f64, Back)>> = vec![Vec::new(); (t + 1) * (t + 1)];
+        for (i, &tok) in tokens.iter().enumerate() {
+            let mut cell = vec![(f64::NEG_INFINITY, Back::None); n];
+            for &(a, lp) in &self.lexical[tok as usize] {
+                if lp > cell[a as usize].0 {
+                    cell[a as usize] = (lp, Back::Lex);
+                }
+            }
+            self.close(&mut cell);
+            chart[idx(i, i + 1)] = cell;
+        }
+        for w in 2..=t {
+            for i in 0..=t - w {
+                let j = i + w;
+                let mut cell = vec![(f64::NEG_INFINITY, Back::None); n];
+                for k in i + 1..j {
+                    let (left, right) = (&chart[idx(i, k)], &chart[idx(k, j)]);
+                    for &(a, b, c, lp) in &self.binary {
+                        let (lb, rc) = (left[b as usize].0, right[c as usize].0);
+                        if lb == f64::NEG_INFINITY || rc == f64::NEG_INFINITY {
+                            continue;
+                        }
+                        let v = lb + rc + lp;
+                        if v > cell[a as usize].0 {
+                            cell[a as usize] = (v, Back::Bin(b, c, k));
+                        }
+                    }
+                }
+                self.close(&mut cell);
+                chart[idx(i, j)] = cell;
+            }
+        }
+        let (lp, _) = chart[idx(0, t)][self.start as usize];
+        if lp == f64::NEG_INFINITY {
+            return Ok(None);
+        }
+        let tree = self.build(&chart, tokens, t, self.start, 0, t, 0)?;
+        Ok(Some((lp, tree)))
+    }
+
+    /// Rebuilds the tree of `a` over `i..j`, expanding unary chains and splicing helpers.
+    #[allow(clippy::too_many_arguments)]
+    fn build(
+        &self,
+        chart: &[Vec<(f64, Back)>],
+        tokens: &[u32],
+        t: usize,
+        a: u32,
+        i: usize,
+        j: usize,
+        depth: usize,
+    ) -> Result<Tree> {
+        if depth > 4 * t + 4 * self.n + 16 {
+            return Err(PrimError::InvalidInput(
+                "internal: parse tree reconstruction did not terminate".into(),
+            ));
+        }
+        let n = self.n;
+        let cell = &chart[i * (t + 1) + j];
+        let kids = match cell[a as usize].1 {
+            Back::Lex => vec![Tree::Leaf(tokens[i])],
+            Back::Bin(b, c, k) => {
+                let mut out = Vec::new();
+                for (x, lo, hi) in [(b, i, k), (c, k, j)] {
+                    match self.build(chart, tokens, t, x, lo, hi, depth + 1)? {
+                        // helpers (binarisation, pre-terminals) give their children to the parent
+                        Tree::Node(h, ch) if h as usize >= self.n_orig => out.extend(ch),
+                        other => out.push(other),
+                    }
+                }
+                out
+            }
+            Back::Unary(b) => {
+                // the best chain a -> s1 -> ... -> b: expand one step at a time
+                let step = self.via[a as usize * n + b as usize];
+                if step == u32::MAX {
+                    return Err(PrimError::InvalidInput(
+                        "internal: broken unary chain".into(),
+                    ));
+                }
+                let sub = if step == b {
+                    self.build_no_unary(chart, tokens, t, b, i, j, depth + 1)?
+                } else {
+                    self.build_chain(chart, tokens, t, step, b, i, j, depth + 1)?
+                };
+                vec![sub]
+            }
+            Back::None => {
+                return Err(PrimError::InvalidInput(
+                    "internal: missing back-pointer".into(),
+                ))
+            }
+        };
+        Ok(Tree::Node(a, kids))
+    }
+
+    /// The tree of `from` deriving `to` by the unary chain, then `to`'s own expansion.
+    #[allow(clippy::too_many_arguments)]
+    fn build_chain(
+        &self,
+        chart: &[Vec<(f64, Back)>],
+        tokens: &[u32],
+        t: usize,
+        from: u32,
+        to: u32,
+        i: usize,
+        j: usize,
+        depth: usize,
+    ) -> Result<Tree> {
+        if from == to {
+            return self.build_no_unary(chart, tokens, t, to, i, j, depth);
+        }
+        let step = self.via[from as usize * self.n + to as usize];
+        if step == u32::MAX || depth > 4 * t + 4 * self.n + 16 {
+            return Err(PrimError::InvalidInput(
+                "internal: broken unary chain".into(),
+            ));
+        }
+        Ok(Tree::Node(
+            from,
+            vec![self.build_chain(chart, tokens, t, step, to, i, j, depth + 1)?],
+        ))
+    }
+
+    /// `b`'s expansion over `i..j` without its own unary step (the chain already reached it):
+    /// its best lexical or binary analysis.
+    #[allow(clippy::too_many_arguments)]
+    fn build_no_unary(
+        &self,
+        chart: &[Vec<(f64, Back)>],
+        tokens: &[u32],
+        t: usize,
+        b: u32,
+        i: usize,
+        j: usize,
+        depth: usize,
+    ) -> Result<Tree> {
+        let cell = &chart[i * (t + 1) + j];
+        match cell[b as usize].1 {
+            Back::Unary(_) => {
+                // b's best score came through another unary chain; recompute its best
+                // non-unary analysis
+                let (mut best, mut back) = (f64::NEG_INFINITY, Back::None);
+                if j == i + 1 {
+                    for &(a, lp) in &self.lexical[tokens[i] as usize] {
+                        if a == b && lp > best {
+                            best = lp;
+                            back = Back::Lex;
+                        }
+                    }
+                }
+                for k in i + 1..j {
+                    for &(a, x, y, lp) in &self.binary {
+                        if a != b {
+                            continue;
+                        }
+                        let v = chart[i * (t + 1) + k][x as usize].0
+                            + chart[k * (t + 1) + j][y as usize].0
+                            + lp;
+                        if v > best {
+                            best = v;
+                            back = Back::Bin(x, y, k);
+                        }
+                    }
+                }
+                let mut patched = chart.to_vec();
+                patched[i * (t + 1) + j][b as usize] = (best, back);
+                self.build(&patched, tokens, t, b, i, j, depth + 1)
+            }
+            _ => self.build(chart, tokens, t, b, i, j, depth + 1),
+        }
+    }
+}
