@@ -347,3 +347,74 @@ impl Cky {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grammar::NamedRule;
+
+    fn pcfg(rules: &[(&str, &[&str], f64)]) -> Pcfg {
+        // lower-case symbols are terminals
+        let named: Vec<NamedRule> = rules
+            .iter()
+            .map(|(l, r, p)| {
+                let rhs = r
+                    .iter()
+                    .map(|s| (s.to_string(), s.chars().all(|c| c.is_lowercase())))
+                    .collect();
+                (l.to_string(), rhs, *p)
+            })
+            .collect();
+        Pcfg::from_named(&named, None).unwrap()
+    }
+
+    fn show(g: &Pcfg, t: &Tree) -> String {
+        match t {
+            Tree::Leaf(a) => g.terminals[*a as usize].clone(),
+            Tree::Node(n, k) => format!(
+                "({} {})",
+                g.nonterminals[*n as usize],
+                k.iter().map(|x| show(g, x)).collect::<Vec<_>>().join(" ")
+            ),
+        }
+    }
+
+    #[test]
+    fn mixed_terminals_and_long_rules_give_nltk_shaped_trees() {
+        let g = pcfg(&[("S", &["a", "X", "b", "X"], 1.0), ("X", &["c"], 1.0)]);
+        let cky = Cky::new(&g).unwrap();
+        let toks: Vec<u32> = ["a", "c", "b", "c"]
+            .iter()
+            .map(|t| g.terminal(t).unwrap())
+            .collect();
+        let (lp, tree) = cky.best(&toks).unwrap().unwrap();
+        assert!(lp.abs() < 1e-12);
+        assert_eq!(show(&g, &tree), "(S a (X c) b (X c))");
+    }
+
+    #[test]
+    fn unary_chains_and_cycles() {
+        // S -> A [1]; A -> B [0.5] | 'x' [0.5]; B -> A [0.5] | 'x' [0.5]: a unary cycle
+        let g = pcfg(&[
+            ("S", &["A"], 1.0),
+            ("A", &["B"], 0.5),
+            ("A", &["x"], 0.5),
+            ("B", &["A"], 0.5),
+            ("B", &["x"], 0.5),
+        ]);
+        let cky = Cky::new(&g).unwrap();
+        let (lp, tree) = cky.best(&[0]).unwrap().unwrap();
+        assert!((lp - 0.5f64.ln()).abs() < 1e-12);
+        assert_eq!(show(&g, &tree), "(S (A x))");
+        assert!(cky.best(&[0, 0]).unwrap().is_none());
+    }
+
+    #[test]
+    fn empty_rules_and_bad_tokens_are_errors() {
+        let named: Vec<NamedRule> = vec![("S".into(), vec![], 1.0)];
+        let g = Pcfg::from_named(&named, None).unwrap();
+        assert!(Cky::new(&g).is_err());
+        let g = pcfg(&[("S", &["a"], 1.0)]);
+        assert!(Cky::new(&g).unwrap().best(&[7]).is_err());
+    }
+}
