@@ -222,3 +222,11 @@ def test_cky_equals_nltk_on_random_general_grammars(text, probes):
             assert ours is not None
             assert ours.logprob == pytest.approx(theirs, abs=1e-9)
             assert ours.leaves() == tokens
+
+
+def test_long_parses_do_not_recurse():
+    g = pm.Grammar.from_string("S -> 'a' S [0.5] | 'a' [0.5]\n")
+    p = g.parse(["a"] * 5000)
+    assert p is not None and len(p.leaves()) == 5000
+    assert "5000" in repr(p)
+    assert p.logprob == pytest.approx(5000 * math.log(0.5))

@@ -57,36 +57,47 @@ def format_prob(p: float) -> str:
     return text + "0" if text.endswith(".") else text
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class Parse:
-    """A best parse: its natural-log probability and its tree ``(label, children)``."""
+    """A best parse: its natural-log probability and its tree ``(label, children)``.
+
+    Trees of long streams are deep (a right-linear grammar nests one level per token), so
+    every walk here uses an explicit stack, never recursion."""
 
     logprob: float
     tree: Tree
+
+    def __repr__(self) -> str:
+        return f"Parse(logprob={self.logprob:.6g}, leaves={len(self.leaves())})"
 
     def to_nltk(self) -> Any:
         """The tree as ``nltk.Tree`` (the shape ``nltk.ViterbiParser`` returns)."""
         import nltk
 
-        def build(node: Union[Tree, str]) -> Any:
+        # post-order with an explicit stack: build children before their parent
+        done: dict[int, Any] = {}
+        stack: list[tuple[Any, bool]] = [(self.tree, False)]
+        while stack:
+            node, ready = stack.pop()
             if isinstance(node, str):
-                return node
-            label, kids = node
-            return nltk.Tree(label, [build(k) for k in kids])
-
-        return build(self.tree)
+                continue
+            if ready:
+                kids = [k if isinstance(k, str) else done.pop(id(k)) for k in node[1]]
+                done[id(node)] = nltk.Tree(node[0], kids)
+            else:
+                stack.append((node, True))
+                stack.extend((k, False) for k in node[1] if not isinstance(k, str))
+        return done[id(self.tree)]
 
     def leaves(self) -> list[str]:
         out: list[str] = []
-
-        def walk(node: Union[Tree, str]) -> None:
+        stack: list[Any] = [self.tree]
+        while stack:
+            node = stack.pop()
             if isinstance(node, str):
                 out.append(node)
             else:
-                for k in node[1]:
-                    walk(k)
-
-        walk(self.tree)
+                stack.extend(reversed(node[1]))
         return out
 
 

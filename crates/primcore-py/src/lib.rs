@@ -600,8 +600,8 @@ impl HmmModel {
         let cover = cover.config(n_augment, seed)?;
         let raw = slices(&xs)?;
         let model = &self.inner;
-        let up = run(py, || {
-            primcore::fit::partial_fit(model, &seqs(&raw)?, &cover, theta)
+        let up = run_interruptible(py, |stop| {
+            primcore::fit::partial_fit_with(model, &seqs(&raw)?, &cover, theta, stop)
         })?;
         Ok((
             HmmModel { inner: up.model },

@@ -36,10 +36,11 @@ pub struct Cky {
     n_orig: usize,
     lexical: Vec<Vec<(u32, f64)>>,
     binary: Vec<(u32, u32, u32, f64)>,
-    /// closure[a * n + b]: best ln p of a =>* b by unary rules (0 for a == b).
-    closure: Vec<f64>,
     /// first unary step of that best chain
     via: Vec<u32>,
+    /// for every b, the (a, ln p) with a finite closure a =>+ b (a != b): the only work of
+    /// the unary step, so helpers and symbols without unary rules cost nothing
+    up: Vec<Vec<(u32, f64)>>,
     start: u32,
 }
 
@@ -96,7 +97,8 @@ impl Cky {
                 )));
             }
         }
-        // max-product unary closure (Floyd–Warshall; cycles never improve since ln p <= 0)
+        // max-product unary closure (Floyd–Warshall; cycles never improve since ln p <= 0):
+        // closure[a * n + b] is the best ln p of a =>* b by unary rules (0 for a == b)
         let mut closure = vec![f64::NEG_INFINITY; n * n];
         let mut via = vec![u32::MAX; n * n];
         for a in 0..n {
@@ -127,35 +129,36 @@ impl Cky {
                 }
             }
         }
+        let mut up: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n];
+        for a in 0..n {
+            for b in 0..n {
+                let c = closure[a * n + b];
+                if a != b && c > f64::NEG_INFINITY {
+                    up[b].push((a as u32, c));
+                }
+            }
+        }
         Ok(Self {
             n,
             n_orig,
             lexical,
             binary,
-            closure,
             via,
+            up,
             start: g.start,
         })
     }
 
     fn close(&self, cell: &mut [(f64, Back)]) {
-        let n = self.n;
-        let before: Vec<f64> = cell.iter().map(|c| c.0).collect();
-        for b in 0..n {
-            if before[b] == f64::NEG_INFINITY {
-                continue;
-            }
-            for a in 0..n {
-                if a == b {
-                    continue;
-                }
-                let c = self.closure[a * n + b];
-                if c == f64::NEG_INFINITY {
-                    continue;
-                }
-                let v = before[b] + c;
-                if v > cell[a].0 {
-                    cell[a] = (v, Back::Unary(b as u32));
+        let before: Vec<(usize, f64)> = (0..self.n)
+            .filter(|&b| cell[b].0 > f64::NEG_INFINITY && !self.up[b].is_empty())
+            .map(|b| (b, cell[b].0))
+            .collect();
+        for (b, sb) in before {
+            for &(a, c) in &self.up[b] {
+                let v = sb + c;
+                if v > cell[a as usize].0 {
+                    cell[a as usize] = (v, Back::Unary(b as u32));
                 }
             }
         }
@@ -257,7 +260,7 @@ impl Cky {
                 let sub = if step == b {
                     self.build_no_unary(chart, tokens, t, b, i, j, depth + 1)?
                 } else {
-                    self.build_chain(chart, tokens, t, step, b, i, j, depth + 1)?
+                    self.build_chain(chart, tokens, t, step, b, i, j, 0)?
                 };
                 vec![sub]
             }
@@ -287,7 +290,8 @@ impl Cky {
             return self.build_no_unary(chart, tokens, t, to, i, j, depth);
         }
         let step = self.via[from as usize * self.n + to as usize];
-        if step == u32::MAX || depth > 4 * t + 4 * self.n + 16 {
+        // a best unary chain is a simple path: at most n steps
+        if step == u32::MAX || depth > self.n {
             return Err(PrimError::InvalidInput(
                 "internal: broken unary chain".into(),
             ));
@@ -407,6 +411,21 @@ mod tests {
         assert!((lp - 0.5f64.ln()).abs() < 1e-12);
         assert_eq!(show(&g, &tree), "(S (A x))");
         assert!(cky.best(&[0, 0]).unwrap().is_none());
+    }
+
+    #[test]
+    fn deep_trees_with_unary_chains() {
+        // A0 -> A1 -> A2 -> A3, A3 -> A0 'x' | 'x': every level repeats the chain
+        let g = pcfg(&[
+            ("A0", &["A1"], 1.0),
+            ("A1", &["A2"], 1.0),
+            ("A2", &["A3"], 1.0),
+            ("A3", &["A0", "x"], 0.5),
+            ("A3", &["x"], 0.5),
+        ]);
+        let cky = Cky::new(&g).unwrap();
+        let (lp, _) = cky.best(&[0; 60]).unwrap().unwrap();
+        assert!((lp - 60.0 * 0.5f64.ln()).abs() < 1e-9);
     }
 
     #[test]
