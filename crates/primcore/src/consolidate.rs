@@ -192,36 +192,12 @@ pub fn consolidate(model: &mut Model, theta: f64) -> Vec<usize> {
         .collect()
 }
 
-/// Recomputes a topological rank (Kahn's algorithm, ties by the old rank).
+/// Recomputes a topological rank (ties by the old rank).
 fn relink_ranks(model: &mut Model) {
-    let n = model.n_states();
-    let mut indeg = vec![0usize; n];
-    for (i, row) in model.trans.iter().enumerate() {
-        for &j in row.keys() {
-            if j != i {
-                indeg[j] += 1;
-            }
+    if let Some(order) = model.topological_order(|i| model.rank[i]) {
+        for (pos, &i) in order.iter().enumerate() {
+            model.rank[i] = pos;
         }
-    }
-    let mut heap: std::collections::BinaryHeap<std::cmp::Reverse<(usize, usize)>> = (0..n)
-        .filter(|&i| indeg[i] == 0)
-        .map(|i| std::cmp::Reverse((model.rank[i], i)))
-        .collect();
-    let mut pos = 0;
-    let mut rank = model.rank.clone();
-    while let Some(std::cmp::Reverse((_, i))) = heap.pop() {
-        rank[i] = pos;
-        pos += 1;
-        let succ: Vec<usize> = model.trans[i].keys().copied().filter(|&j| j != i).collect();
-        for j in succ {
-            indeg[j] -= 1;
-            if indeg[j] == 0 {
-                heap.push(std::cmp::Reverse((model.rank[j], j)));
-            }
-        }
-    }
-    if pos == n {
-        model.rank = rank;
     }
 }
 

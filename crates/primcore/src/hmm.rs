@@ -225,6 +225,40 @@ impl Model {
         v
     }
 
+    /// A topological order of the states (self-loops ignored) by Kahn's algorithm, taking
+    /// among the states whose predecessors are all placed the one with the smallest `key`.
+    /// `None` when the transitions have a cycle. O((N + E) log N).
+    pub fn topological_order<K: Ord>(&self, key: impl Fn(usize) -> K) -> Option<Vec<usize>> {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        let n = self.n_states();
+        let mut indeg = vec![0usize; n];
+        for (i, row) in self.trans.iter().enumerate() {
+            for &j in row.keys() {
+                if j != i {
+                    indeg[j] += 1;
+                }
+            }
+        }
+        let mut heap: BinaryHeap<Reverse<(K, usize)>> = (0..n)
+            .filter(|&i| indeg[i] == 0)
+            .map(|i| Reverse((key(i), i)))
+            .collect();
+        let mut order = Vec::with_capacity(n);
+        while let Some(Reverse((_, i))) = heap.pop() {
+            order.push(i);
+            for &j in self.trans[i].keys() {
+                if j != i {
+                    indeg[j] -= 1;
+                    if indeg[j] == 0 {
+                        heap.push(Reverse((key(j), j)));
+                    }
+                }
+            }
+        }
+        (order.len() == n).then_some(order)
+    }
+
     /// Keeps only the states in `keep` (any order), renumbered by their rank. Transitions
     /// to dropped states are removed and rows renormalise through the counts. Returns the
     /// old id of every new state.

@@ -18,8 +18,7 @@ use crate::error::{PrimError, Result};
 use crate::gaussian::Gaussian;
 use crate::hmm::{MergeRule, Model, State};
 use crate::kl::sym_kl;
-use std::cmp::Reverse;
-use std::collections::{BTreeSet, BinaryHeap};
+use std::collections::BTreeSet;
 
 /// What happened to one sequence when it was merged.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,37 +64,14 @@ pub fn align(model: &Model, chain: &Chain, theta: f64) -> Vec<Option<usize>> {
 
 /// The chain-aware topological order of the model (see the module doc): O((N + E) log N).
 fn chain_order(model: &Model, best_pos: &[usize]) -> Vec<usize> {
-    let n = model.n_states();
-    let mut indeg = vec![0usize; n];
-    for (i, row) in model.trans.iter().enumerate() {
-        for &j in row.keys() {
-            if j != i {
-                indeg[j] += 1;
-            }
-        }
-    }
-    let mut heap: BinaryHeap<Reverse<(usize, usize, usize)>> = (0..n)
-        .filter(|&i| indeg[i] == 0)
-        .map(|i| Reverse((best_pos[i], model.rank[i], i)))
-        .collect();
-    let mut order = Vec::with_capacity(n);
-    while let Some(Reverse((_, _, i))) = heap.pop() {
-        order.push(i);
-        for &j in model.trans[i].keys() {
-            if j != i {
-                indeg[j] -= 1;
-                if indeg[j] == 0 {
-                    heap.push(Reverse((best_pos[j], model.rank[j], j)));
-                }
-            }
-        }
-    }
-    if order.len() < n {
-        // not a DAG (cannot happen for models built here): fall back to the stored rank
-        order = (0..n).collect();
-        order.sort_by_key(|&i| model.rank[i]);
-    }
-    order
+    model
+        .topological_order(|i| (best_pos[i], model.rank[i]))
+        .unwrap_or_else(|| {
+            // not a DAG (cannot happen for models built here): the stored rank
+            let mut order: Vec<usize> = (0..model.n_states()).collect();
+            order.sort_by_key(|&i| model.rank[i]);
+            order
+        })
 }
 
 /// [`align`] and the topological order it used.
