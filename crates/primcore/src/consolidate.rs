@@ -72,6 +72,16 @@ fn fuse(a: &Gaussian, na: usize, b: &Gaussian, nb: usize) -> Option<Gaussian> {
 /// its new id; the model is renumbered in rank order. Only single-Gaussian states (fusion and
 /// moment rules) are consolidated.
 pub fn consolidate(model: &mut Model, theta: f64) -> Vec<usize> {
+    consolidate_with(model, theta, &crate::interrupt::Never).unwrap_or_default()
+}
+
+/// [`consolidate`], asking `stop` every 64 merges whether to give up (the model is then
+/// left half-consolidated: callers work on a copy).
+pub fn consolidate_with(
+    model: &mut Model,
+    theta: f64,
+    stop: &dyn crate::interrupt::Interrupt,
+) -> crate::Result<Vec<usize>> {
     let n = model.n_states();
     if n < 2 || model.rule == MergeRule::Mixture || !(theta.is_finite() && theta > 0.0) {
         // nothing to merge; still renumber in rank order
@@ -80,7 +90,7 @@ pub fn consolidate(model: &mut Model, theta: f64) -> Vec<usize> {
         for (k, &o) in old.iter().enumerate() {
             new_of[o] = k;
         }
-        return new_of;
+        return Ok(new_of);
     }
     // union-find of merged states; representatives keep the fused parameters
     let mut parent: Vec<usize> = (0..n).collect();
@@ -105,6 +115,7 @@ pub fn consolidate(model: &mut Model, theta: f64) -> Vec<usize> {
         }
     }
     let mut reach = reachability(model);
+    let mut merges = 0usize;
     while let Some(Reverse((_, a, b, va, vb))) = heap.pop() {
         if !alive[a] || !alive[b] {
             continue;
@@ -162,6 +173,10 @@ pub fn consolidate(model: &mut Model, theta: f64) -> Vec<usize> {
         }
         parent[gone] = keep;
         alive[gone] = false;
+        merges += 1;
+        if merges % 64 == 0 {
+            crate::interrupt::check(stop)?;
+        }
         model.states[gone].n = 0;
         version[keep] += 1;
         relink_ranks(model);
@@ -184,12 +199,12 @@ pub fn consolidate(model: &mut Model, theta: f64) -> Vec<usize> {
     for (k, &o) in old.iter().enumerate() {
         new_of_rep.insert(o, k);
     }
-    (0..n)
+    Ok((0..n)
         .map(|i| {
             let r = find(&mut parent, i);
             new_of_rep[&r]
         })
-        .collect()
+        .collect())
 }
 
 /// Recomputes a topological rank (ties by the old rank).

@@ -103,7 +103,7 @@ pub fn fit_with(seqs: &[Seq<'_>], cfg: &FitConfig, stop: &dyn Interrupt) -> Resu
         outcomes[i] = Some(o);
     }
     let mut outcomes: Vec<MergeOutcome> = outcomes.into_iter().flatten().collect();
-    let map = crate::consolidate::consolidate(&mut model, theta);
+    let map = crate::consolidate::consolidate_with(&mut model, theta, stop)?;
     for o in &mut outcomes {
         for s in &mut o.ids {
             *s = map[*s];
@@ -236,7 +236,7 @@ pub fn partial_fit_with(
                 .map_err(|e| PrimError::seq(i, format!("could not be merged: {e}")))?,
         );
     }
-    let new_of = crate::consolidate::consolidate(&mut m, theta);
+    let new_of = crate::consolidate::consolidate_with(&mut m, theta, stop)?;
     Ok(Update {
         renumber: new_of[..n_old].to_vec(),
         paths: outcomes

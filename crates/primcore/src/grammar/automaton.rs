@@ -158,11 +158,11 @@ impl RightLinear {
     fn forward(&self, tokens: &[u32]) -> (Vec<(usize, f64)>, f64) {
         let n = self.n_nonterminals;
         let mut mass = vec![f64::NEG_INFINITY; n];
+        let mut nxt = vec![f64::NEG_INFINITY; n];
         let mut live: Vec<usize> = vec![self.start as usize];
         mass[self.start as usize] = 0.0;
         let mut ended = f64::NEG_INFINITY;
         for &tok in tokens {
-            let mut nxt = vec![f64::NEG_INFINITY; n];
             let mut touched = Vec::new();
             ended = f64::NEG_INFINITY;
             for &a in &live {
@@ -183,7 +183,14 @@ impl RightLinear {
                     }
                 }
             }
-            mass = nxt;
+            // reuse the two buffers: clear only what was written (O(live), not O(N))
+            for &a in &live {
+                mass[a] = f64::NEG_INFINITY;
+            }
+            for &b in &touched {
+                mass[b] = nxt[b];
+                nxt[b] = f64::NEG_INFINITY;
+            }
             live = touched;
         }
         (live.into_iter().map(|a| (a, mass[a])).collect(), ended)
