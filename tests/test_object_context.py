@@ -113,6 +113,57 @@ def test_partial_fit_learns_without_earlier_data(split):
     assert m.score(tdemos, ty) >= 0.85
 
 
+def _same_model(a, b):
+    a, b = a.object_learner_, b.object_learner_
+    np.testing.assert_array_equal(a.means_, b.means_)
+    np.testing.assert_array_equal(a.covars_, b.covars_)
+    assert (a.transmat_ != b.transmat_).nnz == 0
+    assert a.theta_ == b.theta_
+    assert a.primitives_ == b.primitives_
+    assert a.shared_primitives_ == b.shared_primitives_
+
+
+def test_chunked_partial_fit_equals_one_fit_in_any_order(split, model):
+    """Sec. 5.6.3: the primitives depend on the data, not on its order or chunking. With the
+    derived quantities that cover the data fixed (threshold, alpha, noise), every chunking and
+    order gives the bit-identical model of one fit with online detection."""
+    demos, y = split.take(split.train[::2])
+    inner = model.object_learner_
+    params = dict(
+        rate=100.0,
+        velocity_threshold=model.velocity_threshold_,
+        alpha=inner.alpha_,
+        noise=inner.noise_.tolist(),
+        detection="online",
+    )
+    one = pm.ObjectContextLearner(**params).fit(demos, y)
+    rng = np.random.default_rng(1)
+    for n_chunks in (2, 7):
+        perm = rng.permutation(len(demos))
+        m = pm.ObjectContextLearner(**params)
+        for part in np.array_split(perm, n_chunks):
+            m.partial_fit([demos[i] for i in part], y[part])
+        _same_model(one, m)
+        # the same sequences got the same paths, wherever they came in
+        back = np.argsort(perm)
+        assert [m.object_learner_.paths_[back[k]] for k in range(len(demos))] == one.object_learner_.paths_
+    # the model keeps chains, never frames
+    st = m.object_learner_.fit_state_
+    assert len(st["chains"]["lens"]) == len(demos)
+    assert len(st["chains"]["frames"]) < sum(len(d.hand) for d in demos) / 5
+
+
+def test_greedy_partial_fit_keeps_constant_memory(split):
+    demos, y = split.take(split.train[::4])
+    m = pm.ObjectContextLearner(rate=100.0, incremental="greedy")
+    for part in np.array_split(np.arange(len(demos)), 3):
+        m.partial_fit([demos[i] for i in part], y[part])
+    assert "chains" not in m.object_learner_.fit_state_
+    assert len(m.object_learner_.paths_) == len(demos)
+    tdemos, ty = split.take(split.test[::3])
+    assert m.score(tdemos, ty) >= 0.8
+
+
 def test_every_learner_parameter_reaches_the_object_learner():
     from primitives.learner import PrimitiveLearner
 

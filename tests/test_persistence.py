@@ -131,3 +131,69 @@ def test_deeply_nested_payload(curves_model):
     )
     with pytest.raises(pm.ModelFormatError):
         persistence.from_bytes(blob)
+
+
+FIXTURES = os.path.join(os.path.dirname(__file__), "fixtures")
+
+
+def test_files_of_format_version_1_still_load_and_predict():
+    """Checked-in files written by the first format release (before the covering chains were
+    stored); their predictions are recorded beside them."""
+    import json
+
+    with open(os.path.join(FIXTURES, "expected_v1.json")) as f:
+        expected = json.load(f)
+    curves = pm.load(os.path.join(FIXTURES, "two_curves_v1.prim"))
+    ds = pm.datasets.two_curves(n_per_curve=3, random_state=0)
+    assert list(curves.predict(ds.X)) == expected["two_curves"]["predict"]
+    assert [list(p) for p in curves.transform(ds.X)] == expected["two_curves"]["transform"]
+    assert {k: list(v) for k, v in curves.primitives_.items()} == expected["two_curves"]["primitives"]
+    tab = pm.load(os.path.join(FIXTURES, "tabletop_ocl_v1.prim"))
+    tb = pm.datasets.tabletop(
+        simple={"pr": 3, "pl": 3, "mf": 3, "md": 3}, complex={}, n_subjects=3, random_state=0
+    )
+    assert list(tab.predict(tb.X)) == expected["tabletop"]["predict"]
+    assert tab.object_learner_.n_states_ == expected["tabletop"]["n_states"]
+    # a version 1 model has no chains: partial_fit still works, merging greedily
+    more = pm.datasets.two_curves(n_per_curve=1, random_state=4)
+    curves.partial_fit(more.X, more.y)
+    assert len(curves.paths_) == 8
+
+
+def test_saved_chains_continue_exact_partial_fit(tmp_path):
+    X, y = pm.datasets.two_curves(n_per_curve=3, random_state=2)
+    a = pm.PrimitiveLearner(detection="online").fit(X[:3], y[:3])
+    a.save(tmp_path / "m.prim")
+    b = pm.load(tmp_path / "m.prim")
+    a.partial_fit(X[3:], y[3:])
+    b.partial_fit(X[3:], y[3:])
+    np.testing.assert_array_equal(a.means_, b.means_)
+    assert a.primitives_ == b.primitives_
+    assert persistence.to_bytes(a) == persistence.to_bytes(b)
+    # and pickling keeps them too
+    import pickle
+
+    c = pickle.loads(pickle.dumps(pm.load(tmp_path / "m.prim")))
+    c.partial_fit(X[3:], y[3:])
+    assert persistence.to_bytes(c) == persistence.to_bytes(a)
+
+
+def test_damaged_chains_are_refused(curves_model):
+    import hashlib
+    import json
+    import struct
+
+    doc = json.loads(persistence.to_bytes(curves_model)[52:])
+    for damage in ("cov", "lens"):
+        d = json.loads(json.dumps(doc))
+        if damage == "cov":
+            d["fit_state"]["chains"]["covs"][0] = -1.0
+        else:
+            d["fit_state"]["chains"]["lens"][0] += 1
+        payload = json.dumps(d).encode()
+        blob = (
+            struct.pack("<8sIQ32s", persistence.MAGIC, 2, len(payload), hashlib.sha256(payload).digest())
+            + payload
+        )
+        with pytest.raises(pm.ModelFormatError, match="chain"):
+            persistence.from_bytes(blob)

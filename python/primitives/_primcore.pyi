@@ -47,6 +47,26 @@ def fit_model(
 ) -> FitResult:
     """Covering, merging, decoding and pruning, without the GIL."""
 
+# stored covering chains: d, lens (states per chain), frames and starts (per state),
+# means (flat, states x d), covs (flat, states x d x d)
+_ChainArgs = dict[str, Any]
+
+def refit_model(
+    chains: _ChainArgs,
+    xs: list[_F64Array],
+    cover: _CoverArgs,
+    *,
+    n_augment: int,
+    seed: int,
+    theta: Optional[float],
+    merge: str,
+) -> FitResult:
+    """Exact incremental fit: the online-detection model of the stored chains and the new
+    sequences, as one fit of all of them gives; logprob covers the new sequences only."""
+
+def check_chains(chains: _ChainArgs) -> int:
+    """Validates stored chains (ModelFormatError if damaged); returns their number."""
+
 @final
 class FitResult:
     @property
@@ -61,6 +81,8 @@ class FitResult:
     def new_type(self) -> list[bool]: ...
     @property
     def types(self) -> list[list[int]]: ...
+    @property
+    def chains(self) -> _ChainArgs: ...
 
 @final
 class HmmModel:

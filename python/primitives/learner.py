@@ -41,14 +41,42 @@ _METHODS = ("exact", "approximate")
 
 
 def _data_scale(seqs: list[np.ndarray]) -> float:
-    """Mean per-dimension standard deviation of all frames (1 for constant data), computed
-    without overflow for values up to the float64 limit."""
+    """Mean per-dimension standard deviation of all frames rounded to a power of two (1 for
+    constant data), computed without overflow for values up to the float64 limit. A power of
+    two makes the scaling exact, so chunks of one data set share the scale bit for bit."""
     allx = np.concatenate(seqs)
     peak = float(np.max(np.abs(allx)))
     if peak == 0.0:
         return 1.0
     sd = float(np.mean(np.std(allx / peak, axis=0))) * peak
-    return sd if sd > 0 and np.isfinite(sd) else peak
+    if not (sd > 0 and np.isfinite(sd)):
+        sd = peak
+    return math.ldexp(1.0, int(np.clip(round(math.log2(sd)), -1000, 1000)))
+
+
+def _check_representable(model: Any, scale: float) -> None:
+    """Refuses a model whose covariances overflow float64 in the data's units (values near
+    1e154 and beyond), before any fitted attribute changes."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        s = np.float64(scale)
+        ok = np.isfinite(model.covars() * s * s).all() and np.isfinite(model.means() * s).all()
+    if not ok:
+        raise InvalidInputError(
+            "the data's variances exceed the float64 range in its own units; "
+            "divide the data by a constant (e.g. 1e100) before fitting"
+        )
+
+
+def _chain_args(chains: dict[str, Any]) -> dict[str, Any]:
+    """Stored covering chains (fit state, possibly read back from JSON) as primcore takes them."""
+    return {
+        "d": int(chains["d"]),
+        "lens": [int(v) for v in chains["lens"]],
+        "frames": [int(v) for v in chains["frames"]],
+        "starts": [int(v) for v in chains["starts"]],
+        "means": np.ascontiguousarray(chains["means"], dtype=np.float64).ravel(),
+        "covs": np.ascontiguousarray(chains["covs"], dtype=np.float64).ravel(),
+    }
 
 
 def _covering_args(covering: str, st: dict[str, Any]) -> dict[str, Any]:
@@ -84,8 +112,9 @@ class PrimitiveLearner(BaseEstimator):
         Sampled noisy copies per sequence (0: the deterministic closed form, preferred).
     min_covar : float
         Floor added to every covariance diagonal, relative to the data: the floor is
-        ``min_covar`` times the mean per-dimension variance of all training frames, so it
-        means the same in millimetres and in metres.
+        ``min_covar`` times the square of the data scale (the mean per-dimension standard
+        deviation of the training frames, rounded to a power of two), so it means the same
+        in millimetres and in metres.
     theta : float or None
         Merge threshold on the symmetric KL (nats). None: half the mean KL of adjacent
         states (Sec. 5.6.5).
@@ -104,6 +133,14 @@ class PrimitiveLearner(BaseEstimator):
         segment: decoding states further below the best are pruned and emissions are only
         evaluated for the states kept. None: exact. 500 gives the exact result on the
         tabletop study at a third of the cost (see BENCHMARKS.md).
+    incremental : {"exact", "greedy"}
+        How :meth:`partial_fit` adds sequences. "exact" keeps the covering chain of every
+        training sequence (the Gaussians, ``d + d^2 + 2`` numbers per state, never the frames)
+        and merges all chains again in the canonical order, so the model equals one fit of
+        all the data with ``detection="online"``, whatever the order and chunking; it costs
+        one merge of all chains per call. "greedy" merges only the new chains into the
+        current model (the thesis's Sec. 5.6.3; constant memory), so which sequence came
+        first can decide some merges.
     random_state : int or None
         Seed of the sampled augmentation; results are deterministic for a given value.
     verbose : bool
@@ -125,6 +162,7 @@ class PrimitiveLearner(BaseEstimator):
         probabilities: str = "uniform",
         detection: str = "batch",
         beam: Optional[float] = None,
+        incremental: str = "exact",
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
@@ -140,6 +178,7 @@ class PrimitiveLearner(BaseEstimator):
         self.probabilities = probabilities
         self.detection = detection
         self.beam = beam
+        self.incremental = incremental
         self.random_state = random_state
         self.verbose = verbose
 
@@ -150,6 +189,7 @@ class PrimitiveLearner(BaseEstimator):
         check_choice("grouping", self.grouping, ("subset", "equal"))
         check_choice("probabilities", self.probabilities, ("uniform", "counts"))
         check_choice("detection", self.detection, ("batch", "online"))
+        check_choice("incremental", self.incremental, ("exact", "greedy"))
         check_positive("alpha", self.alpha)
         check_positive("theta", self.theta)
         check_positive("segment_frames", self.segment_frames, integer=True)
@@ -190,7 +230,7 @@ class PrimitiveLearner(BaseEstimator):
         labels = as_labels(y, len(raw))
         d = raw[0].shape[1]
         noise = self._check_params(d)
-        # The core works on data divided by one global scale (the mean per-dimension std of
+        # The core works on data divided by one global scale (the mean per-dimension std, a power of two, of
         # all frames), so that values of 1e-150 or 1e150 neither underflow nor overflow;
         # fitted attributes are reported in the data's own units.
         scale = _data_scale(raw)
@@ -222,15 +262,18 @@ class PrimitiveLearner(BaseEstimator):
             merge=self.merge,
             online=self.detection == "online",
         )
+        if self.incremental == "exact":
+            state["chains"] = dict(res.chains)
         state.update(
             {
                 "theta": float(res.theta),
-                "start_mean": np.mean([x[0] for x in seqs], axis=0).tolist(),
+                "train_starts": [x[0].tolist() for x in seqs],
                 "train_state_paths": [list(p) for p in res.paths],
                 "train_labels": None if labels is None else [str(v) for v in labels],
                 "new_type": list(res.new_type),
             }
         )
+        _check_representable(res.model, scale)
         self._restore(state, res.model)
         self._score_training(seqs)
         logger.info(
@@ -254,18 +297,23 @@ class PrimitiveLearner(BaseEstimator):
         self._set_thresholds()
 
     def partial_fit(self, X: Any, y: Any = None, lengths: Any = None) -> PrimitiveLearner:
-        """Adds sequences to the model without the earlier data (Sec. 5.6.3): their chains
-        are merged into the current model, their assigned state paths join the stored ones,
-        and primitives, classes and grammar are derived again. The first call on an unfitted
-        estimator fits with ``detection="online"`` semantics. ``alpha``, ``noise`` and
-        ``theta`` left at None are derived from the first call's data and then kept; pass
-        them explicitly for results that do not depend on how the data is chunked."""
+        """Adds sequences to the model without the earlier data (Sec. 5.6.3), then derives
+        primitives, classes and grammar again; all training paths are then the assigned
+        (online) ones. With ``incremental="exact"`` (default) the model is exactly the one
+        ``fit`` with ``detection="online"`` gives on all the data so far, in any order and
+        chunking; with ``"greedy"`` the new chains are merged into the current model. The first
+        call on an unfitted estimator fits with ``detection="online"``. The data scale and
+        ``alpha`` and ``noise`` left at None are derived from the first call's data and then
+        kept (the earlier chains were covered with them); pass them explicitly for results
+        that do not depend on which data came first. ``theta=None`` is derived again from
+        all chains in exact mode."""
         if not hasattr(self, "model_"):
             detection, self.detection = self.detection, "online"
             try:
                 return self.fit(X, y, lengths)
             finally:
                 self.detection = detection
+        self._check_params(self.n_features_in_)
         seqs = self._inputs(X, lengths)
         labels = as_labels(y, len(seqs))
         st = self.fit_state_
@@ -278,21 +326,46 @@ class PrimitiveLearner(BaseEstimator):
         for i, s in enumerate(seqs):
             if len(s) < 2:
                 raise InvalidInputError(f"sequence {i}: has {len(s)} frame(s); at least 2 are needed")
-        model, renumber, paths, new_type, _ = self.model_.partial_fit(
-            seqs,
-            _covering_args(self.covering, st),
-            n_augment=int(self.n_augment),
-            seed=check_seed(self.random_state),
-            theta=self.theta_,
-        )
         state = dict(st)
-        state["train_state_paths"] = [[renumber[s] for s in p] for p in st["train_state_paths"]] + [
-            list(p) for p in paths
-        ]
+        cover = _covering_args(self.covering, st)
+        seed = check_seed(self.random_state)
+        if self.incremental == "exact" and "chains" in st:
+            res = _primcore.refit_model(
+                _chain_args(st["chains"]),
+                seqs,
+                cover,
+                n_augment=int(self.n_augment),
+                seed=seed,
+                theta=None if self.theta is None else float(self.theta),
+                merge=self.merge,
+            )
+            model = res.model
+            state["chains"] = dict(res.chains)
+            state["theta"] = float(res.theta)
+            state["train_state_paths"] = [list(p) for p in res.paths]
+            state["new_type"] = list(res.new_type)
+        else:
+            if self.incremental == "exact":
+                logger.warning(
+                    "partial_fit: this model keeps no covering chains (fitted with "
+                    'incremental="greedy" or loaded from an older file); merging greedily'
+                )
+            state.pop("chains", None)
+            model, renumber, paths, new_type, _ = self.model_.partial_fit(
+                seqs, cover, n_augment=int(self.n_augment), seed=seed, theta=self.theta_
+            )
+            state["train_state_paths"] = [[renumber[s] for s in p] for p in st["train_state_paths"]] + [
+                list(p) for p in paths
+            ]
+            state["new_type"] = list(st["new_type"]) + list(new_type)
         if labels is not None:
             state["train_labels"] = list(st["train_labels"]) + [str(v) for v in labels]
-        state["new_type"] = list(st["new_type"]) + list(new_type)
+        if "train_starts" in st:
+            state["train_starts"] = list(st["train_starts"]) + [x[0].tolist() for x in seqs]
+        # The per-frame scores of earlier sequences were taken on the model of their time
+        # (their frames are gone); they only set the "unknown" likelihood thresholds.
         old_scores = list(state.pop("train_scores", []))
+        _check_representable(model, self.scale_)
         self._restore(state, model)
         new = self._decode_valid(seqs)
         self.fit_state_["train_scores"] = old_scores + [lp / len(s) for (_, lp, _), s in zip(new, seqs)]
@@ -335,6 +408,11 @@ class PrimitiveLearner(BaseEstimator):
         )
         self.startprob_ = model.startprob()
         self.state_labels_ = [tuple(v) for v in model.labels()]
+        if "train_starts" in state:  # exactly rounded, so the same in any order
+            starts = np.asarray(state["train_starts"], dtype=float).reshape(-1, self.n_features_in_)
+            self._start_mean = np.array([math.fsum(c) / len(c) for c in starts.T])
+        else:  # files of the first format release
+            self._start_mean = np.asarray(state["start_mean"], dtype=float)
         train = [tuple(p) for p in state["train_state_paths"]]
         prims, shared, ppaths = _primcore.extract_primitives([list(p) for p in train])
         names = [f"p{i + 1}" for i in range(len(prims))]
@@ -497,7 +575,7 @@ class PrimitiveLearner(BaseEstimator):
 
     def _shift_setup(self) -> tuple[list[int], np.ndarray]:
         cols = list(range(self.n_features_in_)) if self._shift_cols is None else list(self._shift_cols)
-        return cols, np.asarray([self.fit_state_["start_mean"][c] for c in cols])
+        return cols, self._start_mean[cols]
 
     def _approximate(self, seqs: list[np.ndarray], strict: bool) -> list[list[Segment]]:
         """Approximate recognition: the recognised actions of every sequence as segments

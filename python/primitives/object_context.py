@@ -41,6 +41,7 @@ _LEARNER_PARAMS = (
     "probabilities",
     "detection",
     "beam",
+    "incremental",
     "random_state",
     "verbose",
 )
@@ -147,6 +148,7 @@ class ObjectContextLearner(BaseEstimator):
         probabilities: str = "uniform",
         detection: str = "batch",
         beam: Optional[float] = None,
+        incremental: str = "exact",
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
@@ -164,6 +166,7 @@ class ObjectContextLearner(BaseEstimator):
         self.probabilities = probabilities
         self.detection = detection
         self.beam = beam
+        self.incremental = incremental
         self.random_state = random_state
         self.verbose = verbose
 

@@ -1,6 +1,6 @@
 """Model files: a versioned, checksummed, code-free format, written atomically.
 
-Layout (format version 1)::
+Layout (format version 2; version 1 differs only in the fit state, see FORMAT_VERSION)::
 
     8 bytes   magic  b"\\x89PRIM\\r\\n\\x1a"   (detects text-mode transfers and foreign files)
     4 bytes   format version, little-endian uint32
@@ -29,7 +29,9 @@ from ._validation import check_positive
 from .errors import InvalidInputError, ModelFormatError
 
 MAGIC = b"\x89PRIM\r\n\x1a"
-FORMAT_VERSION = 1
+# 2: the fit state keeps the covering chains (exact partial_fit) and the first frames of the
+#    training sequences instead of their mean. Version 1 files still load.
+FORMAT_VERSION = 2
 _HEADER = struct.Struct("<8sIQ32s")
 
 
@@ -222,6 +224,20 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
         scores = state["train_scores"]
         if not (isinstance(scores, list) and len(scores) == len(paths)):
             raise ModelFormatError("training scores are missing or do not match the training paths")
+        chains = state.get("chains")
+        if chains is not None:
+            from .learner import _chain_args
+
+            if _primcore.check_chains(_chain_args(chains)) != len(paths):
+                raise ModelFormatError("stored covering chains do not match the training paths")
+            if int(chains["d"]) != model.dim:
+                raise ModelFormatError("stored covering chains have another dimension than the model")
+        if "train_starts" in state:
+            starts = np.asarray(state["train_starts"], dtype=np.float64)
+            if starts.shape != (len(paths), model.dim) or not np.isfinite(starts).all():
+                raise ModelFormatError("stored first frames do not match the training paths")
+        elif "start_mean" not in state:
+            raise ModelFormatError("the fit state has neither first frames nor their mean")
         cols = doc.get("shift_cols")
         if cols is not None:
             if not (isinstance(cols, list) and all(isinstance(c, int) and 0 <= c < model.dim for c in cols)):

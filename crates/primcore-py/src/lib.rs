@@ -11,10 +11,10 @@ use numpy::{
 };
 use primcore::covering::{CoverConfig, Covering};
 use primcore::fit::{FitConfig, Fitted};
-use primcore::hmm::{MergeRule, Model};
+use primcore::hmm::Model;
 use primcore::interrupt::Interrupt;
 use primcore::seq::Seq;
-use primcore::serial::ModelParts;
+use primcore::serial::{ChainParts, ModelParts};
 use primcore::viterbi::PathTrie;
 use primcore::{PrimError, Result as CoreResult};
 use pyo3::prelude::*;
@@ -309,7 +309,7 @@ struct HmmModel {
     inner: Model,
 }
 
-/// What `fit_model` returns besides the model.
+/// What `fit_model` and `refit_model` return besides the model.
 #[pyclass(module = "primitives._primcore", frozen, get_all)]
 struct FitResult {
     model: Py<HmmModel>,
@@ -318,33 +318,52 @@ struct FitResult {
     logprob: Vec<f64>,
     new_type: Vec<bool>,
     types: Vec<Vec<usize>>,
+    /// The covering chains as plain arrays (see `ChainArgs`).
+    chains: Py<PyDict>,
 }
 
-/// Fits the merged model (covering, merging, decoding, pruning) without the GIL.
-#[pyfunction]
-#[pyo3(signature = (xs, cover, *, n_augment, seed, theta, merge, online=false))]
-#[allow(clippy::too_many_arguments)]
-fn fit_model<'py>(
-    py: Python<'py>,
-    xs: Vec<PyReadonlyArray2<'py, f64>>,
-    cover: CoverArgs,
-    n_augment: usize,
-    seed: u64,
-    theta: Option<f64>,
-    merge: &str,
-    online: bool,
-) -> PyResult<FitResult> {
-    let cover = cover.config(n_augment, seed)?;
-    let rule: MergeRule = merge.parse().map_err(PyPrimError)?;
-    let cfg = FitConfig {
-        cover,
-        theta,
-        rule,
-        online,
-    };
-    let raw = slices(&xs)?;
-    let fitted: Fitted =
-        run_interruptible(py, |stop| primcore::fit::fit_with(&seqs(&raw)?, &cfg, stop))?;
+/// Stored covering chains: d, lens, frames, starts, means (flat), covs (flat).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct ChainArgs<'py> {
+    d: usize,
+    lens: Vec<usize>,
+    frames: Vec<usize>,
+    starts: Vec<usize>,
+    means: PyReadonlyArray1<'py, f64>,
+    covs: PyReadonlyArray1<'py, f64>,
+}
+
+impl ChainArgs<'_> {
+    fn parts(&self) -> PyResult<ChainParts> {
+        let vecf = |a: &PyReadonlyArray1<'_, f64>| {
+            a.to_vec()
+                .map_err(|e| raise("ModelFormatError", e.to_string()))
+        };
+        Ok(ChainParts {
+            d: self.d,
+            lens: self.lens.clone(),
+            frames: self.frames.clone(),
+            starts: self.starts.clone(),
+            means: vecf(&self.means)?,
+            covs: vecf(&self.covs)?,
+        })
+    }
+}
+
+fn chains_dict(py: Python<'_>, p: ChainParts) -> PyResult<Py<PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("d", p.d)?;
+    out.set_item("lens", p.lens)?;
+    out.set_item("frames", p.frames)?;
+    out.set_item("starts", p.starts)?;
+    out.set_item("means", p.means.into_pyarray(py))?;
+    out.set_item("covs", p.covs.into_pyarray(py))?;
+    Ok(out.unbind())
+}
+
+fn fit_result(py: Python<'_>, fitted: Fitted, d: usize) -> PyResult<FitResult> {
+    let chains = chains_dict(py, ChainParts::from_chains(d, &fitted.chains))?;
     Ok(FitResult {
         model: Py::new(
             py,
@@ -361,7 +380,78 @@ fn fit_model<'py>(
             .iter()
             .map(|o| o.types.iter().copied().collect())
             .collect(),
+        chains,
     })
+}
+
+fn fit_config(
+    cover: CoverArgs,
+    n_augment: usize,
+    seed: u64,
+    theta: Option<f64>,
+    merge: &str,
+    online: bool,
+) -> PyResult<FitConfig> {
+    Ok(FitConfig {
+        cover: cover.config(n_augment, seed)?,
+        theta,
+        rule: merge.parse().map_err(PyPrimError)?,
+        online,
+    })
+}
+
+/// Fits the merged model (covering, merging, decoding, pruning) without the GIL.
+#[pyfunction]
+#[pyo3(signature = (xs, cover, *, n_augment, seed, theta, merge, online=false))]
+#[allow(clippy::too_many_arguments)]
+fn fit_model<'py>(
+    py: Python<'py>,
+    xs: Vec<PyReadonlyArray2<'py, f64>>,
+    cover: CoverArgs,
+    n_augment: usize,
+    seed: u64,
+    theta: Option<f64>,
+    merge: &str,
+    online: bool,
+) -> PyResult<FitResult> {
+    let cfg = fit_config(cover, n_augment, seed, theta, merge, online)?;
+    let raw = slices(&xs)?;
+    let d = raw.first().map_or(0, |r| r.2);
+    let fitted = run_interruptible(py, |stop| primcore::fit::fit_with(&seqs(&raw)?, &cfg, stop))?;
+    fit_result(py, fitted, d)
+}
+
+/// Exact incremental fit (primcore::fit::refit_with): the online-detection model of the
+/// stored chains plus the new sequences, as one fit of all of them would give.
+#[pyfunction]
+#[pyo3(signature = (chains, xs, cover, *, n_augment, seed, theta, merge))]
+#[allow(clippy::too_many_arguments)]
+fn refit_model<'py>(
+    py: Python<'py>,
+    chains: ChainArgs<'py>,
+    xs: Vec<PyReadonlyArray2<'py, f64>>,
+    cover: CoverArgs,
+    n_augment: usize,
+    seed: u64,
+    theta: Option<f64>,
+    merge: &str,
+) -> PyResult<FitResult> {
+    let cfg = fit_config(cover, n_augment, seed, theta, merge, true)?;
+    let parts = chains.parts()?;
+    let raw = slices(&xs)?;
+    let fitted = run_interruptible(py, |stop| {
+        let old = parts.to_chains()?;
+        primcore::fit::refit_with(&old, &seqs(&raw)?, &cfg, stop)
+    })?;
+    fit_result(py, fitted, parts.d)
+}
+
+/// Validates stored chains (for loading); returns their number. Damaged parts raise
+/// ModelFormatError.
+#[pyfunction]
+fn check_chains(py: Python<'_>, chains: ChainArgs<'_>) -> PyResult<usize> {
+    let parts = chains.parts()?;
+    run(py, || parts.to_chains().map(|c| c.len()))
 }
 
 #[pymethods]
@@ -843,6 +933,8 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(extract_primitives, m)?)?;
     m.add_function(wrap_pyfunction!(cover, m)?)?;
     m.add_function(wrap_pyfunction!(fit_model, m)?)?;
+    m.add_function(wrap_pyfunction!(refit_model, m)?)?;
+    m.add_function(wrap_pyfunction!(check_chains, m)?)?;
     m.add_class::<HmmModel>()?;
     m.add_class::<FitResult>()?;
     m.add_class::<RightLinearGrammar>()?;

@@ -87,7 +87,7 @@ impl CoverConfig {
 }
 
 /// The left-right chain of one sequence: one Gaussian per segment.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Chain {
     pub states: Vec<Gaussian>,
     /// Frame count of each segment.
@@ -346,6 +346,13 @@ fn sampled_noise_cov(noise: &[f64], n: usize, rng: &mut SplitMix64) -> DMatrix<f
     cov / n.max(1) as f64
 }
 
+/// FNV-1a over the bits of the values.
+fn data_hash(data: &[f64]) -> u64 {
+    data.iter().fold(0xcbf2_9ce4_8422_2325, |h, v| {
+        (h ^ v.to_bits()).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
 /// Covers one sequence with Gaussians. `index` names the sequence in errors. Cost O(t d^2).
 ///
 /// Arc-length covering: each state is the mean and covariance of the piece of path it
@@ -358,7 +365,9 @@ pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
         return Err(PrimError::seq(index, "is empty"));
     }
     let d = seq.d;
-    let mut rng = SplitMix64::new(cfg.seed ^ (index as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    // Seeded by the data, not the position, so the sampled augmentation of a sequence is
+    // the same wherever it appears in the input (order independence of `fit`).
+    let mut rng = SplitMix64::new(cfg.seed ^ data_hash(seq.data));
     let mut chain = Chain {
         states: Vec::new(),
         frames: Vec::new(),

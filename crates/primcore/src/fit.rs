@@ -41,6 +41,8 @@ pub struct Fitted {
     pub logprob: Vec<f64>,
     /// Merge outcome of every sequence (model ids before pruning).
     pub outcomes: Vec<MergeOutcome>,
+    /// The covering chain of every sequence: what [`refit_with`] needs instead of the data.
+    pub chains: Vec<Chain>,
 }
 
 /// Viterbi decoding of one sequence on a model. O(t (N + E) + t N d^2).
@@ -92,23 +94,7 @@ pub fn fit_with(seqs: &[Seq<'_>], cfg: &FitConfig, stop: &dyn Interrupt) -> Resu
         .enumerate()
         .map(|(i, s)| check(stop).and_then(|_| cover(*s, &cfg.cover, i)))
         .collect::<Result<_>>()?;
-    let theta = cfg.theta.unwrap_or_else(|| default_theta(&chains));
-    let mut model = Model::empty(d, cfg.rule, cfg.cover.min_covar);
-    let mut outcomes: Vec<Option<MergeOutcome>> = vec![None; chains.len()];
-    for i in canonical_order(seqs, &chains) {
-        check(stop)?;
-        let o = model
-            .merge_chain(&chains[i], theta)
-            .map_err(|e| PrimError::seq(i, format!("could not be merged: {e}")))?;
-        outcomes[i] = Some(o);
-    }
-    let mut outcomes: Vec<MergeOutcome> = outcomes.into_iter().flatten().collect();
-    let map = crate::consolidate::consolidate_with(&mut model, theta, stop)?;
-    for o in &mut outcomes {
-        for s in &mut o.ids {
-            *s = map[*s];
-        }
-    }
+    let (mut model, theta, outcomes) = merge_chains(&chains, d, cfg, stop)?;
     let mut decoded: Vec<Decoded> = seqs
         .iter()
         .enumerate()
@@ -126,6 +112,7 @@ pub fn fit_with(seqs: &[Seq<'_>], cfg: &FitConfig, stop: &dyn Interrupt) -> Resu
             logprob: decoded.iter().map(|d| d.logprob).collect(),
             model,
             outcomes,
+            chains,
         });
     }
     let used: BTreeSet<usize> = decoded
@@ -145,23 +132,116 @@ pub fn fit_with(seqs: &[Seq<'_>], cfg: &FitConfig, stop: &dyn Interrupt) -> Resu
         logprob: decoded.iter().map(|d| d.logprob).collect(),
         model,
         outcomes,
+        chains,
+    })
+}
+
+/// Merges `chains` (of dimension `d`) into one model in the canonical order and consolidates
+/// it: the model, theta, and the merge outcome of every chain (input order, final ids).
+fn merge_chains(
+    chains: &[Chain],
+    d: usize,
+    cfg: &FitConfig,
+    stop: &dyn Interrupt,
+) -> Result<(Model, f64, Vec<MergeOutcome>)> {
+    let theta = cfg.theta.unwrap_or_else(|| default_theta(chains));
+    let mut model = Model::empty(d, cfg.rule, cfg.cover.min_covar);
+    let mut outcomes: Vec<Option<MergeOutcome>> = vec![None; chains.len()];
+    for i in canonical_order(chains) {
+        check(stop)?;
+        let o = model
+            .merge_chain(&chains[i], theta)
+            .map_err(|e| PrimError::seq(i, format!("could not be merged: {e}")))?;
+        outcomes[i] = Some(o);
+    }
+    let mut outcomes: Vec<MergeOutcome> = outcomes.into_iter().flatten().collect();
+    let map = crate::consolidate::consolidate_with(&mut model, theta, stop)?;
+    for o in &mut outcomes {
+        for s in &mut o.ids {
+            *s = map[*s];
+        }
+    }
+    Ok((model, theta, outcomes))
+}
+
+/// Exact incremental fit: the model `fit` with `online` paths would give on all the earlier
+/// sequences and `seqs` together, built from the earlier sequences' covering chains (`old`,
+/// as [`Fitted::chains`] returned them) and the new data; the earlier frames are not needed.
+/// Because the chains are merged in the canonical order, the result does not depend on how
+/// the data was chunked or ordered. `cfg.theta = None` derives theta from all the chains.
+/// Cost: that of merging all the chains again, O(total chain states x model states).
+/// The returned paths (assigned, collapsed) and chains cover `old` then `seqs`; `logprob`
+/// covers `seqs` only.
+pub fn refit_with(
+    old: &[Chain],
+    seqs: &[Seq<'_>],
+    cfg: &FitConfig,
+    stop: &dyn Interrupt,
+) -> Result<Fitted> {
+    let d = crate::seq::validate(seqs, 2)?;
+    cfg.cover.validate(d)?;
+    if let Some(g) = old.iter().find_map(|c| c.states.first()) {
+        if g.dim() != d {
+            return Err(PrimError::InvalidInput(format!(
+                "sequences have dimension {d} but the model was fitted on dimension {}",
+                g.dim()
+            )));
+        }
+    }
+    let mut chains: Vec<Chain> = old.to_vec();
+    for (i, s) in seqs.iter().enumerate() {
+        check(stop)?;
+        chains.push(cover(*s, &cfg.cover, i)?);
+    }
+    let (model, theta, outcomes) = merge_chains(&chains, d, cfg, stop).map_err(|e| match e {
+        PrimError::InvalidSequence { index, problem } if index >= old.len() => {
+            PrimError::InvalidSequence {
+                index: index - old.len(),
+                problem,
+            }
+        }
+        PrimError::InvalidSequence { index, problem } => {
+            PrimError::InvalidInput(format!("earlier sequence {index}: {problem}"))
+        }
+        e => e,
+    })?;
+    let paths: Vec<Vec<usize>> = outcomes.iter().map(|o| collapse(&o.ids)).collect();
+    let (model, paths) = canonical(model, paths);
+    let logprob = seqs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            check(stop)?;
+            decode(&model, *s)
+                .map(|dd| dd.logprob)
+                .map_err(|e| PrimError::seq(i, e.to_string()))
+        })
+        .collect::<Result<_>>()?;
+    Ok(Fitted {
+        model,
+        theta,
+        paths,
+        logprob,
+        outcomes,
+        chains,
     })
 }
 
 /// The order in which [`fit`] merges the chains, a function of the data alone so that the
 /// fitted model does not depend on the order of the input: the chains with the fewest states
 /// first (a short motion lays down the states of the common prefix, and longer ones extend
-/// it, as pushes over one, two, three squares nest in Fig. 4.12), ties broken by the bits of
-/// the data.
-fn canonical_order(seqs: &[Seq<'_>], chains: &[Chain]) -> Vec<usize> {
+/// it, as pushes over one, two, three squares nest in Fig. 4.12), ties broken by the frame
+/// count and the bits of the chain (a function of the data, and available without it).
+fn canonical_order(chains: &[Chain]) -> Vec<usize> {
     let mut order: Vec<usize> = (0..chains.len()).collect();
     let key = |i: usize| {
-        let s = &seqs[i];
-        (
-            chains[i].states.len(),
-            s.t,
-            s.data.iter().map(|v| v.to_bits()).collect::<Vec<u64>>(),
-        )
+        let c = &chains[i];
+        let mut bits: Vec<u64> = Vec::new();
+        for g in &c.states {
+            bits.extend(g.mean().iter().map(|v| v.to_bits()));
+            bits.extend(g.cov().iter().map(|v| v.to_bits()));
+        }
+        (c.states.len(), c.frames.iter().sum::<usize>(), bits)
     };
     order.sort_by_cached_key(|&i| key(i));
     order
@@ -340,6 +420,84 @@ mod tests {
         );
         // the model passed in is untouched
         assert_eq!(first.model.n_states(), first.paths[0].len());
+    }
+
+    fn three_paths(rng: &mut SplitMix64) -> Vec<Vec<f64>> {
+        let ends = [(10.0, 3.0), (8.0, -4.0), (5.0, 6.0)];
+        (0..7)
+            .map(|k| {
+                let e = ends[k % 3];
+                let per = 40 + 7 * k;
+                polyline(&[(0.0, 0.0), (5.0, 0.0), e], per, 0.02, rng)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn refit_in_chunks_equals_one_fit_in_any_order() {
+        let mut rng = SplitMix64::new(11);
+        let data = three_paths(&mut rng);
+        let seqs: Vec<Seq> = data
+            .iter()
+            .map(|x| Seq::new(x, x.len() / 2, 2).unwrap())
+            .collect();
+        let cfg = FitConfig {
+            cover: crate::covering::test_config(1.0, 0.1),
+            theta: None,
+            rule: MergeRule::Fusion,
+            online: true,
+        };
+        let whole = fit(&seqs, &cfg).unwrap();
+        // chunks 2 + 4 + 1, in the input order: same model, same paths
+        let first = fit(&seqs[..2], &cfg).unwrap();
+        let second = refit_with(&first.chains, &seqs[2..6], &cfg, &Never).unwrap();
+        let third = refit_with(&second.chains, &seqs[6..], &cfg, &Never).unwrap();
+        assert_eq!(third.model.to_parts(), whole.model.to_parts());
+        assert_eq!(third.paths, whole.paths);
+        assert_eq!(third.theta.to_bits(), whole.theta.to_bits());
+        assert_eq!(third.logprob.len(), 1);
+        // one at a time, in reverse: the same model
+        let rev: Vec<Seq> = seqs.iter().rev().copied().collect();
+        let mut acc = fit(&rev[..1], &cfg).unwrap();
+        for s in &rev[1..] {
+            acc = refit_with(&acc.chains, std::slice::from_ref(s), &cfg, &Never).unwrap();
+        }
+        assert_eq!(acc.model.to_parts(), whole.model.to_parts());
+        let mut a = acc.paths.clone();
+        let mut b = whole.paths.clone();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn stored_chains_round_trip_bit_identically() {
+        let mut rng = SplitMix64::new(12);
+        let data = three_paths(&mut rng);
+        let seqs: Vec<Seq> = data
+            .iter()
+            .map(|x| Seq::new(x, x.len() / 2, 2).unwrap())
+            .collect();
+        let cfg = FitConfig {
+            cover: crate::covering::test_config(1.0, 0.1),
+            theta: Some(1.0),
+            rule: MergeRule::Fusion,
+            online: true,
+        };
+        let f = fit(&seqs, &cfg).unwrap();
+        let parts = crate::serial::ChainParts::from_chains(2, &f.chains);
+        let back = parts.to_chains().unwrap();
+        assert_eq!(back, f.chains);
+        let mut bad = parts.clone();
+        bad.covs[0] = -1.0;
+        assert!(matches!(bad.to_chains(), Err(PrimError::ModelFormat(_))));
+        let mut bad = parts.clone();
+        bad.lens[0] += 1;
+        assert!(matches!(bad.to_chains(), Err(PrimError::ModelFormat(_))));
+        // a sequence of another dimension is refused with a clear error
+        let x3 = vec![0.0; 30];
+        let s3 = [Seq::new(&x3, 10, 3).unwrap()];
+        assert!(refit_with(&f.chains, &s3, &cfg, &Never).is_err());
     }
 
     #[test]

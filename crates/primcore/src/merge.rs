@@ -37,14 +37,14 @@ pub struct MergeOutcome {
 /// sequence, averaged over all adjacent pairs of all chains. Falls back to d/2 (one
 /// standard deviation apart in every dimension) when no chain has two states.
 pub fn default_theta(chains: &[Chain]) -> f64 {
-    let mut total = 0.0;
-    let mut n = 0usize;
-    for c in chains {
-        for w in c.states.windows(2) {
-            total += sym_kl(&w[0], &w[1]);
-            n += 1;
-        }
-    }
+    // summed in sorted order, so the result does not depend on the order of the chains
+    let mut kls: Vec<f64> = chains
+        .iter()
+        .flat_map(|c| c.states.windows(2).map(|w| sym_kl(&w[0], &w[1])))
+        .collect();
+    kls.sort_by(f64::total_cmp);
+    let n = kls.len();
+    let total: f64 = kls.iter().sum();
     if n == 0 || total.is_nan() || total <= 0.0 {
         let d = chains
             .iter()

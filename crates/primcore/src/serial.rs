@@ -2,6 +2,7 @@
 //! back: a damaged or foreign set of parts gives [`PrimError::ModelFormat`], never a panic or
 //! a model with invalid probabilities.
 
+use crate::covering::Chain;
 use crate::error::{PrimError, Result};
 use crate::gaussian::Gaussian;
 use crate::hmm::{MergeRule, Model, State};
@@ -189,6 +190,94 @@ impl Model {
             rule,
             min_covar: p.min_covar,
         })
+    }
+}
+
+/// The covering chains an exact incremental fit keeps ([`crate::fit::refit`]), as flat
+/// arrays: per chain its number of states; per state its frame count, first frame, mean (d)
+/// and covariance (d*d row-major, floor included).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChainParts {
+    pub d: usize,
+    pub lens: Vec<usize>,
+    pub frames: Vec<usize>,
+    pub starts: Vec<usize>,
+    pub means: Vec<f64>,
+    pub covs: Vec<f64>,
+}
+
+impl ChainParts {
+    pub fn from_chains(d: usize, chains: &[Chain]) -> Self {
+        let mut p = ChainParts {
+            d,
+            ..Default::default()
+        };
+        for c in chains {
+            p.lens.push(c.states.len());
+            p.frames.extend_from_slice(&c.frames);
+            p.starts.extend_from_slice(&c.starts);
+            for g in &c.states {
+                p.means.extend_from_slice(g.mean());
+                let cov = g.cov();
+                for i in 0..d {
+                    for j in 0..d {
+                        p.covs.push(cov[(i, j)]);
+                    }
+                }
+            }
+        }
+        p
+    }
+
+    /// Rebuilds the chains bit-identically (the stored covariances already carry their
+    /// floor, so none is added again); damaged parts give [`PrimError::ModelFormat`].
+    pub fn to_chains(&self) -> Result<Vec<Chain>> {
+        let d = self.d;
+        if d == 0 || d > 4096 {
+            return Err(bad(format!("chain dimension {d} is out of range")));
+        }
+        let n: usize = self
+            .lens
+            .iter()
+            .try_fold(0usize, |a, &l| a.checked_add(l))
+            .ok_or_else(|| bad("chain lengths overflow"))?;
+        if self.frames.len() != n
+            || self.starts.len() != n
+            || self.means.len() != n.saturating_mul(d)
+            || self.covs.len() != n.saturating_mul(d * d)
+        {
+            return Err(bad("chain arrays have inconsistent lengths"));
+        }
+        let mut out = Vec::with_capacity(self.lens.len());
+        let mut k = 0usize;
+        for (c, &len) in self.lens.iter().enumerate() {
+            if len == 0 {
+                return Err(bad(format!("chain {c} has no states")));
+            }
+            let mut chain = Chain {
+                states: Vec::with_capacity(len),
+                frames: self.frames[k..k + len].to_vec(),
+                starts: self.starts[k..k + len].to_vec(),
+            };
+            if chain.frames.contains(&0) || chain.starts.windows(2).any(|w| w[0] >= w[1]) {
+                return Err(bad(format!("chain {c} has invalid frame ranges")));
+            }
+            for s in k..k + len {
+                let cov = DMatrix::from_row_slice(d, d, &self.covs[s * d * d..(s + 1) * d * d]);
+                if cov != cov.transpose() || cov.clone().cholesky().is_none() {
+                    return Err(bad(format!(
+                        "covariance of state {} of chain {c} is not symmetric positive definite",
+                        s - k
+                    )));
+                }
+                let g = Gaussian::new(self.means[s * d..(s + 1) * d].to_vec(), cov, 0.0)
+                    .map_err(|e| bad(format!("chain {c}: {e}")))?;
+                chain.states.push(g);
+            }
+            out.push(chain);
+            k += len;
+        }
+        Ok(out)
     }
 }
 

@@ -239,30 +239,48 @@ def section_order(rep: Report, split: Split) -> None:
             and m.primitives_ == ref.primitives_
         )
     tdemos, ty = split.take(split.test)
-    rows = []
-    for chunks in (2, 5):
-        m = ObjectContextLearner(rate=RATE, **fixed)
-        for part in np.array_split(np.arange(len(demos)), chunks):
-            m.partial_fit([demos[i] for i in part], y[part])
-        mo = m.object_learner_
-        rows.append(
-            f"| partial_fit in {chunks} chunks | {mo.n_states_} | {len(mo.primitives_)} | {m.score(tdemos, ty):.3f} |"
-        )
+    online = ObjectContextLearner(rate=RATE, detection="online", **fixed).fit(demos, y)
+    ro = online.object_learner_
+    rows = [
+        f"| fit, online detection (all at once) | {ro.n_states_} | {len(ro.primitives_)} | "
+        f"{online.score(tdemos, ty):.3f} | reference |"
+    ]
+    for incremental in ("exact", "greedy"):
+        for chunks in (2, 5, 20):
+            m = ObjectContextLearner(rate=RATE, incremental=incremental, **fixed)
+            perm = rng.permutation(len(demos))
+            t0 = time.perf_counter()
+            for part in np.array_split(perm, chunks):
+                m.partial_fit([demos[i] for i in part], y[part])
+            dt = time.perf_counter() - t0
+            mo = m.object_learner_
+            ident = (
+                mo.means_.shape == ro.means_.shape
+                and np.array_equal(mo.means_, ro.means_)
+                and np.array_equal(mo.covars_, ro.covars_)
+                and mo.primitives_ == ro.primitives_
+            )
+            rows.append(
+                f"| partial_fit `{incremental}`, {chunks} shuffled chunks ({dt:.1f} s) | {mo.n_states_} | "
+                f"{len(mo.primitives_)} | {m.score(tdemos, ty):.3f} | {'**bit-identical**' if ident else 'differs'} |"
+            )
     rep.add(
         "Order independence and sequential learning (Sec. 5.6.3)",
         f"`fit` on 3 random permutations of the training set: identical primitives and paths: "
         f"**{all(same)}** (fit merges in a canonical order derived from the data).",
         "",
-        "| model | states | primitives | exact accuracy |",
-        "|---|---|---|---|",
-        f"| fit (all at once) | {ref.n_states_} | {len(ref.primitives_)} | "
-        f"{ObjectContextLearner(rate=RATE, **fixed).fit(demos, y).score(tdemos, ty):.3f} |",
+        "| model | states | primitives | exact accuracy | model vs one fit |",
+        "|---|---|---|---|---|",
+        f"| fit, batch detection (all at once) | {ref.n_states_} | {len(ref.primitives_)} | "
+        f"{ObjectContextLearner(rate=RATE, **fixed).fit(demos, y).score(tdemos, ty):.3f} | |",
         *rows,
         "",
-        "`partial_fit` never sees earlier data. Merging is greedy, so which repetitions came first "
-        "still decides some merges; a consolidation pass (states left closer than theta are merged "
-        "afterwards) brings chunked learning close to one `fit`, but on this simulator, where "
-        "distances and lift heights vary continuously, the primitives are not identical.",
+        '`partial_fit` never sees earlier frames. `incremental="exact"` (default) keeps each '
+        "sequence's covering chain (its Gaussians) and merges all chains again in the canonical "
+        "order, so any chunking and order gives the model of one fit with online detection. "
+        '`incremental="greedy"` is the thesis\'s procedure (merge only the new chains, constant '
+        "memory): which repetitions came first still decides some merges. Alpha, noise and the "
+        "velocity threshold are fixed here; left at None they are derived from the first chunk.",
     )
 
 
