@@ -5,11 +5,13 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use primcore::covering::{cover, CoverConfig, Covering};
+use primcore::emission::Emissions;
 use primcore::fit::{decode, fit, FitConfig};
 use primcore::hmm::MergeRule;
 use primcore::lcs::longest_common;
 use primcore::rng::SplitMix64;
 use primcore::seq::Seq;
+use primcore::viterbi::PathDecoder;
 use std::hint::black_box;
 
 /// A smooth 3-D random walk of `t` frames with marker noise.
@@ -103,6 +105,57 @@ fn bench_viterbi(c: &mut Criterion) {
     g.finish();
 }
 
+fn bench_emissions(c: &mut Criterion) {
+    let data = repetitions(80, 300);
+    let seqs: Vec<Seq<'_>> = data.iter().map(|x| Seq::new(x, 300, 3).unwrap()).collect();
+    let model = fit(&seqs, &fit_config()).unwrap().model;
+    let em = Emissions::new(&model);
+    let mut g = c.benchmark_group("emissions");
+    for t in [1_000usize, 10_000] {
+        let x: Vec<f64> = data.iter().flatten().copied().cycle().take(t * 3).collect();
+        g.throughput(Throughput::Elements((t * model.n_states()) as u64));
+        g.bench_with_input(
+            BenchmarkId::new(format!("batched_states_{}", model.n_states()), t),
+            &x,
+            |b, x| b.iter(|| em.table(black_box(x), t)),
+        );
+        let cols: Vec<usize> = (0..model.n_states()).collect();
+        let mut out = vec![0.0; t * model.n_states()];
+        g.bench_with_input(
+            BenchmarkId::new(format!("into_buffer_states_{}", model.n_states()), t),
+            &x,
+            |b, x| b.iter(|| em.fill_columns(black_box(x), t, &cols, &mut out)),
+        );
+    }
+    g.finish();
+}
+
+/// The grammar-constrained decoder on the valid paths of the training sequences.
+fn bench_path_decoder(c: &mut Criterion) {
+    let data = repetitions(80, 300);
+    let seqs: Vec<Seq<'_>> = data.iter().map(|x| Seq::new(x, 300, 3).unwrap()).collect();
+    let f = fit(&seqs, &fit_config()).unwrap();
+    let dec = PathDecoder::new(&f.model, &f.paths).unwrap();
+    let mut g = c.benchmark_group("path_decoder");
+    for t in [100usize, 300, 3_000] {
+        let x: Vec<f64> = data[3][..t.min(300) * 3]
+            .iter()
+            .copied()
+            .cycle()
+            .take(t * 3)
+            .collect();
+        g.throughput(Throughput::Elements(t as u64));
+        for (name, beam) in [("exact", f64::INFINITY), ("beam500", 500.0)] {
+            g.bench_with_input(
+                BenchmarkId::new(format!("{name}_nodes_{}", dec.n_nodes()), t),
+                &x,
+                |b, x| b.iter(|| dec.decode(black_box(x), t, beam)),
+            );
+        }
+    }
+    g.finish();
+}
+
 fn dp_lcs(a: &[u32], b: &[u32]) -> usize {
     let mut prev = vec![0usize; b.len() + 1];
     let mut cur = vec![0usize; b.len() + 1];
@@ -139,5 +192,13 @@ fn bench_lcs(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_cover, bench_fit, bench_viterbi, bench_lcs);
+criterion_group!(
+    benches,
+    bench_cover,
+    bench_fit,
+    bench_viterbi,
+    bench_emissions,
+    bench_path_decoder,
+    bench_lcs
+);
 criterion_main!(benches);

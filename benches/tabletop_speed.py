@@ -28,10 +28,10 @@ def main() -> int:
         print(f"recognise one demonstration, {method}: {dt * 1e3:.2f} ms (one call per demonstration)")
     ol = m.object_learner_
     X = ol._inputs(m._prepare(demos)[2])
-    ref = ol.model_.decode_paths(X, ol._valid_states)
+    ref = ol._decoder.decode(X)
     for beam in (np.inf, 500.0, 200.0):
         t = time.perf_counter()
-        out = [ol.model_.decode_paths([x], ol._valid_states, beam)[0] for x in X]
+        out = [ol._decoder.decode([x], beam)[0] for x in X]
         dt = (time.perf_counter() - t) / len(X)
         same = sum(a[0] == b[0] and abs(a[1] - b[1]) < 1e-9 for a, b in zip(ref, out))
         print(

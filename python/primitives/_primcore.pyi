@@ -85,6 +85,14 @@ class FitResult:
     def chains(self) -> _ChainArgs: ...
 
 @final
+class ValidPathDecoder:
+    """Grammar-constrained decoder compiled for a model and its valid state paths."""
+    @property
+    def n_nodes(self) -> int: ...
+    def decode(self, xs: list[_F64Array], beam: float = ...) -> list[tuple[int, float, _I64Array]]:
+        """(best valid path index or -1, ln P(x, path), HMM state per frame) per sequence."""
+
+@final
 class HmmModel:
     @property
     def n_states(self) -> int: ...
@@ -99,6 +107,7 @@ class HmmModel:
     def decode_paths(
         self, xs: list[_F64Array], paths: list[list[int]], beam: float = ...
     ) -> list[tuple[int, float, _I64Array]]: ...
+    def path_decoder(self, paths: list[list[int]]) -> ValidPathDecoder: ...
     def approximate(
         self,
         xs: list[_F64Array],

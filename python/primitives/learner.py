@@ -432,6 +432,8 @@ class PrimitiveLearner(BaseEstimator):
             valid.setdefault(pp, sp)
         self._valid_prims = sorted(valid)
         self._valid_states = [list(valid[p]) for p in self._valid_prims]
+        # compiled once: decoding then has no per-call setup
+        self._decoder = model.path_decoder(self._valid_states)
         self.classes_ = np.asarray(sorted({c.label for c in self.action_classes_}), dtype=object)
         self.graph_ = PrimitiveGraph(
             ((c.label, p) for c in self.action_classes_ for p in c.paths), self.shared_primitives_
@@ -476,7 +478,7 @@ class PrimitiveLearner(BaseEstimator):
     def _decode_valid(self, seqs: list[np.ndarray]) -> list[tuple[int, float, np.ndarray]]:
         out: list[tuple[int, float, np.ndarray]] = []
         for chunk in self._batches(seqs):
-            out.extend(self.model_.decode_paths(chunk, self._valid_states, self._beam()))
+            out.extend(self._decoder.decode(chunk, self._beam()))
         return out
 
     def _decode_free(self, seqs: list[np.ndarray]) -> list[tuple[float, np.ndarray]]:
@@ -625,7 +627,7 @@ class PrimitiveLearner(BaseEstimator):
 
     def _decode_part(self, part: np.ndarray) -> tuple[str, float]:
         """(label, ln P) of one piece under the grammar-constrained decoder."""
-        w, lp, _ = self.model_.decode_paths([part], self._valid_states, self._beam())[0]
+        w, lp, _ = self._decoder.decode([part], self._beam())[0]
         return self._valid_label(w, lp, len(part)), lp
 
     def _label_part(self, part: np.ndarray) -> str:
@@ -697,7 +699,7 @@ class PrimitiveLearner(BaseEstimator):
             if strict:
                 states = self.model_.decode([part])[0][1]
             else:
-                w, _, states = self.model_.decode_paths([part], self._valid_states, self._beam())[0]
+                w, _, states = self._decoder.decode([part], self._beam())[0]
                 if w < 0:
                     out.append(Segment(UNKNOWN, action.start, action.stop))
                     continue

@@ -15,7 +15,7 @@ use primcore::hmm::Model;
 use primcore::interrupt::Interrupt;
 use primcore::seq::Seq;
 use primcore::serial::{ChainParts, ModelParts};
-use primcore::viterbi::PathTrie;
+use primcore::viterbi::PathDecoder;
 use primcore::{PrimError, Result as CoreResult};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -579,53 +579,19 @@ impl HmmModel {
         paths: Vec<Vec<usize>>,
         beam: f64,
     ) -> PyResult<Vec<(i64, f64, Bound<'py, PyArray1<i64>>)>> {
-        let raw = slices(&xs)?;
-        let model = &self.inner;
-        let out = run(py, || {
-            let trie = PathTrie::new(&paths);
-            let rows = model.transition_rows();
-            let start = model.log_start();
-            seqs(&raw)?
-                .iter()
-                .enumerate()
-                .map(|(i, s)| {
-                    primcore::seq::validate(std::slice::from_ref(s), 1)
-                        .map_err(|e| reindex(e, i))?;
-                    if s.d != model.d {
-                        return Err(PrimError::InvalidSequence {
-                            index: i,
-                            problem: format!(
-                                "has dimension {} but the model was fitted on dimension {}",
-                                s.d, model.d
-                            ),
-                        });
-                    }
-                    if beam.is_finite() {
-                        let mut emit = |f: usize, b: usize| model.states[b].log_pdf(s.frame(f));
-                        Ok(trie.decode_lazy(&start, &rows, model.n_states(), s.t, &mut emit, beam))
-                    } else {
-                        // exact: with every state alive the table is the faster layout
-                        let log_b = model.log_emissions(s.data, s.t);
-                        Ok(trie.decode(&start, &rows, &log_b, model.n_states(), s.t))
-                    }
-                })
-                .collect::<CoreResult<Vec<_>>>()
-        })?;
-        Ok(out
-            .into_iter()
-            .map(|r| match r {
-                Some((w, d)) => (
-                    w as i64,
-                    d.logprob,
-                    d.path
-                        .into_iter()
-                        .map(|s| s as i64)
-                        .collect::<Vec<_>>()
-                        .into_pyarray(py),
-                ),
-                None => (-1, f64::NEG_INFINITY, Vec::<i64>::new().into_pyarray(py)),
-            })
-            .collect())
+        match py.detach(|| PathDecoder::new(&self.inner, &paths)) {
+            Ok(dec) => ValidPathDecoder { inner: dec }.decode(py, xs, beam),
+            // a path naming a state the model lacks can never be decoded
+            Err(_) => Ok((0..xs.len())
+                .map(|_| (-1, f64::NEG_INFINITY, Vec::<i64>::new().into_pyarray(py)))
+                .collect()),
+        }
+    }
+
+    /// The grammar-constrained decoder for `paths`, compiled once (see ValidPathDecoder).
+    fn path_decoder(&self, py: Python<'_>, paths: Vec<Vec<usize>>) -> PyResult<ValidPathDecoder> {
+        let inner = run(py, || PathDecoder::new(&self.inner, &paths))?;
+        Ok(ValidPathDecoder { inner })
     }
 
     /// Approximate recognition (Sec. 5.5.1): for each sequence the pieces
@@ -766,6 +732,78 @@ impl HmmModel {
         };
         let inner = run(py, || Model::from_parts(&parts))?;
         Ok(HmmModel { inner })
+    }
+}
+
+/// The grammar-constrained decoder of a model and a set of valid state paths
+/// (primcore::viterbi::PathDecoder), compiled once and reused for every call.
+#[pyclass(module = "primitives._primcore", frozen)]
+struct ValidPathDecoder {
+    inner: PathDecoder,
+}
+
+#[pymethods]
+impl ValidPathDecoder {
+    #[getter]
+    fn n_nodes(&self) -> usize {
+        self.inner.n_nodes()
+    }
+
+    /// For each (T, d) sequence: (index of the best valid path or -1, ln P(x, path), HMM
+    /// state per frame). `beam` (nats) prunes decoding states that far below the best and
+    /// evaluates emissions only for the states alive (infinite: exact).
+    #[pyo3(signature = (xs, beam=f64::INFINITY))]
+    #[allow(clippy::type_complexity)]
+    fn decode<'py>(
+        &self,
+        py: Python<'py>,
+        xs: Vec<PyReadonlyArray2<'py, f64>>,
+        beam: f64,
+    ) -> PyResult<Vec<(i64, f64, Bound<'py, PyArray1<i64>>)>> {
+        if beam.is_nan() || beam <= 0.0 {
+            return Err(raise(
+                "InvalidInputError",
+                format!("beam must be a positive number of nats, got {beam}"),
+            ));
+        }
+        let raw = slices(&xs)?;
+        let dec = &self.inner;
+        let out = run(py, || {
+            seqs(&raw)?
+                .iter()
+                .enumerate()
+                .map(|(i, s)| {
+                    primcore::seq::validate(std::slice::from_ref(s), 1)
+                        .map_err(|e| reindex(e, i))?;
+                    if s.d != dec.dim() {
+                        return Err(PrimError::InvalidSequence {
+                            index: i,
+                            problem: format!(
+                                "has dimension {} but the model was fitted on dimension {}",
+                                s.d,
+                                dec.dim()
+                            ),
+                        });
+                    }
+                    Ok(dec.decode(s.data, s.t, beam))
+                })
+                .collect::<CoreResult<Vec<_>>>()
+        })?;
+        Ok(out
+            .into_iter()
+            .map(|r| match r {
+                Some((w, d)) => (
+                    w as i64,
+                    d.logprob,
+                    d.path
+                        .into_iter()
+                        .map(|s| s as i64)
+                        .collect::<Vec<_>>()
+                        .into_pyarray(py),
+                ),
+                None => (-1, f64::NEG_INFINITY, Vec::<i64>::new().into_pyarray(py)),
+            })
+            .collect())
     }
 }
 
@@ -937,6 +975,7 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_chains, m)?)?;
     m.add_class::<HmmModel>()?;
     m.add_class::<FitResult>()?;
+    m.add_class::<ValidPathDecoder>()?;
     m.add_class::<RightLinearGrammar>()?;
     m.add_class::<PcfgParser>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

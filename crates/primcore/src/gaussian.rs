@@ -127,6 +127,14 @@ impl Gaussian {
     pub fn log_det(&self) -> f64 {
         self.log_det
     }
+    /// -0.5 (d ln 2 pi + ln |cov|).
+    pub fn log_norm(&self) -> f64 {
+        self.log_norm
+    }
+    /// The lower Cholesky factor L (cov = L L^T), row-major d x d.
+    pub fn chol_factor(&self) -> &[f64] {
+        &self.chol
+    }
 
     /// Squared Mahalanobis distance (x - mu)^T cov^-1 (x - mu), by forward substitution
     /// with the cached factor: O(d^2), no allocation for d <= 16.

@@ -191,17 +191,7 @@ impl Model {
 
     /// Log emission table, row-major `t x n_states`. O(t n d^2).
     pub fn log_emissions(&self, data: &[f64], t: usize) -> Vec<f64> {
-        let n = self.states.len();
-        let d = self.d;
-        let mut out = vec![0.0; t * n];
-        for f in 0..t {
-            let x = &data[f * d..(f + 1) * d];
-            let row = &mut out[f * n..(f + 1) * n];
-            for (j, s) in self.states.iter().enumerate() {
-                row[j] = s.log_pdf(x);
-            }
-        }
-        out
+        crate::emission::Emissions::new(self).table(data, t)
     }
 
     /// Predecessor lists with log transition probabilities, for Viterbi: `preds[j]` lists

@@ -2,7 +2,8 @@
 //!
 //! One module per step of the thesis (Ch. 4 and 5):
 //! [`covering`] (Alg. 5.1.1), [`kl`] (Eq. 4.1–4.2), [`hmm`] (Sec. 4.2.1), [`merge`]
-//! (Sec. 4.2.2–4.2.3, Eq. 5.3–5.4), [`viterbi`] (Sec. 4.2.4, 5.5), [`lcs`] and
+//! (Sec. 4.2.2–4.2.3, Eq. 5.3–5.4), [`viterbi`] (Sec. 4.2.4, 5.5) over batched
+//! [`emission`] densities, [`lcs`] and
 //! [`primitives`] (Sec. 4.2.4, Fig. 4.3), with [`defaults`] deriving unset parameters from
 //! the data and [`fit`] running the whole pipeline.
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
@@ -10,6 +11,7 @@
 pub mod consolidate;
 pub mod covering;
 pub mod defaults;
+pub mod emission;
 pub mod error;
 pub mod fit;
 pub mod gaussian;

@@ -4,7 +4,8 @@
 //! O(N + E) for N states and E transitions, a sequence O(T (N + E)) time and O(T N) memory
 //! for the back-pointers (u32). Emissions come from a `t x n_base` log table; an optional
 //! `map` lets several decoding states share one emission column, which is how the
-//! grammar-constrained decoder ([`PathTrie`]) reuses the HMM's Gaussians.
+//! grammar-constrained decoder ([`PathTrie`], compiled once as [`PathDecoder`]) reuses
+//! the HMM's Gaussians.
 
 use std::collections::BTreeMap;
 
@@ -152,6 +153,47 @@ impl PathTrie {
         trie
     }
 
+    /// Log transition weights of the trie's edges under an HMM given by `log_start` and
+    /// sparse (normalised) transition rows. None when a path names a state the HMM lacks.
+    pub fn weights(
+        &self,
+        log_start: &[f64],
+        rows: &[Vec<(usize, f64)>],
+        n_base: usize,
+    ) -> Option<TrieWeights> {
+        if self.base.iter().any(|&b| b >= n_base) {
+            return None;
+        }
+        let lp = |i: usize, j: usize| -> f64 {
+            rows.get(i)
+                .and_then(|r| r.iter().find(|e| e.0 == j))
+                .map_or(f64::NEG_INFINITY, |e| e.1.ln())
+        };
+        let n = self.base.len();
+        let mut w = TrieWeights {
+            log_self: self.base.iter().map(|&b| lp(b, b)).collect(),
+            log_in: vec![f64::NEG_INFINITY; n],
+            children: vec![Vec::new(); n],
+            roots: Vec::new(),
+        };
+        for e in 0..n {
+            let b = self.base[e];
+            match self.parent[e] {
+                None => {
+                    w.log_in[e] = log_start.get(b).copied().unwrap_or(f64::NEG_INFINITY);
+                    w.roots.push(e);
+                }
+                Some(p) => {
+                    w.log_in[e] = lp(self.base[p], b);
+                    if w.log_in[e].is_finite() {
+                        w.children[p].push((e, w.log_in[e]));
+                    }
+                }
+            }
+        }
+        Some(w)
+    }
+
     /// Most probable valid path of a sequence with emission table `log_b` (`t x n_base`)
     /// under an HMM given by `log_start` and sparse transition rows. Returns the path index,
     /// ln P(x, path) and the HMM state of every frame.
@@ -163,57 +205,93 @@ impl PathTrie {
         n_base: usize,
         t: usize,
     ) -> Option<(usize, Decoded)> {
+        let w = self.weights(log_start, rows, n_base)?;
+        self.viterbi_table(&w, log_b, n_base, &self.base, t)
+    }
+
+    /// Exact Viterbi over the trie. Node `e` emits `log_b[f * stride + col[e]]` at frame f.
+    /// Nodes are numbered parents first, so each node has two candidates (stay, or come from
+    /// the parent) and one back-pointer bit per node and frame: O(t n) time, t n / 8 bytes.
+    pub fn viterbi_table(
+        &self,
+        w: &TrieWeights,
+        log_b: &[f64],
+        stride: usize,
+        col: &[usize],
+        t: usize,
+    ) -> Option<(usize, Decoded)> {
         let n = self.base.len();
-        if self.base.iter().any(|&b| b >= n_base) {
-            return None; // a path names a state the model does not have
+        if t == 0 || n == 0 {
+            return None;
         }
-        let lp = |i: usize, j: usize| -> f64 {
-            rows.get(i)
-                .and_then(|r| r.iter().find(|e| e.0 == j))
-                .map_or(f64::NEG_INFINITY, |e| e.1.ln())
-        };
-        let mut starts = vec![f64::NEG_INFINITY; n];
-        let mut preds: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
-        for e in 0..n {
-            let b = self.base[e];
-            let self_lp = lp(b, b);
-            if self_lp.is_finite() {
-                preds[e].push((e, self_lp));
-            }
-            match self.parent[e] {
-                None => starts[e] = log_start.get(b).copied().unwrap_or(f64::NEG_INFINITY),
-                Some(p) => {
-                    let v = lp(self.base[p], b);
-                    if v.is_finite() {
-                        preds[e].push((p, v));
-                    }
+        let words = n.div_ceil(64);
+        let mut moved = vec![0u64; t * words];
+        // roots "come from" themselves with weight -inf, so every node has two candidates
+        let parent: Vec<usize> = (0..n).map(|e| self.parent[e].unwrap_or(e)).collect();
+        let log_move: Vec<f64> = (0..n)
+            .map(|e| {
+                if self.parent[e].is_some() {
+                    w.log_in[e]
+                } else {
+                    f64::NEG_INFINITY
                 }
+            })
+            .collect();
+        let mut prev: Vec<f64> = (0..n)
+            .map(|e| {
+                if self.parent[e].is_none() {
+                    w.log_in[e] + log_b[col[e]]
+                } else {
+                    f64::NEG_INFINITY
+                }
+            })
+            .collect();
+        let mut cur = vec![f64::NEG_INFINITY; n];
+        for f in 1..t {
+            let row = &log_b[f * stride..(f + 1) * stride];
+            let bits = &mut moved[f * words..(f + 1) * words];
+            for (k, word) in bits.iter_mut().enumerate() {
+                let (a, b) = (k * 64, ((k + 1) * 64).min(n));
+                let mut acc = 0u64;
+                for e in a..b {
+                    let stay = prev[e] + w.log_self[e];
+                    let from = prev[parent[e]] + log_move[e];
+                    // ties stay (the rule of the general Viterbi: the first candidate wins)
+                    let mv = from > stay;
+                    acc |= (mv as u64) << (e - a);
+                    cur[e] = if mv { from } else { stay } + row[col[e]];
+                }
+                *word = acc;
+            }
+            std::mem::swap(&mut prev, &mut cur);
+        }
+        let (end, best) = (0..n)
+            .filter(|&e| self.ends[e].is_some())
+            .map(|e| (e, prev[e]))
+            .fold(None, |acc: Option<(usize, f64)>, x| match acc {
+                Some(a) if a.1 >= x.1 => Some(a),
+                _ => Some(x),
+            })?;
+        if !best.is_finite() {
+            return None;
+        }
+        let mut path = vec![0usize; t];
+        let mut s = end;
+        for f in (0..t).rev() {
+            path[f] = self.base[s];
+            if f > 0 && moved[f * words + s / 64] >> (s % 64) & 1 == 1 {
+                s = parent[s];
             }
         }
-        let accept: Vec<bool> = self.ends.iter().map(|e| e.is_some()).collect();
-        let lat = Lattice {
-            log_start: &starts,
-            preds: &preds,
-            log_b,
-            n_base,
-            map: Some(&self.base),
-            accept: Some(&accept),
-        };
-        let dec = viterbi(&lat, t)?;
-        let last = *dec.path.last()?;
-        let which = self.ends[last]?;
-        let path = dec.path.iter().map(|&e| self.base[e]).collect();
         Some((
-            which,
+            self.ends[end]?,
             Decoded {
-                logprob: dec.logprob,
+                logprob: best,
                 path,
             },
         ))
     }
-}
 
-impl PathTrie {
     /// As [`PathTrie::decode`] but evaluating emissions lazily, only for the decoding states
     /// alive at each frame, and keeping per frame only the states within `beam` nats of the
     /// best (`f64::INFINITY`: exact, the same result as `decode`). `emit(frame, state)` is
@@ -228,28 +306,22 @@ impl PathTrie {
         emit: &mut dyn FnMut(usize, usize) -> f64,
         beam: f64,
     ) -> Option<(usize, Decoded)> {
+        let w = self.weights(log_start, rows, n_base)?;
+        self.viterbi_lazy(&w, n_base, t, emit, beam)
+    }
+
+    /// The lazy, beam-pruned Viterbi of [`PathTrie::decode_lazy`] on precomputed weights.
+    pub fn viterbi_lazy(
+        &self,
+        w: &TrieWeights,
+        n_base: usize,
+        t: usize,
+        emit: &mut dyn FnMut(usize, usize) -> f64,
+        beam: f64,
+    ) -> Option<(usize, Decoded)> {
         let n = self.base.len();
-        if t == 0 || n == 0 || self.base.iter().any(|&b| b >= n_base) {
+        if t == 0 || n == 0 {
             return None;
-        }
-        let lp = |i: usize, j: usize| -> f64 {
-            rows.get(i)
-                .and_then(|r| r.iter().find(|e| e.0 == j))
-                .map_or(f64::NEG_INFINITY, |e| e.1.ln())
-        };
-        let mut children: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
-        let self_lp: Vec<f64> = self.base.iter().map(|&b| lp(b, b)).collect();
-        let mut roots = Vec::new();
-        for e in 0..n {
-            match self.parent[e] {
-                None => roots.push(e),
-                Some(p) => {
-                    let v = lp(self.base[p], self.base[e]);
-                    if v.is_finite() {
-                        children[p].push((e, v));
-                    }
-                }
-            }
         }
         // emission cache for the current frame
         let mut em = vec![0.0f64; n_base];
@@ -267,11 +339,8 @@ impl PathTrie {
         // per frame: alive (node, predecessor) sorted by node
         let mut back: Vec<Vec<(u32, u32)>> = Vec::with_capacity(t);
         let mut alive: Vec<usize> = Vec::new();
-        for &r in &roots {
-            let s0 = log_start
-                .get(self.base[r])
-                .copied()
-                .unwrap_or(f64::NEG_INFINITY);
+        for &r in &w.roots {
+            let s0 = w.log_in[r];
             if s0.is_finite() {
                 delta[r] = s0 + emission(0, self.base[r], &mut em, &mut em_stamp);
                 alive.push(r);
@@ -294,10 +363,10 @@ impl PathTrie {
                         pred[c] = a as u32;
                     }
                 };
-                if self_lp[a].is_finite() {
-                    relax(a, da + self_lp[a], &mut touched);
+                if w.log_self[a].is_finite() {
+                    relax(a, da + w.log_self[a], &mut touched);
                 }
-                for &(c, v) in &children[a] {
+                for &(c, v) in &w.children[a] {
                     relax(c, da + v, &mut touched);
                 }
             }
@@ -348,6 +417,93 @@ impl PathTrie {
                 path,
             },
         ))
+    }
+}
+
+/// Log weights of a [`PathTrie`]'s edges: self-loops, the edge into each node (the start
+/// probability for roots), and the children lists the lazy decoder walks.
+#[derive(Debug, Clone)]
+pub struct TrieWeights {
+    pub log_self: Vec<f64>,
+    pub log_in: Vec<f64>,
+    pub children: Vec<Vec<(usize, f64)>>,
+    pub roots: Vec<usize>,
+}
+
+/// A grammar-constrained decoder compiled once for a model and a set of valid state paths
+/// (the trie, its weights, and the model's emission parameters) and reused for every
+/// sequence: no per-call setup. Exact decoding fills the emission table of the states the
+/// paths use in frame blocks and runs [`PathTrie::viterbi_table`]; a finite beam runs the
+/// lazy decoder, which evaluates emissions only for the states alive.
+#[derive(Debug, Clone)]
+pub struct PathDecoder {
+    trie: PathTrie,
+    weights: TrieWeights,
+    emissions: crate::emission::Emissions,
+    /// The HMM states the paths use, and each node's column among them.
+    used: Vec<usize>,
+    col: Vec<usize>,
+}
+
+impl PathDecoder {
+    /// Compiles the decoder; a path naming a state the model lacks is an error.
+    pub fn new(model: &crate::hmm::Model, paths: &[Vec<usize>]) -> crate::Result<Self> {
+        let trie = PathTrie::new(paths);
+        let n_base = model.n_states();
+        let weights = trie
+            .weights(&model.log_start(), &model.transition_rows(), n_base)
+            .ok_or_else(|| {
+                crate::PrimError::InvalidInput(format!(
+                    "a valid path names a state the model does not have ({n_base} states)"
+                ))
+            })?;
+        let used: Vec<usize> = trie
+            .base
+            .iter()
+            .copied()
+            .collect::<std::collections::BTreeSet<usize>>()
+            .into_iter()
+            .collect();
+        let mut col_of = vec![usize::MAX; n_base];
+        for (k, &b) in used.iter().enumerate() {
+            col_of[b] = k;
+        }
+        let col = trie.base.iter().map(|&b| col_of[b]).collect();
+        Ok(PathDecoder {
+            trie,
+            weights,
+            emissions: crate::emission::Emissions::new(model),
+            used,
+            col,
+        })
+    }
+
+    pub fn dim(&self) -> usize {
+        self.emissions.dim()
+    }
+
+    /// Number of trie nodes (decoding states).
+    pub fn n_nodes(&self) -> usize {
+        self.trie.base.len()
+    }
+
+    /// Most probable valid path of `data` (`t x d`, row-major): (path index, ln P(x, path),
+    /// HMM state per frame), or None when no valid path has non-zero probability.
+    /// `beam = f64::INFINITY` is exact: O(t (U d^2 + n)) for U used states and n nodes.
+    pub fn decode(&self, data: &[f64], t: usize, beam: f64) -> Option<(usize, Decoded)> {
+        if beam.is_finite() {
+            let em = &self.emissions;
+            let d = em.dim();
+            let mut emit = |f: usize, b: usize| em.log_pdf(b, &data[f * d..(f + 1) * d]);
+            return self
+                .trie
+                .viterbi_lazy(&self.weights, em.n_states(), t, &mut emit, beam);
+        }
+        let u = self.used.len();
+        let mut table = vec![0.0; t * u];
+        self.emissions.fill_columns(data, t, &self.used, &mut table);
+        self.trie
+            .viterbi_table(&self.weights, &table, u, &self.col, t)
     }
 }
 
@@ -485,6 +641,66 @@ mod tests {
                     prop_assert_eq!(da.path, db.path);
                 }
                 (x, y) => prop_assert!(false, "{:?} vs {:?}", x, y),
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        /// The compiled decoder (batched emissions, bit back-pointers) equals the trie
+        /// decoder on the model's own emission table, exactly and with an unbounded beam.
+        #[test]
+        fn compiled_decoder_equals_the_reference(seed in 0u64..1000, t in 2usize..80) {
+            use crate::fit::{fit, FitConfig};
+            use crate::hmm::MergeRule;
+            use crate::seq::Seq;
+            let mut rng = crate::rng::SplitMix64::new(seed);
+            let ends = [(6.0, 2.0), (5.0, -3.0), (2.0, 5.0)];
+            let data: Vec<Vec<f64>> = (0..5)
+                .map(|k| {
+                    let e = ends[k % 3];
+                    let per = 30 + 3 * k;
+                    (0..2 * per)
+                        .flat_map(|i| {
+                            let (a, b) = if i < per {
+                                (3.0 * i as f64 / per as f64, 0.0)
+                            } else {
+                                let u = (i - per) as f64 / per as f64;
+                                (3.0 + u * (e.0 - 3.0), u * e.1)
+                            };
+                            [a + 0.03 * rng.normal(), b + 0.03 * rng.normal()]
+                        })
+                        .collect()
+                })
+                .collect();
+            let seqs: Vec<Seq> = data.iter().map(|x| Seq::new(x, x.len() / 2, 2).unwrap()).collect();
+            let cfg = FitConfig {
+                cover: crate::covering::test_config(1.0, 0.2),
+                theta: None,
+                rule: MergeRule::Fusion,
+                online: false,
+            };
+            let f = fit(&seqs, &cfg).unwrap();
+            let dec = PathDecoder::new(&f.model, &f.paths).unwrap();
+            let target = ends[(seed % 3) as usize];
+            let x: Vec<f64> = (0..t).flat_map(|i| {
+                let u = i as f64 / t as f64;
+                [target.0 * u + 0.5 * rng.normal(), target.1 * u * u + 0.5 * rng.normal()]
+            }).collect();
+            let trie = PathTrie::new(&f.paths);
+            let log_b = f.model.log_emissions(&x, t);
+            let rows = f.model.transition_rows();
+            let reference = trie.decode(&f.model.log_start(), &rows, &log_b, f.model.n_states(), t);
+            for got in [dec.decode(&x, t, f64::INFINITY), dec.decode(&x, t, 1e300)] {
+                match (&reference, got) {
+                    (None, None) => {}
+                    (Some((wa, da)), Some((wb, db))) => {
+                        prop_assert!((da.logprob - db.logprob).abs() <= 1e-9 * (1.0 + da.logprob.abs()));
+                        prop_assert_eq!(*wa, wb);
+                        prop_assert_eq!(&da.path, &db.path);
+                    }
+                    (a, b) => prop_assert!(false, "{:?} vs {:?}", a, b),
+                }
             }
         }
     }

@@ -1,0 +1,341 @@
+//! Log emission densities of all states of a model, in batches over frames: the hot loop of
+//! every decoder.
+//!
+//! Each Gaussian component is stored flat as its mean, the inverse of its Cholesky factor
+//! W = L^-1 (lower triangular, packed by rows) and a bias ln(weight) + log-normaliser, so
+//! that ln N(x) = bias - |W (x - mu)|^2 / 2 costs d(d+3)/2 multiply-adds and no division.
+//! Tables are filled state by state over blocks of frames (the block's frames stay in L1),
+//! with the inner loop unrolled for d <= 4. Cost O(t N d^2); memory O(N d^2) for the
+//! parameters.
+
+use crate::hmm::Model;
+
+const BLOCK: usize = 128;
+/// States per tile of [`Emissions::fill_columns`] (one cache line of output per frame).
+const GROUP: usize = 8;
+
+/// Precomputed emission parameters of a model's states.
+#[derive(Debug, Clone)]
+pub struct Emissions {
+    d: usize,
+    n: usize,
+    /// Components of state j: `comp_start[j]..comp_start[j + 1]`.
+    comp_start: Vec<usize>,
+    mean: Vec<f64>,
+    /// Packed lower-triangular W per component, d(d+1)/2 values.
+    w: Vec<f64>,
+    bias: Vec<f64>,
+}
+
+/// |W (x - mu)|^2 for a packed lower-triangular W.
+#[inline(always)]
+fn maha<const D: usize>(x: &[f64], mu: &[f64], w: &[f64]) -> f64 {
+    let mut diff = [0.0f64; D];
+    for k in 0..D {
+        diff[k] = x[k] - mu[k];
+    }
+    let mut acc = 0.0;
+    let mut off = 0;
+    for i in 0..D {
+        let mut z = 0.0;
+        for k in 0..=i {
+            z += w[off + k] * diff[k];
+        }
+        off += i + 1;
+        acc += z * z;
+    }
+    acc
+}
+
+fn maha_dyn(x: &[f64], mu: &[f64], w: &[f64]) -> f64 {
+    let d = mu.len();
+    let mut acc = 0.0;
+    let mut off = 0;
+    for i in 0..d {
+        let mut z = 0.0;
+        for k in 0..=i {
+            z += w[off + k] * (x[k] - mu[k]);
+        }
+        off += i + 1;
+        acc += z * z;
+    }
+    acc
+}
+
+impl Emissions {
+    /// Precomputes the parameters of every state of `model`. O(N d^3).
+    pub fn new(model: &Model) -> Self {
+        let d = model.d;
+        let tri = d * (d + 1) / 2;
+        let mut e = Emissions {
+            d,
+            n: model.states.len(),
+            comp_start: vec![0],
+            mean: Vec::new(),
+            w: Vec::with_capacity(model.states.len() * tri),
+            bias: Vec::new(),
+        };
+        for s in &model.states {
+            let total: f64 = s.components.iter().map(|c| c.0).sum();
+            for (wt, g) in &s.components {
+                e.mean.extend_from_slice(g.mean());
+                let l = g.chol_factor();
+                // W = L^-1 by forward substitution on the unit vectors, row by row
+                let mut inv = vec![0.0f64; d * d];
+                for col in 0..d {
+                    for i in col..d {
+                        let mut v = if i == col { 1.0 } else { 0.0 };
+                        for k in col..i {
+                            v -= l[i * d + k] * inv[k * d + col];
+                        }
+                        inv[i * d + col] = v / l[i * d + i];
+                    }
+                }
+                for i in 0..d {
+                    e.w.extend_from_slice(&inv[i * d..i * d + i + 1]);
+                }
+                let lw = if s.components.len() == 1 {
+                    0.0
+                } else {
+                    (wt / total).ln()
+                };
+                e.bias.push(lw + g.log_norm());
+            }
+            e.comp_start.push(e.bias.len());
+        }
+        e
+    }
+
+    pub fn n_states(&self) -> usize {
+        self.n
+    }
+
+    pub fn dim(&self) -> usize {
+        self.d
+    }
+
+    #[inline]
+    fn comp(&self, c: usize, x: &[f64]) -> f64 {
+        let d = self.d;
+        let tri = d * (d + 1) / 2;
+        let (mu, w) = (
+            &self.mean[c * d..(c + 1) * d],
+            &self.w[c * tri..(c + 1) * tri],
+        );
+        let m = match d {
+            1 => maha::<1>(x, mu, w),
+            2 => maha::<2>(x, mu, w),
+            3 => maha::<3>(x, mu, w),
+            4 => maha::<4>(x, mu, w),
+            _ => maha_dyn(x, mu, w),
+        };
+        self.bias[c] - 0.5 * m
+    }
+
+    /// ln b_j(x) for one state and one frame (length d). O(c d^2).
+    pub fn log_pdf(&self, j: usize, x: &[f64]) -> f64 {
+        let (a, b) = (self.comp_start[j], self.comp_start[j + 1]);
+        if b == a + 1 {
+            return self.comp(a, x);
+        }
+        let mut best = f64::NEG_INFINITY;
+        let mut vals = [0.0f64; 8];
+        let mut heap = Vec::new();
+        let v: &mut [f64] = if b - a <= 8 {
+            &mut vals[..b - a]
+        } else {
+            heap.resize(b - a, 0.0);
+            &mut heap
+        };
+        for (k, c) in (a..b).enumerate() {
+            v[k] = self.comp(c, x);
+            best = best.max(v[k]);
+        }
+        if best == f64::NEG_INFINITY {
+            return best;
+        }
+        best + v.iter().map(|&u| (u - best).exp()).sum::<f64>().ln()
+    }
+
+    /// Fills `out` (row-major `t x cols.len()`) with ln b_j(x_f) for the states `cols`.
+    /// Works on blocks of frames transposed to one array per dimension, so the loop over the
+    /// block's frames for one Gaussian is straight-line arithmetic the compiler vectorises;
+    /// states are done in groups of [`GROUP`] whose results are written back as contiguous
+    /// pieces of the output rows.
+    pub fn fill_columns(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
+        let (d, n) = (self.d, cols.len());
+        debug_assert!(data.len() >= t * d && out.len() >= t * n);
+        let mut soa = vec![0.0f64; d * BLOCK];
+        let mut tile = vec![0.0f64; GROUP * BLOCK];
+        let mut z = vec![0.0f64; BLOCK];
+        let mut f0 = 0;
+        while f0 < t {
+            let f1 = (f0 + BLOCK).min(t);
+            let m = f1 - f0;
+            for f in 0..m {
+                for k in 0..d {
+                    soa[k * BLOCK + f] = data[(f0 + f) * d + k];
+                }
+            }
+            for (g, group) in cols.chunks(GROUP).enumerate() {
+                for (r, &j) in group.iter().enumerate() {
+                    let acc = &mut tile[r * BLOCK..r * BLOCK + m];
+                    if self.comp_start[j + 1] == self.comp_start[j] + 1 {
+                        self.block_single(self.comp_start[j], &soa, m, acc, &mut z);
+                    } else {
+                        for (f, a) in acc.iter_mut().enumerate() {
+                            *a = self.log_pdf(j, &data[(f0 + f) * d..(f0 + f + 1) * d]);
+                        }
+                    }
+                }
+                let k0 = g * GROUP;
+                for f in 0..m {
+                    let row = &mut out[(f0 + f) * n + k0..(f0 + f) * n + k0 + group.len()];
+                    for (r, v) in row.iter_mut().enumerate() {
+                        *v = tile[r * BLOCK + f];
+                    }
+                }
+            }
+            f0 = f1;
+        }
+    }
+
+    /// ln N(x_f) of single-Gaussian component `c` for the `m` frames of a transposed block.
+    fn block_single(&self, c: usize, soa: &[f64], m: usize, acc: &mut [f64], z: &mut [f64]) {
+        if self.d <= 4 {
+            return self.block_small(c, soa, acc);
+        }
+        let d = self.d;
+        let tri = d * (d + 1) / 2;
+        let mu = &self.mean[c * d..(c + 1) * d];
+        let w = &self.w[c * tri..(c + 1) * tri];
+        acc.fill(0.0);
+        let mut off = 0;
+        for i in 0..d {
+            // z_i = sum_k w_ik (x_k - mu_k) over the block, then acc += z_i^2
+            let zi = &mut z[..m];
+            zi.fill(0.0);
+            for (kk, (&wk, &mk)) in w[off..off + i + 1].iter().zip(mu).enumerate() {
+                let xs = &soa[kk * BLOCK..kk * BLOCK + m];
+                for (zv, &xv) in zi.iter_mut().zip(xs) {
+                    *zv += wk * (xv - mk);
+                }
+            }
+            for (a, &zv) in acc.iter_mut().zip(zi.iter()) {
+                *a += zv * zv;
+            }
+            off += i + 1;
+        }
+        let bias = self.bias[c];
+        for a in acc.iter_mut() {
+            *a = bias - 0.5 * *a;
+        }
+    }
+
+    /// [`Self::block_single`] for d <= 4: the closed form over zipped per-dimension slices,
+    /// a loop without bounds checks that the compiler vectorises over frames.
+    fn block_small(&self, c: usize, soa: &[f64], acc: &mut [f64]) {
+        let d = self.d;
+        let tri = d * (d + 1) / 2;
+        let mu = &self.mean[c * d..(c + 1) * d];
+        let w = &self.w[c * tri..(c + 1) * tri];
+        let h = -0.5;
+        let b = self.bias[c];
+        let m = acc.len();
+        let x = |k: usize| &soa[k * BLOCK..k * BLOCK + m];
+        match d {
+            1 => {
+                for (a, &u0) in acc.iter_mut().zip(x(0)) {
+                    let z0 = w[0] * (u0 - mu[0]);
+                    *a = b + h * (z0 * z0);
+                }
+            }
+            2 => {
+                for ((a, &u0), &u1) in acc.iter_mut().zip(x(0)).zip(x(1)) {
+                    let (d0, d1) = (u0 - mu[0], u1 - mu[1]);
+                    let z0 = w[0] * d0;
+                    let z1 = w[1] * d0 + w[2] * d1;
+                    *a = b + h * (z0 * z0 + z1 * z1);
+                }
+            }
+            3 => {
+                for (((a, &u0), &u1), &u2) in acc.iter_mut().zip(x(0)).zip(x(1)).zip(x(2)) {
+                    let (d0, d1, d2) = (u0 - mu[0], u1 - mu[1], u2 - mu[2]);
+                    let z0 = w[0] * d0;
+                    let z1 = w[1] * d0 + w[2] * d1;
+                    let z2 = w[3] * d0 + w[4] * d1 + w[5] * d2;
+                    *a = b + h * (z0 * z0 + z1 * z1 + z2 * z2);
+                }
+            }
+            _ => {
+                let it = acc.iter_mut().zip(x(0)).zip(x(1)).zip(x(2)).zip(x(3));
+                for ((((a, &u0), &u1), &u2), &u3) in it {
+                    let (d0, d1, d2, d3) = (u0 - mu[0], u1 - mu[1], u2 - mu[2], u3 - mu[3]);
+                    let z0 = w[0] * d0;
+                    let z1 = w[1] * d0 + w[2] * d1;
+                    let z2 = w[3] * d0 + w[4] * d1 + w[5] * d2;
+                    let z3 = w[6] * d0 + w[7] * d1 + w[8] * d2 + w[9] * d3;
+                    *a = b + h * (z0 * z0 + z1 * z1 + z2 * z2 + z3 * z3);
+                }
+            }
+        }
+    }
+
+    /// The `t x N` table of ln b_j(x_f) for all states.
+    pub fn table(&self, data: &[f64], t: usize) -> Vec<f64> {
+        let cols: Vec<usize> = (0..self.n).collect();
+        let mut out = vec![0.0; t * self.n];
+        self.fill_columns(data, t, &cols, &mut out);
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gaussian::Gaussian;
+    use crate::hmm::{MergeRule, State};
+    use crate::rng::SplitMix64;
+    use nalgebra::DMatrix;
+
+    fn random_model(d: usize, n: usize, mixture: bool, rng: &mut SplitMix64) -> Model {
+        let mut m = Model::empty(d, MergeRule::Mixture, 1e-6);
+        for _ in 0..n {
+            let mut comps = Vec::new();
+            for _ in 0..if mixture { 3 } else { 1 } {
+                let a = DMatrix::from_fn(d, d, |_, _| rng.normal());
+                let cov = &a * a.transpose() + DMatrix::identity(d, d) * 0.1;
+                let mean = (0..d).map(|_| 3.0 * rng.normal()).collect();
+                comps.push((0.5 + rng.uniform(), Gaussian::new(mean, cov, 0.0).unwrap()));
+            }
+            let mut s = State::new(comps[0].1.clone(), 0);
+            s.components = comps;
+            m.states.push(s);
+        }
+        m
+    }
+
+    #[test]
+    fn equals_the_state_densities() {
+        let mut rng = SplitMix64::new(4);
+        for d in [1, 2, 3, 4, 5, 7] {
+            for mixture in [false, true] {
+                let m = random_model(d, 6, mixture, &mut rng);
+                let e = Emissions::new(&m);
+                let t = 300;
+                let x: Vec<f64> = (0..t * d).map(|_| 2.0 * rng.normal()).collect();
+                let tab = e.table(&x, t);
+                for f in 0..t {
+                    for j in 0..6 {
+                        let want = m.states[j].log_pdf(&x[f * d..(f + 1) * d]);
+                        let got = tab[f * 6 + j];
+                        assert!(
+                            (want - got).abs() <= 1e-9 * (1.0 + want.abs()),
+                            "d={d} mixture={mixture}: {want} vs {got}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
