@@ -182,3 +182,14 @@ def test_ctrl_c_interrupts_a_long_fit_and_leaves_the_model_unchanged(curves_mode
         timer.cancel()
     np.testing.assert_array_equal(m.means_, before)
     assert list(m.predict(two_curves.X)) == list(two_curves.y)
+
+
+def test_path_prior_options(two_curves):
+    X, y = two_curves
+    a = pm.PrimitiveLearner(path_prior="grammar", probabilities="counts").fit(X, y)
+    b = pm.PrimitiveLearner(path_prior="none").fit(X, y)
+    assert list(a.predict(X)) == list(b.predict(X)) == list(y)
+    # the reported score is the likelihood either way
+    assert a.score(X, y) == b.score(X, y) == 1.0
+    with pytest.raises(pm.InvalidInputError, match="path_prior"):
+        pm.PrimitiveLearner(path_prior="uniform").fit(X, y)

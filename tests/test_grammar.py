@@ -230,3 +230,153 @@ def test_long_parses_do_not_recurse():
     assert p is not None and len(p.leaves()) == 5000
     assert "5000" in repr(p)
     assert p.logprob == pytest.approx(5000 * math.log(0.5))
+
+
+def _unary_acyclic(g):
+    edges = {}
+    for r in g.rules:
+        if len(r.rhs) == 1 and not r.rhs[0][1]:
+            edges.setdefault(r.lhs, set()).add(r.rhs[0][0])
+    seen, done = set(), set()
+
+    def visit(a):  # tiny graphs: recursion is fine here
+        if a in done:
+            return True
+        if a in seen:
+            return False
+        seen.add(a)
+        ok = all(visit(b) for b in edges.get(a, ()))
+        done.add(a)
+        return ok
+
+    return all(visit(a) for a in list(edges))
+
+
+def _all_derivations(g, tokens):
+    """Every derivation of ``tokens`` from the start symbol as (ln p, tree shape), by
+    enumeration over the original (not binarised) rules: the reference for tiny grammars."""
+    from functools import cache
+
+    by_lhs = {}
+    for r in g.rules:
+        by_lhs.setdefault(r.lhs, []).append(r)
+
+    def splits(i, j, k):
+        if k == 1:
+            yield [(i, j)]
+            return
+        for m in range(i + 1, j - k + 2):
+            for rest in splits(m, j, k - 1):
+                yield [(i, m)] + rest
+
+    @cache
+    def derive(sym, i, j):
+        out = []
+        for r in by_lhs.get(sym, []):
+            if r.prob == 0 or len(r.rhs) > j - i:
+                continue
+            for parts in splits(i, j, len(r.rhs)):
+                combos = [(math.log(r.prob), ())]
+                for (name, term), (a, b) in zip(r.rhs, parts):
+                    if term:
+                        opts = [(0.0, name)] if b - a == 1 and tokens[a] == name else []
+                    else:
+                        opts = derive(name, a, b)
+                    combos = [(lp + lq, kids + (t,)) for lp, kids in combos for lq, t in opts]
+                    if not combos:
+                        break
+                out.extend((lp, (sym, kids)) for lp, kids in combos)
+        return out
+
+    return derive(g.start, 0, len(tokens))
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    general_grammars(),
+    st.lists(st.lists(st.sampled_from(_T), min_size=1, max_size=4), min_size=1, max_size=3),
+)
+def test_inside_equals_the_sum_over_all_derivations(text, probes):
+    """Issue 4: inside = brute-force sum on tiny grammars; where the best parse is unique,
+    our tree and NLTK's are that tree."""
+    from hypothesis import assume
+
+    g = pm.Grammar.from_string(text)
+    assume(_unary_acyclic(g))
+    for tokens in probes:
+        ders = _all_derivations(g, tuple(tokens))
+        inside = g.inside_logprob(tokens)
+        if not ders:
+            assert inside == -math.inf and g.parse(tokens) is None
+            continue
+        m = max(lp for lp, _ in ders)
+        want = m + math.log(sum(math.exp(lp - m) for lp, _ in ders))
+        assert inside == pytest.approx(want, abs=1e-9)
+        best = [t for lp, t in ders if lp > m - 1e-9]
+        ours = g.parse(tokens)
+        assert ours is not None and ours.logprob == pytest.approx(m, abs=1e-9)
+        if len(best) == 1:
+            _, tree = nltk_logprob(g, tokens)
+            assert shape(ours.to_nltk()) == best[0] == shape(tree)
+
+
+@settings(max_examples=100, deadline=None)
+@given(general_grammars(), st.lists(st.sampled_from(_T), max_size=3))
+def test_prefix_probabilities_add_up(text, prefix):
+    """P(prefix) = P(prefix is the sentence) + sum_a P(prefix a), and next_symbols is that
+    split normalised."""
+    g = pm.Grammar.from_string(text)
+    pre = g.prefix_logprob(prefix)
+    nxt = g.next_symbols(prefix)
+    if pre == -math.inf:
+        assert nxt == {}
+        return
+    parts = {a: math.exp(g.prefix_logprob(prefix + [a]) - pre) for a in _T}
+    parts["</s>"] = math.exp(g.inside_logprob(prefix) - pre) if prefix else 0.0
+    total = sum(parts.values())
+    assert total == pytest.approx(1.0, abs=1e-8)
+    want = {a: p for a, p in parts.items() if p > 0}
+    assert set(nxt) == set(want)
+    for a, p in want.items():
+        assert nxt[a] == pytest.approx(p, abs=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.lists(st.sampled_from(PRIMS), min_size=1, max_size=4).map(tuple),
+        min_size=1,
+        max_size=6,
+        unique=True,
+    ),
+    st.lists(st.sampled_from(PRIMS), max_size=4),
+)
+def test_general_engine_equals_the_automaton_on_right_linear_grammars(paths, probe):
+    """Two independent implementations: the weighted automaton and Jelinek-Lafferty."""
+    g = action_grammar([(i, [(p, 1)]) for i, p in enumerate(paths)], PRIMS, "uniform")
+    assert g.is_right_linear
+    general = g._general()
+    assert general.inside(probe) == pytest.approx(g.inside_logprob(probe), abs=1e-9)
+    auto = g.next_symbols(probe)
+    gen = dict(general.next_symbols(probe))
+    assert set(auto) == set(gen)
+    for a in auto:
+        assert gen[a] == pytest.approx(auto[a], abs=1e-9)
+
+
+def test_general_grammar_prediction_and_limits():
+    g = pm.Grammar.from_string("S -> 'a' S 'b' [0.4] | 'a' 'b' [0.6]\n")
+    assert not g.is_right_linear
+    assert g.next_symbols(["a"]) == pytest.approx({"a": 0.4, "b": 0.6})
+    assert g.next_symbols(["a", "a", "b"]) == pytest.approx({"b": 1.0})
+    assert g.next_symbols(["a", "b"]) == pytest.approx({"</s>": 1.0})
+    assert g.next_symbols(["x"]) == {}
+    assert g.prefix_logprob([]) == pytest.approx(0.0)
+    assert g.inside_logprob(["a", "a", "b", "b"]) == pytest.approx(math.log(0.4 * 0.6))
+    # hostile input: bounded work, a clear error
+    with pytest.raises(pm.InvalidInputError, match="too many"):
+        g.parse(["a"] * 20000)
+    # a unary cycle of probability one (NLTK accepts sums within 0.01): an error, not a hang
+    cyc = pm.Grammar.from_string("S -> A [1.0]\nA -> S [1.0] | 'a' [0.005]\n")
+    with pytest.raises(pm.InvalidInputError, match="converge"):
+        cyc.inside_logprob(["a"])

@@ -251,26 +251,31 @@ class Grammar:
         return -math.inf if p is None else p.logprob
 
     def inside_logprob(self, tokens: Sequence[str]) -> float:
-        """Natural log of the total probability of ``tokens`` over all derivations
-        (right-linear grammars)."""
-        if not self._right_linear:
-            raise InvalidInputError(
-                "inside_logprob needs a right-linear grammar (rules A -> 'a' B or A -> 'a')"
-            )
-        return self._engine().inside(_tokens(tokens))
+        """Natural log of the total probability of ``tokens`` over all derivations (``-inf``
+        when not in the language). Right-linear grammars: forward algorithm, O(n x rules);
+        others: sum-product CKY with the unary series summed, O(n^3)."""
+        tokens = _tokens(tokens)
+        if self._right_linear:
+            return self._engine().inside(tokens)
+        return self._general().inside(tokens)
+
+    def prefix_logprob(self, prefix: Sequence[str]) -> float:
+        """Natural log of the probability that a sentence starts with ``prefix``
+        (Jelinek-Lafferty prefix probabilities; 0 for the empty prefix of a consistent
+        grammar)."""
+        return self._general().prefix(_tokens(prefix))
 
     def accepts(self, tokens: Sequence[str]) -> bool:
         return self.logprob(tokens) > -math.inf
 
     def next_symbols(self, prefix: Sequence[str]) -> dict[str, float]:
         """Distribution of the next primitive after ``prefix`` (``"</s>"``: the sequence
-        ends), from the prefix probabilities of a right-linear grammar. Empty when the
-        prefix cannot be continued."""
-        if not self._right_linear:
-            raise InvalidInputError(
-                "next_symbols needs a right-linear grammar (rules A -> 'a' B or A -> 'a')"
-            )
-        return dict(sorted(self._engine().next_symbols(_tokens(prefix))))
+        ends), from prefix probabilities: the weighted automaton for right-linear grammars,
+        Jelinek-Lafferty over the binarised grammar otherwise. Empty when the prefix cannot
+        occur."""
+        tokens = _tokens(prefix)
+        engine = self._engine() if self._right_linear else self._general()
+        return dict(sorted(engine.next_symbols(tokens)))
 
     def stream(self, p_continue: float = 0.5) -> Grammar:
         """The grammar of streams of actions: every way this grammar can end an action may
@@ -300,15 +305,19 @@ class Grammar:
             tree = (nts[k], (tokens[k], tree))
         return Parse(logprob, tree)  # type: ignore[arg-type]
 
-    def _parse_general(self, tokens: list[str]) -> Optional[Parse]:
-        """Probabilistic CKY in Rust (binarised grammar, unary closure)."""
+    def _general(self) -> Any:
+        """The compiled general engine (CKY best parse, inside and prefix probabilities)."""
         if self._cky is None:
             from . import _primcore
 
             self._cky = _primcore.PcfgParser.compile(
                 [(r.lhs, [(sym, term) for sym, term in r.rhs], r.prob) for r in self.rules], self.start
             )
-        best = self._cky.best(tokens)
+        return self._cky
+
+    def _parse_general(self, tokens: list[str]) -> Optional[Parse]:
+        """Probabilistic CKY in Rust (binarised grammar, unary closure)."""
+        best = self._general().best(tokens)
         if best is None:
             return None
         return Parse(best[0], best[1])

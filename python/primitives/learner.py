@@ -141,6 +141,12 @@ class PrimitiveLearner(BaseEstimator):
         one merge of all chains per call. "greedy" merges only the new chains into the
         current model (the thesis's Sec. 5.6.3; constant memory), so which sequence came
         first can decide some merges.
+    path_prior : {"grammar", "none"}
+        How the grammar-constrained decoder chooses among valid primitive paths: by
+        ln P(x | path) + ln P(path) with P(path) from ``grammar_`` (maximum a posteriori, so the
+        grammar's probabilities decide where the primitive detection is uncertain, Sec. 5.6.4;
+        set ``probabilities="counts"`` for training frequencies), or by the likelihood alone.
+        Reported log-probabilities are ln P(x, path) either way.
     random_state : int or None
         Seed of the sampled augmentation; results are deterministic for a given value.
     verbose : bool
@@ -163,6 +169,7 @@ class PrimitiveLearner(BaseEstimator):
         detection: str = "batch",
         beam: Optional[float] = None,
         incremental: str = "exact",
+        path_prior: str = "grammar",
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
@@ -179,6 +186,7 @@ class PrimitiveLearner(BaseEstimator):
         self.detection = detection
         self.beam = beam
         self.incremental = incremental
+        self.path_prior = path_prior
         self.random_state = random_state
         self.verbose = verbose
 
@@ -190,6 +198,7 @@ class PrimitiveLearner(BaseEstimator):
         check_choice("probabilities", self.probabilities, ("uniform", "counts"))
         check_choice("detection", self.detection, ("batch", "online"))
         check_choice("incremental", self.incremental, ("exact", "greedy"))
+        check_choice("path_prior", self.path_prior, ("grammar", "none"))
         check_positive("alpha", self.alpha)
         check_positive("theta", self.theta)
         check_positive("segment_frames", self.segment_frames, integer=True)
@@ -432,8 +441,6 @@ class PrimitiveLearner(BaseEstimator):
             valid.setdefault(pp, sp)
         self._valid_prims = sorted(valid)
         self._valid_states = [list(valid[p]) for p in self._valid_prims]
-        # compiled once: decoding then has no per-call setup
-        self._decoder = model.path_decoder(self._valid_states)
         self.classes_ = np.asarray(sorted({c.label for c in self.action_classes_}), dtype=object)
         self.graph_ = PrimitiveGraph(
             ((c.label, p) for c in self.action_classes_ for p in c.paths), self.shared_primitives_
@@ -446,6 +453,11 @@ class PrimitiveLearner(BaseEstimator):
             names,
             self.probabilities,
         )
+        # compiled once: decoding then has no per-call setup
+        prior = None
+        if self.path_prior == "grammar":
+            prior = [self.grammar_.logprob(p) for p in self._valid_prims]
+        self._decoder = model.path_decoder(self._valid_states, prior)
         if "train_scores" in state:
             self._set_thresholds()
 
@@ -550,9 +562,12 @@ class PrimitiveLearner(BaseEstimator):
         out = []
         if strict:
             for path in self._paths(seqs, strict=True):
-                out.append(
-                    self._class_label(match_path(path, self.action_classes_, self._path_class, self.grouping))
-                )
+                # a sentence of the grammar is a known path; otherwise the literal rules
+                if path and self.grammar_.accepts(path) and path in self._path_class:
+                    c: Optional[int] = self._path_class[path]
+                else:
+                    c = match_path(path, self.action_classes_, self._path_class, self.grouping)
+                out.append(self._class_label(c))
             return np.asarray(out, dtype=object)
         for (w, lp, _), s in zip(self._decode_valid(seqs), seqs):
             out.append(self._valid_label(w, lp, len(s)))

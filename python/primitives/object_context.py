@@ -42,6 +42,7 @@ _LEARNER_PARAMS = (
     "detection",
     "beam",
     "incremental",
+    "path_prior",
     "random_state",
     "verbose",
 )
@@ -149,6 +150,7 @@ class ObjectContextLearner(BaseEstimator):
         detection: str = "batch",
         beam: Optional[float] = None,
         incremental: str = "exact",
+        path_prior: str = "grammar",
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
@@ -167,6 +169,7 @@ class ObjectContextLearner(BaseEstimator):
         self.detection = detection
         self.beam = beam
         self.incremental = incremental
+        self.path_prior = path_prior
         self.random_state = random_state
         self.verbose = verbose
 

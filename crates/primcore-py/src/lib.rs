@@ -588,9 +588,19 @@ impl HmmModel {
         }
     }
 
-    /// The grammar-constrained decoder for `paths`, compiled once (see ValidPathDecoder).
-    fn path_decoder(&self, py: Python<'_>, paths: Vec<Vec<usize>>) -> PyResult<ValidPathDecoder> {
-        let inner = run(py, || PathDecoder::new(&self.inner, &paths))?;
+    /// The grammar-constrained decoder for `paths`, compiled once (see ValidPathDecoder);
+    /// `prior`: ln prior probability of each path, for maximum a posteriori decoding.
+    #[pyo3(signature = (paths, prior=None))]
+    fn path_decoder(
+        &self,
+        py: Python<'_>,
+        paths: Vec<Vec<usize>>,
+        prior: Option<Vec<f64>>,
+    ) -> PyResult<ValidPathDecoder> {
+        let inner = run(py, || match prior {
+            None => PathDecoder::new(&self.inner, &paths),
+            Some(p) => PathDecoder::with_prior(&self.inner, &paths, p),
+        })?;
         Ok(ValidPathDecoder { inner })
     }
 
@@ -901,6 +911,7 @@ impl RightLinearGrammar {
 struct PcfgParser {
     pcfg: primcore::grammar::Pcfg,
     cky: primcore::grammar::cky::Cky,
+    inside: primcore::grammar::inside::Inside,
 }
 
 fn tree_to_py<'py>(
@@ -935,7 +946,47 @@ impl PcfgParser {
         let pcfg =
             primcore::grammar::Pcfg::from_named(&rules, Some(&start)).map_err(PyPrimError)?;
         let cky = primcore::grammar::cky::Cky::new(&pcfg).map_err(PyPrimError)?;
-        Ok(Self { pcfg, cky })
+        let inside = primcore::grammar::inside::Inside::new(&pcfg).map_err(PyPrimError)?;
+        Ok(Self { pcfg, cky, inside })
+    }
+
+    /// ln of the total (inside) probability over all derivations (-inf: not in the language).
+    fn inside(&self, py: Python<'_>, tokens: Vec<String>) -> PyResult<f64> {
+        let ids: Option<Vec<u32>> = tokens.iter().map(|t| self.pcfg.terminal(t)).collect();
+        let Some(ids) = ids else {
+            return Ok(f64::NEG_INFINITY);
+        };
+        run_interruptible(py, |stop| self.inside.inside_logprob(&ids, stop))
+    }
+
+    /// ln of the probability that a sentence starts with `prefix`.
+    fn prefix(&self, py: Python<'_>, prefix: Vec<String>) -> PyResult<f64> {
+        let ids: Option<Vec<u32>> = prefix.iter().map(|t| self.pcfg.terminal(t)).collect();
+        let Some(ids) = ids else {
+            return Ok(f64::NEG_INFINITY);
+        };
+        run_interruptible(py, |stop| self.inside.prefix_logprob(&ids, stop))
+    }
+
+    /// Next-terminal distribution after `prefix` ("</s>" for the end).
+    fn next_symbols(&self, py: Python<'_>, prefix: Vec<String>) -> PyResult<Vec<(String, f64)>> {
+        let ids: Option<Vec<u32>> = prefix.iter().map(|t| self.pcfg.terminal(t)).collect();
+        let Some(ids) = ids else {
+            return Ok(Vec::new());
+        };
+        let out = run_interruptible(py, |stop| self.inside.next_symbols(&ids, stop))?;
+        Ok(out
+            .into_iter()
+            .map(|(t, p)| {
+                (
+                    t.map_or_else(
+                        || "</s>".to_string(),
+                        |t| self.pcfg.terminals[t as usize].clone(),
+                    ),
+                    p,
+                )
+            })
+            .collect())
     }
 
     /// Best parse: (ln p, tree as nested (label, children) tuples) or None.
@@ -946,7 +997,7 @@ impl PcfgParser {
     ) -> PyResult<Option<(f64, Bound<'py, PyAny>)>> {
         let ids: Option<Vec<u32>> = tokens.iter().map(|t| self.pcfg.terminal(t)).collect();
         let Some(ids) = ids else { return Ok(None) };
-        let best = run(py, || self.cky.best(&ids))?;
+        let best = run_interruptible(py, |stop| self.cky.best_with(&ids, stop))?;
         match best {
             None => Ok(None),
             Some((lp, tree)) => Ok(Some((lp, tree_to_py(py, &self.pcfg, &tree)?))),

@@ -220,6 +220,20 @@ impl PathTrie {
         col: &[usize],
         t: usize,
     ) -> Option<(usize, Decoded)> {
+        self.viterbi_table_prior(w, log_b, stride, col, t, None)
+    }
+
+    /// [`PathTrie::viterbi_table`] choosing the end by ln P(x, path) + `prior[path]` (the
+    /// returned log-probability stays ln P(x, path)).
+    pub fn viterbi_table_prior(
+        &self,
+        w: &TrieWeights,
+        log_b: &[f64],
+        stride: usize,
+        col: &[usize],
+        t: usize,
+        prior: Option<&[f64]>,
+    ) -> Option<(usize, Decoded)> {
         let n = self.base.len();
         if t == 0 || n == 0 {
             return None;
@@ -265,16 +279,7 @@ impl PathTrie {
             }
             std::mem::swap(&mut prev, &mut cur);
         }
-        let (end, best) = (0..n)
-            .filter(|&e| self.ends[e].is_some())
-            .map(|e| (e, prev[e]))
-            .fold(None, |acc: Option<(usize, f64)>, x| match acc {
-                Some(a) if a.1 >= x.1 => Some(a),
-                _ => Some(x),
-            })?;
-        if !best.is_finite() {
-            return None;
-        }
+        let (end, best) = self.best_end((0..n).map(|e| (e, prev[e])), prior)?;
         let mut path = vec![0usize; t];
         let mut s = end;
         for f in (0..t).rev() {
@@ -310,6 +315,27 @@ impl PathTrie {
         self.viterbi_lazy(&w, n_base, t, emit, beam)
     }
 
+    /// The accepting node with the best ln P(x, path) + prior, and its ln P(x, path).
+    fn best_end(
+        &self,
+        scores: impl Iterator<Item = (usize, f64)>,
+        prior: Option<&[f64]>,
+    ) -> Option<(usize, f64)> {
+        let mut best: Option<(usize, f64, f64)> = None;
+        for (e, v) in scores {
+            let Some(pi) = self.ends[e] else { continue };
+            let key = v + prior.map_or(0.0, |p| p.get(pi).copied().unwrap_or(f64::NEG_INFINITY));
+            if best.is_none_or(|b| key > b.2) {
+                best = Some((e, v, key));
+            }
+        }
+        let (e, v, key) = best?;
+        if !(key.is_finite() && v.is_finite()) {
+            return None;
+        }
+        Some((e, v))
+    }
+
     /// The lazy, beam-pruned Viterbi of [`PathTrie::decode_lazy`] on precomputed weights.
     pub fn viterbi_lazy(
         &self,
@@ -318,6 +344,19 @@ impl PathTrie {
         t: usize,
         emit: &mut dyn FnMut(usize, usize) -> f64,
         beam: f64,
+    ) -> Option<(usize, Decoded)> {
+        self.viterbi_lazy_prior(w, n_base, t, emit, beam, None)
+    }
+
+    /// [`PathTrie::viterbi_lazy`] with a log prior per path (see `viterbi_table_prior`).
+    pub fn viterbi_lazy_prior(
+        &self,
+        w: &TrieWeights,
+        n_base: usize,
+        t: usize,
+        emit: &mut dyn FnMut(usize, usize) -> f64,
+        beam: f64,
+        prior: Option<&[f64]>,
     ) -> Option<(usize, Decoded)> {
         let n = self.base.len();
         if t == 0 || n == 0 {
@@ -391,14 +430,7 @@ impl PathTrie {
                 return None;
             }
         }
-        let (end, best) = alive
-            .iter()
-            .filter(|&&e| self.ends[e].is_some())
-            .map(|&e| (e, delta[e]))
-            .max_by(|a, b| a.1.total_cmp(&b.1))?;
-        if !best.is_finite() {
-            return None;
-        }
+        let (end, best) = self.best_end(alive.iter().map(|&e| (e, delta[e])), prior)?;
         let mut path = vec![0usize; t];
         let mut s = end;
         for f in (0..t).rev() {
@@ -443,9 +475,31 @@ pub struct PathDecoder {
     /// The HMM states the paths use, and each node's column among them.
     used: Vec<usize>,
     col: Vec<usize>,
+    /// ln prior of each path (Sec. 5.6.4: the grammar decides where the data cannot).
+    prior: Option<Vec<f64>>,
 }
 
 impl PathDecoder {
+    /// [`PathDecoder::new`] with a log prior probability per path, added to ln P(x, path)
+    /// when the best path is chosen (maximum a posteriori); the returned log-probability is
+    /// still ln P(x, path).
+    pub fn with_prior(
+        model: &crate::hmm::Model,
+        paths: &[Vec<usize>],
+        prior: Vec<f64>,
+    ) -> crate::Result<Self> {
+        if prior.len() != paths.len() || prior.iter().any(|p| p.is_nan() || *p > 0.0) {
+            return Err(crate::PrimError::InvalidInput(format!(
+                "need one log prior <= 0 per path ({} paths, {} priors)",
+                paths.len(),
+                prior.len()
+            )));
+        }
+        let mut d = Self::new(model, paths)?;
+        d.prior = Some(prior);
+        Ok(d)
+    }
+
     /// Compiles the decoder; a path naming a state the model lacks is an error.
     pub fn new(model: &crate::hmm::Model, paths: &[Vec<usize>]) -> crate::Result<Self> {
         let trie = PathTrie::new(paths);
@@ -475,6 +529,7 @@ impl PathDecoder {
             emissions: crate::emission::Emissions::new(model),
             used,
             col,
+            prior: None,
         })
     }
 
@@ -495,15 +550,26 @@ impl PathDecoder {
             let em = &self.emissions;
             let d = em.dim();
             let mut emit = |f: usize, b: usize| em.log_pdf(b, &data[f * d..(f + 1) * d]);
-            return self
-                .trie
-                .viterbi_lazy(&self.weights, em.n_states(), t, &mut emit, beam);
+            return self.trie.viterbi_lazy_prior(
+                &self.weights,
+                em.n_states(),
+                t,
+                &mut emit,
+                beam,
+                self.prior.as_deref(),
+            );
         }
         let u = self.used.len();
         let mut table = vec![0.0; t * u];
         self.emissions.fill_columns(data, t, &self.used, &mut table);
-        self.trie
-            .viterbi_table(&self.weights, &table, u, &self.col, t)
+        self.trie.viterbi_table_prior(
+            &self.weights,
+            &table,
+            u,
+            &self.col,
+            t,
+            self.prior.as_deref(),
+        )
     }
 }
 
@@ -702,6 +768,39 @@ mod tests {
                     (a, b) => prop_assert!(false, "{:?} vs {:?}", a, b),
                 }
             }
+        }
+    }
+
+    #[test]
+    fn the_prior_decides_between_equally_likely_paths() {
+        // 0 -> 1 and 0 -> 2 with equal probabilities; states 1 and 2 emit identically
+        let rows = vec![
+            vec![(0, 0.5), (1, 0.25), (2, 0.25)],
+            vec![(1, 1.0)],
+            vec![(2, 1.0)],
+        ];
+        let start = vec![0.0, f64::NEG_INFINITY, f64::NEG_INFINITY];
+        let t = 4;
+        let log_b = vec![-1.0; t * 3];
+        let trie = PathTrie::new(&[vec![0, 1], vec![0, 2]]);
+        let w = trie.weights(&start, &rows, 3).unwrap();
+        for (prior, want) in [
+            ([0.9f64.ln(), 0.1f64.ln()], 0),
+            ([0.1f64.ln(), 0.9f64.ln()], 1),
+        ] {
+            let (which, d) = trie
+                .viterbi_table_prior(&w, &log_b, 3, &trie.base, t, Some(&prior))
+                .unwrap();
+            assert_eq!(which, want);
+            let mut emit = |f: usize, b: usize| log_b[f * 3 + b];
+            let (lw, ld) = trie
+                .viterbi_lazy_prior(&w, 3, t, &mut emit, f64::INFINITY, Some(&prior))
+                .unwrap();
+            assert_eq!(lw, want);
+            // the returned score is the likelihood, without the prior
+            assert!((d.logprob - ld.logprob).abs() < 1e-12);
+            let (_, plain) = trie.viterbi_table(&w, &log_b, 3, &trie.base, t).unwrap();
+            assert!((d.logprob - plain.logprob).abs() < 1e-12);
         }
     }
 

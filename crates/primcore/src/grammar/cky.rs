@@ -5,13 +5,12 @@
 //! Binarisation adds helper nonterminals that are spliced out of the returned trees, so a
 //! tree has the shape NLTK's `ViterbiParser` returns. Cost O(n^3 B + n^2 N^2) for n tokens,
 //! B binary rules and N nonterminals; the unary closure is O(N^3) once. Grammars beyond
-//! 4,096 nonterminals after binarisation are refused (the closure table is N^2).
+//! 4,096 nonterminals after binarisation are refused ([`super::binarise`]).
 #![allow(clippy::needless_range_loop)] // dense index arithmetic reads clearer as loops
 
-use super::{Pcfg, Sym};
+use super::binarise::{binarise, Binarised};
+use super::Pcfg;
 use crate::error::{PrimError, Result};
-
-const MAX_NONTERMINALS: usize = 4096;
 
 /// A parse tree: a nonterminal with children (trees or terminal indices).
 #[derive(Debug, Clone, PartialEq)]
@@ -46,57 +45,14 @@ pub struct Cky {
 
 impl Cky {
     pub fn new(g: &Pcfg) -> Result<Self> {
-        let n_orig = g.nonterminals.len();
-        let mut n = n_orig;
-        let mut lexical: Vec<Vec<(u32, f64)>> = vec![Vec::new(); g.terminals.len()];
-        let mut binary = Vec::new();
-        let mut unary: Vec<(u32, u32, f64)> = Vec::new();
-        let mut preterminal: Vec<Option<u32>> = vec![None; g.terminals.len()];
-        for r in &g.rules {
-            if r.logp == f64::NEG_INFINITY {
-                continue;
-            }
-            match r.rhs.as_slice() {
-                [] => {
-                    return Err(PrimError::InvalidInput(format!(
-                        "rule of {} has an empty right-hand side",
-                        g.nonterminals[r.lhs as usize]
-                    )))
-                }
-                [Sym::T(a)] => lexical[*a as usize].push((r.lhs, r.logp)),
-                [Sym::N(b)] => unary.push((r.lhs, *b, r.logp)),
-                rhs => {
-                    let mut ids = Vec::with_capacity(rhs.len());
-                    for s in rhs {
-                        ids.push(match *s {
-                            Sym::N(b) => b,
-                            Sym::T(a) => *preterminal[a as usize].get_or_insert_with(|| {
-                                let id = n as u32;
-                                n += 1;
-                                lexical[a as usize].push((id, 0.0));
-                                id
-                            }),
-                        });
-                    }
-                    // A -> X1 H1, H1 -> X2 H2, ..., H -> X(k-1) Xk
-                    let mut lhs = r.lhs;
-                    let mut lp = r.logp;
-                    for k in 0..ids.len() - 2 {
-                        let h = n as u32;
-                        n += 1;
-                        binary.push((lhs, ids[k], h, lp));
-                        lhs = h;
-                        lp = 0.0;
-                    }
-                    binary.push((lhs, ids[ids.len() - 2], ids[ids.len() - 1], lp));
-                }
-            }
-            if n > MAX_NONTERMINALS {
-                return Err(PrimError::InvalidInput(format!(
-                    "the grammar needs more than {MAX_NONTERMINALS} nonterminals after binarisation; split it"
-                )));
-            }
-        }
+        let Binarised {
+            n,
+            n_orig,
+            lexical,
+            binary,
+            unary,
+            start,
+        } = binarise(g)?;
         // max-product unary closure (Floyd–Warshall; cycles never improve since ln p <= 0):
         // closure[a * n + b] is the best ln p of a =>* b by unary rules (0 for a == b)
         let mut closure = vec![f64::NEG_INFINITY; n * n];
@@ -145,7 +101,7 @@ impl Cky {
             binary,
             via,
             up,
-            start: g.start,
+            start,
         })
     }
 
@@ -166,6 +122,16 @@ impl Cky {
 
     /// Best parse of `tokens` (terminal ids): (ln p, tree), or None.
     pub fn best(&self, tokens: &[u32]) -> Result<Option<(f64, Tree)>> {
+        self.best_with(tokens, &crate::interrupt::Never)
+    }
+
+    /// [`Cky::best`], asking `stop` once per span length whether to give up. Strings whose
+    /// cubic cost would exceed about 2 x 10^10 rule applications are refused up front.
+    pub fn best_with(
+        &self,
+        tokens: &[u32],
+        stop: &dyn crate::interrupt::Interrupt,
+    ) -> Result<Option<(f64, Tree)>> {
         let t = tokens.len();
         if t == 0 {
             return Ok(None);
@@ -173,6 +139,14 @@ impl Cky {
         if let Some(bad) = tokens.iter().find(|&&x| x as usize >= self.lexical.len()) {
             return Err(PrimError::InvalidInput(format!(
                 "token id {bad} is not a terminal of the grammar"
+            )));
+        }
+        let tf = t as f64;
+        if tf * tf * tf * self.binary.len().max(1) as f64 / 6.0 > 2e10 {
+            return Err(PrimError::InvalidInput(format!(
+                "{t} tokens are too many for a general grammar with {} binary rules (cubic \
+                 cost); right-linear grammars parse streams of any length",
+                self.binary.len()
             )));
         }
         let n = self.n;
@@ -189,6 +163,7 @@ impl Cky {
             chart[idx(i, i + 1)] = cell;
         }
         for w in 2..=t {
+            crate::interrupt::check(stop)?;
             for i in 0..=t - w {
                 let j = i + w;
                 let mut cell = vec![(f64::NEG_INFINITY, Back::None); n];

@@ -7,7 +7,9 @@
 //! and the next-symbol distribution in O(n x rules) time.
 
 pub mod automaton;
+pub mod binarise;
 pub mod cky;
+pub mod inside;
 
 pub use automaton::RightLinear;
 
