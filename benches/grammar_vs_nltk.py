@@ -15,6 +15,18 @@ import primitives as pm
 from _common import best_of, machine
 
 
+def per_call(fn, n: int = 2000) -> float:
+    """Mean seconds per call over n calls (best of 3 rounds): single calls of a few
+    microseconds are below the timer's resolution."""
+    best = math.inf
+    for _ in range(3):
+        t = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t) / n)
+    return best
+
+
 def main() -> int:
     print(machine())
     X, y = pm.datasets.chess_moves()
@@ -31,7 +43,7 @@ def main() -> int:
 
     a, b = ours_all(), nltk_all()
     assert all(abs(u - v) < 1e-9 for u, v in zip(a, b)), "identical best-parse probabilities"
-    t_ours, t_nltk = best_of(ours_all), best_of(nltk_all, repeat=1)
+    t_ours, t_nltk = per_call(ours_all, 200), best_of(nltk_all, repeat=1)
     print(
         f"{len(paths)} training paths: ours {t_ours * 1e3:.2f} ms, NLTK {t_nltk * 1e3:.1f} ms, "
         f"ratio {t_nltk / t_ours:.0f}x, identical log-probabilities"
@@ -42,7 +54,7 @@ def main() -> int:
     for k in (1, 4, 12):
         tokens = [t for i in rng.integers(0, len(paths), k) for t in paths[i]]
         ours = stream.logprob(tokens)
-        t_ours = best_of(lambda: stream.logprob(tokens))
+        t_ours = per_call(lambda: stream.logprob(tokens))
         t0 = time.perf_counter()
         tree = next(iter(sparser.parse(tokens)), None)
         t_nltk = time.perf_counter() - t0
@@ -50,6 +62,26 @@ def main() -> int:
         print(
             f"stream of {k:2d} actions ({len(tokens):3d} primitives): ours {t_ours * 1e3:.3f} ms, "
             f"NLTK {t_nltk * 1e3:.1f} ms, ratio {t_nltk / t_ours:.0f}x, identical log-probabilities"
+        )
+    # a general (not right-linear) grammar: Rust CKY against NLTK's ViterbiParser
+    gen = pm.Grammar.from_string(
+        "S -> NP VP [1.0]\nVP -> V NP [0.6] | VP PP [0.3] | 'runs' [0.1]\n"
+        "NP -> 'the' N [0.5] | NP PP [0.2] | 'it' [0.3]\nPP -> 'near' NP [1.0]\n"
+        "N -> 'robot' [0.4] | 'box' [0.3] | 'table' [0.3]\nV -> 'pushes' [0.5] | 'moves' [0.5]\n"
+    )
+    gparser = nltk.ViterbiParser(gen.to_nltk())
+    for k in (1, 3, 6):
+        tokens = "the robot pushes the box".split() + "near the table".split() * k
+        ours = gen.parse(tokens)
+        t_ours = per_call(lambda: gen.parse(tokens), 50)
+        t0 = time.perf_counter()
+        tree = next(iter(gparser.parse(tokens)), None)
+        t_nltk = time.perf_counter() - t0
+        assert tree is not None and ours is not None and abs(math.log(tree.prob()) - ours.logprob) < 1e-9
+        t_in = per_call(lambda: gen.inside_logprob(tokens), 50)
+        print(
+            f"general grammar, {len(tokens):2d} tokens: CKY best parse {t_ours * 1e3:.3f} ms, NLTK "
+            f"{t_nltk * 1e3:.1f} ms, ratio {t_nltk / t_ours:.0f}x, identical; inside {t_in * 1e3:.3f} ms"
         )
     for n in (10**3, 10**4, 10**5, 10**6):
         tokens = []

@@ -380,3 +380,26 @@ def test_general_grammar_prediction_and_limits():
     cyc = pm.Grammar.from_string("S -> A [1.0]\nA -> S [1.0] | 'a' [0.005]\n")
     with pytest.raises(pm.InvalidInputError, match="converge"):
         cyc.inside_logprob(["a"])
+
+
+def test_huge_rule_counts_compile_and_parse():
+    n = 20000
+    text = "S -> " + " | ".join(f"'t{i}' A{i % 50} [{1 / n:.10f}]" for i in range(n)) + "\n"
+    text += "".join(f"A{k} -> 'x' [1.0]\n" for k in range(50))
+    g = pm.Grammar.from_string(text)
+    assert g.is_right_linear and len(g.rules) == n + 50
+    assert g.logprob(["t7", "x"]) == pytest.approx(math.log(1 / n))
+    assert g.next_symbols(["t7"]) == {"x": 1.0}
+    assert len(g.next_symbols([])) == n
+    # the same size as a general grammar (binary rules) goes through CKY and inside
+    gen = pm.Grammar.from_string(
+        "S -> "
+        + " | ".join(f"A{i % 50} B [{1 / 2000:.10f}]" for i in range(2000))
+        + "\n"
+        + "".join(f"A{k} -> 'a' [0.5] | 'b' [0.5]\n" for k in range(50))
+        + "B -> 'a' [1.0]\n"
+    )
+    assert not gen.is_right_linear
+    assert gen.inside_logprob(["b", "a"]) == pytest.approx(math.log(0.5))
+    assert gen.parse(["b", "a"]).logprob == pytest.approx(math.log(0.5 / 2000))
+    assert gen.next_symbols(["b"]) == pytest.approx({"a": 1.0})

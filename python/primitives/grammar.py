@@ -244,6 +244,12 @@ class Grammar:
     def logprob(self, tokens: Sequence[str]) -> float:
         """Natural log-probability of the best parse; ``-inf`` when there is none. For
         right-linear grammars this runs in O(n x rules) in Rust, for streams of any length."""
+        engine = self._automaton
+        if engine is not None and type(tokens) is list and tokens:
+            try:  # the fast path: a list of str goes to Rust as it is
+                return float(engine.best_logprob(tokens))
+            except TypeError:
+                pass
         tokens = _tokens(tokens)
         if self._right_linear:
             return self._engine().best_logprob(tokens) if tokens else -math.inf

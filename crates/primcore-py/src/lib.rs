@@ -822,22 +822,14 @@ impl ValidPathDecoder {
 struct RightLinearGrammar {
     pcfg: primcore::grammar::Pcfg,
     automaton: primcore::grammar::RightLinear,
+    /// terminal name -> id, built once
+    index: std::collections::HashMap<String, u32>,
 }
 
 impl RightLinearGrammar {
     /// Token ids, or None when a token is not a terminal of the grammar.
     fn ids(&self, tokens: &[String]) -> Option<Vec<u32>> {
-        let index: std::collections::HashMap<&str, u32> = self
-            .pcfg
-            .terminals
-            .iter()
-            .enumerate()
-            .map(|(i, t)| (t.as_str(), i as u32))
-            .collect();
-        tokens
-            .iter()
-            .map(|t| index.get(t.as_str()).copied())
-            .collect()
+        tokens.iter().map(|t| self.index.get(t).copied()).collect()
     }
 }
 
@@ -850,7 +842,19 @@ impl RightLinearGrammar {
     fn compile(rules: Vec<primcore::grammar::NamedRule>, start: String) -> PyResult<Option<Self>> {
         let pcfg =
             primcore::grammar::Pcfg::from_named(&rules, Some(&start)).map_err(PyPrimError)?;
-        Ok(primcore::grammar::RightLinear::new(&pcfg).map(|automaton| Self { pcfg, automaton }))
+        let index = pcfg
+            .terminals
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (t.clone(), i as u32))
+            .collect();
+        Ok(
+            primcore::grammar::RightLinear::new(&pcfg).map(|automaton| Self {
+                pcfg,
+                automaton,
+                index,
+            }),
+        )
     }
 
     /// Best derivation: (ln p, the nonterminal expanded at every token) or None.
@@ -874,7 +878,7 @@ impl RightLinearGrammar {
         let Some(ids) = self.ids(&tokens) else {
             return Ok(f64::NEG_INFINITY);
         };
-        Ok(run(py, || self.automaton.best(&ids))?.map_or(f64::NEG_INFINITY, |b| b.logprob))
+        run(py, || self.automaton.best_logprob(&ids))
     }
 
     /// ln of the total (inside) probability.

@@ -153,6 +153,56 @@ impl RightLinear {
         }))
     }
 
+    /// ln of the best derivation's probability (-inf when not in the language): the max-product
+    /// forward pass of [`RightLinear::best`] without back-pointers. O(n x arcs), memory O(N).
+    pub fn best_logprob(&self, tokens: &[u32]) -> Result<f64> {
+        self.check_tokens(tokens)?;
+        let Some(last) = tokens.len().checked_sub(1) else {
+            return Ok(f64::NEG_INFINITY);
+        };
+        let n = self.n_nonterminals;
+        let mut score = vec![f64::NEG_INFINITY; n];
+        let mut next = vec![f64::NEG_INFINITY; n];
+        let mut live = vec![self.start as usize];
+        let mut touched: Vec<usize> = Vec::new();
+        score[self.start as usize] = 0.0;
+        let mut end_best = f64::NEG_INFINITY;
+        for (i, &tok) in tokens.iter().enumerate() {
+            touched.clear();
+            for &a in &live {
+                for &(t, b, lp) in &self.arcs[a] {
+                    if t != tok {
+                        continue;
+                    }
+                    let v = score[a] + lp;
+                    match b {
+                        None if i == last => end_best = end_best.max(v),
+                        None => {}
+                        Some(b) => {
+                            let b = b as usize;
+                            if next[b] == f64::NEG_INFINITY {
+                                touched.push(b);
+                            }
+                            next[b] = next[b].max(v);
+                        }
+                    }
+                }
+            }
+            for &a in &live {
+                score[a] = f64::NEG_INFINITY;
+            }
+            for &b in &touched {
+                score[b] = next[b];
+                next[b] = f64::NEG_INFINITY;
+            }
+            std::mem::swap(&mut live, &mut touched);
+            if live.is_empty() && i < last {
+                return Ok(f64::NEG_INFINITY);
+            }
+        }
+        Ok(end_best)
+    }
+
     /// Forward pass: ln of the probability mass of the live nonterminals after `tokens`, and
     /// the mass of the derivations that ended exactly at the last token.
     fn forward(&self, tokens: &[u32]) -> (Vec<(usize, f64)>, f64) {
@@ -323,6 +373,34 @@ mod tests {
         let toks = vec![0u32; 1_000_000];
         let p = rl.best(&toks).unwrap().unwrap();
         assert!((p.logprob - 1_000_000.0 * 0.5f64.ln()).abs() < 1e-3);
+    }
+
+    #[test]
+    fn best_logprob_equals_the_best_parse() {
+        let gr = g(&[
+            ("S", &[("a", true), ("A", false)], 0.5),
+            ("S", &[("a", true), ("B", false)], 0.5),
+            ("A", &[("b", true)], 0.3),
+            ("A", &[("b", true), ("S", false)], 0.7),
+            ("B", &[("b", true)], 0.9),
+            ("B", &[("c", true), ("S", false)], 0.1),
+        ]);
+        let rl = RightLinear::new(&gr).unwrap();
+        let (a, b, c) = (0u32, 1u32, 2u32);
+        for toks in [
+            vec![a, b],
+            vec![a, b, a, b],
+            vec![a, c, a, b],
+            vec![a, c],
+            vec![b],
+            vec![],
+        ] {
+            let want = rl
+                .best(&toks)
+                .unwrap()
+                .map_or(f64::NEG_INFINITY, |p| p.logprob);
+            assert_eq!(rl.best_logprob(&toks).unwrap(), want, "{toks:?}");
+        }
     }
 
     #[test]
