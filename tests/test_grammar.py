@@ -172,6 +172,20 @@ def test_stream_grammar_parses_sequences_of_actions():
     nltk.PCFG.fromstring(s.to_string())
 
 
+def test_stream_grammar_with_approach_and_retrieve():
+    g = action_grammar(WORKED, PRIMS)
+    s = g.stream(0.25, before="approach", after="retrieve")
+    one, two = ["P1", "P2", "P5"], ["P1", "P4", "P5", "P6"]
+    wrap = ["approach", *one, "retrieve", "approach", *two, "retrieve"]
+    assert s.accepts(wrap) and not s.accepts(one) and not s.accepts(wrap[:-1])
+    expect = g.logprob(one) + g.logprob(two) + math.log(0.25) + math.log(0.75)
+    assert s.logprob(wrap) == pytest.approx(expect)
+    theirs, _ = nltk_logprob(s, wrap)
+    assert theirs == pytest.approx(s.logprob(wrap))
+    assert s.next_symbols(["approach", *one]) == {"retrieve": 1.0}
+    assert s.next_symbols(["approach", *one, "retrieve"]) == pytest.approx({"</s>": 0.75, "approach": 0.25})
+
+
 def test_long_streams_parse_in_rust():
     g = action_grammar(WORKED, PRIMS).stream(0.5)
     tokens = ["P1", "P2", "P3"] * 30_000

@@ -1,5 +1,6 @@
 """Object context, recognition and the tabletop study (thesis Ch. 5, issue 3)."""
 
+import math
 import pickle
 
 import numpy as np
@@ -247,3 +248,16 @@ def test_random_demonstrations_give_a_result_or_a_clean_error(t_hand, t_obj, k, 
         assert "internal error" not in str(e) and "demonstration" in str(e)
         return
     assert m.predict([good, (hand, obj)]).shape == (2,)
+
+
+def test_stream_grammar_parses_segmented_recordings(model, split):
+    """Issue 4: the segment tokens of several manipulations in a row parse as one stream."""
+    g = model.stream_grammar(0.5)
+    tokens, ok = [], 0
+    for i in split.test[:6]:
+        names = [s.name for s in model.segment(split.demos[i])]
+        ok += model.grammar_.accepts(names[1:-1])
+        tokens.extend(names)
+    assert ok == 6
+    assert g.accepts(tokens) and g.logprob(tokens) > -math.inf
+    assert not g.accepts(tokens[:-1])

@@ -283,23 +283,46 @@ class Grammar:
         engine = self._engine() if self._right_linear else self._general()
         return dict(sorted(engine.next_symbols(tokens)))
 
-    def stream(self, p_continue: float = 0.5) -> Grammar:
+    def stream(
+        self, p_continue: float = 0.5, *, before: Optional[str] = None, after: Optional[str] = None
+    ) -> Grammar:
         """The grammar of streams of actions: every way this grammar can end an action may
         instead go on with a new action (``S -> ACTION S | ACTION`` in right-linear form),
-        with probability ``p_continue``. Long recordings then parse as sequences of actions."""
+        with probability ``p_continue``. Long recordings then parse as sequences of actions.
+        ``before`` and ``after`` wrap every action in terminals, e.g. ``"approach"`` and
+        ``"retrieve"`` for the hand segments of :class:`ObjectContextLearner`."""
         if not self._right_linear:
             raise InvalidInputError("stream() needs a right-linear grammar")
         if not (0.0 < p_continue < 1.0):
             raise InvalidInputError(f"p_continue must lie in (0, 1), got {p_continue!r}")
+
+        def fresh(base: str) -> str:
+            name = base
+            while name in self._by_lhs:
+                name += "_"
+            return name
+
+        head = fresh("STREAM") if before is not None else self.start
+        tail = fresh("AFTER") if after is not None else None
         probs: dict[tuple[str, tuple[Symbol, ...]], float] = {}
+
+        def add(lhs: str, rhs: tuple[Symbol, ...], p: float) -> None:
+            probs[(lhs, rhs)] = probs.get((lhs, rhs), 0.0) + p
+
+        if before is not None:
+            add(head, ((before, True), (self.start, False)), 1.0)
         for r in self.rules:
-            if len(r.rhs) == 1:
-                probs[(r.lhs, r.rhs)] = probs.get((r.lhs, r.rhs), 0.0) + r.prob * (1 - p_continue)
-                cont = (r.rhs[0], (self.start, False))
-                probs[(r.lhs, cont)] = probs.get((r.lhs, cont), 0.0) + r.prob * p_continue
+            if len(r.rhs) == 2:
+                add(r.lhs, r.rhs, r.prob)
+            elif tail is not None:
+                add(r.lhs, (r.rhs[0], (tail, False)), r.prob)
             else:
-                probs[(r.lhs, r.rhs)] = probs.get((r.lhs, r.rhs), 0.0) + r.prob
-        return Grammar([Rule(lhs, rhs, p) for (lhs, rhs), p in probs.items()], start=self.start)
+                add(r.lhs, r.rhs, r.prob * (1 - p_continue))
+                add(r.lhs, (r.rhs[0], (head, False)), r.prob * p_continue)
+        if tail is not None and after is not None:
+            add(tail, ((after, True),), 1 - p_continue)
+            add(tail, ((after, True), (head, False)), p_continue)
+        return Grammar([Rule(lhs, rhs, p) for (lhs, rhs), p in probs.items()], start=head)
 
     def _parse_right_linear(self, tokens: list[str]) -> Optional[Parse]:
         best = self._engine().best(tokens)

@@ -316,6 +316,18 @@ class ObjectContextLearner(BaseEstimator):
             for s in self.object_learner_.recognise(parts[0], strict=strict)
         ]
 
+    @property
+    def grammar_(self) -> Any:
+        """The action grammar over the object-space primitives (``object_learner_.grammar_``)."""
+        self._check_fitted()
+        return self.object_learner_.grammar_
+
+    def stream_grammar(self, p_continue: float = 0.5) -> Any:
+        """The grammar of recordings with several manipulations, over the tokens
+        :meth:`segment` produces: ``approach``, an action's primitives, ``retrieve``, and
+        again (see :meth:`pm.Grammar.stream`)."""
+        return self.grammar_.stream(p_continue, before="approach", after="retrieve")
+
     def save(self, path: Any) -> None:
         from .persistence import save
 
