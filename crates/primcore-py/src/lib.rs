@@ -540,13 +540,13 @@ impl HmmModel {
     ) -> PyResult<Vec<(f64, Bound<'py, PyArray1<i64>>)>> {
         let raw = slices(&xs)?;
         let model = &self.inner;
-        let out = run(py, || {
+        let out = run_interruptible(py, |stop| {
             seqs(&raw)?
                 .iter()
                 .enumerate()
                 .map(|(i, s)| {
                     primcore::seq::validate(std::slice::from_ref(s), 1)
-                        .and_then(|_| primcore::fit::decode(model, *s))
+                        .and_then(|_| primcore::fit::decode_with(model, *s, stop))
                         .map_err(|e| reindex(e, i))
                 })
                 .collect::<CoreResult<Vec<_>>>()

@@ -16,7 +16,7 @@ use crate::hmm::{MergeRule, Model};
 use crate::interrupt::{check, Interrupt, Never};
 use crate::merge::{default_theta, MergeOutcome};
 use crate::seq::Seq;
-use crate::viterbi::{collapse, viterbi, Decoded, Lattice};
+use crate::viterbi::{collapse, Decoded};
 use std::collections::BTreeSet;
 
 /// Parameters of [`fit`].
@@ -47,24 +47,22 @@ pub struct Fitted {
 
 /// Viterbi decoding of one sequence on a model. O(t (N + E) + t N d^2).
 pub fn decode(model: &Model, seq: Seq<'_>) -> Result<Decoded> {
+    decode_with(model, seq, &Never)
+}
+
+/// [`decode`] with Ctrl-C checks: the long-sequence kernel ([`crate::viterbi::decode_long`]),
+/// which never allocates T x N tables.
+pub fn decode_with(model: &Model, seq: Seq<'_>, stop: &dyn Interrupt) -> Result<Decoded> {
     if seq.d != model.d {
         return Err(PrimError::InvalidInput(format!(
             "sequence has dimension {} but the model was fitted on dimension {}",
             seq.d, model.d
         )));
     }
-    let log_b = model.log_emissions(seq.data, seq.t);
+    let em = crate::emission::Emissions::new(model);
     let preds = model.log_predecessors();
     let start = model.log_start();
-    let lat = Lattice {
-        log_start: &start,
-        preds: &preds,
-        log_b: &log_b,
-        n_base: model.n_states(),
-        map: None,
-        accept: None,
-    };
-    viterbi(&lat, seq.t).ok_or_else(|| {
+    crate::viterbi::decode_long(&start, &preds, &em, seq.data, seq.t, stop)?.ok_or_else(|| {
         PrimError::InvalidInput(
             "the sequence has zero probability under the model (no state path reaches its end)"
                 .into(),

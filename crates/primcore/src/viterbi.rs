@@ -573,6 +573,159 @@ impl PathDecoder {
     }
 }
 
+/// Memory budget (bytes) of the back-pointers of one pass of [`decode_long`]; longer
+/// sequences are decoded in checkpointed segments.
+const BACK_BUDGET: usize = 64 << 20;
+
+/// Exact Viterbi of a sparse HMM over a sequence of any length, without T x N tables:
+/// emissions are computed in blocks of frames ([`crate::emission::Emissions`]), and each
+/// back-pointer is the index of the chosen predecessor in the state's predecessor list (u16).
+/// When T x N back-pointers would exceed 64 MiB, the forward pass keeps only a checkpoint of
+/// the scores every K ~ sqrt(T) frames; the backtrace then recomputes one segment at a time
+/// (twice the forward work, memory O(sqrt(T) N) plus the path). The result is the same either
+/// way. `preds[j]` = (i, ln p_ij); `data` is `t x d` row-major. Cost O(T (N d^2 + E)).
+pub fn decode_long(
+    log_start: &[f64],
+    preds: &[Vec<(usize, f64)>],
+    em: &crate::emission::Emissions,
+    data: &[f64],
+    t: usize,
+    stop: &dyn crate::interrupt::Interrupt,
+) -> crate::Result<Option<Decoded>> {
+    decode_long_budget(log_start, preds, em, data, t, stop, BACK_BUDGET)
+}
+
+fn decode_long_budget(
+    log_start: &[f64],
+    preds: &[Vec<(usize, f64)>],
+    em: &crate::emission::Emissions,
+    data: &[f64],
+    t: usize,
+    stop: &dyn crate::interrupt::Interrupt,
+    budget: usize,
+) -> crate::Result<Option<Decoded>> {
+    let n = preds.len();
+    if t == 0 || n == 0 {
+        return Ok(None);
+    }
+    if preds.iter().any(|p| p.len() > u16::MAX as usize) {
+        return Err(crate::PrimError::InvalidInput(
+            "a state has more than 65535 predecessors".into(),
+        ));
+    }
+    let d = em.dim();
+    let all: Vec<usize> = (0..n).collect();
+    let per_frame = n * 2;
+    let seg = if t.saturating_mul(per_frame) <= budget {
+        t
+    } else {
+        ((t as f64).sqrt().ceil() as usize).clamp(1, (budget / per_frame).max(1))
+    };
+    const B: usize = 128;
+    let mut table = vec![0.0f64; B * n];
+    // one forward sweep over frames a..b from `delta` (the scores at frame a - 1, or None for
+    // a == 0), writing back-pointers for frames a..b when `back` is given
+    let sweep = |a: usize,
+                 b: usize,
+                 delta: &mut Vec<f64>,
+                 mut back: Option<&mut Vec<u16>>,
+                 table: &mut Vec<f64>|
+     -> crate::Result<()> {
+        let mut next = vec![f64::NEG_INFINITY; n];
+        let mut f0 = a;
+        while f0 < b {
+            crate::interrupt::check(stop)?;
+            let f1 = (f0 + B).min(b);
+            em.fill_columns(&data[f0 * d..f1 * d], f1 - f0, &all, table);
+            for f in f0..f1 {
+                let row = &table[(f - f0) * n..(f - f0 + 1) * n];
+                if f == 0 {
+                    for j in 0..n {
+                        delta[j] = log_start[j] + row[j];
+                    }
+                    continue;
+                }
+                for j in 0..n {
+                    let mut best = f64::NEG_INFINITY;
+                    let mut arg = 0u16;
+                    for (k, &(i, lp)) in preds[j].iter().enumerate() {
+                        let v = delta[i] + lp;
+                        if v > best {
+                            best = v;
+                            arg = k as u16;
+                        }
+                    }
+                    next[j] = best + row[j];
+                    if let Some(bk) = back.as_deref_mut() {
+                        bk[(f - a) * n + j] = arg;
+                    }
+                }
+                std::mem::swap(delta, &mut next);
+            }
+            f0 = f1;
+        }
+        Ok(())
+    };
+    let n_seg = t.div_ceil(seg);
+    let mut delta = vec![f64::NEG_INFINITY; n];
+    let mut checkpoints: Vec<Vec<f64>> = Vec::with_capacity(n_seg);
+    let mut back: Vec<u16> = Vec::new();
+    if n_seg == 1 {
+        back = vec![0u16; t * n];
+        checkpoints.push(delta.clone());
+        sweep(0, t, &mut delta, Some(&mut back), &mut table)?;
+    } else {
+        for s in 0..n_seg {
+            checkpoints.push(delta.clone());
+            sweep(
+                s * seg,
+                ((s + 1) * seg).min(t),
+                &mut delta,
+                None,
+                &mut table,
+            )?;
+        }
+    }
+    let (mut state, best) =
+        delta
+            .iter()
+            .copied()
+            .enumerate()
+            .fold((usize::MAX, f64::NEG_INFINITY), |acc, (j, v)| {
+                if v > acc.1 {
+                    (j, v)
+                } else {
+                    acc
+                }
+            });
+    if !best.is_finite() {
+        return Ok(None);
+    }
+    let mut path = vec![0usize; t];
+    for s in (0..n_seg).rev() {
+        let (a, b) = (s * seg, ((s + 1) * seg).min(t));
+        if n_seg > 1 {
+            let mut dl = checkpoints[s].clone();
+            back.resize((b - a) * n, 0);
+            sweep(a, b, &mut dl, Some(&mut back), &mut table)?;
+        }
+        for f in (a..b).rev() {
+            path[f] = state;
+            if f > 0 {
+                let k = back[(f - a) * n + state] as usize;
+                match preds[state].get(k) {
+                    Some(&(i, _)) => state = i,
+                    None => return Ok(None),
+                }
+            }
+        }
+    }
+    Ok(Some(Decoded {
+        logprob: best,
+        path,
+    }))
+}
+
 /// Drops the alive states more than `beam` nats below the best (and resets their scores).
 fn prune(alive: &mut Vec<usize>, delta: &mut [f64], beam: f64) {
     if !beam.is_finite() || alive.is_empty() {
@@ -801,6 +954,60 @@ mod tests {
             assert!((d.logprob - ld.logprob).abs() < 1e-12);
             let (_, plain) = trie.viterbi_table(&w, &log_b, 3, &trie.base, t).unwrap();
             assert!((d.logprob - plain.logprob).abs() < 1e-12);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(16))]
+        /// The long-sequence decoder equals the table Viterbi, with one pass or checkpointed.
+        #[test]
+        fn long_decoder_equals_the_table_viterbi(seed in 0u64..500, t in 1usize..700) {
+            use crate::fit::{fit, FitConfig};
+            use crate::hmm::MergeRule;
+            use crate::seq::Seq;
+            let mut rng = crate::rng::SplitMix64::new(seed);
+            let data: Vec<Vec<f64>> = (0..4)
+                .map(|k| {
+                    (0..60)
+                        .flat_map(|i| {
+                            let u = i as f64 / 60.0;
+                            [5.0 * u + 0.05 * rng.normal(), (k as f64 - 1.5) * u * u + 0.05 * rng.normal()]
+                        })
+                        .collect()
+                })
+                .collect();
+            let seqs: Vec<Seq> = data.iter().map(|x| Seq::new(x, 60, 2).unwrap()).collect();
+            let cfg = FitConfig {
+                cover: crate::covering::test_config(0.7, 0.2),
+                theta: None,
+                rule: MergeRule::Fusion,
+                online: false,
+            };
+            let model = fit(&seqs, &cfg).unwrap().model;
+            let x: Vec<f64> = (0..t)
+                .flat_map(|i| {
+                    let u = (i % 80) as f64 / 80.0;
+                    [5.0 * u + 0.3 * rng.normal(), u + 0.3 * rng.normal()]
+                })
+                .collect();
+            let preds = model.log_predecessors();
+            let start = model.log_start();
+            let log_b = model.log_emissions(&x, t);
+            let lat = Lattice { log_start: &start, preds: &preds, log_b: &log_b, n_base: model.n_states(), map: None, accept: None };
+            let want = viterbi(&lat, t);
+            let em = crate::emission::Emissions::new(&model);
+            let never = crate::interrupt::Never;
+            for budget in [usize::MAX, 64, 1] {
+                let got = decode_long_budget(&start, &preds, &em, &x, t, &never, budget).unwrap();
+                match (&want, &got) {
+                    (None, None) => {}
+                    (Some(a), Some(b)) => {
+                        prop_assert_eq!(a.logprob.to_bits(), b.logprob.to_bits());
+                        prop_assert_eq!(&a.path, &b.path);
+                    }
+                    _ => prop_assert!(false, "{:?} vs {:?}", want.is_some(), got.is_some()),
+                }
+            }
         }
     }
 
