@@ -522,12 +522,19 @@ class PrimitiveLearner(BaseEstimator):
         return UNKNOWN if c is None else self.action_classes_[c].label
 
     # ------------------------------------------------------------------ public API
-    def decode(self, x: Any) -> tuple[float, np.ndarray]:
-        """Unconstrained Viterbi on the merged HMM: ``(ln P(x, path), state id per frame)``."""
-        seqs = self._inputs([x])
-        lp, states = self.model_.decode(seqs)[0]
+    def decode(self, x: Any, lengths: Any = None) -> tuple[float, np.ndarray]:
+        """Unconstrained Viterbi on the merged HMM: ``(ln P(x, path), state id per frame)``.
+
+        With ``lengths`` (as in hmmlearn), ``x`` is ``(sum T_i, d)`` holding several
+        sequences: they are decoded in parallel (the GIL released) and the result is the sum
+        of their log-probabilities and their concatenated state paths. Any length works: long
+        sequences are decoded in checkpointed segments, never with T x N tables."""
+        seqs = self._inputs([x]) if lengths is None else self._inputs(x, lengths)
+        out = self.model_.decode(seqs)
         # densities of the scaled data -> densities in the data's units
-        return float(lp) - seqs[0].size * np.log(self.scale_), states
+        lp = sum(float(v) for v, _ in out) - sum(s.size for s in seqs) * np.log(self.scale_)
+        states = out[0][1] if len(out) == 1 else np.concatenate([p for _, p in out])
+        return lp, states
 
     def transform(self, X: Any, lengths: Any = None, *, strict: bool = False) -> list[tuple[str, ...]]:
         """The primitive path of every sequence: the most probable valid path (default) or,

@@ -75,6 +75,58 @@ fn run_interruptible<T: Send>(
     }
 }
 
+/// An interrupt flag worker threads can read; set by the thread that watches the signals.
+struct Flag(std::sync::atomic::AtomicBool);
+
+impl Interrupt for Flag {
+    fn interrupted(&self) -> bool {
+        self.0.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// [`run_interruptible`] for work spread over threads (primcore::batch): Python handles
+/// signals only on the main thread, so `f` runs on a helper thread while this thread checks
+/// for Ctrl-C every 10 ms and raises the flag the workers poll.
+fn run_watched<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce(&dyn Interrupt) -> CoreResult<T> + Send,
+) -> PyResult<T> {
+    let flag = Flag(std::sync::atomic::AtomicBool::new(false));
+    let mut kbd: Option<PyErr> = None;
+    let out = run(py, || {
+        std::thread::scope(|scope| {
+            let watcher = std::thread::current();
+            let flag = &flag;
+            let worker = scope.spawn(move || {
+                let r = catch_unwind(AssertUnwindSafe(|| f(flag)));
+                watcher.unpark(); // wake the watcher now rather than at its next tick
+                r
+            });
+            while !worker.is_finished() {
+                std::thread::park_timeout(Duration::from_millis(10));
+                if worker.is_finished() {
+                    break;
+                }
+                if kbd.is_none() {
+                    if let Err(e) = Python::attach(|py| py.check_signals()) {
+                        kbd = Some(e);
+                        flag.0.store(true, std::sync::atomic::Ordering::Relaxed);
+                    }
+                }
+            }
+            match worker.join() {
+                Ok(Ok(r)) => r,
+                // re-raise the worker's panic here, where `run` catches it
+                Ok(Err(p)) | Err(p) => std::panic::resume_unwind(p),
+            }
+        })
+    });
+    match (out, kbd) {
+        (Err(_), Some(k)) => Err(k),
+        (other, _) => other,
+    }
+}
+
 /// Runs `f` without the GIL and turns both core errors and panics into Python exceptions.
 fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> CoreResult<T> + Send) -> PyResult<T> {
     match py.detach(|| catch_unwind(AssertUnwindSafe(f))) {
@@ -540,17 +592,23 @@ impl HmmModel {
     ) -> PyResult<Vec<(f64, Bound<'py, PyArray1<i64>>)>> {
         let raw = slices(&xs)?;
         let model = &self.inner;
-        let out = run_interruptible(py, |stop| {
-            seqs(&raw)?
-                .iter()
-                .enumerate()
-                .map(|(i, s)| {
-                    primcore::seq::validate(std::slice::from_ref(s), 1)
-                        .and_then(|_| primcore::fit::decode_with(model, *s, stop))
+        let one = |stop: &dyn Interrupt| {
+            let ss = seqs(&raw)?;
+            primcore::batch::par_map(
+                ss.len(),
+                |i| {
+                    primcore::seq::validate(std::slice::from_ref(&ss[i]), 1)
+                        .and_then(|_| primcore::fit::decode_with(model, ss[i], stop))
                         .map_err(|e| reindex(e, i))
-                })
-                .collect::<CoreResult<Vec<_>>>()
-        })?;
+                },
+                stop,
+            )
+        };
+        let out = if raw.len() > 1 {
+            run_watched(py, one)?
+        } else {
+            run_interruptible(py, one)?
+        };
         Ok(out
             .into_iter()
             .map(|d| {
@@ -778,12 +836,13 @@ impl ValidPathDecoder {
         }
         let raw = slices(&xs)?;
         let dec = &self.inner;
-        let out = run(py, || {
-            seqs(&raw)?
-                .iter()
-                .enumerate()
-                .map(|(i, s)| {
-                    primcore::seq::validate(std::slice::from_ref(s), 1)
+        let one = |stop: &dyn Interrupt| {
+            let ss = seqs(&raw)?;
+            primcore::batch::par_map(
+                ss.len(),
+                |i| {
+                    let s = ss[i];
+                    primcore::seq::validate(std::slice::from_ref(&s), 1)
                         .map_err(|e| reindex(e, i))?;
                     if s.d != dec.dim() {
                         return Err(PrimError::InvalidSequence {
@@ -796,9 +855,17 @@ impl ValidPathDecoder {
                         });
                     }
                     Ok(dec.decode(s.data, s.t, beam))
-                })
-                .collect::<CoreResult<Vec<_>>>()
-        })?;
+                },
+                stop,
+            )
+        };
+        // a thread per call costs ~50 us: batches only, and only when there is real work
+        let frames: usize = raw.iter().map(|r| r.1).sum();
+        let out = if raw.len() > 1 && frames * dec.n_nodes() > 1 << 20 {
+            run_watched(py, one)?
+        } else {
+            run_interruptible(py, one)?
+        };
         Ok(out
             .into_iter()
             .map(|r| match r {

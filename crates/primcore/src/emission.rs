@@ -162,7 +162,30 @@ impl Emissions {
     /// block's frames for one Gaussian is straight-line arithmetic the compiler vectorises;
     /// states are done in groups of [`GROUP`] whose results are written back as contiguous
     /// pieces of the output rows.
+    ///
+    /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (4 doubles per vector
+    /// instead of SSE2's 2); Rust never contracts a * b + c into FMA, so the results are
+    /// bit-identical on every CPU.
     pub fn fill_columns(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the running CPU supports AVX2 (checked just above).
+                unsafe { self.fill_columns_avx2(data, t, cols, out) };
+                return;
+            }
+        }
+        self.fill_columns_impl(data, t, cols, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn fill_columns_avx2(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
+        self.fill_columns_impl(data, t, cols, out)
+    }
+
+    #[inline(always)]
+    fn fill_columns_impl(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
         let (d, n) = (self.d, cols.len());
         debug_assert!(data.len() >= t * d && out.len() >= t * n);
         let mut soa = vec![0.0f64; d * BLOCK];
@@ -201,9 +224,15 @@ impl Emissions {
     }
 
     /// ln N(x_f) of single-Gaussian component `c` for the `m` frames of a transposed block.
+    #[inline(always)]
     fn block_single(&self, c: usize, soa: &[f64], m: usize, acc: &mut [f64], z: &mut [f64]) {
-        if self.d <= 4 {
-            return self.block_small(c, soa, acc);
+        match self.d {
+            1..=4 => return self.block_small(c, soa, acc),
+            5 => return self.block_lanes::<5, 15>(c, soa, acc),
+            6 => return self.block_lanes::<6, 21>(c, soa, acc),
+            7 => return self.block_lanes::<7, 28>(c, soa, acc),
+            8 => return self.block_lanes::<8, 36>(c, soa, acc),
+            _ => {}
         }
         let d = self.d;
         let tri = d * (d + 1) / 2;
@@ -232,8 +261,55 @@ impl Emissions {
         }
     }
 
+    /// [`Self::block_single`] for 5 <= d <= 8 (T = d(d+1)/2 packed weights): frames in lanes
+    /// of 4, each dimension's differences one vector register, the whole quadratic form in
+    /// registers. The block's arrays are padded to whole lanes (BLOCK is a multiple of 4).
+    #[inline(always)]
+    fn block_lanes<const D: usize, const T: usize>(&self, c: usize, soa: &[f64], acc: &mut [f64]) {
+        const L: usize = 4;
+        let mut mu = [0.0f64; D];
+        mu.copy_from_slice(&self.mean[c * D..(c + 1) * D]);
+        let mut w = [0.0f64; T];
+        w.copy_from_slice(&self.w[c * T..(c + 1) * T]);
+        let bias = self.bias[c];
+        let m = acc.len();
+        let mut base = 0;
+        while base < m {
+            let mut diff = [[0.0f64; L]; D];
+            for k in 0..D {
+                let x: &[f64; L] = match soa[k * BLOCK + base..].first_chunk::<L>() {
+                    Some(x) => x,
+                    None => return,
+                };
+                for l in 0..L {
+                    diff[k][l] = x[l] - mu[k];
+                }
+            }
+            let mut q = [0.0f64; L];
+            let mut off = 0;
+            for i in 0..D {
+                let mut z = [0.0f64; L];
+                for k in 0..=i {
+                    let wk = w[off + k];
+                    for l in 0..L {
+                        z[l] += wk * diff[k][l];
+                    }
+                }
+                off += i + 1;
+                for l in 0..L {
+                    q[l] += z[l] * z[l];
+                }
+            }
+            for (l, a) in acc[base..(base + L).min(m)].iter_mut().enumerate() {
+                *a = bias - 0.5 * q[l];
+            }
+            base += L;
+        }
+    }
+
     /// [`Self::block_single`] for d <= 4: the closed form over zipped per-dimension slices,
     /// a loop without bounds checks that the compiler vectorises over frames.
+    #[inline(always)]
     fn block_small(&self, c: usize, soa: &[f64], acc: &mut [f64]) {
         let d = self.d;
         let tri = d * (d + 1) / 2;

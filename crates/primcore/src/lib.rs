@@ -8,6 +8,7 @@
 //! the data and [`fit`] running the whole pipeline.
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
+pub mod batch;
 pub mod consolidate;
 pub mod covering;
 pub mod defaults;

@@ -615,6 +615,18 @@ fn decode_long_budget(
     }
     let d = em.dim();
     let all: Vec<usize> = (0..n).collect();
+    // predecessors flattened (CSR): one contiguous scan per frame instead of N small vectors
+    let mut off = Vec::with_capacity(n + 1);
+    let mut src: Vec<u32> = Vec::new();
+    let mut wts: Vec<f64> = Vec::new();
+    off.push(0usize);
+    for p in preds {
+        for &(i, lp) in p {
+            src.push(i as u32);
+            wts.push(lp);
+        }
+        off.push(src.len());
+    }
     let per_frame = n * 2;
     let seg = if t.saturating_mul(per_frame) <= budget {
         t
@@ -645,19 +657,35 @@ fn decode_long_budget(
                     }
                     continue;
                 }
-                for j in 0..n {
-                    let mut best = f64::NEG_INFINITY;
-                    let mut arg = 0u16;
-                    for (k, &(i, lp)) in preds[j].iter().enumerate() {
-                        let v = delta[i] + lp;
-                        if v > best {
-                            best = v;
-                            arg = k as u16;
+                let bk = back
+                    .as_deref_mut()
+                    .map(|b| &mut b[(f - a) * n..(f - a + 1) * n]);
+                match bk {
+                    Some(bk) => {
+                        for j in 0..n {
+                            let (lo, hi) = (off[j], off[j + 1]);
+                            let mut best = f64::NEG_INFINITY;
+                            let mut arg = 0u16;
+                            for (k, (&i, &lp)) in src[lo..hi].iter().zip(&wts[lo..hi]).enumerate() {
+                                let v = delta[i as usize] + lp;
+                                if v > best {
+                                    best = v;
+                                    arg = k as u16;
+                                }
+                            }
+                            next[j] = best + row[j];
+                            bk[j] = arg;
                         }
                     }
-                    next[j] = best + row[j];
-                    if let Some(bk) = back.as_deref_mut() {
-                        bk[(f - a) * n + j] = arg;
+                    None => {
+                        for j in 0..n {
+                            let (lo, hi) = (off[j], off[j + 1]);
+                            let mut best = f64::NEG_INFINITY;
+                            for (&i, &lp) in src[lo..hi].iter().zip(&wts[lo..hi]) {
+                                best = best.max(delta[i as usize] + lp);
+                            }
+                            next[j] = best + row[j];
+                        }
                     }
                 }
                 std::mem::swap(delta, &mut next);
