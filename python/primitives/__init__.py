@@ -15,12 +15,15 @@ from .graph import PrimitiveGraph
 from .learner import PrimitiveLearner
 from .object_context import ObjectContextLearner
 from .persistence import load
+from .stream import ObjectStreamRecognizer, StreamRecognizer
 
 __version__ = "0.1.0"
 
 __all__ = [
     "PrimitiveLearner",
     "ObjectContextLearner",
+    "StreamRecognizer",
+    "ObjectStreamRecognizer",
     "Grammar",
     "Parse",
     "PrimitiveGraph",

@@ -84,6 +84,24 @@ class FitResult:
     @property
     def chains(self) -> _ChainArgs: ...
 
+_RawEvent = tuple[str, int, int, int, float]
+
+@final
+class StreamSpec:
+    """The fixed part of a stream recogniser (primcore::stream)."""
+    def open(self) -> OnlineStream: ...
+    def decode_offline(self, x: _F64Array) -> list[_RawEvent]: ...
+
+@final
+class OnlineStream:
+    """One live stream: (kind, id, start, stop, ln p) events."""
+    def push(self, x: _F64Array) -> list[_RawEvent]: ...
+    def close(self) -> list[_RawEvent]: ...
+    @property
+    def frames(self) -> int: ...
+    @property
+    def decided(self) -> int: ...
+
 @final
 class ValidPathDecoder:
     """Grammar-constrained decoder compiled for a model and its valid state paths."""

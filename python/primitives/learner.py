@@ -277,6 +277,7 @@ class PrimitiveLearner(BaseEstimator):
             {
                 "theta": float(res.theta),
                 "train_starts": [x[0].tolist() for x in seqs],
+                "max_train_frames": max(len(x) for x in seqs),
                 "train_state_paths": [list(p) for p in res.paths],
                 "train_labels": None if labels is None else [str(v) for v in labels],
                 "new_type": list(res.new_type),
@@ -371,6 +372,7 @@ class PrimitiveLearner(BaseEstimator):
             state["train_labels"] = list(st["train_labels"]) + [str(v) for v in labels]
         if "train_starts" in st:
             state["train_starts"] = list(st["train_starts"]) + [x[0].tolist() for x in seqs]
+        state["max_train_frames"] = max([int(st.get("max_train_frames", 0))] + [len(x) for x in seqs])
         # The per-frame scores of earlier sequences were taken on the model of their time
         # (their frames are gone); they only set the "unknown" likelihood thresholds.
         old_scores = list(state.pop("train_scores", []))
@@ -457,6 +459,7 @@ class PrimitiveLearner(BaseEstimator):
         prior = None
         if self.path_prior == "grammar":
             prior = [self.grammar_.logprob(p) for p in self._valid_prims]
+        self._prior = prior
         self._decoder = model.path_decoder(self._valid_states, prior)
         if "train_scores" in state:
             self._set_thresholds()
@@ -727,6 +730,14 @@ class PrimitiveLearner(BaseEstimator):
                     continue
             out.extend(Segment(n, action.start + a, action.start + b) for n, a, b in self._tokens(states))
         return out
+
+    def stream(self, **options: Any) -> Any:
+        """A :class:`pm.StreamRecognizer` for long or live recordings of several actions in a
+        row (options: ``p_continue``, ``beam``, ``max_lag``; see its documentation)."""
+        from .stream import StreamRecognizer
+
+        self._check_fitted()
+        return StreamRecognizer(self, **options)
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: Any) -> None:

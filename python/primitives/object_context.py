@@ -316,6 +316,14 @@ class ObjectContextLearner(BaseEstimator):
             for s in self.object_learner_.recognise(parts[0], strict=strict)
         ]
 
+    def stream(self, **options: Any) -> Any:
+        """A :class:`pm.ObjectStreamRecognizer` for live recordings: ``push(hand, obj)``
+        (options: ``gap``, ``max_frames``)."""
+        from .stream import ObjectStreamRecognizer
+
+        self._check_fitted()
+        return ObjectStreamRecognizer(self, **options)
+
     @property
     def grammar_(self) -> Any:
         """The action grammar over the object-space primitives (``object_learner_.grammar_``)."""

@@ -646,6 +646,32 @@ impl HmmModel {
         }
     }
 
+    /// The stream recogniser of `paths` (see primcore::stream): `prior` ln prior per path,
+    /// `state_prim` (primitive, position) per state, p_continue, beam (nats), max_lag (frames).
+    #[pyo3(signature = (paths, prior, state_prim, *, p_continue, beam, max_lag))]
+    #[allow(clippy::too_many_arguments)]
+    fn stream_spec(
+        &self,
+        py: Python<'_>,
+        paths: Vec<Vec<usize>>,
+        prior: Option<Vec<f64>>,
+        state_prim: Vec<(u32, u32)>,
+        p_continue: f64,
+        beam: f64,
+        max_lag: usize,
+    ) -> PyResult<StreamSpec> {
+        let inner = run(py, || {
+            let dec = match prior {
+                None => PathDecoder::new(&self.inner, &paths),
+                Some(p) => PathDecoder::with_prior(&self.inner, &paths, p),
+            }?;
+            primcore::stream::StreamSpec::new(dec, state_prim, p_continue, beam, max_lag)
+        })?;
+        Ok(StreamSpec {
+            inner: std::sync::Arc::new(inner),
+        })
+    }
+
     /// The grammar-constrained decoder for `paths`, compiled once (see ValidPathDecoder);
     /// `prior`: ln prior probability of each path, for maximum a posteriori decoding.
     #[pyo3(signature = (paths, prior=None))]
@@ -800,6 +826,100 @@ impl HmmModel {
         };
         let inner = run(py, || Model::from_parts(&parts))?;
         Ok(HmmModel { inner })
+    }
+}
+
+/// A stream recogniser's fixed part (primcore::stream::StreamSpec), shared by its streams.
+#[pyclass(module = "primitives._primcore", frozen)]
+struct StreamSpec {
+    inner: std::sync::Arc<primcore::stream::StreamSpec>,
+}
+
+fn events_to_py(events: Vec<primcore::stream::Event>) -> Vec<(&'static str, i64, u64, u64, f64)> {
+    events
+        .into_iter()
+        .map(|e| {
+            let kind = match e.kind {
+                primcore::stream::EventKind::Primitive => "primitive",
+                primcore::stream::EventKind::Action => "action",
+            };
+            let id = if e.id == u32::MAX { -1 } else { e.id as i64 };
+            (kind, id, e.start, e.stop, e.logprob)
+        })
+        .collect()
+}
+
+fn frames_of<'a>(x: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(&'a [f64], usize)> {
+    let t = x.shape()[0];
+    let s = x.as_slice().map_err(|_| {
+        raise(
+            "InvalidInputError",
+            "frames must be a C-contiguous float64 (T, d) array".into(),
+        )
+    })?;
+    Ok((s, t))
+}
+
+#[pymethods]
+impl StreamSpec {
+    /// A new, empty stream.
+    fn open(&self) -> OnlineStream {
+        OnlineStream {
+            inner: primcore::stream::OnlineDecoder::new(std::sync::Arc::clone(&self.inner)),
+        }
+    }
+
+    /// The offline reference decoding of a whole stream: (kind, id, start, stop, ln p).
+    #[allow(clippy::type_complexity)]
+    fn decode_offline(
+        &self,
+        py: Python<'_>,
+        x: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Vec<(&'static str, i64, u64, u64, f64)>> {
+        let (data, t) = frames_of(&x)?;
+        let spec = std::sync::Arc::clone(&self.inner);
+        let ev = run(py, || primcore::stream::decode_offline(spec, data, t))?;
+        Ok(events_to_py(ev))
+    }
+}
+
+/// One live stream (primcore::stream::OnlineDecoder).
+#[pyclass(module = "primitives._primcore")]
+struct OnlineStream {
+    inner: primcore::stream::OnlineDecoder,
+}
+
+#[pymethods]
+impl OnlineStream {
+    /// Feeds (T, d) frames; returns the events decided meanwhile.
+    #[allow(clippy::type_complexity)]
+    fn push(
+        &mut self,
+        py: Python<'_>,
+        x: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<Vec<(&'static str, i64, u64, u64, f64)>> {
+        let (data, t) = frames_of(&x)?;
+        let inner = &mut self.inner;
+        let ev = run(py, || inner.push(data, t))?;
+        Ok(events_to_py(ev))
+    }
+
+    /// Decides the remaining frames and ends the stream.
+    #[allow(clippy::type_complexity)]
+    fn close(&mut self, py: Python<'_>) -> PyResult<Vec<(&'static str, i64, u64, u64, f64)>> {
+        let inner = &mut self.inner;
+        let ev = run(py, || inner.close())?;
+        Ok(events_to_py(ev))
+    }
+
+    #[getter]
+    fn frames(&self) -> u64 {
+        self.inner.frames()
+    }
+
+    #[getter]
+    fn decided(&self) -> u64 {
+        self.inner.decided()
     }
 }
 
@@ -1098,6 +1218,8 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<HmmModel>()?;
     m.add_class::<FitResult>()?;
     m.add_class::<ValidPathDecoder>()?;
+    m.add_class::<StreamSpec>()?;
+    m.add_class::<OnlineStream>()?;
     m.add_class::<RightLinearGrammar>()?;
     m.add_class::<PcfgParser>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -27,6 +27,7 @@ pub mod recognise;
 pub mod rng;
 pub mod seq;
 pub mod serial;
+pub mod stream;
 pub mod viterbi;
 
 pub use error::{PrimError, Result};

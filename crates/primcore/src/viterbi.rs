@@ -469,14 +469,14 @@ pub struct TrieWeights {
 /// lazy decoder, which evaluates emissions only for the states alive.
 #[derive(Debug, Clone)]
 pub struct PathDecoder {
-    trie: PathTrie,
-    weights: TrieWeights,
-    emissions: crate::emission::Emissions,
+    pub(crate) trie: PathTrie,
+    pub(crate) weights: TrieWeights,
+    pub(crate) emissions: crate::emission::Emissions,
     /// The HMM states the paths use, and each node's column among them.
-    used: Vec<usize>,
-    col: Vec<usize>,
+    pub(crate) used: Vec<usize>,
+    pub(crate) col: Vec<usize>,
     /// ln prior of each path (Sec. 5.6.4: the grammar decides where the data cannot).
-    prior: Option<Vec<f64>>,
+    pub(crate) prior: Option<Vec<f64>>,
 }
 
 impl PathDecoder {

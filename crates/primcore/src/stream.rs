@@ -1,0 +1,883 @@
+//! Online recognition of long and live streams: Viterbi over the looped trie of valid
+//! primitive paths (the stream grammar `S -> ACTION S | ACTION` of DESIGN.md §2.10, in HMM
+//! form), deciding frames as soon as every surviving hypothesis agrees on them.
+//!
+//! Decoding graph: the nodes of the [`crate::viterbi::PathDecoder`] trie; besides staying and
+//! moving to a child, a root may be entered from the best accepting node of the previous
+//! frame (an action ended there and the next one starts), with weight
+//! ln p_continue + ln prior(path ended) + ln P(start at the root).
+//!
+//! Decisions (path coalescence, as in Šrámek et al., "On-line Viterbi algorithm"): every
+//! node carries the node its best path occupied at a *mark* frame. When all surviving nodes
+//! agree on it, every frame up to the mark is decided: the frames are traced back through
+//! the stored decisions (one bit per node and frame, plus the restart source per frame), so
+//! they are exactly the frames the offline Viterbi over the whole stream would give. The mark
+//! then moves to the current frame. When the survivors have not agreed for `max_lag` frames
+//! the recogniser decides anyway along the best current node and drops the hypotheses that
+//! disagree (the documented bound on latency and memory; only then can the result differ from
+//! the offline one). Memory: O(max_lag x (nodes / 8 + d)) bytes plus O(nodes); work per frame
+//! O(nodes + U d^2) for U HMM states with a live node (all, when exact).
+//!
+//! Frames with a NaN are missing observations (an occluded marker): every state explains
+//! them with density 1, so the path moves on by the transition model alone.
+//!
+//! Events: a primitive event per decided run of one primitive (the same tokenisation as the
+//! offline decoder), an action event per decided action with the index of its valid path.
+//! Each event's log-probability is ln P(its frames, its states): emissions and transitions
+//! inside it, the start probability of an action's first frame, never p_continue or priors.
+
+use crate::error::{PrimError, Result};
+use crate::viterbi::PathDecoder;
+use std::collections::VecDeque;
+use std::sync::Arc;
+
+/// What an [`Event`] reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EventKind {
+    /// `id`: the primitive index (`u32::MAX` when a state belongs to no primitive).
+    Primitive,
+    /// `id`: the index of the valid path the action followed.
+    Action,
+}
+
+/// A decision of the recogniser over frames `start..stop` (stream coordinates).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Event {
+    pub kind: EventKind,
+    pub id: u32,
+    pub start: u64,
+    pub stop: u64,
+    pub logprob: f64,
+}
+
+/// Everything fixed for a fitted model: the decoder and how to name what it decodes.
+#[derive(Debug, Clone)]
+pub struct StreamSpec {
+    pub decoder: PathDecoder,
+    /// Per HMM state: (primitive index, position in it), `(u32::MAX, 0)` for none.
+    pub state_prim: Vec<(u32, u32)>,
+    /// ln of the probability that another action follows an ended one.
+    pub log_continue: f64,
+    /// Nodes whose best predecessor is more than `beam` nats below the frame's best are
+    /// dropped before their density is evaluated (`f64::INFINITY`: exact).
+    pub beam: f64,
+    /// Largest number of undecided frames before a forced decision.
+    pub max_lag: usize,
+}
+
+impl StreamSpec {
+    pub fn new(
+        decoder: PathDecoder,
+        state_prim: Vec<(u32, u32)>,
+        p_continue: f64,
+        beam: f64,
+        max_lag: usize,
+    ) -> Result<Self> {
+        if !(p_continue > 0.0 && p_continue < 1.0) {
+            return Err(PrimError::param(
+                "p_continue",
+                format!("must lie in (0, 1), got {p_continue}"),
+            ));
+        }
+        if beam.is_nan() || beam <= 0.0 {
+            return Err(PrimError::param(
+                "beam",
+                format!("must be a positive number of nats, got {beam}"),
+            ));
+        }
+        if max_lag == 0 {
+            return Err(PrimError::param("max_lag", "must be at least 1 frame"));
+        }
+        if state_prim.len() < decoder.emissions.n_states() {
+            return Err(PrimError::InvalidInput(
+                "state_prim needs one entry per model state".into(),
+            ));
+        }
+        Ok(Self {
+            decoder,
+            state_prim,
+            log_continue: p_continue.ln(),
+            beam,
+            max_lag,
+        })
+    }
+
+    fn n(&self) -> usize {
+        self.decoder.trie.base.len()
+    }
+
+    fn prior(&self, path: usize) -> f64 {
+        self.decoder
+            .prior
+            .as_ref()
+            .map_or(0.0, |p| p.get(path).copied().unwrap_or(f64::NEG_INFINITY))
+    }
+}
+
+/// What the history keeps of the undecided frames, flat: per frame one bit per node
+/// (entered from its parent, or for a root by a restart), the accepting node a restart came
+/// from, and the observation (for the event scores).
+#[derive(Debug, Clone, Default)]
+struct History {
+    words: usize,
+    d: usize,
+    moved: VecDeque<u64>,
+    restart_from: VecDeque<u32>,
+    x: VecDeque<f64>,
+}
+
+impl History {
+    fn moved(&self, k: usize, e: usize) -> bool {
+        self.moved[k * self.words + e / 64] >> (e % 64) & 1 == 1
+    }
+    fn x(&self, k: usize, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend((0..self.d).map(|i| self.x[k * self.d + i]));
+    }
+    fn drain(&mut self, count: usize) {
+        self.moved.drain(..count * self.words);
+        self.restart_from.drain(..count);
+        self.x.drain(..count * self.d);
+    }
+}
+
+/// The recogniser state (see the module doc).
+#[derive(Debug, Clone)]
+pub struct OnlineDecoder {
+    spec: Arc<StreamSpec>,
+    delta: Vec<f64>,
+    next: Vec<f64>,
+    anc: Vec<u32>,
+    anc_next: Vec<u32>,
+    /// Undecided frames `decided..now`.
+    hist: History,
+    /// Accepting nodes (the only candidates of a restart).
+    accepting: Vec<usize>,
+    since_check: usize,
+    decided: u64,
+    mark: u64,
+    now: u64,
+    /// The node the decided path occupies at frame `decided - 1`.
+    last_node: Option<u32>,
+    /// Open primitive: (id, offset, start, logprob); open action: (start, logprob).
+    open_prim: Option<(u32, u32, u64, f64)>,
+    open_action: Option<(u64, f64)>,
+    closed: bool,
+    table: Vec<f64>,
+    /// Beam mode: the nodes with a finite score, and per-frame scratch.
+    alive: Vec<usize>,
+    touched: Vec<usize>,
+    moved_now: Vec<bool>,
+    /// Beam mode: this frame's density per HMM state, computed once for all its nodes.
+    em_val: Vec<f64>,
+    em_stamp: Vec<u64>,
+}
+
+impl OnlineDecoder {
+    pub fn new(spec: Arc<StreamSpec>) -> Self {
+        let n = spec.n();
+        let accepting = (0..n)
+            .filter(|&e| spec.decoder.trie.ends[e].is_some())
+            .collect();
+        Self {
+            delta: vec![f64::NEG_INFINITY; n],
+            next: vec![f64::NEG_INFINITY; n],
+            anc: vec![0; n],
+            anc_next: vec![0; n],
+            hist: History {
+                words: n.div_ceil(64),
+                d: spec.decoder.emissions.dim(),
+                ..Default::default()
+            },
+            accepting,
+            since_check: 0,
+            decided: 0,
+            mark: 0,
+            now: 0,
+            last_node: None,
+            open_prim: None,
+            open_action: None,
+            closed: false,
+            table: Vec::new(),
+            alive: Vec::new(),
+            touched: Vec::new(),
+            moved_now: vec![false; n],
+            em_val: vec![0.0; spec.decoder.emissions.n_states()],
+            em_stamp: vec![u64::MAX; spec.decoder.emissions.n_states()],
+            spec,
+        }
+    }
+
+    /// Frames decided so far.
+    pub fn decided(&self) -> u64 {
+        self.decided
+    }
+
+    /// Frames pushed so far.
+    pub fn frames(&self) -> u64 {
+        self.now
+    }
+
+    /// ln emission of `node` at observation `x` (0 for a missing frame).
+    fn emission(&self, node: usize, x: &[f64]) -> f64 {
+        if x.iter().any(|v| v.is_nan()) {
+            return 0.0;
+        }
+        self.spec
+            .decoder
+            .emissions
+            .log_pdf(self.spec.decoder.trie.base[node], x)
+    }
+
+    /// The best accepting node by score + prior: (node, key).
+    fn best_end(&self, delta: &[f64]) -> Option<(usize, f64)> {
+        let trie = &self.spec.decoder.trie;
+        let mut best: Option<(usize, f64)> = None;
+        for &e in &self.accepting {
+            let v = delta[e];
+            if v == f64::NEG_INFINITY {
+                continue;
+            }
+            if let Some(p) = trie.ends[e] {
+                let key = v + self.spec.prior(p);
+                if best.is_none_or(|b| key > b.1) {
+                    best = Some((e, key));
+                }
+            }
+        }
+        best
+    }
+
+    /// Feeds `t` frames (`t x d`, row-major) and returns the events decided meanwhile.
+    pub fn push(&mut self, data: &[f64], t: usize) -> Result<Vec<Event>> {
+        if self.closed {
+            return Err(PrimError::InvalidInput(
+                "the stream is closed; create a new recogniser to decode another stream".into(),
+            ));
+        }
+        let d = self.spec.decoder.emissions.dim();
+        if data.len() != t * d {
+            return Err(PrimError::InvalidInput(format!(
+                "frames must be (T, {d}); got {} values for {t} frames",
+                data.len()
+            )));
+        }
+        if data.iter().any(|v| v.is_infinite()) {
+            return Err(PrimError::InvalidInput(
+                "frames contain an infinite value (NaN marks a missing frame; inf is an error)"
+                    .into(),
+            ));
+        }
+        let mut events = Vec::new();
+        let exact = self.spec.beam == f64::INFINITY;
+        const CHUNK: usize = 256;
+        let mut f0 = 0;
+        while f0 < t {
+            let f1 = (f0 + CHUNK).min(t);
+            if exact {
+                let dec = &self.spec.decoder;
+                let u = dec.used.len();
+                self.table.resize((f1 - f0) * u, 0.0);
+                dec.emissions.fill_columns(
+                    &data[f0 * d..f1 * d],
+                    f1 - f0,
+                    &dec.used,
+                    &mut self.table,
+                );
+                for f in f0..f1 {
+                    if data[f * d..(f + 1) * d].iter().any(|v| v.is_nan()) {
+                        self.table[(f - f0) * u..(f - f0 + 1) * u].fill(0.0);
+                    }
+                }
+            }
+            for f in f0..f1 {
+                let x = &data[f * d..(f + 1) * d];
+                if exact {
+                    self.step(x, Some(f - f0));
+                } else {
+                    self.step_sparse(x);
+                }
+                self.decide(&mut events, false)?;
+            }
+            f0 = f1;
+        }
+        Ok(events)
+    }
+
+    /// One frame of the looped-trie Viterbi; `row`: the frame's row of the emission table.
+    fn step(&mut self, x: &[f64], row: Option<usize>) {
+        let spec = Arc::clone(&self.spec);
+        let dec = &spec.decoder;
+        let trie = &dec.trie;
+        let w = &dec.weights;
+        let n = trie.base.len();
+        let words = self.hist.words;
+        let u = dec.used.len();
+        let first = self.now == 0;
+        let restart = if first {
+            None
+        } else {
+            self.best_end(&self.delta)
+        };
+        let restart_score = restart.map_or(f64::NEG_INFINITY, |(_, k)| k + spec.log_continue);
+        let restart_anc = restart.map_or(0, |(r, _)| self.anc[r]);
+        let base_word = self.hist.moved.len();
+        self.hist.moved.extend(std::iter::repeat_n(0u64, words));
+        let mut best_cand = f64::NEG_INFINITY;
+        for k in 0..words {
+            let mut bits = 0u64;
+            for e in k * 64..((k + 1) * 64).min(n) {
+                let (stay, from, src) = if first {
+                    let from = if trie.parent[e].is_none() {
+                        w.log_in[e]
+                    } else {
+                        f64::NEG_INFINITY
+                    };
+                    (f64::NEG_INFINITY, from, e as u32)
+                } else {
+                    match trie.parent[e] {
+                        Some(p) => (
+                            self.delta[e] + w.log_self[e],
+                            self.delta[p] + w.log_in[e],
+                            self.anc[p],
+                        ),
+                        None => (
+                            self.delta[e] + w.log_self[e],
+                            restart_score + w.log_in[e],
+                            restart_anc,
+                        ),
+                    }
+                };
+                let mv = from > stay;
+                bits |= (mv as u64) << (e - k * 64);
+                let (v, a) = if mv { (from, src) } else { (stay, self.anc[e]) };
+                self.anc_next[e] = a;
+                match row {
+                    // exact: the density from the table, in the same pass
+                    Some(r) if v > f64::NEG_INFINITY => {
+                        self.next[e] = v + self.table[r * u + dec.col[e]];
+                    }
+                    _ => self.next[e] = v,
+                }
+                best_cand = best_cand.max(v);
+            }
+            self.hist.moved[base_word + k] = bits;
+        }
+        if row.is_none() {
+            // beam: densities only for the nodes within `beam` of the best candidate
+            let cut = best_cand - spec.beam;
+            for e in 0..n {
+                let v = self.next[e];
+                if v == f64::NEG_INFINITY || v < cut {
+                    self.next[e] = f64::NEG_INFINITY;
+                } else {
+                    self.next[e] = v + self.emission(e, x);
+                }
+            }
+        }
+        std::mem::swap(&mut self.delta, &mut self.next);
+        std::mem::swap(&mut self.anc, &mut self.anc_next);
+        if first {
+            // the first mark: every node is its own ancestor at frame 0
+            for (e, a) in self.anc.iter_mut().enumerate() {
+                *a = e as u32;
+            }
+            self.mark = 0;
+        }
+        self.hist
+            .restart_from
+            .push_back(restart.map_or(u32::MAX, |(r, _)| r as u32));
+        self.hist.x.extend(x.iter().copied());
+        self.now += 1;
+    }
+
+    /// [`Self::step`] with a finite beam, touching only the live nodes, their children and
+    /// (after an action end) the roots: the same result as the dense step, at a cost
+    /// proportional to the beam's width instead of the trie's size.
+    fn step_sparse(&mut self, x: &[f64]) {
+        let spec = Arc::clone(&self.spec);
+        let dec = &spec.decoder;
+        let trie = &dec.trie;
+        let w = &dec.weights;
+        let words = self.hist.words;
+        let first = self.now == 0;
+        let restart = if first {
+            None
+        } else {
+            self.best_end(&self.delta)
+        };
+        let restart_score = restart.map_or(f64::NEG_INFINITY, |(_, k)| k + spec.log_continue);
+        let restart_anc = restart.map_or(0, |(r, _)| self.anc[r]);
+        self.touched.clear();
+        // ties: staying wins, as in the dense step (`from > stay`)
+        let next = &mut self.next;
+        let touched = &mut self.touched;
+        let moved_now = &mut self.moved_now;
+        let anc_next = &mut self.anc_next;
+        let mut relax = |c: usize, v: f64, mv: bool, a: u32| {
+            if next[c] == f64::NEG_INFINITY {
+                if v == f64::NEG_INFINITY {
+                    return;
+                }
+                touched.push(c);
+            }
+            let better = if mv { v > next[c] } else { v >= next[c] };
+            if better {
+                next[c] = v;
+                moved_now[c] = mv;
+                anc_next[c] = a;
+            }
+        };
+        if first {
+            for &r in &w.roots {
+                relax(r, w.log_in[r], true, r as u32);
+            }
+        } else {
+            for &a in &self.alive {
+                let da = self.delta[a];
+                relax(a, da + w.log_self[a], false, self.anc[a]);
+                for &(c, lp) in &w.children[a] {
+                    relax(c, da + lp, true, self.anc[a]);
+                }
+            }
+            if restart_score > f64::NEG_INFINITY {
+                for &r in &w.roots {
+                    relax(r, restart_score + w.log_in[r], true, restart_anc);
+                }
+            }
+        }
+        let best = self
+            .touched
+            .iter()
+            .map(|&c| self.next[c])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let cut = best - spec.beam;
+        for &a in &self.alive {
+            self.delta[a] = f64::NEG_INFINITY;
+        }
+        let base_word = self.hist.moved.len();
+        self.hist.moved.extend(std::iter::repeat_n(0u64, words));
+        self.alive.clear();
+        for i in 0..self.touched.len() {
+            let c = self.touched[i];
+            let v = self.next[c];
+            self.next[c] = f64::NEG_INFINITY;
+            if v < cut {
+                continue;
+            }
+            if self.moved_now[c] {
+                self.hist.moved[base_word + c / 64] |= 1 << (c % 64);
+            }
+            let b = trie.base[c];
+            if self.em_stamp[b] != self.now {
+                self.em_stamp[b] = self.now;
+                self.em_val[b] = self.emission(c, x);
+            }
+            self.delta[c] = v + self.em_val[b];
+            self.anc[c] = self.anc_next[c];
+            self.alive.push(c);
+        }
+        self.alive.sort_unstable();
+        if first {
+            for &a in &self.alive {
+                self.anc[a] = a as u32;
+            }
+            self.mark = 0;
+        }
+        self.hist
+            .restart_from
+            .push_back(restart.map_or(u32::MAX, |(r, _)| r as u32));
+        self.hist.x.extend(x.iter().copied());
+        self.now += 1;
+    }
+
+    /// Decides what can be decided (or must be, past `max_lag`); `force_all` at close.
+    fn decide(&mut self, events: &mut Vec<Event>, force_all: bool) -> Result<()> {
+        if force_all {
+            let end = self.best_end(&self.delta).map(|(e, _)| e).or_else(|| {
+                self.delta
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, v)| **v > f64::NEG_INFINITY)
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .map(|(e, _)| e)
+            });
+            let Some(end) = end else {
+                return Err(PrimError::InvalidInput(
+                    "no state path explains the stream (every hypothesis has probability 0)".into(),
+                ));
+            };
+            if self.now > self.decided {
+                self.emit_until(self.now - 1, end as u32, events)?;
+            }
+            return Ok(());
+        }
+        let lagging = (self.now - self.decided) as usize > self.spec.max_lag;
+        // agreement persists once reached (survivors descend from survivors), so checking
+        // every few frames only delays a decision, never changes it
+        self.since_check += 1;
+        if self.since_check < 16 && !lagging {
+            return Ok(());
+        }
+        self.since_check = 0;
+        // survivors' ancestors at the mark
+        let mut common: Option<u32> = None;
+        let mut agree = true;
+        let mut alive = false;
+        for (e, &v) in self.delta.iter().enumerate() {
+            if v == f64::NEG_INFINITY {
+                continue;
+            }
+            alive = true;
+            match common {
+                None => common = Some(self.anc[e]),
+                Some(c) if c != self.anc[e] => {
+                    agree = false;
+                    break;
+                }
+                _ => {}
+            }
+        }
+        if !alive {
+            return Err(PrimError::InvalidInput(
+                "no state path explains the stream (every hypothesis has probability 0)".into(),
+            ));
+        }
+        if agree || lagging {
+            let node_at_mark = if agree {
+                common.unwrap_or(0)
+            } else {
+                // forced: follow the best current node, drop the hypotheses that disagree
+                let (b, _) = self
+                    .delta
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .map(|(e, v)| (e, *v))
+                    .unwrap_or((0, 0.0));
+                let a = self.anc[b];
+                for e in 0..self.delta.len() {
+                    if self.anc[e] != a {
+                        self.delta[e] = f64::NEG_INFINITY;
+                    }
+                }
+                let delta = &self.delta;
+                self.alive.retain(|&e| delta[e] > f64::NEG_INFINITY);
+                a
+            };
+            if self.mark >= self.decided {
+                self.emit_until(self.mark, node_at_mark, events)?;
+            }
+            // the next mark is the current frame
+            self.mark = self.now - 1;
+            for (e, a) in self.anc.iter_mut().enumerate() {
+                *a = e as u32;
+            }
+        }
+        Ok(())
+    }
+
+    /// Decides frames `decided..=upto`, where the path occupies `node` at frame `upto`.
+    fn emit_until(&mut self, upto: u64, node: u32, events: &mut Vec<Event>) -> Result<()> {
+        let spec = Arc::clone(&self.spec);
+        let trie = &spec.decoder.trie;
+        let w = &spec.decoder.weights;
+        let count = (upto + 1 - self.decided) as usize;
+        // trace back through the history: nodes of frames decided..=upto
+        let mut nodes = vec![0u32; count];
+        let mut s = node as usize;
+        let mut entered_by_restart = vec![false; count];
+        for k in (0..count).rev() {
+            nodes[k] = s as u32;
+            let moved = self.hist.moved(k, s);
+            if k == 0 {
+                entered_by_restart[k] = moved && trie.parent[s].is_none() && self.decided > 0;
+                break;
+            }
+            if moved {
+                match trie.parent[s] {
+                    Some(p) => s = p,
+                    None => {
+                        entered_by_restart[k] = true;
+                        s = self.hist.restart_from[k] as usize;
+                        if s >= trie.base.len() {
+                            return Err(PrimError::InvalidInput(
+                                "internal: broken restart pointer".into(),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        // the first decided frame continues the path decided before it
+        if let (Some(prev), Some(&first)) = (self.last_node, nodes.first()) {
+            let first = first as usize;
+            let moved = self.hist.moved(0, first);
+            let expected = if !moved {
+                first
+            } else {
+                match trie.parent[first] {
+                    Some(p) => p,
+                    None => self.hist.restart_from[0] as usize,
+                }
+            };
+            if expected != prev as usize {
+                return Err(PrimError::InvalidInput(
+                    "internal: decided paths do not join".into(),
+                ));
+            }
+        }
+        let mut x = Vec::with_capacity(self.hist.d);
+        for k in 0..count {
+            let e = nodes[k] as usize;
+            let f = self.decided + k as u64;
+            self.hist.x(k, &mut x);
+            let b = self.emission(e, &x);
+            let is_start = f == 0 || entered_by_restart[k];
+            if is_start {
+                // an action ends before this frame, and a new one starts here
+                self.close_action(f, events);
+            }
+            let prev = if is_start { None } else { self.last_node };
+            let trans = match prev {
+                None => w.log_in[e],
+                Some(p) if p as usize == e => w.log_self[e],
+                Some(_) => w.log_in[e],
+            };
+            let inc = trans + b;
+            let (pid, off) = spec.state_prim[trie.base[e]];
+            let new_token = match self.open_prim {
+                Some((id, o, _, _)) => is_start || id != pid || !(off == o || off == o + 1),
+                None => true,
+            };
+            if new_token {
+                if let Some((id, _, a, lp)) = self.open_prim.take() {
+                    events.push(Event {
+                        kind: EventKind::Primitive,
+                        id,
+                        start: a,
+                        stop: f,
+                        logprob: lp,
+                    });
+                }
+                self.open_prim = Some((pid, off, f, inc));
+            } else if let Some(op) = self.open_prim.as_mut() {
+                op.1 = off;
+                op.3 += inc;
+            }
+            match self.open_action.as_mut() {
+                Some(a) => a.1 += inc,
+                None => self.open_action = Some((f, inc)),
+            }
+            self.last_node = Some(e as u32);
+        }
+        self.hist.drain(count);
+        self.decided = upto + 1;
+        Ok(())
+    }
+
+    /// Emits the open action (which ended at the last decided frame) and its last primitive.
+    fn close_action(&mut self, stop: u64, events: &mut Vec<Event>) {
+        let Some((a, lp)) = self.open_action.take() else {
+            return;
+        };
+        if let Some((id, _, s, plp)) = self.open_prim.take() {
+            events.push(Event {
+                kind: EventKind::Primitive,
+                id,
+                start: s,
+                stop,
+                logprob: plp,
+            });
+        }
+        let path = self
+            .last_node
+            .and_then(|e| self.spec.decoder.trie.ends[e as usize])
+            .map_or(u32::MAX, |p| p as u32);
+        events.push(Event {
+            kind: EventKind::Action,
+            id: path,
+            start: a,
+            stop,
+            logprob: lp,
+        });
+    }
+
+    /// Decides every remaining frame (the best complete path) and ends the stream.
+    pub fn close(&mut self) -> Result<Vec<Event>> {
+        if self.closed {
+            return Err(PrimError::InvalidInput(
+                "the stream is already closed".into(),
+            ));
+        }
+        self.closed = true;
+        let mut events = Vec::new();
+        if self.now == 0 {
+            return Ok(events);
+        }
+        self.decide(&mut events, true)?;
+        let stop = self.now;
+        self.close_action(stop, &mut events);
+        Ok(events)
+    }
+}
+
+/// The offline reference: the same looped-trie Viterbi over the whole stream with every
+/// back-pointer kept, traced back once (what the online decoder equals when it never has to
+/// force a decision).
+pub fn decode_offline(spec: Arc<StreamSpec>, data: &[f64], t: usize) -> Result<Vec<Event>> {
+    let unbounded = StreamSpec {
+        max_lag: usize::MAX,
+        ..(*spec).clone()
+    };
+    let mut dec = OnlineDecoder::new(Arc::new(unbounded));
+    let d = spec.decoder.emissions.dim();
+    // frames one at a time, but no decision before the end: coalescence never runs
+    let mut events = Vec::new();
+    for f in 0..t {
+        let x = &data[f * d..(f + 1) * d];
+        dec.step(x, None);
+    }
+    dec.closed = true;
+    if t > 0 {
+        dec.decide(&mut events, true)?;
+        let stop = dec.now;
+        dec.close_action(stop, &mut events);
+    }
+    Ok(events)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::{fit, FitConfig};
+    use crate::hmm::MergeRule;
+    use crate::rng::SplitMix64;
+    use crate::seq::Seq;
+    use proptest::prelude::*;
+
+    fn model_and_paths() -> (crate::hmm::Model, Vec<Vec<usize>>, Vec<Vec<f64>>) {
+        let mut rng = SplitMix64::new(5);
+        let ends = [(6.0, 2.0), (5.0, -3.0), (2.0, 5.0)];
+        let data: Vec<Vec<f64>> = (0..6)
+            .map(|k| {
+                let e = ends[k % 3];
+                let per = 30 + k;
+                (0..2 * per)
+                    .flat_map(|i| {
+                        let (a, b) = if i < per {
+                            (3.0 * i as f64 / per as f64, 0.0)
+                        } else {
+                            let u = (i - per) as f64 / per as f64;
+                            (3.0 + u * (e.0 - 3.0), u * e.1)
+                        };
+                        [a + 0.03 * rng.normal(), b + 0.03 * rng.normal()]
+                    })
+                    .collect()
+            })
+            .collect();
+        let seqs: Vec<Seq> = data
+            .iter()
+            .map(|x| Seq::new(x, x.len() / 2, 2).unwrap())
+            .collect();
+        let cfg = FitConfig {
+            cover: crate::covering::test_config(1.0, 0.2),
+            theta: None,
+            rule: MergeRule::Fusion,
+            online: false,
+        };
+        let f = fit(&seqs, &cfg).unwrap();
+        let mut paths = f.paths.clone();
+        paths.sort();
+        paths.dedup();
+        (f.model, paths, data)
+    }
+
+    fn spec(beam: f64, max_lag: usize) -> (Arc<StreamSpec>, Vec<Vec<f64>>) {
+        let (model, paths, data) = model_and_paths();
+        let dec = PathDecoder::new(&model, &paths).unwrap();
+        let state_prim = (0..model.n_states()).map(|s| (s as u32, 0)).collect();
+        (
+            Arc::new(StreamSpec::new(dec, state_prim, 0.5, beam, max_lag).unwrap()),
+            data,
+        )
+    }
+
+    fn stream_of(data: &[Vec<f64>], order: &[usize]) -> Vec<f64> {
+        order
+            .iter()
+            .flat_map(|&i| data[i].iter().copied())
+            .collect()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20))]
+        /// Pushed in any chunks, the online events equal the offline decoding.
+        #[test]
+        fn online_equals_offline(
+            order in prop::collection::vec(0usize..6, 1..6),
+            chunk in 1usize..90,
+            beam in prop::sample::select(vec![f64::INFINITY, 40.0, 8.0]),
+        ) {
+            let (sp, data) = spec(beam, usize::MAX);
+            let x = stream_of(&data, &order);
+            let t = x.len() / 2;
+            let want = decode_offline(Arc::clone(&sp), &x, t).unwrap();
+            let mut on = OnlineDecoder::new(sp);
+            let mut got = Vec::new();
+            for a in (0..t).step_by(chunk) {
+                let b = (a + chunk).min(t);
+                got.extend(on.push(&x[a * 2..b * 2], b - a).unwrap());
+            }
+            got.extend(on.close().unwrap());
+            prop_assert_eq!(got.len(), want.len());
+            for (g, w) in got.iter().zip(&want) {
+                prop_assert_eq!(g.kind, w.kind);
+                prop_assert_eq!(g.id, w.id);
+                prop_assert_eq!((g.start, g.stop), (w.start, w.stop));
+                prop_assert!((g.logprob - w.logprob).abs() <= 1e-9 * (1.0 + w.logprob.abs()));
+            }
+            // one action event per action in the stream, covering it
+            let actions: Vec<&Event> = got.iter().filter(|e| e.kind == EventKind::Action).collect();
+            prop_assert_eq!(actions.len(), order.len());
+            prop_assert_eq!(actions.last().unwrap().stop, t as u64);
+        }
+    }
+
+    #[test]
+    fn decisions_come_with_bounded_lag_and_memory() {
+        let (sp, data) = spec(f64::INFINITY, 40);
+        let order: Vec<usize> = (0..60).map(|i| i % 6).collect();
+        let x = stream_of(&data, &order);
+        let t = x.len() / 2;
+        let mut on = OnlineDecoder::new(sp);
+        let mut most = 0;
+        for f in 0..t {
+            on.push(&x[f * 2..(f + 1) * 2], 1).unwrap();
+            most = most.max(on.frames() - on.decided());
+        }
+        assert!(most <= 41, "undecided frames reached {most}");
+        let ev = on.close().unwrap();
+        assert!(!ev.is_empty());
+        assert!(on.push(&x[..2], 1).is_err(), "push after close is an error");
+        assert!(on.close().is_err());
+    }
+
+    #[test]
+    fn missing_frames_and_bad_input() {
+        let (sp, data) = spec(f64::INFINITY, usize::MAX);
+        let mut x = stream_of(&data, &[0, 1]);
+        let t = x.len() / 2;
+        for f in 10..14 {
+            x[f * 2] = f64::NAN;
+        }
+        let mut on = OnlineDecoder::new(Arc::clone(&sp));
+        let mut ev = on.push(&x, t).unwrap();
+        ev.extend(on.close().unwrap());
+        assert_eq!(ev.iter().filter(|e| e.kind == EventKind::Action).count(), 2);
+        assert!(ev.iter().all(|e| e.logprob.is_finite()));
+        let mut on = OnlineDecoder::new(sp);
+        assert!(on.push(&[0.0; 3], 1).is_err(), "wrong dimension");
+        assert!(on.push(&[f64::INFINITY, 0.0], 1).is_err());
+    }
+}

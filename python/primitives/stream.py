@@ -1,0 +1,292 @@
+"""Recognition of long and live streams (DESIGN.md §3: ``learner.stream(**options)``).
+
+A :class:`StreamRecognizer` decodes a stream of several actions in a row with the
+grammar-constrained decoder of the fitted learner, looped (the stream grammar ``S -> ACTION S
+| ACTION``): ``push(frames)`` returns the :class:`pm.Event` objects decided so far,
+``close()`` the rest. Frames are decided by path coalescence (primcore::stream): as soon as
+every surviving hypothesis agrees on them, so the events are exactly those of decoding the
+whole stream at once. Latency and memory are bounded by ``max_lag`` frames: when the
+hypotheses have not agreed for that long, the recogniser decides along the best one.
+
+Events: ``"primitive"`` for every decided run of a primitive, ``"action"`` for every decided
+action, named by its class (``"unknown"`` by the same likelihood rule as ``predict``). Frame
+ranges are in stream coordinates (stop exclusive); ``logprob`` is ln P(frames, states) of
+the event in the data's units (natural log).
+
+Missing frames: a frame with a NaN (an occluded marker) is a missing observation; the path
+moves on by the transition model alone. Infinite values are an error.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Optional
+
+import numpy as np
+
+from ._types import Event
+from .errors import InvalidInputError
+
+
+class StreamRecognizer:
+    """Online recogniser of a fitted :class:`PrimitiveLearner` (see the module doc).
+
+    Parameters
+    ----------
+    p_continue : float
+        Probability that another action follows an action that ended, in (0, 1).
+    beam : float or None
+        Decoding states more than ``beam`` nats below the frame's best are dropped before
+        their density is evaluated (faster; None: the learner's ``beam``, exact if that is
+        None too).
+    max_lag : int or None
+        Most frames an event may wait for its decision (the bound on latency and memory).
+        None: 4 times the longest training sequence.
+    """
+
+    def __init__(
+        self,
+        learner: Any,
+        *,
+        p_continue: float = 0.5,
+        beam: Optional[float] = None,
+        max_lag: Optional[int] = None,
+    ):
+        if not (isinstance(p_continue, (int, float)) and 0.0 < float(p_continue) < 1.0):
+            raise InvalidInputError(f"p_continue must lie in (0, 1), got {p_continue!r}")
+        if beam is None:
+            beam = learner.beam
+        if beam is not None and not (isinstance(beam, (int, float)) and beam > 0):
+            raise InvalidInputError(f"beam must be a positive number of nats or None, got {beam!r}")
+        if max_lag is None:
+            max_lag = 4 * int(learner.fit_state_.get("max_train_frames", 2500))
+        if isinstance(max_lag, bool) or not isinstance(max_lag, (int, np.integer)) or max_lag < 1:
+            raise InvalidInputError(f"max_lag must be a positive number of frames, got {max_lag!r}")
+        self.learner = learner
+        self.p_continue = float(p_continue)
+        self.beam = beam
+        self.max_lag = int(max_lag)
+        n = learner.model_.n_states
+        state_prim = [learner._state_prim.get(s, (2**32 - 1, 0)) for s in range(n)]
+        self._spec = learner.model_.stream_spec(
+            learner._valid_states,
+            learner._prior,
+            state_prim,
+            p_continue=self.p_continue,
+            beam=math.inf if beam is None else float(beam),
+            max_lag=self.max_lag,
+        )
+        self._stream = self._spec.open()
+        self._d = learner.n_features_in_
+        self._log_scale = math.log(learner.scale_)
+        self.closed = False
+
+    @property
+    def frames(self) -> int:
+        """Frames pushed so far."""
+        return int(self._stream.frames)
+
+    @property
+    def decided(self) -> int:
+        """Frames decided so far (``frames - decided`` is the current latency)."""
+        return int(self._stream.decided)
+
+    def _prepare(self, frames: Any) -> np.ndarray:
+        if isinstance(frames, (str, bytes)):
+            raise InvalidInputError("frames: pass a numeric (T, d) array")
+        try:
+            x = np.asarray(frames, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidInputError("frames: pass a numeric (T, d) array") from None
+        if x.ndim == 1 and x.size == self._d:
+            x = x[None, :]
+        if x.ndim != 2 or x.shape[1] != self._d:
+            raise InvalidInputError(
+                f"frames must be (T, {self._d}) (the model's dimension), got shape {x.shape}"
+            )
+        return np.ascontiguousarray(x / self.learner.scale_)
+
+    def _events(self, raw: list[tuple[str, int, int, int, float]]) -> list[Event]:
+        lr = self.learner
+        out = []
+        for kind, ident, start, stop, lp in raw:
+            n = stop - start
+            if kind == "primitive":
+                name = lr._names[ident] if 0 <= ident < len(lr._names) else "unknown"
+            else:
+                name = lr._valid_label(ident, lp, n)
+            out.append(Event(kind, name, int(start), int(stop), float(lp) - n * self._d * self._log_scale))
+        return out
+
+    def push(self, frames: Any) -> list[Event]:
+        """Feeds ``(T, d)`` frames (one ``(d,)`` frame is accepted too); returns the events
+        decided meanwhile, in order."""
+        if self.closed:
+            raise InvalidInputError(
+                "push() after close(): this stream has ended; call learner.stream() for a new one"
+            )
+        return self._events(self._stream.push(self._prepare(frames)))
+
+    def close(self) -> list[Event]:
+        """Decides the remaining frames (the best complete decoding) and ends the stream."""
+        if self.closed:
+            raise InvalidInputError("close() was already called on this stream")
+        self.closed = True
+        return self._events(self._stream.close())
+
+    def decode_offline(self, x: Any) -> list[Event]:
+        """The events of decoding the whole recording ``x`` at once (the reference the online
+        events equal when no decision is forced)."""
+        return self._events(self._spec.decode_offline(self._prepare(x)))
+
+
+class ObjectStreamRecognizer:
+    """Online recogniser of a fitted :class:`ObjectContextLearner`: ``push(hand, obj)``.
+
+    The object's speed is computed as in training (rate-aware smoothing, central differences)
+    as frames arrive; a manipulation is a run of frames faster than the learned velocity
+    threshold, and it ends when the object has been still for ``gap`` seconds (``gap`` frames
+    x 100 without a ``rate``). Each manipulation is then recognised by the object-space model
+    by the object-space model's stream decoder (:class:`StreamRecognizer`, offline over the
+    manipulation): ``"action"`` events over its moving frames (several when a complex
+    manipulation never lets the object rest) and a ``"primitive"`` event per object-space
+    primitive, in stream coordinates.
+    Latency: ``gap`` plus the smoothing half-window after the object stops. Memory: the
+    frames of the current manipulation; one that goes on for more than ``max_frames`` frames
+    is recognised at that point. NaN frames (occluded markers) are carried over from the last
+    valid frame for the speed, and as missing observations for the model.
+    """
+
+    def __init__(
+        self,
+        learner: Any,
+        *,
+        gap: float = 0.5,
+        max_frames: int = 100_000,
+        p_continue: float = 0.5,
+        beam: Optional[float] = None,
+    ):
+        from .object_context import _window
+
+        if not (isinstance(gap, (int, float)) and gap > 0):
+            raise InvalidInputError(f"gap must be a positive number of seconds, got {gap!r}")
+        if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 10:
+            raise InvalidInputError(f"max_frames must be an integer >= 10, got {max_frames!r}")
+        self.learner = learner
+        self.gap = float(gap)
+        self.max_frames = int(max_frames)
+        # each manipulation is decoded like a stream of actions (so a complex one that never
+        # stops the object splits into its actions)
+        self._inner = StreamRecognizer(learner.object_learner_, p_continue=p_continue, beam=beam)
+        rate = learner.rate
+        self._gap_frames = max(1, int(round(self.gap * (rate if rate else 100.0))))
+        w = _window(rate)
+        self._context = w // 2 + max(1, w // 2)  # frames of look-ahead the speed needs
+        self._k = learner.n_features_in_
+        self._obj = np.empty((0, self._k))
+        self._base = 0  # stream index of self._obj[0]
+        self._run: Optional[int] = None  # buffer index where the current manipulation began
+        self._last_moving = -1
+        self._frames = 0
+        self.closed = False
+
+    @property
+    def frames(self) -> int:
+        return self._frames
+
+    def _filled(self, obj: np.ndarray) -> np.ndarray:
+        """NaN frames carried over from the last valid one (for the speed only)."""
+        out = obj.copy()
+        bad = ~np.isfinite(out).all(axis=1)
+        if bad.any():
+            idx = np.where(~bad, np.arange(len(out)), 0)
+            np.maximum.accumulate(idx, out=idx)
+            out = out[idx]
+        return out
+
+    def push(self, hand: Any, obj: Any) -> list[Event]:
+        """Feeds hand ``(T, 3)`` and object ``(T, k)`` frames; returns the events decided."""
+        if self.closed:
+            raise InvalidInputError(
+                "push() after close(): this stream has ended; call learner.stream() for a new one"
+            )
+        h = np.asarray(hand, dtype=np.float64)
+        o = np.asarray(obj, dtype=np.float64)
+        if h.ndim != 2 or h.shape[1] != 3:
+            raise InvalidInputError(f"hand must be (T, 3), got shape {h.shape}")
+        if o.ndim != 2 or o.shape[1] != self._k:
+            raise InvalidInputError(f"obj must be (T, {self._k}) (the model's columns), got shape {o.shape}")
+        if len(h) != len(o):
+            raise InvalidInputError(f"hand has {len(h)} frames but obj has {len(o)}")
+        if np.isinf(o).any():
+            raise InvalidInputError("obj contains an infinite value (NaN marks a missing frame)")
+        self._obj = np.concatenate([self._obj, o])
+        self._frames += len(o)
+        return self._scan(final=False)
+
+    def close(self) -> list[Event]:
+        """Recognises a manipulation still in progress and ends the stream."""
+        if self.closed:
+            raise InvalidInputError("close() was already called on this stream")
+        self.closed = True
+        return self._scan(final=True)
+
+    def _scan(self, final: bool) -> list[Event]:
+        from .object_context import object_speed
+
+        lr = self.learner
+        out: list[Event] = []
+        if len(self._obj) < 3:
+            return out
+        filled = self._filled(self._obj)
+        if not np.isfinite(filled).all():  # nothing valid yet
+            return out
+        speed = object_speed(filled[:, :3], lr.rate)
+        # speeds near the end of the buffer still change as frames arrive
+        ready = len(speed) if final else max(0, len(speed) - self._context)
+        moving = speed[:ready] > lr.velocity_threshold_
+        start = 0 if self._run is None else self._run
+        i = start
+        while i < ready:
+            if self._run is None:
+                if moving[i]:
+                    self._run, self._last_moving = i, i
+                i += 1
+                continue
+            if moving[i]:
+                self._last_moving = i
+            still = i - self._last_moving
+            long = i - self._run + 1 >= self.max_frames
+            if still >= self._gap_frames or long:
+                out.extend(self._recognise(self._run, self._last_moving))
+                i = self._last_moving + 1
+                self._run = None
+                continue
+            i += 1
+        if final and self._run is not None:
+            out.extend(self._recognise(self._run, self._last_moving))
+            self._run = None
+        # keep only what later speeds and the open manipulation need
+        keep_from = max(0, (ready if self._run is None else self._run) - self._context - 1)
+        if keep_from > 0:
+            self._obj = self._obj[keep_from:]
+            self._base += keep_from
+            if self._run is not None:
+                self._run -= keep_from
+                self._last_moving -= keep_from
+        return out
+
+    def _recognise(self, t1: int, t2: int) -> list[Event]:
+        if t2 - t1 < 1:
+            t2 = min(t1 + 1, len(self._obj) - 1)
+        part = self._obj[t1 : t2 + 1].copy()
+        first = part[np.isfinite(part).all(axis=1)]
+        if len(first) == 0:
+            return []
+        part[:, :3] -= first[0, :3]
+        a = self._base + t1
+        events = [
+            Event(e.kind, e.name, a + e.start, a + e.stop, e.logprob)
+            for e in self._inner.decode_offline(part)
+        ]
+        return events

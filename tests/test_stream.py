@@ -1,0 +1,135 @@
+"""Streaming recognition (issue 5): online events equal the offline decoding, bounded
+latency, missing frames, clear errors."""
+
+import functools
+
+import numpy as np
+import primitives as pm
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+
+@functools.cache
+def _chess():
+    X, y = pm.datasets.chess_moves()
+    return X, y, pm.PrimitiveLearner(grouping="equal").fit(X, y)
+
+
+@pytest.fixture(scope="module")
+def chess_learner():
+    return _chess()[2]
+
+
+def _stream(chess, idx):
+    X, y = tuple(chess)[:2]
+    return np.concatenate([X[i] for i in idx]), [y[i] for i in idx]
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(0, 71), min_size=1, max_size=6), st.integers(1, 200))
+def test_online_events_equal_the_offline_decoding(idx, chunk):
+    chess = _chess()
+    chess_learner = chess[2]
+    x, labels = _stream(chess, [i % len(chess[0]) for i in idx])
+    rec = chess_learner.stream()
+    events = []
+    for a in range(0, len(x), chunk):
+        events += rec.push(x[a : a + chunk])
+    events += rec.close()
+    assert events == chess_learner.stream().decode_offline(x)
+    actions = [e for e in events if e.kind == "action"]
+    assert [a.name for a in actions] == labels
+    # events tile the stream: actions back to back, primitives inside them
+    assert actions[0].start == 0 and actions[-1].stop == len(x)
+    assert all(a.stop == b.start for a, b in zip(actions, actions[1:]))
+    prims = [e for e in events if e.kind == "primitive"]
+    assert prims[0].start == 0 and prims[-1].stop == len(x)
+    assert all(np.isfinite(e.logprob) for e in events)
+
+
+def test_single_action_stream_matches_predict(chess_learner, chess):
+    X, y = chess
+    for i in range(0, len(X), 9):
+        rec = chess_learner.stream()
+        ev = rec.push(X[i]) + rec.close()
+        acts = [e for e in ev if e.kind == "action"]
+        assert [a.name for a in acts] == list(chess_learner.predict([X[i]]))
+
+
+def test_latency_is_bounded_and_memory_flat(chess_learner, chess):
+    X, _ = chess
+    rec = chess_learner.stream(max_lag=60)
+    worst = 0
+    x = np.concatenate([X[i % len(X)] for i in range(40)])
+    for a in range(0, len(x), 7):
+        rec.push(x[a : a + 7])
+        worst = max(worst, rec.frames - rec.decided)
+    assert worst <= 60 + 7
+    rec.close()
+
+
+def test_missing_frames_wrong_dimensions_and_closed_streams(chess_learner, chess):
+    x, labels = _stream(chess, [0, 5, 9])
+    x = x.copy()
+    x[10:14] = np.nan  # an occluded marker
+    rec = chess_learner.stream()
+    ev = rec.push(x) + rec.close()
+    assert [e.name for e in ev if e.kind == "action"] == labels
+    rec = chess_learner.stream()
+    with pytest.raises(pm.InvalidInputError, match="model's dimension"):
+        rec.push(np.zeros((5, x.shape[1] + 1)))
+    with pytest.raises(pm.InvalidInputError, match="infinite"):
+        rec.push(np.full((2, x.shape[1]), np.inf))
+    rec.push(x[:3])
+    rec.close()
+    with pytest.raises(pm.InvalidInputError, match="close"):
+        rec.push(x[:3])
+    with pytest.raises(pm.InvalidInputError):
+        rec.close()
+    with pytest.raises(pm.InvalidInputError, match="p_continue"):
+        chess_learner.stream(p_continue=1.5)
+    with pytest.raises(pm.InvalidInputError, match="max_lag"):
+        chess_learner.stream(max_lag=0)
+
+
+def _continuous(demos):
+    """Demonstrations one after another, each translated to start where the last ended (a
+    person doing several manipulations at the table)."""
+    hands, objs = [], []
+    at_obj, at_hand = None, None
+    for d in demos:
+        o, h = d.obj.copy(), d.hand.copy()
+        if at_obj is not None:
+            shift = at_obj - o[0, :3]
+            o[:, :3] += shift
+            h += at_hand - h[0]
+        hands.append(h)
+        objs.append(o)
+        at_obj, at_hand = o[-1, :3], h[-1]
+    return np.concatenate(hands), np.concatenate(objs)
+
+
+def test_object_context_stream_recognises_each_manipulation(split):
+    from primitives.experiments import thesis
+
+    model = thesis.fit_object_model(split)
+    demos, y = split.take(split.test[:6])
+    hand, obj = _continuous(demos)
+    rec = model.stream()
+    events = []
+    for a in range(0, len(obj), 50):
+        events += rec.push(hand[a : a + 50], obj[a : a + 50])
+    events += rec.close()
+    actions = [e for e in events if e.kind == "action"]
+    assert [a.name for a in actions] == list(model.predict(demos))
+    assert list(y) == [a.name for a in actions] or np.mean([a.name for a in actions] == y) >= 0.8
+    with pytest.raises(pm.InvalidInputError):
+        model.stream().push(hand[:5], obj[:4])
+
+
+@pytest.fixture(scope="module")
+def split():
+    from primitives.experiments import thesis
+
+    return thesis.make_split(0)
