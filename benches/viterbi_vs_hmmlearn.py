@@ -91,6 +91,19 @@ def main() -> int:
     )
     assert same == len(stream), "paths differ"
     assert abs(lp_ref - lp_ours) <= 1e-6 * abs(lp_ref)
+    for beam in (100.0, 30.0):
+        model.set_params(beam=beam)
+        best_b = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            lp_b, path_b = model.decode(stream, lengths=lengths)
+            best_b = min(best_b, time.perf_counter() - t0)
+        model.set_params(beam=None)
+        print(
+            f"  with beam={beam:g} nats: {best_b * 1e3:.1f} ms ({len(stream) / best_b:,.0f} frames/s), "
+            f"ratio {t_ref / best_b:.0f}x; paths identical to hmmlearn on "
+            f"{int(np.sum(path_b == path_ref))}/{len(stream)} frames, log-probability {lp_b:.6f}"
+        )
     # cost growth of our decoder: one long sequence, 10x steps
     long = np.concatenate([Xt[i] for i in rng.integers(0, len(Xt), 34000)])
     for t in (10**4, 10**5, 10**6, 10**7):

@@ -129,8 +129,8 @@ class PrimitiveLearner(BaseEstimator):
         (Sec. 4.2.4) or from the state paths assigned while the model was built (the online
         detection of Sec. 5.2, Fig. 5.7). :meth:`partial_fit` always adds assigned paths.
     beam : float or None
-        Beam (nats) of the grammar-constrained decoder used by predict, transform and
-        segment: decoding states further below the best are pruned and emissions are only
+        Beam (nats) of the decoders (the grammar-constrained one of predict, transform and
+        segment, the unconstrained one of decode, the stream recogniser): decoding states further below the best are pruned and emissions are only
         evaluated for the states kept. None: exact. 500 gives the exact result on the
         tabletop study at a third of the cost (see BENCHMARKS.md).
     incremental : {"exact", "greedy"}
@@ -531,9 +531,11 @@ class PrimitiveLearner(BaseEstimator):
         With ``lengths`` (as in hmmlearn), ``x`` is ``(sum T_i, d)`` holding several
         sequences: they are decoded in parallel (the GIL released) and the result is the sum
         of their log-probabilities and their concatenated state paths. Any length works: long
-        sequences are decoded in checkpointed segments, never with T x N tables."""
+        sequences are decoded in checkpointed segments, never with T x N tables. The ``beam``
+        parameter prunes this decoder too (only the states within ``beam`` nats of the best
+        are kept, and only their successors' densities evaluated)."""
         seqs = self._inputs([x]) if lengths is None else self._inputs(x, lengths)
-        out = self.model_.decode(seqs)
+        out = self.model_.decode(seqs, self._beam())
         # densities of the scaled data -> densities in the data's units
         lp = sum(float(v) for v, _ in out) - sum(s.size for s in seqs) * np.log(self.scale_)
         states = out[0][1] if len(out) == 1 else np.concatenate([p for _, p in out])

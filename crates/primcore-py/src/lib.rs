@@ -584,12 +584,21 @@ impl HmmModel {
             .collect()
     }
 
-    /// Viterbi decoding: (ln P(x, path), state per frame) for each sequence.
+    /// Viterbi decoding: (ln P(x, path), state per frame) for each sequence, in parallel;
+    /// `beam` (nats) prunes states that far below the best (infinite: exact).
+    #[pyo3(signature = (xs, beam=f64::INFINITY))]
     fn decode<'py>(
         &self,
         py: Python<'py>,
         xs: Vec<PyReadonlyArray2<'py, f64>>,
+        beam: f64,
     ) -> PyResult<Vec<(f64, Bound<'py, PyArray1<i64>>)>> {
+        if beam.is_nan() || beam <= 0.0 {
+            return Err(raise(
+                "InvalidInputError",
+                format!("beam must be a positive number of nats, got {beam}"),
+            ));
+        }
         let raw = slices(&xs)?;
         let model = &self.inner;
         let one = |stop: &dyn Interrupt| {
@@ -598,7 +607,7 @@ impl HmmModel {
                 ss.len(),
                 |i| {
                     primcore::seq::validate(std::slice::from_ref(&ss[i]), 1)
-                        .and_then(|_| primcore::fit::decode_with(model, ss[i], stop))
+                        .and_then(|_| primcore::fit::decode_beam_with(model, ss[i], beam, stop))
                         .map_err(|e| reindex(e, i))
                 },
                 stop,

@@ -59,10 +59,38 @@ pub fn decode_with(model: &Model, seq: Seq<'_>, stop: &dyn Interrupt) -> Result<
             seq.d, model.d
         )));
     }
+    decode_beam_with(model, seq, f64::INFINITY, stop)
+}
+
+/// [`decode_with`] with beam pruning (`beam` nats; infinite: exact) via
+/// [`crate::viterbi::decode_beam`].
+pub fn decode_beam_with(
+    model: &Model,
+    seq: Seq<'_>,
+    beam: f64,
+    stop: &dyn Interrupt,
+) -> Result<Decoded> {
+    if seq.d != model.d {
+        return Err(PrimError::InvalidInput(format!(
+            "sequence has dimension {} but the model was fitted on dimension {}",
+            seq.d, model.d
+        )));
+    }
     let em = crate::emission::Emissions::new(model);
     let preds = model.log_predecessors();
     let start = model.log_start();
-    crate::viterbi::decode_long(&start, &preds, &em, seq.data, seq.t, stop)?.ok_or_else(|| {
+    let decoded = if beam.is_finite() {
+        let mut succ = vec![Vec::new(); preds.len()];
+        for (j, p) in preds.iter().enumerate() {
+            for &(i, lp) in p {
+                succ[i].push((j, lp));
+            }
+        }
+        crate::viterbi::decode_beam(&start, &succ, &em, seq.data, seq.t, beam, stop)?
+    } else {
+        crate::viterbi::decode_long(&start, &preds, &em, seq.data, seq.t, stop)?
+    };
+    decoded.ok_or_else(|| {
         PrimError::InvalidInput(
             "the sequence has zero probability under the model (no state path reaches its end)"
                 .into(),

@@ -754,6 +754,131 @@ fn decode_long_budget(
     }))
 }
 
+/// Most back-pointer entries [`decode_beam`] keeps (8 bytes each) before it gives up.
+const BEAM_BACK_MAX: usize = 1 << 27;
+
+/// Viterbi of a sparse HMM with beam pruning: per frame only the states within `beam` nats
+/// of the best are kept, and densities are evaluated only for the successors of those
+/// ([`crate::emission::Emissions::log_pdf`]). `succ[i]` = (j, ln p_ij). Back-pointers are
+/// (state, predecessor) pairs of the kept states only: memory O(T x kept), refused with an
+/// error beyond 2^27 entries (use exact decoding, which checkpoints). Equals
+/// [`decode_long`] whenever the best path never falls out of the beam.
+pub fn decode_beam(
+    log_start: &[f64],
+    succ: &[Vec<(usize, f64)>],
+    em: &crate::emission::Emissions,
+    data: &[f64],
+    t: usize,
+    beam: f64,
+    stop: &dyn crate::interrupt::Interrupt,
+) -> crate::Result<Option<Decoded>> {
+    let n = succ.len();
+    if t == 0 || n == 0 {
+        return Ok(None);
+    }
+    let d = em.dim();
+    let mut delta = vec![f64::NEG_INFINITY; n];
+    let mut next = vec![f64::NEG_INFINITY; n];
+    let mut pred = vec![u32::MAX; n];
+    let mut alive: Vec<usize> = Vec::new();
+    let mut touched: Vec<usize> = Vec::new();
+    let mut back: Vec<(u32, u32)> = Vec::new();
+    let mut back_start: Vec<usize> = Vec::with_capacity(t + 1);
+    let x0 = &data[..d];
+    for (j, &s0) in log_start.iter().enumerate() {
+        if s0 > f64::NEG_INFINITY {
+            delta[j] = s0 + em.log_pdf(j, x0);
+            alive.push(j);
+        }
+    }
+    prune(&mut alive, &mut delta, beam);
+    back_start.push(0);
+    back.extend(alive.iter().map(|&j| (j as u32, u32::MAX)));
+    for f in 1..t {
+        if f % 4096 == 0 {
+            crate::interrupt::check(stop)?;
+        }
+        touched.clear();
+        for &i in &alive {
+            let di = delta[i];
+            for &(j, lp) in &succ[i] {
+                let v = di + lp;
+                if next[j] == f64::NEG_INFINITY {
+                    if v == f64::NEG_INFINITY {
+                        continue;
+                    }
+                    touched.push(j);
+                }
+                // ties: the lower predecessor, as in the exact decoder's ordered scan
+                if v > next[j] || (v == next[j] && (i as u32) < pred[j]) {
+                    next[j] = v;
+                    pred[j] = i as u32;
+                }
+            }
+        }
+        for &i in &alive {
+            delta[i] = f64::NEG_INFINITY;
+        }
+        let x = &data[f * d..(f + 1) * d];
+        alive.clear();
+        for &j in &touched {
+            delta[j] = next[j] + em.log_pdf(j, x);
+            next[j] = f64::NEG_INFINITY;
+            if delta[j] > f64::NEG_INFINITY {
+                alive.push(j);
+            }
+        }
+        alive.sort_unstable();
+        prune(&mut alive, &mut delta, beam);
+        back_start.push(back.len());
+        back.extend(alive.iter().map(|&j| (j as u32, pred[j])));
+        for &j in &touched {
+            pred[j] = u32::MAX;
+        }
+        if back.len() > BEAM_BACK_MAX {
+            return Err(crate::PrimError::InvalidInput(format!(
+                "the beam keeps too many states over {t} frames for its back-pointers; \
+                 decode exactly (beam=None), which checkpoints, or narrow the beam"
+            )));
+        }
+        if alive.is_empty() {
+            return Ok(None);
+        }
+    }
+    back_start.push(back.len());
+    let Some((mut s, best)) =
+        alive
+            .iter()
+            .map(|&j| (j, delta[j]))
+            .fold(None, |acc: Option<(usize, f64)>, x| match acc {
+                Some(a) if a.1 >= x.1 => Some(a),
+                _ => Some(x),
+            })
+    else {
+        return Ok(None);
+    };
+    if !best.is_finite() {
+        return Ok(None);
+    }
+    let mut path = vec![0usize; t];
+    for f in (0..t).rev() {
+        path[f] = s;
+        if f == 0 {
+            break;
+        }
+        let row = &back[back_start[f]..back_start[f + 1]];
+        let k = match row.binary_search_by_key(&(s as u32), |e| e.0) {
+            Ok(k) => k,
+            Err(_) => return Ok(None),
+        };
+        s = row[k].1 as usize;
+    }
+    Ok(Some(Decoded {
+        logprob: best,
+        path,
+    }))
+}
+
 /// Drops the alive states more than `beam` nats below the best (and resets their scores).
 fn prune(alive: &mut Vec<usize>, delta: &mut [f64], beam: f64) {
     if !beam.is_finite() || alive.is_empty() {
@@ -1036,6 +1161,51 @@ mod tests {
                     _ => prop_assert!(false, "{:?} vs {:?}", want.is_some(), got.is_some()),
                 }
             }
+        }
+    }
+
+    #[test]
+    fn beam_decoder_with_a_wide_beam_equals_the_exact_one() {
+        use crate::fit::{fit, FitConfig};
+        use crate::hmm::MergeRule;
+        use crate::seq::Seq;
+        let mut rng = crate::rng::SplitMix64::new(9);
+        let data: Vec<Vec<f64>> = (0..4)
+            .map(|k| {
+                (0..60)
+                    .flat_map(|i| {
+                        let u = i as f64 / 60.0;
+                        [
+                            5.0 * u + 0.05 * rng.normal(),
+                            (k as f64 - 1.5) * u * u + 0.05 * rng.normal(),
+                        ]
+                    })
+                    .collect()
+            })
+            .collect();
+        let seqs: Vec<Seq> = data.iter().map(|x| Seq::new(x, 60, 2).unwrap()).collect();
+        let cfg = FitConfig {
+            cover: crate::covering::test_config(0.7, 0.2),
+            theta: None,
+            rule: MergeRule::Fusion,
+            online: false,
+        };
+        let model = fit(&seqs, &cfg).unwrap().model;
+        let em = crate::emission::Emissions::new(&model);
+        let preds = model.log_predecessors();
+        let mut succ = vec![Vec::new(); model.n_states()];
+        for (j, p) in preds.iter().enumerate() {
+            for &(i, lp) in p {
+                succ[i].push((j, lp));
+            }
+        }
+        let never = crate::interrupt::Never;
+        for x in &data {
+            let exact = decode_long(&model.log_start(), &preds, &em, x, 60, &never).unwrap();
+            let wide = decode_beam(&model.log_start(), &succ, &em, x, 60, 1e6, &never).unwrap();
+            let (a, b) = (exact.unwrap(), wide.unwrap());
+            assert_eq!(a.path, b.path);
+            assert!((a.logprob - b.logprob).abs() < 1e-9);
         }
     }
 
