@@ -156,6 +156,40 @@ fn bench_path_decoder(c: &mut Criterion) {
     g.finish();
 }
 
+/// The online recogniser over the looped path trie, exact and with a beam.
+fn bench_stream(c: &mut Criterion) {
+    use primcore::stream::{OnlineDecoder, StreamSpec};
+    use std::sync::Arc;
+    let data = repetitions(80, 300);
+    let seqs: Vec<Seq<'_>> = data.iter().map(|x| Seq::new(x, 300, 3).unwrap()).collect();
+    let f = fit(&seqs, &fit_config()).unwrap();
+    let mut paths = f.paths.clone();
+    paths.sort();
+    paths.dedup();
+    let mut g = c.benchmark_group("stream");
+    g.sample_size(10);
+    for beam in [f64::INFINITY, 200.0] {
+        let dec = PathDecoder::new(&f.model, &paths).unwrap();
+        let state_prim = (0..f.model.n_states()).map(|s| (s as u32, 0)).collect();
+        let spec = Arc::new(StreamSpec::new(dec, state_prim, 0.5, beam, 100_000).unwrap());
+        for t in [10_000usize, 100_000] {
+            let x: Vec<f64> = data.iter().flatten().copied().cycle().take(t * 3).collect();
+            g.throughput(Throughput::Elements(t as u64));
+            g.bench_with_input(BenchmarkId::new(format!("beam_{beam}"), t), &x, |b, x| {
+                b.iter(|| {
+                    let mut on = OnlineDecoder::new(Arc::clone(&spec));
+                    let mut n = 0;
+                    for chunk in x.chunks(3000) {
+                        n += on.push(chunk, chunk.len() / 3).unwrap().len();
+                    }
+                    n + on.close().unwrap().len()
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
 fn dp_lcs(a: &[u32], b: &[u32]) -> usize {
     let mut prev = vec![0usize; b.len() + 1];
     let mut cur = vec![0usize; b.len() + 1];
@@ -199,6 +233,7 @@ criterion_group!(
     bench_viterbi,
     bench_emissions,
     bench_path_decoder,
+    bench_stream,
     bench_lcs
 );
 criterion_main!(benches);
