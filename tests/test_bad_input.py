@@ -177,3 +177,25 @@ def test_parameter_errors_are_invalid_input(params):
 def test_decoding_against_unknown_states_is_a_clean_result(curves_model, two_curves):
     w, lp, states = curves_model.model_.decode_paths([two_curves.X[0]], [[999]])[0]
     assert w == -1 and lp == -np.inf and states.size == 0
+
+
+def test_nan_policy_interpolates_occluded_frames(two_curves):
+    X, y = two_curves
+    holey = [x.copy() for x in X]
+    holey[0][5:9, 0] = np.nan  # an occluded marker for four frames
+    with pytest.raises(pm.InvalidInputError, match=r"sequence 0: frame 5 dimension 0 is nan"):
+        pm.PrimitiveLearner().fit(holey, y)
+    m = pm.PrimitiveLearner(nan_policy="interpolate").fit(holey, y)
+    ref = pm.PrimitiveLearner().fit(X, y)
+    assert m.n_states_ == ref.n_states_
+    assert list(m.predict(holey)) == list(y)
+    with pytest.raises(pm.InvalidInputError, match="nan_policy"):
+        pm.PrimitiveLearner(nan_policy="drop").fit(X, y)
+    allnan = [x.copy() for x in X]
+    allnan[1][:, 1] = np.nan
+    with pytest.raises(pm.InvalidInputError, match="sequence 1: dimension 1 is NaN in every frame"):
+        pm.PrimitiveLearner(nan_policy="interpolate").fit(allnan, y)
+    inf = [x.copy() for x in X]
+    inf[0][3, 0] = np.inf
+    with pytest.raises(pm.InvalidInputError, match="inf"):
+        pm.PrimitiveLearner(nan_policy="interpolate").fit(inf, y)

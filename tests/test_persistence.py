@@ -136,19 +136,20 @@ def test_deeply_nested_payload(curves_model):
 FIXTURES = os.path.join(os.path.dirname(__file__), "fixtures")
 
 
-def test_files_of_format_version_1_still_load_and_predict():
-    """Checked-in files written by the first format release (before the covering chains were
+@pytest.mark.parametrize("version", [1, 2])
+def test_files_of_every_format_version_still_load_and_predict(version):
+    """Checked-in files written by each format release (1: before the covering chains were
     stored); their predictions are recorded beside them."""
     import json
 
-    with open(os.path.join(FIXTURES, "expected_v1.json")) as f:
+    with open(os.path.join(FIXTURES, f"expected_v{version}.json")) as f:
         expected = json.load(f)
-    curves = pm.load(os.path.join(FIXTURES, "two_curves_v1.prim"))
+    curves = pm.load(os.path.join(FIXTURES, f"two_curves_v{version}.prim"))
     ds = pm.datasets.two_curves(n_per_curve=3, random_state=0)
     assert list(curves.predict(ds.X)) == expected["two_curves"]["predict"]
     assert [list(p) for p in curves.transform(ds.X)] == expected["two_curves"]["transform"]
     assert {k: list(v) for k, v in curves.primitives_.items()} == expected["two_curves"]["primitives"]
-    tab = pm.load(os.path.join(FIXTURES, "tabletop_ocl_v1.prim"))
+    tab = pm.load(os.path.join(FIXTURES, f"tabletop_ocl_v{version}.prim"))
     tb = pm.datasets.tabletop(
         simple={"pr": 3, "pl": 3, "mf": 3, "md": 3}, complex={}, n_subjects=3, random_state=0
     )
@@ -158,6 +159,7 @@ def test_files_of_format_version_1_still_load_and_predict():
     more = pm.datasets.two_curves(n_per_curve=1, random_state=4)
     curves.partial_fit(more.X, more.y)
     assert len(curves.paths_) == 8
+    assert ("chains" in curves.fit_state_) == (version >= 2)
 
 
 def test_saved_chains_continue_exact_partial_fit(tmp_path):
@@ -197,3 +199,32 @@ def test_damaged_chains_are_refused(curves_model):
         )
         with pytest.raises(pm.ModelFormatError, match="chain"):
             persistence.from_bytes(blob)
+
+
+_DETERMINISM = r"""
+import hashlib, sys
+import numpy as np, primitives as pm
+from primitives import persistence
+X, y = pm.datasets.chess_moves()
+m = pm.PrimitiveLearner(random_state=3, n_augment=2).fit(X, y)
+lp, states = m.decode(np.concatenate(X[:20]), lengths=[len(x) for x in X[:20]])
+h = hashlib.sha256(persistence.to_bytes(m))
+h.update(np.ascontiguousarray(states).tobytes())
+h.update(np.float64(lp).tobytes())
+h.update("|".join(m.predict(X)).encode())
+print(h.hexdigest())
+"""
+
+
+def test_bit_identical_models_on_every_run_and_thread_count():
+    import subprocess
+    import sys
+
+    digests = set()
+    for threads in ("1", "2", "2"):
+        env = dict(os.environ, RAYON_NUM_THREADS=threads)
+        out = subprocess.run(
+            [sys.executable, "-c", _DETERMINISM], env=env, capture_output=True, text=True, check=True
+        )
+        digests.add(out.stdout.strip())
+    assert len(digests) == 1, digests

@@ -29,12 +29,39 @@ def _as_float_array(x: Any, where: str) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
-def as_sequences(X: Any, lengths: Optional[Sequence[int]] = None, *, min_frames: int = 2) -> list[np.ndarray]:
+NAN_POLICIES = ("raise", "interpolate")
+
+
+def interpolate_nan(s: np.ndarray, where: str) -> np.ndarray:
+    """Fills the NaN values of a sequence by linear interpolation over time, per column
+    (before the first and after the last valid frame: that frame's value). A column with no
+    valid value at all cannot be filled."""
+    bad = np.isnan(s)
+    if not bad.any():
+        return s
+    out = s.copy()
+    t = np.arange(len(s))
+    for c in np.flatnonzero(bad.any(axis=0)):
+        ok = ~bad[:, c]
+        if not ok.any():
+            raise InvalidInputError(
+                f"{where}: dimension {c} is NaN in every frame; nothing to interpolate from"
+            )
+        out[~ok, c] = np.interp(t[~ok], t[ok], s[ok, c])
+    return out
+
+
+def as_sequences(
+    X: Any, lengths: Optional[Sequence[int]] = None, *, min_frames: int = 2, nan_policy: str = "raise"
+) -> list[np.ndarray]:
     """Returns the sequences of ``X`` as a list of float64 C-contiguous ``(T_i, d)`` arrays.
 
     ``X`` is a sequence of ``(T_i, d)`` arrays, or one ``(sum T_i, d)`` array with
     ``lengths`` as in hmmlearn. A single 2-D array without ``lengths`` is one sequence.
+    ``nan_policy="interpolate"`` fills NaN frames (occluded markers) by linear interpolation
+    over time; ``"raise"`` refuses them. Infinite values are always refused.
     """
+    check_choice("nan_policy", nan_policy, NAN_POLICIES)
     if lengths is not None:
         arr = _as_float_array(X, "X")
         if arr.ndim != 2:
@@ -81,11 +108,13 @@ def as_sequences(X: Any, lengths: Optional[Sequence[int]] = None, *, min_frames:
                 f"sequence {i}: has dimension {s.shape[1]} but sequence 0 has {d}; "
                 "all sequences must share one dimension"
             )
+        if nan_policy == "interpolate" and not np.isinf(s).any():
+            s = seqs[i] = interpolate_nan(s, f"sequence {i}")
         if not np.isfinite(s).all():
             bad = np.argwhere(~np.isfinite(s))[0]
             raise InvalidInputError(
                 f"sequence {i}: frame {bad[0]} dimension {bad[1]} is {s[bad[0], bad[1]]}; "
-                "remove or interpolate non-finite values"
+                'remove or interpolate non-finite values (nan_policy="interpolate" fills NaN frames)'
             )
     return seqs
 

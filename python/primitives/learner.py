@@ -147,6 +147,11 @@ class PrimitiveLearner(BaseEstimator):
         grammar's probabilities decide where the primitive detection is uncertain, Sec. 5.6.4;
         set ``probabilities="counts"`` for training frequencies), or by the likelihood alone.
         Reported log-probabilities are ln P(x, path) either way.
+    nan_policy : {"raise", "interpolate"}
+        What NaN values (occluded markers) in the input do: raise :class:`InvalidInputError`
+        naming the sequence, frame and dimension, or be filled by linear interpolation over
+        time per dimension (edges: the nearest valid frame). Infinite values always raise.
+        Stream recognisers treat NaN frames as missing observations instead.
     random_state : int or None
         Seed of the sampled augmentation; results are deterministic for a given value.
     verbose : bool
@@ -170,6 +175,7 @@ class PrimitiveLearner(BaseEstimator):
         beam: Optional[float] = None,
         incremental: str = "exact",
         path_prior: str = "grammar",
+        nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
@@ -187,6 +193,7 @@ class PrimitiveLearner(BaseEstimator):
         self.beam = beam
         self.incremental = incremental
         self.path_prior = path_prior
+        self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose
 
@@ -199,6 +206,7 @@ class PrimitiveLearner(BaseEstimator):
         check_choice("detection", self.detection, ("batch", "online"))
         check_choice("incremental", self.incremental, ("exact", "greedy"))
         check_choice("path_prior", self.path_prior, ("grammar", "none"))
+        check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
         check_positive("alpha", self.alpha)
         check_positive("theta", self.theta)
         check_positive("segment_frames", self.segment_frames, integer=True)
@@ -235,7 +243,8 @@ class PrimitiveLearner(BaseEstimator):
         X : list of ``(T_i, d)`` arrays, or one ``(sum T_i, d)`` array with ``lengths``.
         y : optional labels, one per sequence; each class then predicts its majority label.
         """
-        raw = as_sequences(X, lengths)
+        check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
+        raw = as_sequences(X, lengths, nan_policy=self.nan_policy)
         labels = as_labels(y, len(raw))
         d = raw[0].shape[1]
         noise = self._check_params(d)
@@ -471,7 +480,7 @@ class PrimitiveLearner(BaseEstimator):
 
     def _inputs(self, X: Any, lengths: Any = None) -> list[np.ndarray]:
         self._check_fitted()
-        seqs = as_sequences(X, lengths, min_frames=1)
+        seqs = as_sequences(X, lengths, min_frames=1, nan_policy=self.nan_policy)
         for i, s in enumerate(seqs):
             if s.shape[1] != self.n_features_in_:
                 raise InvalidInputError(

@@ -24,7 +24,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from ._types import Demonstration, Segment
-from ._validation import as_labels, check_positive
+from ._validation import as_labels, check_choice, check_positive, interpolate_nan
 from .errors import InvalidInputError, NotFittedError
 from .learner import PrimitiveLearner
 
@@ -43,12 +43,13 @@ _LEARNER_PARAMS = (
     "beam",
     "incremental",
     "path_prior",
+    "nan_policy",
     "random_state",
     "verbose",
 )
 
 
-def _as_demo(d: Any, i: int) -> tuple[np.ndarray, np.ndarray]:
+def _as_demo(d: Any, i: int, nan_policy: str = "raise") -> tuple[np.ndarray, np.ndarray]:
     if isinstance(d, Demonstration):
         hand, obj = d.hand, d.obj
     else:
@@ -73,6 +74,8 @@ def _as_demo(d: Any, i: int) -> tuple[np.ndarray, np.ndarray]:
             raise InvalidInputError(
                 f"demonstration {i}: {name} must be 2-D (T, columns), got shape {arr.shape}"
             )
+        if nan_policy == "interpolate" and not np.isinf(arr).any():
+            arr = interpolate_nan(arr, f"demonstration {i}: {name}")
         if not np.isfinite(arr).all():
             f, c = np.argwhere(~np.isfinite(arr))[0]
             raise InvalidInputError(
@@ -151,6 +154,7 @@ class ObjectContextLearner(BaseEstimator):
         beam: Optional[float] = None,
         incremental: str = "exact",
         path_prior: str = "grammar",
+        nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
@@ -170,6 +174,7 @@ class ObjectContextLearner(BaseEstimator):
         self.beam = beam
         self.incremental = incremental
         self.path_prior = path_prior
+        self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose
 
@@ -179,7 +184,8 @@ class ObjectContextLearner(BaseEstimator):
             raise InvalidInputError("demos: pass a list of (hand, obj) pairs or pm.Demonstration objects")
         if len(demos) == 0:
             raise InvalidInputError("demos: is empty")
-        out = [_as_demo(d, i) for i, d in enumerate(demos)]
+        check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
+        out = [_as_demo(d, i, self.nan_policy) for i, d in enumerate(demos)]
         k = out[0][1].shape[1]
         for i, (_, obj) in enumerate(out):
             if obj.shape[1] != k:
