@@ -64,6 +64,9 @@ def refit_model(
     """Exact incremental fit: the online-detection model of the stored chains and the new
     sequences, as one fit of all of them gives; logprob covers the new sequences only."""
 
+def parse_grammar_text(text: str) -> tuple[list[tuple[str, list[tuple[str, bool]], float]], str]:
+    """NLTK PCFG text as (rules, start symbol); errors name the line."""
+
 def check_chains(chains: _ChainArgs) -> int:
     """Validates stored chains (ModelFormatError if damaged); returns their number."""
 

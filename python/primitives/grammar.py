@@ -14,7 +14,6 @@ only needed for ``to_nltk``). All log-probabilities are natural logarithms.
 from __future__ import annotations
 
 import math
-import re
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -26,7 +25,6 @@ Symbol = tuple[str, bool]  # (name, is_terminal)
 Tree = tuple[str, tuple[Union["Tree", str], ...]]
 
 END = "</s>"
-_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*$")
 
 
 @dataclass(frozen=True)
@@ -196,39 +194,15 @@ class Grammar:
 
     @classmethod
     def from_string(cls, text: str) -> Grammar:
-        """Reads NLTK PCFG text. Bad syntax or probabilities that do not sum to 1 per
-        left-hand side raise :class:`InvalidInputError` naming the line."""
+        """Reads NLTK PCFG text (in Rust: ``primcore::grammar::text``). Bad syntax or
+        probabilities that do not sum to 1 per left-hand side raise
+        :class:`InvalidInputError` naming the line."""
+        from . import _primcore
+
         if not isinstance(text, str):
             raise InvalidInputError("grammar text must be a str")
-        rules: list[Rule] = []
-        start: Optional[str] = None
-        line_of: dict[str, int] = {}
-        for no, raw in enumerate(text.splitlines(), 1):
-            line = raw.strip()
-            if not line or line.startswith("#"):
-                continue
-            if "->" not in line:
-                raise InvalidInputError(f"grammar line {no}: expected 'LHS -> RHS [p]', got {raw!r}")
-            lhs, body = line.split("->", 1)
-            lhs = lhs.strip()
-            if not _IDENT.match(lhs):
-                raise InvalidInputError(f"grammar line {no}: {lhs!r} is not a nonterminal name")
-            start = start or lhs
-            line_of.setdefault(lhs, no)
-            for rhs, prob in _alternatives(body, no):
-                rules.append(Rule(lhs, rhs, prob))
-        if not rules:
-            raise InvalidInputError("grammar text has no rules")
-        sums: dict[str, float] = defaultdict(float)
-        for r in rules:
-            sums[r.lhs] += r.prob
-        for lhs, total in sums.items():
-            if abs(total - 1.0) > 0.01:
-                raise InvalidInputError(
-                    f"grammar line {line_of[lhs]}: the probabilities of {lhs} sum to {total:.6f}, not 1"
-                )
-        assert start is not None
-        return cls(rules, start=start)
+        rules, start = _primcore.parse_grammar_text(text)
+        return cls([Rule(lhs, tuple(rhs), prob) for lhs, rhs, prob in rules], start=start)
 
     # ------------------------------------------------------------------ parsing
     def parse(self, tokens: Sequence[str]) -> Optional[Parse]:
@@ -356,47 +330,6 @@ def _tokens(tokens: Any) -> list[str]:
     if isinstance(tokens, str):
         return tokens.split()
     return [str(t) for t in tokens]
-
-
-_TOKEN = re.compile(
-    r"\s*(?:'((?:[^'\\]|\\.)*)'|\"((?:[^\"\\]|\\.)*)\"|([A-Za-z_][A-Za-z0-9_\-]*)|\[([^\]]*)\]|(\|))"
-)
-
-
-def _alternatives(body: str, no: int) -> list[tuple[tuple[Symbol, ...], float]]:
-    out = []
-    rhs: list[Symbol] = []
-    prob: Optional[float] = None
-    pos = 0
-    body = body.rstrip()
-    while pos < len(body):
-        m = _TOKEN.match(body, pos)
-        if not m or m.end() == pos:
-            raise InvalidInputError(f"grammar line {no}: cannot read {body[pos:].strip()!r}")
-        pos = m.end()
-        sq, dq, ident, pr, bar = m.groups()
-        if bar:
-            if prob is None:
-                raise InvalidInputError(f"grammar line {no}: an alternative has no [probability]")
-            out.append((tuple(rhs), prob))
-            rhs, prob = [], None
-        elif pr is not None:
-            try:
-                prob = float(pr)
-            except ValueError:
-                raise InvalidInputError(f"grammar line {no}: [{pr}] is not a probability") from None
-            if not (0.0 <= prob <= 1.0):
-                raise InvalidInputError(f"grammar line {no}: probability {prob} is outside [0, 1]")
-        elif prob is not None:
-            raise InvalidInputError(f"grammar line {no}: symbols after the [probability] of an alternative")
-        elif sq is not None or dq is not None:
-            rhs.append((re.sub(r"\\(.)", r"\1", sq if sq is not None else dq), True))
-        else:
-            rhs.append((ident, False))
-    if prob is None:
-        raise InvalidInputError(f"grammar line {no}: the last alternative has no [probability]")
-    out.append((tuple(rhs), prob))
-    return out
 
 
 def _normalise(weights: list[float]) -> list[float]:

@@ -498,6 +498,15 @@ fn refit_model<'py>(
     fit_result(py, fitted, parts.d)
 }
 
+/// Reads NLTK PCFG text (primcore::grammar::text): (rules, start symbol); errors name the line.
+#[pyfunction]
+fn parse_grammar_text(
+    py: Python<'_>,
+    text: &str,
+) -> PyResult<(Vec<primcore::grammar::NamedRule>, String)> {
+    run(py, || primcore::grammar::text::parse(text))
+}
+
 /// Validates stored chains (for loading); returns their number. Damaged parts raise
 /// ModelFormatError.
 #[pyfunction]
@@ -1224,6 +1233,7 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit_model, m)?)?;
     m.add_function(wrap_pyfunction!(refit_model, m)?)?;
     m.add_function(wrap_pyfunction!(check_chains, m)?)?;
+    m.add_function(wrap_pyfunction!(parse_grammar_text, m)?)?;
     m.add_class::<HmmModel>()?;
     m.add_class::<FitResult>()?;
     m.add_class::<ValidPathDecoder>()?;

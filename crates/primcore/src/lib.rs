@@ -15,6 +15,7 @@ pub mod defaults;
 pub mod emission;
 pub mod error;
 pub mod fit;
+pub mod fuzzing;
 pub mod gaussian;
 pub mod grammar;
 pub mod hmm;

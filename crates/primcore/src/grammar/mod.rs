@@ -10,6 +10,7 @@ pub mod automaton;
 pub mod binarise;
 pub mod cky;
 pub mod inside;
+pub mod text;
 
 pub use automaton::RightLinear;
 
