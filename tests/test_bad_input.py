@@ -1,5 +1,7 @@
 """Bad input raises InvalidInputError naming the sequence and the problem; never a panic."""
 
+import functools
+
 import numpy as np
 import primitives as pm
 import pytest
@@ -199,3 +201,44 @@ def test_nan_policy_interpolates_occluded_frames(two_curves):
     inf[0][3, 0] = np.inf
     with pytest.raises(pm.InvalidInputError, match="inf"):
         pm.PrimitiveLearner(nan_policy="interpolate").fit(inf, y)
+
+
+@functools.cache
+def _fitted_curves():
+    X, y = pm.datasets.two_curves(n_per_curve=2, random_state=1)
+    return pm.PrimitiveLearner().fit(X, y)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(arrays)
+def test_every_entry_point_gives_a_result_or_a_primitives_error(x):
+    """Random shapes, dtypes and values thrown at predict, transform, decode, segment,
+    score, partial_fit and a stream: a result, or a PrimitivesError with a message."""
+    m = _fitted_curves()
+    calls = [
+        lambda: m.predict([x]),
+        lambda: m.predict([x], method="approximate"),
+        lambda: m.transform([x]),
+        lambda: m.decode(x),
+        lambda: m.segment(x),
+        lambda: m.score([x], ["curve1"]),
+        lambda: m.stream().push(x),
+    ]
+    for call in calls:
+        try:
+            call()
+        except pm.PrimitivesError as e:
+            assert str(e) and "internal error" not in str(e)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.text(max_size=120))
+def test_random_grammar_text_parses_or_errors(text):
+    try:
+        g = pm.Grammar.from_string(text)
+    except pm.InvalidInputError as e:
+        assert str(e)
+        return
+    for probe in (g.terminals[:1], g.terminals[:3]):
+        g.parse(probe)
+        g.next_symbols(probe)

@@ -76,6 +76,10 @@ CASES = {
         "ok",
         "m = pm.PrimitiveLearner().fit([np.c_[x[:, 0], x[:, 0], x[:, 0]] for x in X]); finite(m.covars_)",
     ),
+    "a single state per sequence": (
+        "ok",
+        "m = pm.PrimitiveLearner(alpha=1e6).fit(X, y); assert m.n_states_ >= 1; finite(m.decode(X[0])[0]); assert len(m.predict(X)) == 2",
+    ),
     "a single sequence": ("ok", "m = pm.PrimitiveLearner().fit([X[0]]); finite(m.decode(X[0])[0])"),
     "float32 and int input": (
         "ok",
