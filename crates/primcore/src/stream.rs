@@ -63,6 +63,11 @@ pub struct StreamSpec {
     pub beam: f64,
     /// Largest number of undecided frames before a forced decision.
     pub max_lag: usize,
+    /// The hot loop's view of the trie: parent (`u32::MAX` for roots), the weight of
+    /// coming in (from the parent; -inf for roots, which enter by restart), emission column.
+    parent: Vec<u32>,
+    log_move: Vec<f64>,
+    col: Vec<u32>,
 }
 
 impl StreamSpec {
@@ -93,12 +98,31 @@ impl StreamSpec {
                 "state_prim needs one entry per model state".into(),
             ));
         }
+        let trie = &decoder.trie;
+        let parent = trie
+            .parent
+            .iter()
+            .map(|p| p.map_or(u32::MAX, |p| p as u32))
+            .collect();
+        let log_move = (0..trie.base.len())
+            .map(|e| {
+                if trie.parent[e].is_some() {
+                    decoder.weights.log_in[e]
+                } else {
+                    f64::NEG_INFINITY
+                }
+            })
+            .collect();
+        let col = decoder.col.iter().map(|&c| c as u32).collect();
         Ok(Self {
             decoder,
             state_prim,
             log_continue: p_continue.ln(),
             beam,
             max_lag,
+            parent,
+            log_move,
+            col,
         })
     }
 
@@ -324,44 +348,54 @@ impl OnlineDecoder {
         let base_word = self.hist.moved.len();
         self.hist.moved.extend(std::iter::repeat_n(0u64, words));
         let mut best_cand = f64::NEG_INFINITY;
-        for k in 0..words {
-            let mut bits = 0u64;
-            for e in k * 64..((k + 1) * 64).min(n) {
-                let (stay, from, src) = if first {
-                    let from = if trie.parent[e].is_none() {
-                        w.log_in[e]
-                    } else {
-                        f64::NEG_INFINITY
-                    };
-                    (f64::NEG_INFINITY, from, e as u32)
-                } else {
-                    match trie.parent[e] {
-                        Some(p) => (
-                            self.delta[e] + w.log_self[e],
-                            self.delta[p] + w.log_in[e],
-                            self.anc[p],
-                        ),
-                        None => (
-                            self.delta[e] + w.log_self[e],
-                            restart_score + w.log_in[e],
-                            restart_anc,
-                        ),
-                    }
-                };
-                let mv = from > stay;
-                bits |= (mv as u64) << (e - k * 64);
-                let (v, a) = if mv { (from, src) } else { (stay, self.anc[e]) };
-                self.anc_next[e] = a;
-                match row {
-                    // exact: the density from the table, in the same pass
-                    Some(r) if v > f64::NEG_INFINITY => {
-                        self.next[e] = v + self.table[r * u + dec.col[e]];
-                    }
-                    _ => self.next[e] = v,
+        if first {
+            for e in 0..n {
+                let root = trie.parent[e].is_none();
+                let v = if root { w.log_in[e] } else { f64::NEG_INFINITY };
+                if root {
+                    self.hist.moved[base_word + e / 64] |= 1 << (e % 64);
                 }
+                self.anc_next[e] = e as u32;
+                self.next[e] = match row {
+                    Some(r) if v > f64::NEG_INFINITY => v + self.table[r * u + dec.col[e]],
+                    _ => v,
+                };
                 best_cand = best_cand.max(v);
             }
-            self.hist.moved[base_word + k] = bits;
+        } else {
+            let row_slice: &[f64] = match row {
+                Some(r) => &self.table[r * u..(r + 1) * u],
+                None => &[],
+            };
+            let (parent, log_move, col) = (&spec.parent, &spec.log_move, &spec.col);
+            let (delta, anc) = (&self.delta, &self.anc);
+            for k in 0..words {
+                let mut bits = 0u64;
+                let hi = ((k + 1) * 64).min(n);
+                for e in k * 64..hi {
+                    let stay = delta[e] + w.log_self[e];
+                    let p = parent[e];
+                    let (from, src) = if p == u32::MAX {
+                        (restart_score + w.log_in[e], restart_anc)
+                    } else {
+                        (delta[p as usize] + log_move[e], anc[p as usize])
+                    };
+                    // branch-free: the choice is data dependent and would mispredict
+                    let mv = from > stay;
+                    // constant shifts only: the bit of node e enters at the top
+                    bits = (bits >> 1) | ((mv as u64) << 63);
+                    let v = stay.max(from); // equal values on ties, and scores are never NaN
+                    let mask = 0u32.wrapping_sub(mv as u32);
+                    self.anc_next[e] = anc[e] ^ ((src ^ anc[e]) & mask);
+                    self.next[e] = match row_slice.get(col[e] as usize) {
+                        Some(b) if v > f64::NEG_INFINITY => v + b,
+                        _ => v,
+                    };
+                    best_cand = best_cand.max(v);
+                }
+                // the last word may hold fewer than 64 nodes: move them down to bit 0
+                self.hist.moved[base_word + k] = bits >> (64 - (hi - k * 64));
+            }
         }
         if row.is_none() {
             // beam: densities only for the nodes within `beam` of the best candidate

@@ -273,7 +273,8 @@ impl PathTrie {
                     // ties stay (the rule of the general Viterbi: the first candidate wins)
                     let mv = from > stay;
                     acc |= (mv as u64) << (e - a);
-                    cur[e] = if mv { from } else { stay } + row[col[e]];
+                    // branch-free (equal values on ties; scores are never NaN)
+                    cur[e] = stay.max(from) + row[col[e]];
                 }
                 *word = acc;
             }
