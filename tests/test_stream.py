@@ -133,3 +133,34 @@ def split():
     from primitives.experiments import thesis
 
     return thesis.make_split(0)
+
+
+def test_object_stream_survives_occlusions_small_gaps_and_single_frames(split):
+    """Review findings: an occluded first frame or one at the trim point must not stop the
+    recogniser; a small gap must not recognise a manipulation twice; one-frame pushes cost
+    O(1) each and give the same events as chunks."""
+    from primitives.experiments import thesis
+
+    model = thesis.fit_object_model(split)
+    demos, _ = split.take(split.test[:4])
+    hand, obj = _continuous(demos)
+    want = list(model.predict(demos))
+
+    def run(o, chunk, **kw):
+        rec = model.stream(**kw)
+        ev = []
+        for a in range(0, len(o), chunk):
+            ev += rec.push(hand[a : a + chunk], o[a : a + chunk])
+        ev += rec.close()
+        return [e for e in ev if e.kind == "action"]
+
+    base = run(obj, 50)
+    assert [a.name for a in base] == want
+    for holes in ([0], [1, 2, 3], list(range(300, 303))):
+        o = obj.copy()
+        o[holes] = np.nan
+        assert [a.name for a in run(o, 50)] == want, holes
+    small = run(obj, 1, gap=0.03)
+    spans = [(a.start, a.stop) for a in small]
+    assert all(b[0] >= a[1] for a, b in zip(spans, spans[1:])), "overlapping actions"
+    assert [(a.start, a.stop, a.name) for a in run(obj, 1)] == [(a.start, a.stop, a.name) for a in base]

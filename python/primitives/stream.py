@@ -187,6 +187,7 @@ class ObjectStreamRecognizer:
         self._base = 0  # stream index of self._obj[0]
         self._run: Optional[int] = None  # buffer index where the current manipulation began
         self._last_moving = -1
+        self._scanned = 0  # buffer frames classified as moving or still (never again)
         self._frames = 0
         self.closed = False
 
@@ -194,15 +195,17 @@ class ObjectStreamRecognizer:
     def frames(self) -> int:
         return self._frames
 
-    def _filled(self, obj: np.ndarray) -> np.ndarray:
-        """NaN frames carried over from the last valid one (for the speed only)."""
-        out = obj.copy()
-        bad = ~np.isfinite(out).all(axis=1)
-        if bad.any():
-            idx = np.where(~bad, np.arange(len(out)), 0)
-            np.maximum.accumulate(idx, out=idx)
-            out = out[idx]
-        return out
+    @staticmethod
+    def _filled(obj: np.ndarray) -> np.ndarray:
+        """NaN frames carried over from the last valid one, and leading ones back from the
+        first valid one (for the speed only); all NaN stays NaN."""
+        bad = ~np.isfinite(obj).all(axis=1)
+        if not bad.any() or bad.all():
+            return obj
+        idx = np.where(~bad, np.arange(len(obj)), 0)
+        np.maximum.accumulate(idx, out=idx)
+        idx[: int(np.argmax(~bad))] = int(np.argmax(~bad))
+        return obj[idx]
 
     def push(self, hand: Any, obj: Any) -> list[Event]:
         """Feeds hand ``(T, 3)`` and object ``(T, k)`` frames; returns the events decided."""
@@ -232,45 +235,45 @@ class ObjectStreamRecognizer:
         return self._scan(final=True)
 
     def _scan(self, final: bool) -> list[Event]:
+        """Classifies the frames whose speed is final (once each: ``_scanned`` only moves
+        forward) and recognises the manipulations that have ended. The speed is computed
+        over the new frames plus ``_context`` frames of left context, so it equals the speed
+        of the whole stream and a push costs O(its frames)."""
         from .object_context import object_speed
 
         lr = self.learner
         out: list[Event] = []
-        if len(self._obj) < 3:
-            return out
-        filled = self._filled(self._obj)
-        if not np.isfinite(filled).all():  # nothing valid yet
-            return out
-        speed = object_speed(filled[:, :3], lr.rate)
-        # speeds near the end of the buffer still change as frames arrive
-        ready = len(speed) if final else max(0, len(speed) - self._context)
-        moving = speed[:ready] > lr.velocity_threshold_
-        start = 0 if self._run is None else self._run
-        i = start
-        while i < ready:
-            if self._run is None:
-                if moving[i]:
-                    self._run, self._last_moving = i, i
-                i += 1
-                continue
-            if moving[i]:
-                self._last_moving = i
-            still = i - self._last_moving
-            long = i - self._run + 1 >= self.max_frames
-            if still >= self._gap_frames or long:
-                out.extend(self._recognise(self._run, self._last_moving))
-                i = self._last_moving + 1
-                self._run = None
-                continue
-            i += 1
+        n = len(self._obj)
+        ready = n if final else n - self._context
+        if ready > self._scanned and n >= 3:
+            lo = max(0, self._scanned - self._context)
+            filled = self._filled(self._obj[lo:])
+            if np.isfinite(filled).all():
+                speed = object_speed(filled[:, :3], lr.rate)
+                moving = speed > lr.velocity_threshold_
+                for i in range(self._scanned, ready):
+                    if moving[i - lo]:
+                        if self._run is None:
+                            self._run = i
+                        self._last_moving = i
+                    if self._run is None:
+                        continue
+                    rested = i - self._last_moving >= self._gap_frames
+                    if rested or i - self._run + 1 >= self.max_frames:
+                        out.extend(self._recognise(self._run, self._last_moving))
+                        self._run = None
+            self._scanned = max(self._scanned, ready)
         if final and self._run is not None:
             out.extend(self._recognise(self._run, self._last_moving))
             self._run = None
-        # keep only what later speeds and the open manipulation need
-        keep_from = max(0, (ready if self._run is None else self._run) - self._context - 1)
+        # keep the open manipulation and the left context of the next speeds, nothing else
+        keep_from = self._scanned - self._context - 1
+        if self._run is not None:
+            keep_from = min(keep_from, self._run)
         if keep_from > 0:
             self._obj = self._obj[keep_from:]
             self._base += keep_from
+            self._scanned -= keep_from
             if self._run is not None:
                 self._run -= keep_from
                 self._last_moving -= keep_from
