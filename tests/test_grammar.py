@@ -417,3 +417,16 @@ def test_huge_rule_counts_compile_and_parse():
     assert gen.inside_logprob(["b", "a"]) == pytest.approx(math.log(0.5))
     assert gen.parse(["b", "a"]).logprob == pytest.approx(math.log(0.5 / 2000))
     assert gen.next_symbols(["b"]) == pytest.approx({"a": 1.0})
+
+
+def test_strong_recursion_is_exact_not_refused():
+    """Left and unary recursion close to 1 converge through the exact closure."""
+    g = pm.Grammar.from_string("S -> S 'x' [0.9999] | 'x' [0.0001]\n")
+    assert g.next_symbols(["x"]) == pytest.approx({"x": 0.9999, "</s>": 0.0001})
+    assert g.prefix_logprob(["x", "x"]) == pytest.approx(math.log(0.9999), abs=1e-9)
+    u = pm.Grammar.from_string("S -> A [1.0]\nA -> S [0.999] | 'a' [0.001]\n")
+    assert u.inside_logprob(["a"]) == pytest.approx(0.0, abs=1e-9)
+    # a critical grammar: Z = 1 is reached to about sqrt(machine epsilon), the limit of
+    # evaluating F(z) - z = (1 - z)^2 / 2 in double precision
+    crit = pm.Grammar.from_string("S -> S S [0.5] | 'a' [0.5]\n")
+    assert crit.prefix_logprob([]) == pytest.approx(0.0, abs=1e-7)

@@ -321,11 +321,15 @@ class PrimitiveLearner(BaseEstimator):
         (online) ones. With ``incremental="exact"`` (default) the model is exactly the one
         ``fit`` with ``detection="online"`` gives on all the data so far, in any order and
         chunking; with ``"greedy"`` the new chains are merged into the current model. The first
-        call on an unfitted estimator fits with ``detection="online"``. The data scale and
-        ``alpha`` and ``noise`` left at None are derived from the first call's data and then
-        kept (the earlier chains were covered with them); pass them explicitly for results
-        that do not depend on which data came first. ``theta=None`` is derived again from
-        all chains in exact mode."""
+        call on an unfitted estimator fits with ``detection="online"``. Everything the
+        covering derives from the data is fixed by the first call's data and then kept (the
+        earlier chains were covered with it): the data scale, ``alpha`` and ``noise`` left at
+        None, the smoothing window (from the median sequence length) and the arc-length step
+        (from the marker noise, unless ``alpha / 2`` is larger). Pass ``alpha`` and ``noise``
+        for results that do not depend on which data came first; they are then exact
+        whenever ``alpha / 2`` exceeds the marker jitter and the first chunk's median
+        sequence length gives the same smoothing window. ``theta=None`` is derived again
+        from all chains in exact mode."""
         if not hasattr(self, "model_"):
             detection, self.detection = self.detection, "online"
             try:

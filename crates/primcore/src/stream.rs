@@ -195,6 +195,9 @@ pub struct OnlineDecoder {
     /// Beam mode: this frame's density per HMM state, computed once for all its nodes.
     em_val: Vec<f64>,
     em_stamp: Vec<u64>,
+    /// Beam mode: the live nodes before the last step (to take it back).
+    snap: Vec<(usize, f64, u32)>,
+    snap_mark: u64,
 }
 
 impl OnlineDecoder {
@@ -228,6 +231,8 @@ impl OnlineDecoder {
             moved_now: vec![false; n],
             em_val: vec![0.0; spec.decoder.emissions.n_states()],
             em_stamp: vec![u64::MAX; spec.decoder.emissions.n_states()],
+            snap: Vec::new(),
+            snap_mark: 0,
             spec,
         }
     }
@@ -318,8 +323,21 @@ impl OnlineDecoder {
                 let x = &data[f * d..(f + 1) * d];
                 if exact {
                     self.step(x, Some(f - f0));
+                    if self.delta.iter().all(|v| *v == f64::NEG_INFINITY) {
+                        // no state explains this frame at all (a glitch such as 1e200):
+                        // take it back and treat it as missing, like an occluded one
+                        self.undo_step();
+                        let u = self.spec.decoder.used.len();
+                        self.table[(f - f0) * u..(f - f0 + 1) * u].fill(0.0);
+                        self.step(&vec![f64::NAN; d], Some(f - f0));
+                    }
                 } else {
+                    self.snapshot();
                     self.step_sparse(x);
+                    if self.alive.is_empty() {
+                        self.undo_sparse_step();
+                        self.step_sparse(&vec![f64::NAN; d]);
+                    }
                 }
                 self.decide(&mut events, false)?;
             }
@@ -425,6 +443,54 @@ impl OnlineDecoder {
         self.now += 1;
     }
 
+    /// Takes back the last dense [`Self::step`] (its scores are still in the swap buffers).
+    fn undo_step(&mut self) {
+        std::mem::swap(&mut self.delta, &mut self.next);
+        std::mem::swap(&mut self.anc, &mut self.anc_next);
+        let words = self.hist.words;
+        let len = self.hist.moved.len();
+        self.hist.moved.truncate(len - words);
+        self.hist.restart_from.pop_back();
+        let len = self.hist.x.len();
+        self.hist.x.truncate(len - self.hist.d);
+        self.now -= 1;
+    }
+
+    /// Remembers the live nodes before a sparse step, for [`Self::undo_sparse_step`].
+    fn snapshot(&mut self) {
+        self.snap.clear();
+        for &a in &self.alive {
+            self.snap.push((a, self.delta[a], self.anc[a]));
+        }
+        self.snap_mark = self.mark;
+    }
+
+    /// Takes back the last [`Self::step_sparse`] (which left no node alive).
+    fn undo_sparse_step(&mut self) {
+        for &a in &self.alive {
+            self.delta[a] = f64::NEG_INFINITY;
+        }
+        self.alive.clear();
+        for &(a, v, an) in &self.snap {
+            self.delta[a] = v;
+            self.anc[a] = an;
+            self.alive.push(a);
+        }
+        self.mark = self.snap_mark;
+        let words = self.hist.words;
+        let len = self.hist.moved.len();
+        self.hist.moved.truncate(len - words);
+        self.hist.restart_from.pop_back();
+        let len = self.hist.x.len();
+        self.hist.x.truncate(len - self.hist.d);
+        self.now -= 1;
+        // the densities cached for the taken-back frame are not those of its redo
+        let now = self.now;
+        for st in self.em_stamp.iter_mut().filter(|st| **st == now) {
+            *st = u64::MAX;
+        }
+    }
+
     /// [`Self::step`] with a finite beam, touching only the live nodes, their children and
     /// (after an action end) the roots: the same result as the dense step, at a cost
     /// proportional to the beam's width instead of the trie's size.
@@ -508,6 +574,9 @@ impl OnlineDecoder {
                 self.em_val[b] = self.emission(c, x);
             }
             self.delta[c] = v + self.em_val[b];
+            if self.delta[c] == f64::NEG_INFINITY {
+                continue; // the density is zero: not alive
+            }
             self.anc[c] = self.anc_next[c];
             self.alive.push(c);
         }
@@ -895,6 +964,26 @@ mod tests {
         assert!(!ev.is_empty());
         assert!(on.push(&x[..2], 1).is_err(), "push after close is an error");
         assert!(on.close().is_err());
+    }
+
+    #[test]
+    fn a_frame_no_state_explains_is_treated_as_missing() {
+        for beam in [f64::INFINITY, 30.0] {
+            let (sp, data) = spec(beam, usize::MAX);
+            let mut x = stream_of(&data, &[0, 1, 2]);
+            let t = x.len() / 2;
+            x[40 * 2] = 1e200; // every density underflows to -inf
+            let mut on = OnlineDecoder::new(Arc::clone(&sp));
+            let mut ev = on.push(&x, t).unwrap();
+            ev.extend(on.close().unwrap());
+            let mut y = x.clone();
+            y[40 * 2] = f64::NAN;
+            let mut on = OnlineDecoder::new(sp);
+            let mut want = on.push(&y, t).unwrap();
+            want.extend(on.close().unwrap());
+            assert_eq!(ev, want, "beam {beam}");
+            assert_eq!(ev.iter().filter(|e| e.kind == EventKind::Action).count(), 3);
+        }
     }
 
     #[test]

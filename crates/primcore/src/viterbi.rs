@@ -394,20 +394,22 @@ impl PathTrie {
             touched.clear();
             for &a in &alive {
                 let da = delta[a];
-                let mut relax = |c: usize, v: f64, touched: &mut Vec<usize>| {
+                // ties: staying wins, as in the table decoder (`from > stay`), whatever the
+                // order in which the candidates arrive
+                let mut relax = |c: usize, v: f64, stay: bool, touched: &mut Vec<usize>| {
                     if next[c] == f64::NEG_INFINITY {
                         touched.push(c);
                     }
-                    if v > next[c] {
+                    if v > next[c] || (stay && v == next[c]) {
                         next[c] = v;
                         pred[c] = a as u32;
                     }
                 };
                 if w.log_self[a].is_finite() {
-                    relax(a, da + w.log_self[a], &mut touched);
+                    relax(a, da + w.log_self[a], true, &mut touched);
                 }
                 for &(c, v) in &w.children[a] {
-                    relax(c, da + v, &mut touched);
+                    relax(c, da + v, false, &mut touched);
                 }
             }
             for &a in &alive {

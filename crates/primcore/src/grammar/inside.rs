@@ -46,13 +46,129 @@ pub struct Inside {
     lexical: Vec<Vec<(u32, f64)>>,
     /// binary rules by left child: (A, C, p) of A -> B C
     by_left: Vec<Vec<(u32, u32, f64)>>,
-    /// rows of the unary matrix: unary[a] = [(b, p(a -> b))]
-    unary: Vec<Vec<(u32, f64)>>,
-    /// rows of the left-corner matrix M
-    left_corner: Vec<Vec<(u32, f64)>>,
+    /// closure of the unary matrix U (U[a][b] = p(a -> b))
+    unary: Closure,
+    /// closure of the left-corner matrix M
+    left_corner: Closure,
     /// partition function per nonterminal
     z: Vec<f64>,
     n_binary: usize,
+}
+
+/// x = r + M x for a fixed nonnegative M: through the precomputed (I - M)^-1 when the grammar
+/// is small enough (exact, and fine for recursions of any strength), else by iteration.
+#[derive(Debug, Clone)]
+enum Closure {
+    /// M = 0: x = r.
+    Identity,
+    /// (I - M)^-1, transposed (column b contiguous).
+    Dense(Vec<f64>),
+    Iterate(Vec<Vec<(u32, f64)>>),
+}
+
+impl Closure {
+    fn new(rows: Vec<Vec<(u32, f64)>>) -> Self {
+        let n = rows.len();
+        if rows.iter().all(|r| r.is_empty()) {
+            return Closure::Identity;
+        }
+        if n > NEWTON_MAX {
+            return Closure::Iterate(rows);
+        }
+        let mut m = vec![0.0f64; n * n];
+        for i in 0..n {
+            m[i * n + i] = 1.0;
+        }
+        for (a, row) in rows.iter().enumerate() {
+            for &(b, p) in row {
+                m[a * n + b as usize] -= p;
+            }
+        }
+        match gauss_inverse(m, n) {
+            // transpose, and clamp the rounding below zero of a nonnegative series
+            Some(inv) => {
+                let mut t = vec![0.0; n * n];
+                for a in 0..n {
+                    for b in 0..n {
+                        t[b * n + a] = inv[a * n + b].max(0.0);
+                    }
+                }
+                Closure::Dense(t)
+            }
+            // singular: a part of the grammar never terminates; the iteration tells whether
+            // the mass at hand reaches it (zero there is a fine answer, growth is an error)
+            None => Closure::Iterate(rows),
+        }
+    }
+
+    fn apply(&self, r: Vec<f64>, what: &str) -> Result<Vec<f64>> {
+        match self {
+            Closure::Identity => Ok(r),
+            Closure::Iterate(rows) => solve(rows, r, what),
+            Closure::Dense(t) => {
+                let n = r.len();
+                let mut x = vec![0.0; n];
+                for (b, &rb) in r.iter().enumerate() {
+                    if rb != 0.0 {
+                        for (xa, &w) in x.iter_mut().zip(&t[b * n..(b + 1) * n]) {
+                            *xa += w * rb;
+                        }
+                    }
+                }
+                if x.iter().any(|v| !v.is_finite()) {
+                    return Err(diverges(what));
+                }
+                Ok(x)
+            }
+        }
+    }
+}
+
+fn diverges(what: &str) -> PrimError {
+    PrimError::InvalidInput(format!(
+        "the {what} recursion of the grammar does not converge (its derivations need not \
+         terminate); check the rule probabilities"
+    ))
+}
+
+/// The inverse of a dense n x n matrix by Gauss-Jordan elimination with partial pivoting;
+/// None when singular.
+fn gauss_inverse(mut m: Vec<f64>, n: usize) -> Option<Vec<f64>> {
+    let mut inv = vec![0.0f64; n * n];
+    for i in 0..n {
+        inv[i * n + i] = 1.0;
+    }
+    for col in 0..n {
+        let piv =
+            (col..n).max_by(|&i, &j| m[i * n + col].abs().total_cmp(&m[j * n + col].abs()))?;
+        if m[piv * n + col].abs() < 1e-12 {
+            return None;
+        }
+        if piv != col {
+            for k in 0..n {
+                m.swap(piv * n + k, col * n + k);
+                inv.swap(piv * n + k, col * n + k);
+            }
+        }
+        let d = m[col * n + col];
+        for k in 0..n {
+            m[col * n + k] /= d;
+            inv[col * n + k] /= d;
+        }
+        for i in 0..n {
+            if i == col {
+                continue;
+            }
+            let f = m[i * n + col];
+            if f != 0.0 {
+                for k in 0..n {
+                    m[i * n + k] -= f * m[col * n + k];
+                    inv[i * n + k] -= f * inv[col * n + k];
+                }
+            }
+        }
+    }
+    Some(inv)
 }
 
 /// Solves x = r + M x (M given by rows, nonnegative) by fixed-point iteration; `r` and the
@@ -80,10 +196,7 @@ fn solve(rows: &[Vec<(u32, f64)>], r: Vec<f64>, what: &str) -> Result<Vec<f64>> 
             return Ok(x);
         }
     }
-    Err(PrimError::InvalidInput(format!(
-        "the {what} recursion of the grammar does not converge (its derivations need not \
-         terminate); check the rule probabilities"
-    )))
+    Err(diverges(what))
 }
 
 /// Largest grammar (nonterminals after binarisation) whose partition function is found by
@@ -121,7 +234,9 @@ fn partition_function(
         for _ in 0..200 {
             let fz = f(&z);
             let resid: Vec<f64> = fz.iter().zip(&z).map(|(u, v)| u - v).collect();
-            if resid.iter().all(|r| r.abs() <= 1e-16) {
+            // stop on the step, not the residual: at a critical point the residual is the
+            // square of the error, so it is tiny long before z is
+            if resid.iter().all(|r| *r == 0.0) {
                 return z;
             }
             // (I - J) delta = F(z) - z, J the Jacobian of F at z
@@ -154,7 +269,7 @@ fn partition_function(
                 .map(|(u, v)| (u - v).abs())
                 .fold(0.0, f64::max);
             z = next;
-            if change <= 1e-16 {
+            if change <= 1e-15 * z.iter().fold(1e-300, |a: f64, &b| a.max(b)) {
                 break;
             }
         }
@@ -240,8 +355,8 @@ impl Inside {
                 .map(|r| r.into_iter().map(|(a, lp)| (a, lp.exp())).collect())
                 .collect(),
             by_left,
-            unary: unary_rows,
-            left_corner,
+            unary: Closure::new(unary_rows),
+            left_corner: Closure::new(left_corner),
             z,
             n_binary: binary.len(),
         })
@@ -296,7 +411,7 @@ impl Inside {
             for &(a, p) in &self.lexical[tok as usize] {
                 v[a as usize] += p;
             }
-            let v = solve(&self.unary, v, "unary")?;
+            let v = self.unary.apply(v, "unary")?;
             chart[idx(i, i + 1)] = Self::to_cell(&v, 0.0);
         }
         let mut acc = vec![0.0f64; n];
@@ -331,7 +446,7 @@ impl Inside {
                         right[c as usize] = 0.0;
                     }
                 }
-                let v = solve(&self.unary, acc.clone(), "unary")?;
+                let v = self.unary.apply(acc.clone(), "unary")?;
                 chart[idx(i, j)] = Self::to_cell(&v, base);
             }
         }
@@ -401,7 +516,7 @@ impl Inside {
                     right[c as usize] = 0.0;
                 }
             }
-            let v = solve(&self.left_corner, acc.clone(), "left-corner")?;
+            let v = self.left_corner.apply(acc.clone(), "left-corner")?;
             pre[i] = Self::to_cell(&v, base);
         }
         Ok(pre.swap_remove(0))
