@@ -164,3 +164,21 @@ def test_object_stream_survives_occlusions_small_gaps_and_single_frames(split):
     spans = [(a.start, a.stop) for a in small]
     assert all(b[0] >= a[1] for a, b in zip(spans, spans[1:])), "overlapping actions"
     assert [(a.start, a.stop, a.name) for a in run(obj, 1)] == [(a.start, a.stop, a.name) for a in base]
+
+
+def test_missing_frames_do_not_count_in_the_units_correction():
+    """ln p in data units: millimetres and metres differ by ln(1000) per observed value,
+    and missing (NaN) frames have no density to convert."""
+    X, y = pm.datasets.chess_moves()
+    mm = pm.PrimitiveLearner(grouping="equal").fit(X, y)
+    m = pm.PrimitiveLearner(grouping="equal").fit([x / 1000 for x in X], y)
+    x = np.concatenate([X[0], X[7]]).copy()
+    x[20:30] = np.nan
+    r1, r2 = mm.stream(), m.stream()
+    ev_mm = [e for e in r1.push(x) + r1.close() if e.kind == "action"]
+    ev_m = [e for e in r2.push(x / 1000) + r2.close() if e.kind == "action"]
+    assert [e.name for e in ev_mm] == [e.name for e in ev_m] == [y[0], y[7]]
+    for a, b in zip(ev_mm, ev_m):
+        observed = (b.stop - b.start) - int(np.isnan(x[b.start : b.stop, 0]).sum())
+        # (the two fits agree to ~1e-5 relative; counting the 10 missing frames would be off by 138)
+        assert b.logprob - a.logprob == pytest.approx(observed * x.shape[1] * np.log(1000), abs=0.05)

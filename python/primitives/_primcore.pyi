@@ -87,7 +87,7 @@ class FitResult:
     @property
     def chains(self) -> _ChainArgs: ...
 
-_RawEvent = tuple[str, int, int, int, float]
+_RawEvent = tuple[str, int, int, int, float, int]
 
 @final
 class StreamSpec:
@@ -97,7 +97,7 @@ class StreamSpec:
 
 @final
 class OnlineStream:
-    """One live stream: (kind, id, start, stop, ln p) events."""
+    """One live stream: (kind, id, start, stop, ln p, observed frames) events."""
     def push(self, x: _F64Array) -> list[_RawEvent]: ...
     def close(self) -> list[_RawEvent]: ...
     @property

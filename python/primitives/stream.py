@@ -106,16 +106,19 @@ class StreamRecognizer:
             )
         return np.ascontiguousarray(x / self.learner.scale_)
 
-    def _events(self, raw: list[tuple[str, int, int, int, float]]) -> list[Event]:
+    def _events(self, raw: list[tuple[str, int, int, int, float, int]]) -> list[Event]:
         lr = self.learner
         out = []
-        for kind, ident, start, stop, lp in raw:
-            n = stop - start
+        for kind, ident, start, stop, lp, observed in raw:
+            # missing frames have no density: neither the units correction nor the
+            # per-frame score of the "unknown" rule counts them
             if kind == "primitive":
                 name = lr._names[ident] if 0 <= ident < len(lr._names) else "unknown"
             else:
-                name = lr._valid_label(ident, lp, n)
-            out.append(Event(kind, name, int(start), int(stop), float(lp) - n * self._d * self._log_scale))
+                name = lr._valid_label(ident, lp, max(int(observed), 1))
+            out.append(
+                Event(kind, name, int(start), int(stop), float(lp) - observed * self._d * self._log_scale)
+            )
         return out
 
     def push(self, frames: Any) -> list[Event]:

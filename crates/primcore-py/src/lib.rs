@@ -853,7 +853,9 @@ struct StreamSpec {
     inner: std::sync::Arc<primcore::stream::StreamSpec>,
 }
 
-fn events_to_py(events: Vec<primcore::stream::Event>) -> Vec<(&'static str, i64, u64, u64, f64)> {
+type RawEvent = (&'static str, i64, u64, u64, f64, u64);
+
+fn events_to_py(events: Vec<primcore::stream::Event>) -> Vec<RawEvent> {
     events
         .into_iter()
         .map(|e| {
@@ -862,7 +864,7 @@ fn events_to_py(events: Vec<primcore::stream::Event>) -> Vec<(&'static str, i64,
                 primcore::stream::EventKind::Action => "action",
             };
             let id = if e.id == u32::MAX { -1 } else { e.id as i64 };
-            (kind, id, e.start, e.stop, e.logprob)
+            (kind, id, e.start, e.stop, e.logprob, e.observed)
         })
         .collect()
 }
@@ -893,7 +895,7 @@ impl StreamSpec {
         &self,
         py: Python<'_>,
         x: PyReadonlyArray2<'_, f64>,
-    ) -> PyResult<Vec<(&'static str, i64, u64, u64, f64)>> {
+    ) -> PyResult<Vec<RawEvent>> {
         let (data, t) = frames_of(&x)?;
         let spec = std::sync::Arc::clone(&self.inner);
         let ev = run(py, || primcore::stream::decode_offline(spec, data, t))?;
@@ -911,11 +913,7 @@ struct OnlineStream {
 impl OnlineStream {
     /// Feeds (T, d) frames; returns the events decided meanwhile.
     #[allow(clippy::type_complexity)]
-    fn push(
-        &mut self,
-        py: Python<'_>,
-        x: PyReadonlyArray2<'_, f64>,
-    ) -> PyResult<Vec<(&'static str, i64, u64, u64, f64)>> {
+    fn push(&mut self, py: Python<'_>, x: PyReadonlyArray2<'_, f64>) -> PyResult<Vec<RawEvent>> {
         let (data, t) = frames_of(&x)?;
         let inner = &mut self.inner;
         let ev = run(py, || inner.push(data, t))?;
@@ -924,7 +922,7 @@ impl OnlineStream {
 
     /// Decides the remaining frames and ends the stream.
     #[allow(clippy::type_complexity)]
-    fn close(&mut self, py: Python<'_>) -> PyResult<Vec<(&'static str, i64, u64, u64, f64)>> {
+    fn close(&mut self, py: Python<'_>) -> PyResult<Vec<RawEvent>> {
         let inner = &mut self.inner;
         let ev = run(py, || inner.close())?;
         Ok(events_to_py(ev))

@@ -48,6 +48,8 @@ pub struct Event {
     pub start: u64,
     pub stop: u64,
     pub logprob: f64,
+    /// Frames of the event with an observation (the others were missing, NaN).
+    pub observed: u64,
 }
 
 /// Everything fixed for a fitted model: the decoder and how to name what it decodes.
@@ -186,6 +188,9 @@ pub struct OnlineDecoder {
     /// Open primitive: (id, offset, start, logprob); open action: (start, logprob).
     open_prim: Option<(u32, u32, u64, f64)>,
     open_action: Option<(u64, f64)>,
+    /// Observed (not missing) frames of the open primitive and action.
+    open_prim_obs: u64,
+    open_action_obs: u64,
     closed: bool,
     table: Vec<f64>,
     /// Beam mode: the nodes with a finite score, and per-frame scratch.
@@ -224,6 +229,8 @@ impl OnlineDecoder {
             last_node: None,
             open_prim: None,
             open_action: None,
+            open_prim_obs: 0,
+            open_action_obs: 0,
             closed: false,
             table: Vec::new(),
             alive: Vec::new(),
@@ -748,6 +755,7 @@ impl OnlineDecoder {
                 Some(_) => w.log_in[e],
             };
             let inc = trans + b;
+            let seen = u64::from(!x.iter().any(|v| v.is_nan()));
             let (pid, off) = spec.state_prim[trie.base[e]];
             let new_token = match self.open_prim {
                 Some((id, o, _, _)) => is_start || id != pid || !(off == o || off == o + 1),
@@ -761,16 +769,25 @@ impl OnlineDecoder {
                         start: a,
                         stop: f,
                         logprob: lp,
+                        observed: self.open_prim_obs,
                     });
                 }
                 self.open_prim = Some((pid, off, f, inc));
+                self.open_prim_obs = seen;
             } else if let Some(op) = self.open_prim.as_mut() {
                 op.1 = off;
                 op.3 += inc;
+                self.open_prim_obs += seen;
             }
             match self.open_action.as_mut() {
-                Some(a) => a.1 += inc,
-                None => self.open_action = Some((f, inc)),
+                Some(a) => {
+                    a.1 += inc;
+                    self.open_action_obs += seen;
+                }
+                None => {
+                    self.open_action = Some((f, inc));
+                    self.open_action_obs = seen;
+                }
             }
             self.last_node = Some(e as u32);
         }
@@ -791,6 +808,7 @@ impl OnlineDecoder {
                 start: s,
                 stop,
                 logprob: plp,
+                observed: self.open_prim_obs,
             });
         }
         let path = self
@@ -803,6 +821,7 @@ impl OnlineDecoder {
             start: a,
             stop,
             logprob: lp,
+            observed: self.open_action_obs,
         });
     }
 
