@@ -146,6 +146,17 @@ fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> CoreResult<T> + Send) -> PyR
     }
 }
 
+/// A decoder's beam: a positive number of nats (infinite: exact).
+fn check_beam(beam: f64) -> PyResult<()> {
+    if beam.is_nan() || beam <= 0.0 {
+        return Err(raise(
+            "InvalidInputError",
+            format!("beam must be a positive number of nats, got {beam}"),
+        ));
+    }
+    Ok(())
+}
+
 /// Borrows C-contiguous float64 (T, d) arrays as row-major slices.
 fn slices<'a>(arrays: &'a [PyReadonlyArray2<'_, f64>]) -> PyResult<Vec<(&'a [f64], usize, usize)>> {
     arrays
@@ -602,12 +613,7 @@ impl HmmModel {
         xs: Vec<PyReadonlyArray2<'py, f64>>,
         beam: f64,
     ) -> PyResult<Vec<(f64, Bound<'py, PyArray1<i64>>)>> {
-        if beam.is_nan() || beam <= 0.0 {
-            return Err(raise(
-                "InvalidInputError",
-                format!("beam must be a positive number of nats, got {beam}"),
-            ));
-        }
+        check_beam(beam)?;
         let raw = slices(&xs)?;
         let model = &self.inner;
         let one = |stop: &dyn Interrupt| {
@@ -964,12 +970,7 @@ impl ValidPathDecoder {
         xs: Vec<PyReadonlyArray2<'py, f64>>,
         beam: f64,
     ) -> PyResult<Vec<(i64, f64, Bound<'py, PyArray1<i64>>)>> {
-        if beam.is_nan() || beam <= 0.0 {
-            return Err(raise(
-                "InvalidInputError",
-                format!("beam must be a positive number of nats, got {beam}"),
-            ));
-        }
+        check_beam(beam)?;
         let raw = slices(&xs)?;
         let dec = &self.inner;
         let one = |stop: &dyn Interrupt| {

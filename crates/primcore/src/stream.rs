@@ -160,6 +160,12 @@ impl History {
         out.clear();
         out.extend((0..self.d).map(|i| self.x[k * self.d + i]));
     }
+    /// Forgets the newest frame (a step taken back).
+    fn pop_last(&mut self) {
+        self.moved.truncate(self.moved.len() - self.words);
+        self.restart_from.pop_back();
+        self.x.truncate(self.x.len() - self.d);
+    }
     fn drain(&mut self, count: usize) {
         self.moved.drain(..count * self.words);
         self.restart_from.drain(..count);
@@ -329,8 +335,7 @@ impl OnlineDecoder {
             for f in f0..f1 {
                 let x = &data[f * d..(f + 1) * d];
                 if exact {
-                    self.step(x, Some(f - f0));
-                    if self.delta.iter().all(|v| *v == f64::NEG_INFINITY) {
+                    if !self.step(x, Some(f - f0)) {
                         // no state explains this frame at all (a glitch such as 1e200):
                         // take it back and treat it as missing, like an occluded one
                         self.undo_step();
@@ -354,7 +359,8 @@ impl OnlineDecoder {
     }
 
     /// One frame of the looped-trie Viterbi; `row`: the frame's row of the emission table.
-    fn step(&mut self, x: &[f64], row: Option<usize>) {
+    /// Returns whether any node is still alive (some state explains the frame).
+    fn step(&mut self, x: &[f64], row: Option<usize>) -> bool {
         let spec = Arc::clone(&self.spec);
         let dec = &spec.decoder;
         let trie = &dec.trie;
@@ -373,6 +379,7 @@ impl OnlineDecoder {
         let base_word = self.hist.moved.len();
         self.hist.moved.extend(std::iter::repeat_n(0u64, words));
         let mut best_cand = f64::NEG_INFINITY;
+        let mut best_after = f64::NEG_INFINITY;
         if first {
             for e in 0..n {
                 let root = trie.parent[e].is_none();
@@ -386,6 +393,7 @@ impl OnlineDecoder {
                     _ => v,
                 };
                 best_cand = best_cand.max(v);
+                best_after = best_after.max(self.next[e]);
             }
         } else {
             let row_slice: &[f64] = match row {
@@ -417,6 +425,7 @@ impl OnlineDecoder {
                         _ => v,
                     };
                     best_cand = best_cand.max(v);
+                    best_after = best_after.max(self.next[e]);
                 }
                 // the last word may hold fewer than 64 nodes: move them down to bit 0
                 self.hist.moved[base_word + k] = bits >> (64 - (hi - k * 64));
@@ -425,12 +434,14 @@ impl OnlineDecoder {
         if row.is_none() {
             // beam: densities only for the nodes within `beam` of the best candidate
             let cut = best_cand - spec.beam;
+            best_after = f64::NEG_INFINITY;
             for e in 0..n {
                 let v = self.next[e];
                 if v == f64::NEG_INFINITY || v < cut {
                     self.next[e] = f64::NEG_INFINITY;
                 } else {
                     self.next[e] = v + self.emission(e, x);
+                    best_after = best_after.max(self.next[e]);
                 }
             }
         }
@@ -448,18 +459,14 @@ impl OnlineDecoder {
             .push_back(restart.map_or(u32::MAX, |(r, _)| r as u32));
         self.hist.x.extend(x.iter().copied());
         self.now += 1;
+        best_after > f64::NEG_INFINITY
     }
 
     /// Takes back the last dense [`Self::step`] (its scores are still in the swap buffers).
     fn undo_step(&mut self) {
         std::mem::swap(&mut self.delta, &mut self.next);
         std::mem::swap(&mut self.anc, &mut self.anc_next);
-        let words = self.hist.words;
-        let len = self.hist.moved.len();
-        self.hist.moved.truncate(len - words);
-        self.hist.restart_from.pop_back();
-        let len = self.hist.x.len();
-        self.hist.x.truncate(len - self.hist.d);
+        self.hist.pop_last();
         self.now -= 1;
     }
 
@@ -484,12 +491,7 @@ impl OnlineDecoder {
             self.alive.push(a);
         }
         self.mark = self.snap_mark;
-        let words = self.hist.words;
-        let len = self.hist.moved.len();
-        self.hist.moved.truncate(len - words);
-        self.hist.restart_from.pop_back();
-        let len = self.hist.x.len();
-        self.hist.x.truncate(len - self.hist.d);
+        self.hist.pop_last();
         self.now -= 1;
         // the densities cached for the taken-back frame are not those of its redo
         let now = self.now;

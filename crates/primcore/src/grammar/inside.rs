@@ -429,28 +429,40 @@ impl Inside {
                 }
                 acc.iter_mut().for_each(|v| *v = 0.0);
                 for k in i + 1..j {
-                    let (l, r) = (&chart[idx(i, k)], &chart[idx(k, j)]);
-                    let f = (l.scale + r.scale - base).exp();
-                    if f == 0.0 {
-                        continue;
-                    }
-                    for &(c, v) in &r.entries {
-                        right[c as usize] = v;
-                    }
-                    for &(b, lb) in &l.entries {
-                        for &(a, c, p) in &self.by_left[b as usize] {
-                            acc[a as usize] += f * p * lb * right[c as usize];
-                        }
-                    }
-                    for &(c, _) in &r.entries {
-                        right[c as usize] = 0.0;
-                    }
+                    self.add_binary(
+                        &chart[idx(i, k)],
+                        &chart[idx(k, j)],
+                        base,
+                        &mut acc,
+                        &mut right,
+                    );
                 }
                 let v = self.unary.apply(acc.clone(), "unary")?;
                 chart[idx(i, j)] = Self::to_cell(&v, base);
             }
         }
         Ok(chart)
+    }
+
+    /// acc[A] += sum over A -> B C of p * l[B] * r[C], in the scale `base` (both the inside
+    /// chart and the prefix recursion combine a left span with a right part this way).
+    /// `right` is an all-zero scratch vector over the nonterminals, left all zero.
+    fn add_binary(&self, l: &Cell, r: &Cell, base: f64, acc: &mut [f64], right: &mut [f64]) {
+        let f = (l.scale + r.scale - base).exp();
+        if f == 0.0 {
+            return;
+        }
+        for &(c, v) in &r.entries {
+            right[c as usize] = v;
+        }
+        for &(b, lb) in &l.entries {
+            for &(a, c, p) in &self.by_left[b as usize] {
+                acc[a as usize] += f * p * lb * right[c as usize];
+            }
+        }
+        for &(c, _) in &r.entries {
+            right[c as usize] = 0.0;
+        }
     }
 
     fn value(cell: &Cell, a: u32) -> f64 {
@@ -499,22 +511,7 @@ impl Inside {
                 }
             }
             for j in i + 1..len {
-                let (l, r) = (&chart[idx(i, j)], &pre[j]);
-                let f = (l.scale + r.scale - base).exp();
-                if f == 0.0 {
-                    continue;
-                }
-                for &(c, v) in &r.entries {
-                    right[c as usize] = v;
-                }
-                for &(b, lb) in &l.entries {
-                    for &(a, c, p) in &self.by_left[b as usize] {
-                        acc[a as usize] += f * p * lb * right[c as usize];
-                    }
-                }
-                for &(c, _) in &r.entries {
-                    right[c as usize] = 0.0;
-                }
+                self.add_binary(&chart[idx(i, j)], &pre[j], base, &mut acc, &mut right);
             }
             let v = self.left_corner.apply(acc.clone(), "left-corner")?;
             pre[i] = Self::to_cell(&v, base);
