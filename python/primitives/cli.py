@@ -14,6 +14,7 @@ from typing import Optional
 import numpy as np
 
 from . import datasets, evaluate
+from .errors import PrimitivesError
 from .learner import PrimitiveLearner
 
 
@@ -93,11 +94,13 @@ def study_tabletop(out: str) -> list[str]:
     with open(os.path.join(out, "report.md")) as f:
         text = f.read().split("## Figures")[0].rstrip()
     files = ", ".join(os.path.basename(p) for p in rep.figures)
+    where = f"report and figures ({files})" if rep.figures else "report"
     return [
         "== Tabletop object actions (thesis Sec. 5.6) ==",
         text,
         "",
-        f"report and figures ({files}) written to {os.path.abspath(out)}/",
+        *rep.notes,
+        f"{where} written to {os.path.abspath(out)}/",
     ]
 
 
@@ -129,8 +132,16 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parser.parse_args(argv)
     if args.verbose:
         logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
-    if args.command == "demo":
-        return demo(list(STUDIES) if args.study == "all" else [args.study], args.out)
+    try:
+        if args.command == "demo":
+            return demo(list(STUDIES) if args.study == "all" else [args.study], args.out)
+    except KeyboardInterrupt:
+        print("primitives: interrupted", file=sys.stderr)
+        return 130
+    except (PrimitivesError, OSError) as e:
+        # bad input, a damaged model file, an unwritable folder: one line, not a traceback
+        print(f"primitives: error: {e}", file=sys.stderr)
+        return 1
     return 2  # pragma: no cover - argparse rejects unknown commands
 
 

@@ -1,5 +1,6 @@
-"""Figures of the thesis's kind (requires the ``plot`` extra: matplotlib). Every function
-writes a PNG and returns its path."""
+"""Figures of the thesis's kind, drawn with matplotlib (a dependency of the package). Every
+function writes a PNG and returns its path; without a working matplotlib each raises
+:class:`PlottingUnavailable` (an ``ImportError``) with a one-line reason."""
 
 from __future__ import annotations
 
@@ -12,12 +13,21 @@ import numpy as np
 from ._types import Segment
 
 
+class PlottingUnavailable(ImportError):
+    """matplotlib cannot be imported (it is a dependency; a broken or trimmed environment)."""
+
+
 def _plt() -> Any:
-    import matplotlib
+    try:
+        import matplotlib
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as e:  # a trimmed environment: say so in one line
+        raise PlottingUnavailable(
+            f"figures need matplotlib, which could not be imported ({e}); "
+            "install it with `pip install matplotlib`"
+        ) from e
     return plt
 
 
@@ -36,9 +46,9 @@ def states_figure(
 ) -> str:
     """Covariance ellipses (2 sigma) of the model states in two dimensions, coloured by
     primitive (Fig. 5.9/5.10)."""
+    plt = _plt()
     from matplotlib.patches import Ellipse
 
-    plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 6))
     names = list(learner.primitives_)[:max_primitives]  # all by default
     col = _colours(names)

@@ -65,6 +65,7 @@ class Report:
     sections: list[str] = field(default_factory=list)
     figures: list[str] = field(default_factory=list)
     summary: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
 
     def add(self, title: str, *lines: str) -> None:
         self.sections.append("\n".join([f"## {title}", "", *lines, ""]))
@@ -72,6 +73,7 @@ class Report:
     def write(self, out: str, header: str) -> str:
         path = os.path.join(out, "report.md")
         figs = [f"![{os.path.basename(f)}]({os.path.basename(f)})" for f in self.figures]
+        figs += [f"*{n}*" for n in self.notes]
         with open(path, "w") as f:
             f.write("\n".join([header, "", *self.sections, "## Figures", "", *figs, ""]))
         return path
@@ -310,8 +312,15 @@ def section_sweeps(rep: Report, split: Split) -> None:
 
 
 def figures(rep: Report, model: ObjectContextLearner, split: Split, out: str) -> None:
+    """Draws the study's figures into ``out``; without a working matplotlib the report says
+    so in one line (``rep.notes``) and the study's numbers stand."""
     from .. import plots
 
+    try:
+        plots._plt()
+    except plots.PlottingUnavailable as e:
+        rep.notes.append(f"figures skipped: {e}")
+        return
     ol = model.object_learner_
     rep.figures.append(plots.states_figure(ol, os.path.join(out, "object_states.png")))
     rep.figures.append(
