@@ -6,13 +6,20 @@ subject. Each demonstration starts and ends with the hand resting on the table: 
 contact, the act (the object is *pushed*, sliding on the table, or *moved*, lifted and placed,
 to the right / left / forward / down (towards the subject) over 100-350 mm), release, retrieve.
 Motion is human-like: minimum-jerk profiles with per-subject and per-trial speed and
-duration, lateral wobble, rests, and marker noise on every coordinate. Complex sequences chain
+duration, lateral wobble, rests, and marker noise on every coordinate.
+
+The *realistic* variant (:class:`Realism`) adds what recordings of people show and the clean
+simulator leaves out: directions spread around the table axes (people do not push along the
+axes), pushes that tip or lift the box a few millimetres (the thesis's main error source),
+low lifts, ghost-marker spikes (a marker swapped with a reflection for a few frames), and a
+120 Hz camera rate. Complex sequences chain
 several acts with a re-grasp in between (Table 5.1). Ground truth: the label and the segments
 (``approach``, one segment per act named by its label, ``retrieve``) in frame indices.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
@@ -64,6 +71,44 @@ def _reach(
     return p + _wobble(n, rng, wobble)
 
 
+@dataclass(frozen=True)
+class Realism:
+    """Variability of recordings of people, off in the clean simulator.
+
+    direction_spread: half-width (degrees) of the uniform spread of each act's direction
+    around its table axis. push_lift: the largest height (mm) a push tips or lifts the box by.
+    lift_range: (low, high) lift heights (mm) of moves, per trial (the clean simulator uses
+    one lift of 70-140 mm per subject). spike_rate: ghost-marker spikes per frame and marker;
+    spike_size: their displacement (mm); spike_frames: their longest duration (frames)."""
+
+    direction_spread: float = 0.0
+    push_lift: float = 0.0
+    lift_range: Optional[tuple[float, float]] = None
+    spike_rate: float = 0.0
+    spike_size: tuple[float, float] = (40.0, 150.0)
+    spike_frames: int = 3
+
+
+CLEAN = Realism()
+REALISTIC = Realism(direction_spread=20.0, push_lift=6.0, lift_range=(20.0, 140.0), spike_rate=0.002)
+
+
+def _spikes(x: np.ndarray, rng: np.random.Generator, real: Realism) -> np.ndarray:
+    """Ghost-marker spikes: for a few frames the marker reads a reflection elsewhere."""
+    if real.spike_rate <= 0:
+        return x
+    x = x.copy()
+    n = rng.binomial(len(x), real.spike_rate)
+    for _ in range(n):
+        t = int(rng.integers(0, len(x)))
+        k = int(rng.integers(1, real.spike_frames + 1))
+        v = rng.normal(size=x.shape[1])
+        v[3:] = 0.0  # orientation columns are not marker positions
+        v *= rng.uniform(*real.spike_size) / max(np.linalg.norm(v), 1e-12)
+        x[t : t + k] += v
+    return x
+
+
 class _Subject:
     def __init__(self, rng: np.random.Generator, k: int, n: int):
         self.x = 250.0 + 1100.0 * (k + rng.uniform(0.2, 0.8)) / n  # place along the edge
@@ -73,40 +118,61 @@ class _Subject:
         self.reach_lift = rng.uniform(40.0, 100.0)
 
 
+def _heading(direction: str, rng: np.random.Generator, real: Realism) -> np.ndarray:
+    """Unit direction of one act: the table axis, turned by up to ``direction_spread``."""
+    dx, dy = DIRECTIONS[direction]
+    a = (
+        np.radians(rng.uniform(-real.direction_spread, real.direction_spread))
+        if real.direction_spread
+        else 0.0
+    )
+    c, s = np.cos(a), np.sin(a)
+    return np.array([c * dx - s * dy, s * dx + c * dy, 0.0])
+
+
 def _act(
     kind: str,
-    direction: str,
+    d: np.ndarray,
     start: np.ndarray,
     dist: float,
     n: int,
     subj: _Subject,
     rng: np.random.Generator,
+    real: Realism,
 ) -> np.ndarray:
-    """Object centre during one act (n frames)."""
-    d = np.array([*DIRECTIONS[direction], 0.0])
+    """Object centre during one act (n frames) along the unit heading ``d``."""
     tau = np.linspace(0, 1, n)
     if kind == "p":
         prog = _mj(tau)
         obj = start + dist * prog[:, None] * d
         side = np.array([-d[1], d[0], 0.0])
         obj += side * (rng.uniform(1.0, 4.0) * np.sin(np.pi * tau) * rng.choice([-1, 1]))[:, None]
+        if real.push_lift > 0:  # the box tips or is lifted a little by the push
+            obj[:, 2] += rng.uniform(0.0, real.push_lift) * _bump(tau) ** 0.5
     else:  # lifted, carried, placed: horizontal progress inside the lift
         prog = _mj((tau - 0.15) / 0.7)
         obj = start + dist * prog[:, None] * d
-        obj[:, 2] += subj.lift * _bump(tau) ** 0.7
+        lift = subj.lift if real.lift_range is None else rng.uniform(*real.lift_range)
+        obj[:, 2] += lift * _bump(tau) ** 0.7
     return obj
 
 
-def _contact(kind: str, direction: str, obj: np.ndarray) -> np.ndarray:
-    """Hand position (centre of the hand markers) relative to the object centre in an act."""
+def _contact(kind: str, d: np.ndarray) -> np.ndarray:
+    """Hand position (centre of the hand markers) relative to the object centre in an act
+    along the unit heading ``d``."""
     if kind == "m":
         return np.array([0.0, 0.0, BOX_Z + 40.0])
-    d = np.array([*DIRECTIONS[direction], 0.0])
     return -d * (BOX_HALF + 25.0) + np.array([0.0, 0.0, 10.0])
 
 
 def _demo(
-    label: str, subj: _Subject, rng: np.random.Generator, rate: float, noise: float, orientation: bool
+    label: str,
+    subj: _Subject,
+    rng: np.random.Generator,
+    rate: float,
+    noise: float,
+    orientation: bool,
+    real: Realism = CLEAN,
 ) -> Demonstration:
     acts = [(a[0], a[1]) for a in label.split("-")]
     s = subj.speed
@@ -122,7 +188,8 @@ def _demo(
     hand = rest
     yaw = yaw0
     for k, (kind, direction) in enumerate(acts):
-        target = obj_pos + _contact(kind, direction, obj_pos)
+        heading = _heading(direction, rng, real)
+        target = obj_pos + _contact(kind, heading)
         n = frames(rng.uniform(0.7, 1.3) * s) if k == 0 else frames(rng.uniform(0.5, 0.9) * s)
         reach = _reach(hand, target, n, rng, subj.reach_lift if k == 0 else 40.0, subj.wobble)
         pause = np.repeat(target[None], frames(rng.uniform(0.15, 0.4)), axis=0)
@@ -135,8 +202,8 @@ def _demo(
             segments.append(Segment("approach", 0, t))
         dist = rng.uniform(100.0, 350.0)
         n_act = frames((0.6 + dist / 400.0) * s * rng.uniform(0.85, 1.15))
-        obj = _act(kind, direction, obj_pos, dist, n_act, subj, rng)
-        grip = _contact(kind, direction, obj_pos)
+        obj = _act(kind, heading, obj_pos, dist, n_act, subj, rng, real)
+        grip = _contact(kind, heading)
         hand_act = obj + grip + _wobble(n_act, rng, 0.3 * subj.wobble)
         turn = rng.uniform(-0.08, 0.08) if kind == "p" else rng.uniform(-0.15, 0.15)
         yaws = yaw + turn * _mj(np.linspace(0, 1, n_act))
@@ -169,6 +236,8 @@ def _demo(
     if orientation:
         yaw_col = np.concatenate(yaw_parts) + rng.normal(0, noise / 200.0, size=len(obj_feat))
         obj_feat = np.c_[obj_feat, yaw_col]
+    hand_xyz = _spikes(hand_xyz, rng, real)
+    obj_feat = _spikes(obj_feat, rng, real)
     return Demonstration(np.ascontiguousarray(hand_xyz), np.ascontiguousarray(obj_feat), label, segments)
 
 
@@ -180,6 +249,7 @@ def tabletop_demos(
     noise: float = 1.0,
     orientation: bool = False,
     random_state: int = 0,
+    realism: Realism = CLEAN,
 ) -> tuple[list[Demonstration], list[dict]]:
     rng = np.random.default_rng(random_state)
     subjects = [_Subject(rng, k, n_subjects) for k in range(n_subjects)]
@@ -190,6 +260,6 @@ def tabletop_demos(
     demos, info = [], []
     for i, (lab, is_complex) in enumerate(jobs):
         k = i % n_subjects
-        demos.append(_demo(lab, subjects[k], rng, rate, noise, orientation))
+        demos.append(_demo(lab, subjects[k], rng, rate, noise, orientation, realism))
         info.append({"subject": k, "complex": is_complex})
     return demos, info

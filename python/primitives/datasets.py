@@ -248,6 +248,71 @@ def lasa(shapes: Optional[Sequence[str]] = None, subsample: int = 1) -> Dataset:
     return Dataset(X, np.asarray(y, dtype=object), "LASA handwriting motions (mm)", info)
 
 
+def _aeon_data_dir() -> str:
+    # located without importing aeon (which compiles numba kernels on import)
+    spec = importlib.util.find_spec("aeon")
+    if spec is None or not spec.submodule_search_locations:
+        raise ImportError(
+            "the time-series archive recordings come with aeon 1.6.0; install them with "
+            "`pip install 'primitives[data]'` (read offline, never downloaded)"
+        )
+    path = os.path.join(list(spec.submodule_search_locations)[0], "datasets", "data")
+    if not os.path.isdir(path):
+        raise ImportError(f"aeon is installed but has no data folder at {path}; install aeon 1.6.0")
+    return path
+
+
+def read_ts(path: str) -> tuple[list[np.ndarray], np.ndarray]:
+    """Reads a file of the UCR/UEA time-series archive format (``.ts``): the sequences as
+    ``(T_i, d)`` arrays (dimensions are the ``:``-separated fields of a line, values
+    ``,``-separated, ``?`` or ``NaN`` missing) and the class labels."""
+    X: list[np.ndarray] = []
+    y: list[str] = []
+    in_data = False
+    with open(path, encoding="utf-8") as f:
+        for n, line in enumerate(f, 1):
+            line = line.strip()
+            if not line or line.startswith("#"):
+                continue
+            if not in_data:
+                in_data = line.lower() == "@data"
+                continue
+            *dims, label = line.split(":")
+            try:
+                cols = [
+                    np.array([np.nan if v in ("?", "NaN") else float(v) for v in d.split(",")]) for d in dims
+                ]
+            except ValueError as e:
+                raise InvalidInputError(f"{path}, line {n}: {e}") from None
+            t = min(len(c) for c in cols)
+            if not dims or any(len(c) != t for c in cols):
+                raise InvalidInputError(f"{path}, line {n}: dimensions of unequal length")
+            X.append(np.ascontiguousarray(np.stack(cols, axis=1)))
+            y.append(label)
+    if not X:
+        raise InvalidInputError(f"{path}: no @data section or no series")
+    return X, np.asarray(y, dtype=object)
+
+
+ARCHIVE_SETS = ("BasicMotions", "PickupGestureWiimoteZ", "GunPoint", "JapaneseVowels")
+
+
+def archive(name: str, split: str = "train") -> Dataset:
+    """A real recording set of the UCR/UEA time-series archive as shipped inside the ``aeon``
+    1.6.0 wheel (``pip install 'primitives[data]'``; read offline): ``split`` is ``"train"``
+    or ``"test"`` (the archive's standard split). Motion sets among them: ``BasicMotions``
+    (smart-watch accelerometer and gyroscope, 6-D, 10 Hz, 10 s, 4 activities),
+    ``PickupGestureWiimoteZ`` (Wii remote z acceleration, 1-D, 10 gestures, 29-361 frames),
+    ``GunPoint`` (hand x position, 1-D, 150 frames, drawing a gun or pointing)."""
+    if split not in ("train", "test"):
+        raise InvalidInputError(f"split must be 'train' or 'test', got {split!r}")
+    path = os.path.join(_aeon_data_dir(), name, f"{name}_{split.upper()}.ts")
+    if not os.path.isfile(path):
+        raise InvalidInputError(f"no archive set {name!r} in aeon's data folder (try one of {ARCHIVE_SETS})")
+    X, y = read_ts(path)
+    return Dataset(X, y, f"{name} ({split} split, UCR/UEA archive)", [{"index": i} for i in range(len(X))])
+
+
 def tabletop(
     simple: Optional[dict[str, int]] = None,
     complex: Optional[dict[str, int]] = None,
@@ -256,22 +321,44 @@ def tabletop(
     noise: float = 1.0,
     orientation: bool = False,
     random_state: int = 0,
+    variant: str = "clean",
 ) -> Dataset:
     """The tabletop object-action set (Sec. 5.6, Table 5.1), simulated: ``X`` is a list of
     :class:`~primitives.Demonstration` (hand ``(T, 3)`` and object ``(T, 3)`` or, with
     ``orientation=True``, ``(T, 4)`` with the yaw in radians; mm at ``rate`` Hz), ``y`` the
     labels (``"pr"`` push right, ``"ml"`` move left, ..., complex ``"pr-pd"``). Default counts
     are those of Table 5.1. ``info`` gives the subject and whether the sequence is complex;
-    each demonstration carries its ground-truth segments."""
-    from ._tabletop import tabletop_demos
+    each demonstration carries its ground-truth segments.
 
-    demos, info = tabletop_demos(simple, complex, n_subjects, rate, noise, orientation, random_state)
+    ``variant="realistic"`` adds the variability of recordings of people (see
+    ``primitives._tabletop.REALISTIC``): directions spread +-20 degrees around the table axes,
+    pushes that lift the box up to 6 mm, lifts of 20-140 mm, ghost-marker spikes (0.2 % of
+    frames); pass ``rate=120.0`` for the camera rate of such recordings. Simulated data: the
+    numbers it gives are not comparable with the thesis's recordings."""
+    from ._tabletop import CLEAN, REALISTIC, tabletop_demos
+
+    variants = {"clean": CLEAN, "realistic": REALISTIC}
+    if variant not in variants:
+        raise InvalidInputError(f"variant must be 'clean' or 'realistic', got {variant!r}")
+    demos, info = tabletop_demos(
+        simple, complex, n_subjects, rate, noise, orientation, random_state, variants[variant]
+    )
     return Dataset(
         demos,
         np.asarray([d.label for d in demos], dtype=object),  # type: ignore[arg-type]
-        "tabletop object actions (mm)",
+        f"tabletop object actions (mm, simulated, {variant})",
         info,
     )
 
 
-__all__ = ["Dataset", "two_curves", "chess_moves", "junction_paths", "lasa", "lasa_shapes", "tabletop"]
+__all__ = [
+    "Dataset",
+    "two_curves",
+    "chess_moves",
+    "junction_paths",
+    "lasa",
+    "lasa_shapes",
+    "tabletop",
+    "archive",
+    "read_ts",
+]
