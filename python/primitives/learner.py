@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse
 from sklearn.base import BaseEstimator
 
-from . import _primcore
+from . import _pooled, _primcore
 from ._types import Segment
 from ._validation import as_labels, as_sequences, check_choice, check_positive, check_seed
 from .classes import group_paths, match_path
@@ -89,6 +89,7 @@ def _covering_args(covering: str, st: dict[str, Any]) -> dict[str, Any]:
         "min_covar": st["min_covar_abs"],
         "smooth_window": st["smooth_window"],
         "arc_step": st["arc_step"],
+        "max_frames": int(st.get("max_frames", 0)),
     }
 
 
@@ -147,6 +148,14 @@ class PrimitiveLearner(BaseEstimator):
         grammar's probabilities decide where the primitive detection is uncertain, Sec. 5.6.4;
         set ``probabilities="counts"`` for training frequencies), or by the likelihood alone.
         Reported log-probabilities are ln P(x, path) either way.
+    pooling : {"type", "none"}
+        How demonstrations share states. "type" (default): the demonstrations of each type
+        (each label; without labels, each action class the thesis's procedure finds) are
+        pooled into one chain of states trained on all of them, whose covariances hold the
+        spread between demonstrations, and the chains are merged where types share states;
+        the model's size follows the number of types, not of demonstrations, and recognition
+        generalises between demonstrations. "none": the thesis's procedure (Sec. 4.2.3), every
+        demonstration's chain merged into the model on its own; the model grows with the data.
     nan_policy : {"raise", "interpolate"}
         What NaN values (occluded markers) in the input do: raise :class:`InvalidInputError`
         naming the sequence, frame and dimension, or be filled by linear interpolation over
@@ -175,6 +184,7 @@ class PrimitiveLearner(BaseEstimator):
         beam: Optional[float] = None,
         incremental: str = "exact",
         path_prior: str = "grammar",
+        pooling: str = "type",
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
@@ -193,6 +203,7 @@ class PrimitiveLearner(BaseEstimator):
         self.beam = beam
         self.incremental = incremental
         self.path_prior = path_prior
+        self.pooling = pooling
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose
@@ -206,6 +217,7 @@ class PrimitiveLearner(BaseEstimator):
         check_choice("detection", self.detection, ("batch", "online"))
         check_choice("incremental", self.incremental, ("exact", "greedy"))
         check_choice("path_prior", self.path_prior, ("grammar", "none"))
+        check_choice("pooling", self.pooling, ("type", "none"))
         check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
         check_positive("alpha", self.alpha)
         check_positive("theta", self.theta)
@@ -271,6 +283,31 @@ class PrimitiveLearner(BaseEstimator):
             "min_covar_abs": floor,
             "scale": scale,
         }
+        state.update(
+            {
+                "train_starts": [x[0].tolist() for x in seqs],
+                "max_train_frames": max(len(x) for x in seqs),
+                "train_labels": None if labels is None else [str(v) for v in labels],
+            }
+        )
+        if self.pooling == "type":
+            self._fit_pooled(seqs, labels, state)
+        else:
+            self._fit_thesis(seqs, state)
+        logger.info(
+            "fitted %d sequences: %d states, %d primitives (%d shared), %d classes, theta=%.4g, alpha=%.4g",
+            len(seqs),
+            self.n_states_,
+            len(self.primitives_),
+            len(self.shared_primitives_),
+            len(self.action_classes_),
+            self.theta_,
+            self.alpha_,
+        )
+        return self
+
+    def _fit_thesis(self, seqs: list[np.ndarray], state: dict[str, Any]) -> None:
+        """The thesis's procedure (``pooling="none"``): every chain merged on its own."""
         res = _primcore.fit_model(
             seqs,
             _covering_args(self.covering, state),
@@ -285,27 +322,40 @@ class PrimitiveLearner(BaseEstimator):
         state.update(
             {
                 "theta": float(res.theta),
-                "train_starts": [x[0].tolist() for x in seqs],
-                "max_train_frames": max(len(x) for x in seqs),
                 "train_state_paths": [list(p) for p in res.paths],
-                "train_labels": None if labels is None else [str(v) for v in labels],
                 "new_type": list(res.new_type),
             }
         )
-        _check_representable(res.model, scale)
+        _check_representable(res.model, state["scale"])
         self._restore(state, res.model)
         self._score_training(seqs)
-        logger.info(
-            "fitted %d sequences: %d states, %d primitives (%d shared), %d classes, theta=%.4g, alpha=%.4g",
-            len(seqs),
-            self.n_states_,
-            len(self.primitives_),
-            len(self.shared_primitives_),
-            len(self.action_classes_),
-            self.theta_,
-            self.alpha_,
-        )
-        return self
+
+    def _fit_pooled(self, seqs: list[np.ndarray], labels: Optional[np.ndarray], state: dict[str, Any]) -> None:
+        """Type profiles (``pooling="type"``, see :mod:`primitives._pooled`)."""
+        if self.covering == "arclength":
+            # a segment ends after alpha of arc length or twice the typical frames per
+            # alpha, whichever comes first: dwelling and slow stretches get states too
+            state["max_frames"] = 2 * int(state["segment_frames"])
+        if labels is not None:
+            types, names = _pooled.label_types([str(v) for v in labels])
+        else:
+            types, names = self._discovered_types(seqs, state)
+        segments = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
+        res = _pooled.run(self, segments, types, state)
+        _check_representable(res.model, state["scale"])
+        _pooled.store(state, res, segments, types, names)
+        state["new_type"] = [True] * len(seqs)
+        self._restore(state, res.model)
+        self._score_training(seqs)
+
+    def _discovered_types(self, seqs: list[np.ndarray], state: dict[str, Any]) -> tuple[list[int], list[str]]:
+        """Types without labels: the action classes of the thesis's procedure (every
+        demonstration merged on its own, paths grouped by Alg. 5.4.1), in class order."""
+        self._fit_thesis(seqs, dict(state))
+        of = [self._path_class.get(p, -1) for p in self.paths_]
+        used = sorted(set(of))
+        index = {c: i for i, c in enumerate(used)}
+        return [index[c] for c in of], [f"c{i + 1}" for i in range(len(used))]
 
     def _score_training(self, seqs: list[np.ndarray]) -> None:
         """Per-frame scores of the training sequences under the grammar-constrained decoder
@@ -313,6 +363,10 @@ class PrimitiveLearner(BaseEstimator):
         scores = self._decode_valid(seqs)
         per_frame = [lp / len(s) for (_, lp, _), s in zip(scores, seqs)]
         self.fit_state_["train_scores"] = per_frame
+        if "type_paths" in self.fit_state_:
+            self.fit_state_["train_emission"] = [
+                _pooled.emission_score(self, lp, st) for (_, lp, st) in scores
+            ]
         self._set_thresholds()
 
     def partial_fit(self, X: Any, y: Any = None, lengths: Any = None) -> PrimitiveLearner:
@@ -398,6 +452,18 @@ class PrimitiveLearner(BaseEstimator):
 
     def _set_thresholds(self) -> None:
         st = self.fit_state_
+        if "type_paths" in st:
+            self.score_threshold_ = _pooled.thresholds(self)
+            # per-frame start and transition log-probability of each class's training
+            # demonstrations: what separates a stream event's joint score from its emissions
+            types = np.asarray(st["types"], dtype=int)
+            joint = np.asarray(st["train_scores"], dtype=float)
+            emis = np.asarray(st.get("train_emission", joint), dtype=float)
+            self._trans_per_frame = {
+                c.index: float(np.mean((joint - emis)[types == c.index])) if (types == c.index).any() else 0.0
+                for c in self.action_classes_
+            }
+            return
         per_frame = np.asarray(st["train_scores"], dtype=float)
         cls = np.asarray([self._path_class.get(p, -1) for p in self.paths_], dtype=int)
         ok = np.isfinite(per_frame) & (cls >= 0)
@@ -437,6 +503,23 @@ class PrimitiveLearner(BaseEstimator):
             self._start_mean = np.array([math.fsum(c) / len(c) for c in starts.T])
         else:  # files of the first format release
             self._start_mean = np.asarray(state["start_mean"], dtype=float)
+        if "type_paths" in state:
+            _pooled.restore(self, state)
+        else:
+            self._restore_thesis(state)
+        # compiled once: decoding then has no per-call setup
+        prior = None
+        if self.path_prior == "grammar":
+            prior = [self.grammar_.logprob(p) for p in self._valid_prims]
+        self._prior = prior
+        self._decoder = model.path_decoder(self._valid_states, prior)
+        if "train_scores" in state:
+            self._set_thresholds()
+
+    def _restore_thesis(self, state: dict) -> None:
+        """Primitives, classes, valid paths and grammar of a per-demonstration model: the
+        primitives partition the training demonstrations' paths, classes group them
+        (Alg. 5.4.1/5.4.2), and each distinct primitive path is a valid decoder path."""
         train = [tuple(p) for p in state["train_state_paths"]]
         prims, shared, ppaths = _primcore.extract_primitives([list(p) for p in train])
         names = [f"p{i + 1}" for i in range(len(prims))]
@@ -468,14 +551,7 @@ class PrimitiveLearner(BaseEstimator):
             names,
             self.probabilities,
         )
-        # compiled once: decoding then has no per-call setup
-        prior = None
-        if self.path_prior == "grammar":
-            prior = [self.grammar_.logprob(p) for p in self._valid_prims]
-        self._prior = prior
-        self._decoder = model.path_decoder(self._valid_states, prior)
-        if "train_scores" in state:
-            self._set_thresholds()
+        self._valid_class = [self._path_class[p] for p in self._valid_prims]
 
     # ------------------------------------------------------------------ helpers
     def _check_fitted(self) -> None:
@@ -594,17 +670,24 @@ class PrimitiveLearner(BaseEstimator):
                     c = match_path(path, self.action_classes_, self._path_class, self.grouping)
                 out.append(self._class_label(c))
             return np.asarray(out, dtype=object)
-        for (w, lp, _), s in zip(self._decode_valid(seqs), seqs):
-            out.append(self._valid_label(w, lp, len(s)))
+        for (w, lp, states), s in zip(self._decode_valid(seqs), seqs):
+            out.append(self._valid_label(w, lp, len(s), states))
         return np.asarray(out, dtype=object)
 
-    def _valid_label(self, w: int, lp: float, n_frames: int) -> str:
-        """Label of a grammar-constrained decoding result (path index, ln P, frames), with
-        the likelihood rule for ``"unknown"``."""
+    def _valid_label(self, w: int, lp: float, n_frames: int, states: Optional[np.ndarray] = None) -> str:
+        """Label of a grammar-constrained decoding result (path index, ln P, frames, and the
+        state per frame when known), with the likelihood rule for ``"unknown"``."""
         if w < 0:
             return UNKNOWN
-        c = self._path_class[self._valid_prims[w]]
-        return UNKNOWN if lp / n_frames < self.score_threshold_[c] else self.action_classes_[c].label
+        c = self._valid_class[w]
+        if "type_paths" in self.fit_state_:
+            if states is not None and len(states) == n_frames:
+                score = _pooled.emission_score(self, lp, states)
+            else:  # a stream event: its joint score less the class's typical transition terms
+                score = lp / n_frames - self._trans_per_frame.get(c, 0.0)
+        else:
+            score = lp / n_frames
+        return UNKNOWN if score < self.score_threshold_[c] else self.action_classes_[c].label
 
     # the columns translated when the approximate method starts a new action (all by default;
     # ObjectContextLearner sets the object position columns)
@@ -626,13 +709,21 @@ class PrimitiveLearner(BaseEstimator):
         jitter at the end) are dropped."""
         st = self.fit_state_
         cols, origin = self._shift_setup()
-        pieces = self.model_.approximate(
-            seqs,
-            _covering_args(self.covering, st),
-            theta=self.theta_ * self._approx_factor,
-            shift_cols=cols,
-            origin=origin.tolist(),
-        )
+        if "type_paths" in st:
+            # pooled states already hold the spread: the test sequence's Gaussians are not
+            # widened, and a Gaussian matches a state at the level its training segments reach
+            cover = dict(_covering_args(self.covering, st), noise=[0.0] * self.n_features_in_)
+            pieces = self.model_.approximate(
+                seqs, cover, theta=1.0, shift_cols=cols, origin=origin.tolist(), floors=st["state_floors"]
+            )
+        else:
+            pieces = self.model_.approximate(
+                seqs,
+                _covering_args(self.covering, st),
+                theta=self.theta_ * self._approx_factor,
+                shift_cols=cols,
+                origin=origin.tolist(),
+            )
         out: list[list[Segment]] = []
         for x, ps in zip(seqs, pieces):
             segs: list[Segment] = []
@@ -667,8 +758,8 @@ class PrimitiveLearner(BaseEstimator):
 
     def _decode_part(self, part: np.ndarray) -> tuple[str, float]:
         """(label, ln P) of one piece under the grammar-constrained decoder."""
-        w, lp, _ = self._decoder.decode([part], self._beam())[0]
-        return self._valid_label(w, lp, len(part)), lp
+        w, lp, states = self._decoder.decode([part], self._beam())[0]
+        return self._valid_label(w, lp, len(part), states), lp
 
     def _label_part(self, part: np.ndarray) -> str:
         return self._decode_part(part)[0]

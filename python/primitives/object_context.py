@@ -26,7 +26,7 @@ from sklearn.base import BaseEstimator
 from ._types import Demonstration, Segment
 from ._validation import as_labels, check_choice, check_positive, interpolate_nan
 from .errors import InvalidInputError, NotFittedError
-from .learner import PrimitiveLearner
+from .learner import UNKNOWN, PrimitiveLearner
 
 _LEARNER_PARAMS = (
     "covering",
@@ -43,6 +43,7 @@ _LEARNER_PARAMS = (
     "beam",
     "incremental",
     "path_prior",
+    "pooling",
     "nan_policy",
     "random_state",
     "verbose",
@@ -116,6 +117,33 @@ def object_speed(pos: np.ndarray, rate: Optional[float]) -> np.ndarray:
     return np.linalg.norm(v, axis=1) * (rate if rate else 1.0)
 
 
+def repair_spikes(x: np.ndarray, floor: Optional[float] = None, window: int = 3) -> tuple[np.ndarray, int]:
+    """Ghost-marker spikes (a marker that jumps away for a few frames and back) replaced by
+    linear interpolation: a frame is a spike when it lies further from the componentwise
+    median of the ``2 window + 1`` frames around it than ten times the marker noise floor
+    and five times the upper quartile of such residuals in the sequence. Smooth motion, even
+    fast, stays next to its running median (the median of a monotone stretch is its middle
+    frame), so only isolated excursions of up to ``window`` frames are touched. Returns the
+    repaired copy and the number of frames replaced."""
+    t = len(x)
+    if t < 2 * window + 1:
+        return x, 0
+    pad = np.pad(x, ((window, window), (0, 0)), mode="edge")
+    stack = np.stack([pad[k : k + t] for k in range(2 * window + 1)])
+    r = np.linalg.norm(x - np.median(stack, axis=0), axis=1)
+    if floor is None:
+        floor = _noise_floor(x)
+    limit = max(10.0 * floor, 5.0 * float(np.quantile(r, 0.75)))
+    bad = r > limit
+    if not bad.any() or limit <= 0:
+        return x, 0
+    out = x.copy()
+    good = np.flatnonzero(~bad)
+    for j in range(x.shape[1]):
+        out[bad, j] = np.interp(np.flatnonzero(bad), good, x[good, j])
+    return out, int(bad.sum())
+
+
 def _noise_floor(pos: np.ndarray) -> float:
     dd = pos[2:] - 2 * pos[1:-1] + pos[:-2]
     mad = np.median(np.abs(dd - np.median(dd, axis=0)), axis=0)
@@ -132,6 +160,17 @@ class ObjectContextLearner(BaseEstimator):
         per frame). None: derived from the marker noise (see the module doc).
     rate : float or None
         Sampling rate in Hz, used for the speed and its smoothing window.
+    outliers : {"repair", "keep"}
+        Ghost-marker spikes (a marker that jumps away for up to three frames and back, as
+        optical motion capture produces when a reflection is taken for the marker) in the hand
+        and object positions: "repair" replaces them by interpolation before anything else
+        (see :func:`repair_spikes`; smooth motion is never touched), "keep" leaves the data
+        as given.
+    rest : float
+        Seconds (frames without ``rate``: ``rest * 100``) the object must stay below the
+        velocity threshold inside a demonstration for ``method="approximate"`` to treat the
+        manipulations before and after as separate actions (the approximate method then still
+        splits back-to-back actions without a rest, Sec. 5.5.1).
     The other parameters are those of :class:`PrimitiveLearner`, applied in the object space.
     """
 
@@ -140,6 +179,8 @@ class ObjectContextLearner(BaseEstimator):
         *,
         velocity_threshold: Optional[float] = None,
         rate: Optional[float] = None,
+        outliers: str = "repair",
+        rest: float = 0.5,
         covering: str = "arclength",
         alpha: Optional[float] = None,
         segment_frames: Optional[int] = None,
@@ -154,12 +195,15 @@ class ObjectContextLearner(BaseEstimator):
         beam: Optional[float] = None,
         incremental: str = "exact",
         path_prior: str = "grammar",
+        pooling: str = "type",
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
         self.velocity_threshold = velocity_threshold
         self.rate = rate
+        self.outliers = outliers
+        self.rest = rest
         self.covering = covering
         self.alpha = alpha
         self.segment_frames = segment_frames
@@ -174,6 +218,7 @@ class ObjectContextLearner(BaseEstimator):
         self.beam = beam
         self.incremental = incremental
         self.path_prior = path_prior
+        self.pooling = pooling
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose
@@ -185,7 +230,16 @@ class ObjectContextLearner(BaseEstimator):
         if len(demos) == 0:
             raise InvalidInputError("demos: is empty")
         check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
+        check_choice("outliers", self.outliers, ("repair", "keep"))
         out = [_as_demo(d, i, self.nan_policy) for i, d in enumerate(demos)]
+        if self.outliers == "repair":
+            fixed = []
+            for hand, obj in out:
+                hand = repair_spikes(hand)[0]
+                pos = repair_spikes(obj[:, :3])[0]
+                obj = np.ascontiguousarray(np.c_[pos, obj[:, 3:]]) if obj.shape[1] > 3 else pos
+                fixed.append((hand, obj))
+            out = fixed
         k = out[0][1].shape[1]
         for i, (_, obj) in enumerate(out):
             if obj.shape[1] != k:
@@ -292,10 +346,55 @@ class ObjectContextLearner(BaseEstimator):
         """Object-space primitive path of every demonstration."""
         return self.object_learner_.transform(self._prepare(demos)[2], strict=strict)
 
+    def _moving_pieces(self, obj: np.ndarray, gate: tuple[int, int]) -> list[tuple[int, int]]:
+        """The stretches of the gate ``(t1, t2)`` where the object moves, split where it rests
+        (speed below the threshold) for at least ``rest`` seconds: ``(first, last)`` frames."""
+        t1, t2 = gate
+        speed = object_speed(obj[:, :3], self.rate)[t1 : t2 + 1]
+        still = speed <= self.velocity_threshold_
+        need = max(1, int(round(float(self.rest) * (self.rate if self.rate else 100.0))))
+        pieces: list[tuple[int, int]] = []
+        start, i, n = 0, 0, len(still)
+        while i < n:
+            if still[i]:
+                j = i
+                while j < n and still[j]:
+                    j += 1
+                if j - i >= need and i > start and j < n:
+                    pieces.append((t1 + start, t1 + i - 1))
+                    start = j
+                i = j
+            else:
+                i += 1
+        pieces.append((t1 + start, t2))
+        return pieces
+
+    def _shifted(self, obj: np.ndarray, a: int, b: int) -> np.ndarray:
+        part = obj[a : b + 1].copy()
+        part[:, :3] -= part[0, :3]
+        return part
+
+    def _recognise(self, obj: np.ndarray, gate: tuple[int, int], strict: bool) -> list[Segment]:
+        out: list[Segment] = []
+        for a, b in self._moving_pieces(obj, gate):
+            if b - a < 1:
+                continue
+            for s in self.object_learner_.recognise(self._shifted(obj, a, b), strict=strict):
+                out.append(Segment(s.name, a + s.start, a + s.stop))
+        return out
+
     def predict(self, demos: Any, method: str = "exact", *, strict: bool = False) -> np.ndarray:
         """Action label of every demonstration; ``method="approximate"`` splits a sequence of
-        several manipulations into actions (``"pr-pd"``)."""
-        return self.object_learner_.predict(self._prepare(demos)[2], method=method, strict=strict)
+        several manipulations into actions (``"pr-pd"``): first where the object rests for
+        ``rest`` seconds, then, inside each stretch of motion, by the approximate method."""
+        ds, gates, parts = self._prepare(demos)
+        if method != "approximate":
+            return self.object_learner_.predict(parts, method=method, strict=strict)
+        labels = []
+        for (_, obj), gate in zip(ds, gates):
+            names = [s.name for s in self._recognise(obj, gate, strict)]
+            labels.append("-".join(names) or UNKNOWN)
+        return np.asarray(labels, dtype=object)
 
     def score(self, demos: Any, y: Any, method: str = "exact", *, strict: bool = False) -> float:
         pred = self.predict(demos, method, strict=strict)
@@ -306,7 +405,16 @@ class ObjectContextLearner(BaseEstimator):
         ``method="approximate"``, the primitives of each recognised action), ``retrieve``."""
         ds, gates, parts = self._prepare([demo])
         (t1, t2), part, T = gates[0], parts[0], len(ds[0][0])
-        inner = self.object_learner_.segment(part, method, strict=strict)
+        if method == "approximate":
+            obj = ds[0][1]
+            inner = []
+            for a, b in self._moving_pieces(obj, (t1, t2)):
+                if b - a < 1:
+                    continue
+                for s in self.object_learner_.segment(self._shifted(obj, a, b), method, strict=strict):
+                    inner.append(Segment(s.name, a - t1 + s.start, a - t1 + s.stop))
+        else:
+            inner = self.object_learner_.segment(part, method, strict=strict)
         out = [Segment("approach", 0, t1)] if t1 > 0 else []
         out += [Segment(s.name, t1 + s.start, t1 + s.stop) for s in inner]
         if t2 + 1 < T:
@@ -315,12 +423,8 @@ class ObjectContextLearner(BaseEstimator):
 
     def recognise(self, demo: Any, *, strict: bool = False) -> list[Segment]:
         """The actions of one demonstration by the approximate method, over hand frames."""
-        ds, gates, parts = self._prepare([demo])
-        t1 = gates[0][0]
-        return [
-            Segment(s.name, t1 + s.start, t1 + s.stop)
-            for s in self.object_learner_.recognise(parts[0], strict=strict)
-        ]
+        ds, gates, _ = self._prepare([demo])
+        return self._recognise(ds[0][1], gates[0], strict)
 
     def stream(self, **options: Any) -> Any:
         """A :class:`pm.ObjectStreamRecognizer` for live recordings: ``push(hand, obj)``

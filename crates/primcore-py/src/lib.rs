@@ -14,7 +14,9 @@ use primcore::fit::{FitConfig, Fitted};
 use primcore::hmm::Model;
 use primcore::interrupt::Interrupt;
 use primcore::seq::Seq;
-use primcore::serial::{ChainParts, ModelParts};
+use primcore::pool::PoolConfig;
+use primcore::profile::ProfileConfig;
+use primcore::serial::{ChainParts, ModelParts, SegmentParts};
 use primcore::viterbi::PathDecoder;
 use primcore::{PrimError, Result as CoreResult};
 use pyo3::prelude::*;
@@ -336,6 +338,8 @@ struct CoverArgs {
     min_covar: f64,
     smooth_window: usize,
     arc_step: f64,
+    #[pyo3(default)]
+    max_frames: usize,
 }
 
 impl CoverArgs {
@@ -362,6 +366,7 @@ impl CoverArgs {
             seed,
             smooth_window: self.smooth_window,
             arc_step: self.arc_step,
+            max_frames: self.max_frames,
         })
     }
 }
@@ -507,6 +512,123 @@ fn refit_model<'py>(
         primcore::fit::refit_with(&old, &seqs(&raw)?, &cfg, stop)
     })?;
     fit_result(py, fitted, parts.d)
+}
+
+/// Stored segment statistics: d, lens, n, means (flat), scatter (flat).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct SegmentArgs<'py> {
+    d: usize,
+    lens: Vec<usize>,
+    n: PyReadonlyArray1<'py, f64>,
+    means: PyReadonlyArray1<'py, f64>,
+    scatter: PyReadonlyArray1<'py, f64>,
+}
+
+impl SegmentArgs<'_> {
+    fn parts(&self) -> PyResult<SegmentParts> {
+        let vecf = |a: &PyReadonlyArray1<'_, f64>| {
+            a.to_vec()
+                .map_err(|e| raise("ModelFormatError", e.to_string()))
+        };
+        Ok(SegmentParts {
+            d: self.d,
+            lens: self.lens.clone(),
+            n: vecf(&self.n)?,
+            means: vecf(&self.means)?,
+            scatter: vecf(&self.scatter)?,
+        })
+    }
+}
+
+fn segments_dict(py: Python<'_>, p: SegmentParts) -> PyResult<Py<PyDict>> {
+    let out = PyDict::new(py);
+    out.set_item("d", p.d)?;
+    out.set_item("lens", p.lens)?;
+    out.set_item("n", p.n.into_pyarray(py))?;
+    out.set_item("means", p.means.into_pyarray(py))?;
+    out.set_item("scatter", p.scatter.into_pyarray(py))?;
+    Ok(out.unbind())
+}
+
+/// The frame statistics of every covering segment of every sequence
+/// (primcore::covering::cover_segments), as a segments mapping.
+#[pyfunction]
+fn cover_segments(py: Python<'_>, xs: Vec<PyReadonlyArray2<'_, f64>>, cover: CoverArgs) -> PyResult<Py<PyDict>> {
+    let cfg = cover.config(0, 0)?;
+    let raw = slices(&xs)?;
+    let d = raw.first().map_or(0, |r| r.2);
+    let segs = run_interruptible(py, |stop| {
+        let ss = seqs(&raw)?;
+        primcore::seq::validate(&ss, 2)?;
+        ss.iter()
+            .enumerate()
+            .map(|(i, s)| {
+                primcore::interrupt::check(stop)?;
+                primcore::covering::cover_segments(*s, &cfg, i)
+            })
+            .collect::<CoreResult<Vec<_>>>()
+    })?;
+    segments_dict(py, SegmentParts::from_segments(d, &segs))
+}
+
+/// What `fit_pooled` returns.
+#[pyclass(module = "primitives._primcore", frozen, get_all)]
+struct PooledResult {
+    model: Py<HmmModel>,
+    theta: f64,
+    paths: Vec<Vec<usize>>,
+    type_paths: Vec<Vec<usize>>,
+    loo: Vec<f64>,
+    train: Vec<f64>,
+    floors: Vec<f64>,
+}
+
+/// The pooled model (primcore::pool::fit_pooled) of stored segment statistics and a type per
+/// sequence.
+#[pyfunction]
+#[pyo3(signature = (segments, types, *, prior, shrink, min_covar, iters, scale, theta, merge, share))]
+#[allow(clippy::too_many_arguments)]
+fn fit_pooled(
+    py: Python<'_>,
+    segments: SegmentArgs<'_>,
+    types: Vec<usize>,
+    prior: Vec<f64>,
+    shrink: f64,
+    min_covar: f64,
+    iters: usize,
+    scale: Vec<f64>,
+    theta: Option<f64>,
+    merge: &str,
+    share: bool,
+) -> PyResult<PooledResult> {
+    let parts = segments.parts()?;
+    let cfg = PoolConfig {
+        profile: ProfileConfig {
+            prior,
+            shrink,
+            min_covar,
+            iters,
+            sample: 40,
+            scale,
+        },
+        theta,
+        rule: merge.parse().map_err(PyPrimError)?,
+        share,
+    };
+    let pooled = run_interruptible(py, |stop| {
+        let segs = parts.to_segments()?;
+        primcore::pool::fit_pooled(&segs, &types, &cfg, stop)
+    })?;
+    Ok(PooledResult {
+        model: Py::new(py, HmmModel { inner: pooled.model })?,
+        theta: pooled.theta,
+        paths: pooled.paths,
+        type_paths: pooled.type_paths,
+        loo: pooled.loo,
+        train: pooled.train,
+        floors: pooled.floors,
+    })
 }
 
 /// Reads NLTK PCFG text (primcore::grammar::text): (rules, start symbol); errors name the line.
@@ -714,8 +836,8 @@ impl HmmModel {
 
     /// Approximate recognition (Sec. 5.5.1): for each sequence the pieces
     /// (start, stop, matched states) it splits into.
-    #[pyo3(signature = (xs, cover, *, theta, shift_cols, origin))]
-    #[allow(clippy::type_complexity)]
+    #[pyo3(signature = (xs, cover, *, theta, shift_cols, origin, floors=None))]
+    #[allow(clippy::type_complexity, clippy::too_many_arguments)]
     fn approximate<'py>(
         &self,
         py: Python<'py>,
@@ -724,11 +846,13 @@ impl HmmModel {
         theta: f64,
         shift_cols: Vec<usize>,
         origin: Vec<f64>,
+        floors: Option<Vec<f64>>,
     ) -> PyResult<Vec<Vec<(usize, usize, Vec<usize>)>>> {
         let cover = cover.config(0, 0)?;
         let cfg = primcore::recognise::ApproxConfig {
             cover,
             theta,
+            floors,
             shift_cols,
             origin,
         };
@@ -1232,9 +1356,12 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit_model, m)?)?;
     m.add_function(wrap_pyfunction!(refit_model, m)?)?;
     m.add_function(wrap_pyfunction!(check_chains, m)?)?;
+    m.add_function(wrap_pyfunction!(cover_segments, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_pooled, m)?)?;
     m.add_function(wrap_pyfunction!(parse_grammar_text, m)?)?;
     m.add_class::<HmmModel>()?;
     m.add_class::<FitResult>()?;
+    m.add_class::<PooledResult>()?;
     m.add_class::<ValidPathDecoder>()?;
     m.add_class::<StreamSpec>()?;
     m.add_class::<OnlineStream>()?;

@@ -19,6 +19,7 @@
 
 use crate::error::{PrimError, Result};
 use crate::gaussian::Gaussian;
+use crate::profile::SegStats;
 use crate::rng::SplitMix64;
 use crate::seq::Seq;
 use nalgebra::DMatrix;
@@ -48,6 +49,10 @@ pub struct CoverConfig {
     pub smooth_window: usize,
     /// Displacements below this (data units) do not add arc length.
     pub arc_step: f64,
+    /// Arc-length covering only: a segment longer than this many frames is split into equal
+    /// parts, so that dwelling (a slow or resting stretch) still gets states of its own
+    /// (0: no limit, the thesis's pure arc-length covering).
+    pub max_frames: usize,
 }
 
 impl CoverConfig {
@@ -237,6 +242,37 @@ fn arc_pieces(s: &[f64], alpha: f64) -> Vec<Piece> {
     pieces
 }
 
+/// Splits every piece of more than `max_frames` frames (0: none) into equal parts of at most
+/// `max_frames` frames, each with its share of the arc range.
+fn split_long(pieces: Vec<Piece>, s: &[f64], max_frames: usize) -> Vec<Piece> {
+    if max_frames == 0 {
+        return pieces;
+    }
+    let mut out = Vec::with_capacity(pieces.len());
+    for p in pieces {
+        let n = p.stop - p.start;
+        let k = n.div_ceil(max_frames);
+        if k <= 1 {
+            out.push(p);
+            continue;
+        }
+        for q in 0..k {
+            let (a, b) = (p.start + n * q / k, p.start + n * (q + 1) / k);
+            // the arc range of a sub-piece runs between the arc lengths at its first frame and
+            // at the next piece's first frame; the outer ends stay those of the whole piece
+            let lo = if q == 0 { p.lo } else { s[a] };
+            let hi = if q + 1 == k { p.hi } else { s[b] };
+            out.push(Piece {
+                start: a,
+                stop: b,
+                lo,
+                hi,
+            });
+        }
+    }
+    out
+}
+
 /// Mean and second-moment accumulator of points spread uniformly along a polyline.
 /// Sums are kept relative to the first point added, so that data far from the origin
 /// (large offsets) keeps its precision.
@@ -384,7 +420,7 @@ pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
                     format!("alpha = {alpha:e} is too small for its arc length {total:e}: it would need more than 1e12 states; use alpha >= {:e}", total * 1e-9),
                 ));
             }
-            arc_pieces(&s, alpha)
+            split_long(arc_pieces(&s, alpha), &s, cfg.max_frames)
                 .iter()
                 .map(|p| {
                     let (m, c) = piece_moments(seq, &s, p);
@@ -433,6 +469,18 @@ pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
     Ok(chain)
 }
 
+/// The frame statistics (count, mean, scatter) of every segment of the covering of `seq`:
+/// what the type profiles ([`crate::profile`]) learn from. O(t d^2).
+pub fn cover_segments(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Vec<SegStats>> {
+    let chain = cover(seq, cfg, index)?;
+    Ok(chain
+        .starts
+        .iter()
+        .zip(&chain.frames)
+        .map(|(&a, &n)| SegStats::from_rows(seq.rows(a, a + n), seq.d))
+        .collect())
+}
+
 /// Arc-length covering of 2-D test data: no smoothing, no arc step, isotropic noise.
 #[cfg(test)]
 pub(crate) fn test_config(alpha: f64, noise: f64) -> CoverConfig {
@@ -444,6 +492,7 @@ pub(crate) fn test_config(alpha: f64, noise: f64) -> CoverConfig {
         seed: 0,
         smooth_window: 1,
         arc_step: 0.0,
+        max_frames: 0,
     }
 }
 

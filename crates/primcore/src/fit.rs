@@ -164,7 +164,7 @@ pub fn fit_with(seqs: &[Seq<'_>], cfg: &FitConfig, stop: &dyn Interrupt) -> Resu
 
 /// Merges `chains` (of dimension `d`) into one model in the canonical order and consolidates
 /// it: the model, theta, and the merge outcome of every chain (input order, final ids).
-fn merge_chains(
+pub(crate) fn merge_chains(
     chains: &[Chain],
     d: usize,
     cfg: &FitConfig,
@@ -392,6 +392,7 @@ mod tests {
                 seed: 0,
                 smooth_window: dfl.smooth_window,
                 arc_step: dfl.arc_step,
+                max_frames: 0,
             },
             theta: None,
             rule: MergeRule::Fusion,

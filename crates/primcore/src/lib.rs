@@ -5,7 +5,8 @@
 //! (Sec. 4.2.2–4.2.3, Eq. 5.3–5.4), [`viterbi`] (Sec. 4.2.4, 5.5) over batched
 //! [`emission`] densities, [`lcs`] and
 //! [`primitives`] (Sec. 4.2.4, Fig. 4.3), with [`defaults`] deriving unset parameters from
-//! the data and [`fit`] running the whole pipeline.
+//! the data and [`fit`] running the whole pipeline; [`profile`] pools the demonstrations of
+//! one type (Sec. 4.2.2) into one chain of states trained on all of them.
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod batch;
@@ -23,7 +24,9 @@ pub mod interrupt;
 pub mod kl;
 pub mod lcs;
 pub mod merge;
+pub mod pool;
 pub mod primitives;
+pub mod profile;
 pub mod recognise;
 pub mod rng;
 pub mod seq;

@@ -59,8 +59,11 @@ pub fn default_theta(chains: &[Chain]) -> f64 {
 /// chain state, the model state it merges into. O(k M) time and memory for a chain of k
 /// states and a model of M states, plus the k*M KL evaluations (O(d^2) each).
 pub fn align(model: &Model, chain: &Chain, theta: f64) -> Vec<Option<usize>> {
-    align_with_order(model, chain, theta).0
+    align_with_order(model, chain, &|_, _| theta).0
 }
+
+/// The merge threshold of a (model state, chain state) pair.
+pub type Limit<'a> = &'a dyn Fn(usize, usize) -> f64;
 
 /// The chain-aware topological order of the model (see the module doc): O((N + E) log N).
 fn chain_order(model: &Model, best_pos: &[usize]) -> Vec<usize> {
@@ -74,24 +77,23 @@ fn chain_order(model: &Model, best_pos: &[usize]) -> Vec<usize> {
         })
 }
 
-/// [`align`] and the topological order it used.
-fn align_with_order(model: &Model, chain: &Chain, theta: f64) -> (Vec<Option<usize>>, Vec<usize>) {
+/// [`align`] with a threshold per (model state, chain state) pair, and the topological
+/// order it used.
+fn align_with_order(model: &Model, chain: &Chain, limit: Limit<'_>) -> (Vec<Option<usize>>, Vec<usize>) {
     let k = chain.states.len();
     let m = model.n_states();
     if k == 0 || m == 0 {
         return (vec![None; k], (0..m).collect());
     }
+    // distances in units of each pair's threshold: below 1 they may merge
     let dist: Vec<f64> = (0..m)
-        .flat_map(|j| chain.states.iter().map(move |g| (j, g)))
-        .map(|(j, g)| model.states[j].distance(g))
+        .flat_map(|j| chain.states.iter().enumerate().map(move |(i, g)| (j, i, g)))
+        .map(|(j, i, g)| model.states[j].distance(g) / limit(j, i))
+        .map(|v| if v.is_nan() { f64::INFINITY } else { v })
         .collect();
     // earliest chain state that could merge into each model state
     let best_pos: Vec<usize> = (0..m)
-        .map(|j| {
-            (0..k)
-                .find(|&i| dist[j * k + i] < theta)
-                .unwrap_or(usize::MAX)
-        })
+        .map(|j| (0..k).find(|&i| dist[j * k + i] < 1.0).unwrap_or(usize::MAX))
         .collect();
     let by_rank = chain_order(model, &best_pos);
     // weight of matching chain state i with the model state at order position j: one match
@@ -100,8 +102,8 @@ fn align_with_order(model: &Model, chain: &Chain, theta: f64) -> (Vec<Option<usi
     let big = (k + 1) as f64;
     let w = |i: usize, j: usize| -> f64 {
         let dd = dist[by_rank[j] * k + i];
-        if dd < theta {
-            big + (1.0 - dd / theta)
+        if dd < 1.0 {
+            big + (1.0 - dd)
         } else {
             0.0
         }
@@ -182,6 +184,11 @@ impl Model {
     /// one that adds states, or whose states have no type in common, opens a new type whose
     /// label is appended to every state it passes through.
     pub fn merge_chain(&mut self, chain: &Chain, theta: f64) -> Result<MergeOutcome> {
+        self.merge_chain_with(chain, &|_, _| theta)
+    }
+
+    /// [`Model::merge_chain`] with a threshold per (model state, chain state) pair.
+    pub fn merge_chain_with(&mut self, chain: &Chain, limit: Limit<'_>) -> Result<MergeOutcome> {
         if let Some(g) = chain.states.first() {
             if self.states.is_empty() {
                 self.d = g.dim();
@@ -193,7 +200,7 @@ impl Model {
                 )));
             }
         }
-        let (matches, order) = align_with_order(self, chain, theta);
+        let (matches, order) = align_with_order(self, chain, limit);
         let n_added = matches.iter().filter(|m| m.is_none()).count();
         // Types shared by every matched state.
         let mut common: Option<BTreeSet<usize>> = None;

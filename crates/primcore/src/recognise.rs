@@ -24,6 +24,10 @@ pub struct ApproxConfig {
     pub cover: CoverConfig,
     /// A Gaussian matches a model state when their symmetric KL is below this (nats).
     pub theta: f64,
+    /// Instead of the KL rule (pooled models): a Gaussian matches state j when its expected
+    /// per-frame log-likelihood under the state is at least `floors[j]` (the level the
+    /// training segments of the state reach, see [`crate::pool::Pooled::floors`]).
+    pub floors: Option<Vec<f64>>,
     /// Columns that are translated when a new action starts (all when empty).
     pub shift_cols: Vec<usize>,
     /// Where the shifted columns start (the mean start of the training sequences).
@@ -37,6 +41,35 @@ pub struct ApproxPiece {
     pub start: usize,
     pub stop: usize,
     pub states: Vec<usize>,
+}
+
+/// Expected per-frame log-likelihood of the points of `g` under state `s`: E_g[ln N(x; s)]
+/// = ln norm - (tr(P Sigma_g) + Mahalanobis(mu_g)) / 2. O(d^2).
+pub fn expected_log_lik(s: &crate::gaussian::Gaussian, g: &crate::gaussian::Gaussian) -> f64 {
+    let d = s.dim();
+    let p = s.precision();
+    let c = g.cov();
+    let mut tr = 0.0;
+    for i in 0..d {
+        for j in 0..d {
+            tr += p[(i, j)] * c[(j, i)];
+        }
+    }
+    s.log_norm() - 0.5 * (tr + s.mahalanobis_sq(g.mean()))
+}
+
+/// How far `g` is from matching state `j`: below 0 it matches; the smallest value is the
+/// best match. KL rule: KL / theta - 1; floor rule: floor_j - expected log-likelihood.
+fn excess(model: &Model, j: usize, g: &crate::gaussian::Gaussian, cfg: &ApproxConfig) -> f64 {
+    let v = match &cfg.floors {
+        Some(f) => f[j] - expected_log_lik(&model.states[j].components[0].1, g),
+        None => model.states[j].distance(g) / cfg.theta - 1.0,
+    };
+    if v.is_nan() {
+        f64::INFINITY
+    } else {
+        v
+    }
 }
 
 fn reachable(model: &Model, rows: &[Vec<(usize, f64)>], cur: Option<usize>) -> BTreeSet<usize> {
@@ -84,8 +117,19 @@ pub fn approximate_with(
             "shift columns and origin do not match the data".into(),
         ));
     }
-    if !(cfg.theta.is_finite() && cfg.theta > 0.0) {
-        return Err(PrimError::param("theta", "must be positive and finite"));
+    match &cfg.floors {
+        Some(f) if f.len() != model.n_states() => {
+            return Err(PrimError::InvalidInput(format!(
+                "{} state floors for a model of {} states",
+                f.len(),
+                model.n_states()
+            )))
+        }
+        Some(_) => {}
+        None if !(cfg.theta.is_finite() && cfg.theta > 0.0) => {
+            return Err(PrimError::param("theta", "must be positive and finite"));
+        }
+        None => {}
     }
     let rows = model.transition_rows();
     let mut pieces: Vec<ApproxPiece> = Vec::new();
@@ -114,15 +158,15 @@ pub fn approximate_with(
         let mut end = chain.states.len();
         for (i, g) in chain.states.iter().enumerate() {
             let nearest = |it: &mut dyn Iterator<Item = usize>| {
-                it.map(|j| (model.states[j].distance(g), j))
+                it.map(|j| (excess(model, j, g, cfg), j))
                     .min_by(|a, b| a.0.total_cmp(&b.0))
             };
             let mut best = nearest(&mut reachable(model, &rows, cur).into_iter());
-            if cur.is_some() && best.is_none_or(|(dist, _)| dist >= cfg.theta) {
+            if cur.is_some() && best.is_none_or(|(e, _)| e >= 0.0) {
                 best = nearest(&mut (0..model.n_states()));
             }
             match best {
-                Some((dist, j)) if dist < cfg.theta => {
+                Some((e, j)) if e < 0.0 => {
                     if cur != Some(j) {
                         states.push(j);
                     }
@@ -206,6 +250,7 @@ mod tests {
         let ac = ApproxConfig {
             cover: cfg(),
             theta: f.theta,
+            floors: None,
             shift_cols: vec![],
             origin: vec![0.0, 0.0],
         };
@@ -248,6 +293,7 @@ mod tests {
         let ac = ApproxConfig {
             cover: cfg(),
             theta: 4.0 * f.theta,
+            floors: None,
             shift_cols: vec![],
             origin: vec![0.0, 0.0],
         };

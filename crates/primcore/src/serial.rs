@@ -6,6 +6,7 @@ use crate::covering::Chain;
 use crate::error::{PrimError, Result};
 use crate::gaussian::Gaussian;
 use crate::hmm::{MergeRule, Model, State};
+use crate::profile::SegStats;
 use nalgebra::DMatrix;
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -275,6 +276,88 @@ impl ChainParts {
                 chain.states.push(g);
             }
             out.push(chain);
+            k += len;
+        }
+        Ok(out)
+    }
+}
+
+/// The segment statistics a pooled incremental fit keeps ([`crate::pool`]), as flat arrays:
+/// per sequence its number of segments; per segment its frame count, mean (d) and scatter
+/// (d*d row-major).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SegmentParts {
+    pub d: usize,
+    pub lens: Vec<usize>,
+    pub n: Vec<f64>,
+    pub means: Vec<f64>,
+    pub scatter: Vec<f64>,
+}
+
+impl SegmentParts {
+    pub fn from_segments(d: usize, segs: &[Vec<SegStats>]) -> Self {
+        let mut p = SegmentParts {
+            d,
+            ..Default::default()
+        };
+        for s in segs {
+            p.lens.push(s.len());
+            for g in s {
+                p.n.push(g.n);
+                p.means.extend_from_slice(&g.mean);
+                p.scatter.extend_from_slice(&g.scatter);
+            }
+        }
+        p
+    }
+
+    /// The statistics again; damaged parts (inconsistent lengths, non-finite values, a
+    /// frame count below one, a scatter matrix that is not symmetric with a non-negative
+    /// diagonal) give [`PrimError::ModelFormat`].
+    pub fn to_segments(&self) -> Result<Vec<Vec<SegStats>>> {
+        let d = self.d;
+        if d == 0 || d > 4096 {
+            return Err(bad(format!("segment dimension {d} is out of range")));
+        }
+        let n: usize = self
+            .lens
+            .iter()
+            .try_fold(0usize, |a, &l| a.checked_add(l))
+            .ok_or_else(|| bad("segment counts overflow"))?;
+        if self.n.len() != n
+            || self.means.len() != n.saturating_mul(d)
+            || self.scatter.len() != n.saturating_mul(d * d)
+        {
+            return Err(bad("segment arrays have inconsistent lengths"));
+        }
+        let mut out = Vec::with_capacity(self.lens.len());
+        let mut k = 0usize;
+        for (c, &len) in self.lens.iter().enumerate() {
+            if len == 0 {
+                return Err(bad(format!("sequence {c} has no segments")));
+            }
+            let mut segs = Vec::with_capacity(len);
+            for s in k..k + len {
+                let mean = self.means[s * d..(s + 1) * d].to_vec();
+                let scatter = self.scatter[s * d * d..(s + 1) * d * d].to_vec();
+                let ok = self.n[s].is_finite()
+                    && self.n[s] >= 1.0
+                    && mean.iter().chain(&scatter).all(|v| v.is_finite())
+                    && (0..d).all(|i| scatter[i * d + i] >= 0.0)
+                    && (0..d).all(|i| (0..d).all(|j| scatter[i * d + j] == scatter[j * d + i]));
+                if !ok {
+                    return Err(bad(format!(
+                        "segment {} of sequence {c} is damaged",
+                        s - k
+                    )));
+                }
+                segs.push(SegStats {
+                    n: self.n[s],
+                    mean,
+                    scatter,
+                });
+            }
+            out.push(segs);
             k += len;
         }
         Ok(out)

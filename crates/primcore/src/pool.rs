@@ -1,0 +1,402 @@
+//! Learning with type profiles (`pooling="type"`): the model built from one trained chain of
+//! states per type instead of one chain per demonstration.
+//!
+//! 1. Every type's demonstrations are pooled into a [`crate::profile::Profile`] (states
+//!    trained on all of them, so they carry the between-demonstration spread).
+//! 2. The profiles are merged into one HMM by the thesis's state merging (Sec. 4.2.3:
+//!    monotone alignment by symmetric KL below theta, in a canonical order, then
+//!    consolidation), so that the parts types have in common become shared states, the
+//!    shared primitives of Sec. 4.2.4 (all tabletop actions leave the origin the same way;
+//!    a push over two squares begins with the push over one).
+//! 3. Each merged state is re-estimated from the pooled statistics of all the profile states
+//!    it absorbed, and the transitions are counted again from every demonstration's
+//!    alignment (frames stay in a state, one count per move), so rows sum to one exactly.
+//!
+//! The model's size follows the number of types and the length of their motions, not the
+//! number of demonstrations. Inputs are segment statistics (never frames), so the same call
+//! rebuilds the model exactly from stored statistics (incremental learning). Cost: the
+//! profiles (see [`crate::profile`]) plus one merge of the profile chains, O(S^2 d^2) for S
+//! profile states.
+
+use crate::covering::Chain;
+use crate::error::{PrimError, Result};
+use crate::hmm::{MergeRule, Model, State};
+use crate::interrupt::{check, Interrupt};
+use crate::profile::{build_profile, loo_scores, state_gaussian, Profile, ProfileConfig, SegStats};
+use std::collections::{BTreeMap, BTreeSet};
+
+/// Parameters of [`fit_pooled`].
+#[derive(Debug, Clone)]
+pub struct PoolConfig {
+    pub profile: ProfileConfig,
+    /// Merge threshold between profile states (nats); `None`: the statistical rule of
+    /// `share_states` (states the data cannot tell apart).
+    pub theta: Option<f64>,
+    pub rule: MergeRule,
+    /// Merge the profiles into shared states (false: every type keeps its own states).
+    pub share: bool,
+}
+
+/// The result of [`fit_pooled`].
+#[derive(Debug, Clone)]
+pub struct Pooled {
+    pub model: Model,
+    pub theta: f64,
+    /// Collapsed state path of every demonstration (a prefix of its type's path).
+    pub paths: Vec<Vec<usize>>,
+    /// The collapsed state path of every type's whole profile.
+    pub type_paths: Vec<Vec<usize>>,
+    /// Leave-one-out per-frame log-likelihood of every demonstration (NaN: its type has no
+    /// other member to hold it out against).
+    pub loo: Vec<f64>,
+    /// Per-frame log-likelihood of every demonstration under the final model along its
+    /// alignment.
+    pub train: Vec<f64>,
+    /// Per state, the lowest per-frame log-likelihood a segment of a training demonstration
+    /// typically reaches in it: the mean over the state's segments less 2.33 standard
+    /// deviations (a one-sided 1 % level); what the approximate method (Sec. 5.5.1) calls a
+    /// match. With a single segment, its own value less one nat per dimension.
+    pub floors: Vec<f64>,
+}
+
+/// The `q` quantile of the chi-square distribution with `k` degrees of freedom (Wilson and
+/// Hilferty's cube-root approximation, within a percent for k >= 2 in the upper tail).
+fn chi2_quantile(k: f64, z: f64) -> f64 {
+    let a = 2.0 / (9.0 * k);
+    (k * (1.0 - a + z * a.sqrt()).powi(3)).max(0.0)
+}
+
+/// Standard normal quantile of the one-sided test level used for sharing (99 %).
+const Z_SHARE: f64 = 2.326_347_874_040_841;
+
+/// Merges the profile chains (canonical order) into one model, two states becoming one only
+/// when their frames cannot tell them apart: their symmetric KL is within what two estimates
+/// of one Gaussian from `n_a` and `n_b` frames differ by, 2 KL ~ (1/n_a + 1/n_b) chi2_k with
+/// k = d + d(d+1)/2 parameters, at the 99 % level. Frames of one demonstration are
+/// correlated, so the test is strict: states merge only where the types really move alike
+/// (tying states that differ would cost recognition the difference). Merged states are
+/// re-estimated from the pooled statistics after every chain.
+fn share_states(
+    profiles: &[Profile],
+    chains: &[Chain],
+    d: usize,
+    cfg: &PoolConfig,
+    stop: &dyn Interrupt,
+) -> Result<(Model, Vec<Vec<usize>>)> {
+    let k = (d + d * (d + 1) / 2) as f64;
+    let q = chi2_quantile(k, Z_SHARE);
+    let stats: Vec<&[SegStats]> = profiles.iter().map(|p| p.stats.as_slice()).collect();
+    let order = crate::profile::canonical_chain_order(&stats);
+    let mut model = Model::empty(d, cfg.rule, cfg.profile.min_covar);
+    let mut frames: Vec<f64> = Vec::new();
+    let mut pooled: Vec<SegStats> = Vec::new();
+    let mut ids: Vec<Vec<usize>> = vec![Vec::new(); profiles.len()];
+    for t in order {
+        check(stop)?;
+        let p = &profiles[t];
+        let limit = |j: usize, i: usize| -> f64 {
+            if let Some(theta) = cfg.theta {
+                return theta;
+            }
+            let (na, nb) = (frames[j].max(1.0), p.stats[i].n.max(1.0));
+            0.5 * q * (1.0 / na + 1.0 / nb)
+        };
+        let out = model.merge_chain_with(&chains[t], &limit)?;
+        for (i, &s) in out.ids.iter().enumerate() {
+            if s == frames.len() {
+                frames.push(p.stats[i].n);
+                pooled.push(p.stats[i].clone());
+            } else {
+                frames[s] += p.stats[i].n;
+                pooled[s].absorb(&p.stats[i]);
+            }
+            model.states[s].components = vec![(1.0, state_gaussian(&pooled[s], &cfg.profile)?)];
+        }
+        ids[t] = out.ids;
+    }
+    Ok((model, ids))
+}
+
+/// Fits the pooled model: `segs[i]` are the segment statistics of demonstration i and
+/// `types[i]` its type (types are `0..n_types`, each with at least one member).
+pub fn fit_pooled(
+    segs: &[Vec<SegStats>],
+    types: &[usize],
+    cfg: &PoolConfig,
+    stop: &dyn Interrupt,
+) -> Result<Pooled> {
+    if segs.is_empty() {
+        return Err(PrimError::InvalidInput("no sequences given".into()));
+    }
+    if types.len() != segs.len() {
+        return Err(PrimError::InvalidInput(format!(
+            "{} types for {} sequences",
+            types.len(),
+            segs.len()
+        )));
+    }
+    let d = segs
+        .iter()
+        .find_map(|s| s.first())
+        .map(|s| s.dim())
+        .ok_or_else(|| PrimError::InvalidInput("every sequence is empty".into()))?;
+    for (i, s) in segs.iter().enumerate() {
+        if s.is_empty() {
+            return Err(PrimError::seq(i, "has no segments"));
+        }
+        if s.iter().any(|x| x.dim() != d) {
+            return Err(PrimError::seq(
+                i,
+                format!("has segments of another dimension than {d}"),
+            ));
+        }
+    }
+    let n_types = types.iter().copied().max().map_or(0, |m| m + 1);
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); n_types];
+    for (i, &t) in types.iter().enumerate() {
+        members[t].push(i);
+    }
+    if let Some(t) = members.iter().position(|m| m.is_empty()) {
+        return Err(PrimError::InvalidInput(format!(
+            "type {t} has no sequences (types must be 0..{n_types})"
+        )));
+    }
+
+    // 1. profiles, and the leave-one-out scores within each type
+    let mut profiles: Vec<Profile> = Vec::with_capacity(n_types);
+    let mut loo = vec![f64::NAN; segs.len()];
+    for m in &members {
+        check(stop)?;
+        let chains: Vec<&[SegStats]> = m.iter().map(|&i| segs[i].as_slice()).collect();
+        let p = build_profile(&chains, &cfg.profile)?;
+        for (&i, v) in m.iter().zip(loo_scores(&chains, &p, &cfg.profile)) {
+            loo[i] = v;
+        }
+        profiles.push(p);
+    }
+
+    // 2. the profiles merged into one model by the thesis's state merging
+    let profile_chains: Vec<Chain> = profiles
+        .iter()
+        .map(|p| {
+            let frames: Vec<usize> = p.stats.iter().map(|s| s.n.round().max(1.0) as usize).collect();
+            let mut starts = Vec::with_capacity(frames.len());
+            let mut at = 0;
+            for f in &frames {
+                starts.push(at);
+                at += f;
+            }
+            Chain {
+                states: p.states.clone(),
+                frames,
+                starts,
+            }
+        })
+        .collect();
+    let (mut model, ids) = if cfg.share {
+        share_states(&profiles, &profile_chains, d, cfg, stop)?
+    } else {
+        let mut model = Model::empty(d, cfg.rule, cfg.profile.min_covar);
+        let mut ids = Vec::with_capacity(profiles.len());
+        for (t, c) in profile_chains.iter().enumerate() {
+            ids.push(
+                c.states
+                    .iter()
+                    .map(|g| model.push_state(State::new(g.clone(), t)))
+                    .collect(),
+            );
+        }
+        (model, ids)
+    };
+    let theta = f64::NAN;
+
+    // 3. merged states from the pooled statistics; labels are the types through them
+    let n = model.n_states();
+    let mut pools: Vec<Option<SegStats>> = vec![None; n];
+    let mut through: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n];
+    let mut absorbed = vec![0usize; n];
+    for (t, p) in profiles.iter().enumerate() {
+        for (j, st) in p.stats.iter().enumerate() {
+            let s = ids[t][j];
+            match &mut pools[s] {
+                None => pools[s] = Some(st.clone()),
+                Some(acc) => acc.absorb(st),
+            }
+            through[s].insert(t);
+            absorbed[s] += 1;
+        }
+    }
+    for s in 0..n {
+        if let Some(p) = &pools[s] {
+            let g = state_gaussian(p, &cfg.profile)?;
+            model.states[s] = State {
+                components: vec![(1.0, g)],
+                n: absorbed[s],
+                labels: through[s].clone(),
+            };
+        }
+    }
+    model.n_types = n_types;
+    // transitions counted again from every demonstration's alignment
+    for row in &mut model.trans {
+        row.clear();
+    }
+    model.start = BTreeMap::new();
+    let mut state_paths: Vec<Vec<usize>> = vec![Vec::new(); segs.len()];
+    for (t, (p, m)) in profiles.iter().zip(&members).enumerate() {
+        for (a, &i) in p.assign.iter().zip(m) {
+            let mut prev: Option<usize> = None;
+            for (k, &j) in a.iter().enumerate() {
+                let s = ids[t][j];
+                *model.trans[s].entry(s).or_insert(0.0) += segs[i][k].n;
+                match prev {
+                    None => *model.start.entry(s).or_insert(0.0) += 1.0,
+                    Some(q) if q != s => *model.trans[q].entry(s).or_insert(0.0) += 1.0,
+                    _ => {}
+                }
+                if prev != Some(s) {
+                    state_paths[i].push(s);
+                }
+                prev = Some(s);
+            }
+        }
+    }
+    let used: BTreeSet<usize> = state_paths.iter().flatten().copied().collect();
+    let old = model.retain(&used);
+    let mut new_of = vec![usize::MAX; n];
+    for (k, &o) in old.iter().enumerate() {
+        new_of[o] = k;
+    }
+    let paths: Vec<Vec<usize>> = state_paths
+        .iter()
+        .map(|p| p.iter().map(|&s| new_of[s]).collect())
+        .collect();
+    let type_paths: Vec<Vec<usize>> = ids
+        .iter()
+        .map(|row| {
+            let mut out: Vec<usize> = Vec::new();
+            for &s in row {
+                let s = new_of[s];
+                if s != usize::MAX && out.last() != Some(&s) {
+                    out.push(s);
+                }
+            }
+            out
+        })
+        .collect();
+    // per-frame training scores along the alignment, under the final states, and the
+    // per-frame level of the segments in each state
+    let mut train = vec![f64::NAN; segs.len()];
+    let mut levels: Vec<Vec<f64>> = vec![Vec::new(); model.n_states()];
+    for (t, (p, m)) in profiles.iter().zip(&members).enumerate() {
+        for (a, &i) in p.assign.iter().zip(m) {
+            let mut total = 0.0;
+            let mut frames = 0.0;
+            for (k, &j) in a.iter().enumerate() {
+                let s = new_of[ids[t][j]];
+                let ll = segs[i][k].log_lik(&model.states[s].components[0].1);
+                levels[s].push(ll / segs[i][k].n);
+                total += ll;
+                frames += segs[i][k].n;
+            }
+            train[i] = total / frames.max(1.0);
+        }
+    }
+    let floors = levels
+        .iter()
+        .map(|v| {
+            let n = v.len() as f64;
+            let mean = v.iter().sum::<f64>() / n;
+            if v.len() < 2 {
+                return mean - d as f64;
+            }
+            let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            mean - 2.326_347_874_040_841 * var.sqrt()
+        })
+        .collect();
+    Ok(Pooled {
+        model,
+        theta,
+        paths,
+        type_paths,
+        loo,
+        train,
+        floors,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interrupt::Never;
+    use crate::rng::SplitMix64;
+
+    fn cfg(share: bool) -> PoolConfig {
+        PoolConfig {
+            profile: ProfileConfig {
+                prior: vec![0.01, 0.01],
+                shrink: 1.0,
+                min_covar: 1e-9,
+                iters: 10,
+                sample: 40,
+                scale: vec![1.0, 1.0],
+            },
+            theta: None,
+            rule: MergeRule::Fusion,
+            share,
+        }
+    }
+
+    /// Pushes from the origin along `dir` over `k` unit segments of 10 frames.
+    fn push(dir: (f64, f64), k: usize, rng: &mut SplitMix64) -> Vec<SegStats> {
+        (0..k)
+            .map(|i| {
+                let rows: Vec<f64> = (0..10)
+                    .flat_map(|f| {
+                        let s = i as f64 + f as f64 / 10.0;
+                        [s * dir.0 + 0.05 * rng.normal(), s * dir.1 + 0.05 * rng.normal()]
+                    })
+                    .collect();
+                SegStats::from_rows(&rows, 2)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn types_share_their_common_start_and_the_model_saturates() {
+        let mut rng = SplitMix64::new(4);
+        let mut segs = Vec::new();
+        let mut types = Vec::new();
+        for rep in 0..30 {
+            // right and up, both leaving the origin through the same first unit
+            segs.push(push((1.0, 0.0), 5 + rep % 3, &mut rng));
+            types.push(0);
+            segs.push(push((0.0, 1.0), 5 + rep % 3, &mut rng));
+            types.push(1);
+        }
+        let few = fit_pooled(&segs[..12], &types[..12], &cfg(true), &Never).unwrap();
+        let many = fit_pooled(&segs, &types, &cfg(true), &Never).unwrap();
+        assert!(many.model.n_states() <= few.model.n_states() + 1);
+        assert!(many.model.n_states() <= 14, "{}", many.model.n_states());
+        // every demonstration follows a prefix of its type's path
+        for (p, &t) in many.paths.iter().zip(&types) {
+            assert_eq!(&many.type_paths[t][..p.len()], &p[..]);
+        }
+        // rows sum to one
+        for row in many.model.transition_rows() {
+            let s: f64 = row.iter().map(|(_, p)| p).sum();
+            assert!((s - 1.0).abs() < 1e-12);
+        }
+        assert!(many.loo.iter().all(|v| v.is_finite()));
+        let kept = fit_pooled(&segs, &types, &cfg(false), &Never).unwrap();
+        assert!(kept.model.n_states() > many.model.n_states() || many.type_paths[0][0] != many.type_paths[1][0]);
+    }
+
+    #[test]
+    fn bad_types_are_refused() {
+        let mut rng = SplitMix64::new(1);
+        let segs = vec![push((1.0, 0.0), 3, &mut rng)];
+        assert!(fit_pooled(&segs, &[1], &cfg(true), &Never).is_err());
+        assert!(fit_pooled(&segs, &[0, 0], &cfg(true), &Never).is_err());
+    }
+}

@@ -1,0 +1,224 @@
+"""Learning with type profiles (``pooling="type"``, the default): the Python half.
+
+Each type's demonstrations are pooled into one chain of states trained on all of them
+(``primcore::profile``), the chains are merged into one HMM where types share states
+(``primcore::pool``), and the model is read back into the estimator: primitives from the
+types' paths, one action class per type, the valid paths of the decoder (every prefix at
+which a training demonstration ended), and the "unknown" thresholds from leave-one-out
+scores.
+
+Types (thesis Sec. 4.2.2: the kinds of sequence the model explains as one) are the labels
+when labels are given; without labels they are the action classes the thesis's own
+procedure finds (every demonstration merged on its own, primitive paths grouped by
+Alg. 5.4.1).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any, Optional
+
+import numpy as np
+
+from . import _primcore
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .learner import PrimitiveLearner
+
+# Viterbi-training iterations of a profile (it stops earlier when no alignment changes)
+ITERS = 10
+# target rate of training-like sequences called "unknown": thresholds sit z standard
+# deviations of the held-out scores below their class mean (one-sided 1 %)
+FALSE_UNKNOWN_RATE = 0.01
+_Z = 2.3263478740408408  # the 99 % quantile of the standard normal
+# merge the profiles where types share states
+SHARE = True
+
+
+def segment_scale(segments: dict[str, Any]) -> list[float]:
+    """Per-dimension spread of the segment means: the units of the profile's DTW distance."""
+    d = int(segments["d"])
+    means = np.asarray(segments["means"], dtype=float).reshape(-1, d)
+    sd = means.std(axis=0)
+    sd[~(sd > 0)] = 1.0
+    return [float(v) for v in sd]
+
+
+def run(learner: PrimitiveLearner, segments: dict[str, Any], types: list[int], state: dict[str, Any]) -> Any:
+    """The core pooled fit of stored segments and types under the learner's parameters."""
+    noise = np.asarray(state["noise"], dtype=float)
+    return _primcore.fit_pooled(
+        segments,
+        types,
+        prior=[float(v) for v in noise**2],
+        shrink=float(state["segment_frames"]),
+        min_covar=float(state["min_covar_abs"]),
+        iters=ITERS,
+        scale=segment_scale(segments),
+        theta=None if learner.theta is None else float(learner.theta),
+        merge=learner.merge,
+        share=SHARE,
+    )
+
+
+def concat_segments(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    """The segments of ``a`` then those of ``b``."""
+    return {
+        "d": int(a["d"]),
+        "lens": [int(v) for v in a["lens"]] + [int(v) for v in b["lens"]],
+        "n": np.concatenate([np.asarray(a["n"], dtype=float), np.asarray(b["n"], dtype=float)]),
+        "means": np.concatenate([np.asarray(a["means"], dtype=float), np.asarray(b["means"], dtype=float)]),
+        "scatter": np.concatenate(
+            [np.asarray(a["scatter"], dtype=float), np.asarray(b["scatter"], dtype=float)]
+        ),
+    }
+
+
+def segment_args(segments: dict[str, Any]) -> dict[str, Any]:
+    """Stored segments (possibly read back from JSON) as primcore takes them."""
+    return {
+        "d": int(segments["d"]),
+        "lens": [int(v) for v in segments["lens"]],
+        "n": np.ascontiguousarray(segments["n"], dtype=np.float64).ravel(),
+        "means": np.ascontiguousarray(segments["means"], dtype=np.float64).ravel(),
+        "scatter": np.ascontiguousarray(segments["scatter"], dtype=np.float64).ravel(),
+    }
+
+
+def label_types(labels: list[str]) -> tuple[list[int], list[str]]:
+    """One type per distinct label, in sorted order."""
+    names = sorted(set(labels))
+    index = {n: i for i, n in enumerate(names)}
+    return [index[v] for v in labels], names
+
+
+def store(state: dict[str, Any], res: Any, segments: dict[str, Any], types: list[int], names: list[str]) -> None:
+    """Records what the pooled fit learned in the fit state."""
+    state["segments"] = dict(segments)
+    state["types"] = list(types)
+    state["type_names"] = list(names)
+    state["type_paths"] = [list(p) for p in res.type_paths]
+    state["train_state_paths"] = [list(p) for p in res.paths]
+    state["loo_scores"] = [float(v) for v in res.loo]
+    state["pooled_scores"] = [float(v) for v in res.train]
+    state["state_floors"] = [float(v) for v in res.floors]
+    state["theta"] = float(res.theta)
+
+
+def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
+    """Primitives, classes, valid paths and grammar of a pooled fit state (the part of
+    ``PrimitiveLearner._restore`` that differs from the thesis's per-demonstration model)."""
+    from .classes import ActionClass
+    from .grammar import action_grammar
+    from .graph import PrimitiveGraph
+
+    type_paths = [tuple(int(s) for s in p) for p in state["type_paths"]]
+    train = [tuple(int(s) for s in p) for p in state["train_state_paths"]]
+    types = [int(t) for t in state["types"]]
+    names_of_types = list(state["type_names"])
+    # primitives from the types' whole paths: one path per type, so no primitive is cut
+    # where some demonstration happened to stop
+    distinct = sorted(set(type_paths))
+    prims, shared, _ = _primcore.extract_primitives([list(p) for p in distinct])
+    names = [f"p{i + 1}" for i in range(len(prims))]
+    learner.primitives_ = {n: tuple(p) for n, p in zip(names, prims)}
+    learner.shared_primitives_ = {n for n, s in zip(names, shared) if s}
+    learner._state_prim = {}
+    for k, p in enumerate(prims):
+        for off, s in enumerate(p):
+            learner._state_prim[s] = (k, off)
+    learner._names = names
+
+    def prim_path(states: tuple[int, ...]) -> tuple[str, ...]:
+        out: list[str] = []
+        prev: Optional[tuple[int, int]] = None
+        for s in states:
+            k, off = learner._state_prim.get(s, (-1, 0))
+            if not (prev is not None and k == prev[0] and off == prev[1] + 1) or k < 0:
+                out.append(names[k] if k >= 0 else f"s{s}")
+            prev = (k, off)
+        return tuple(out)
+
+    learner.paths_ = [prim_path(p) for p in train]
+    labelled = state["train_labels"] is not None
+    classes = []
+    for t, tp in enumerate(type_paths):
+        member_paths = sorted({learner.paths_[i] for i in range(len(train)) if types[i] == t}, key=lambda p: (-len(p), p))
+        full = prim_path(tp)
+        paths = [full] + [p for p in member_paths if p != full]
+        c = ActionClass(index=t, paths=paths, n_train=sum(1 for v in types if v == t))
+        c.label = names_of_types[t] if labelled else f"c{t + 1}"
+        c.label_counts = {c.label: c.n_train} if labelled else {}
+        classes.append(c)
+    learner.action_classes_ = classes
+    learner._path_class = {}
+    for i, p in enumerate(learner.paths_):
+        learner._path_class.setdefault(p, types[i])
+    # the decoder's valid state paths: every distinct prefix a training demonstration took
+    valid: dict[tuple[int, ...], int] = {}
+    for p, t in zip(train, types):
+        valid.setdefault(p, t)
+    learner._valid_states = [list(p) for p in sorted(valid)]
+    learner._valid_class = [valid[p] for p in sorted(valid)]
+    learner._valid_prims = [prim_path(tuple(p)) for p in learner._valid_states]
+    learner.classes_ = np.asarray(sorted({c.label for c in classes}), dtype=object)
+    learner.graph_ = PrimitiveGraph(((c.label, p) for c in classes for p in c.paths), learner.shared_primitives_)
+    counts: dict[tuple[str, ...], int] = {}
+    for p in learner.paths_:
+        counts[p] = counts.get(p, 0) + 1
+    learner.grammar_ = action_grammar(
+        [(c.index, [(p, counts.get(p, 0)) for p in c.paths]) for c in classes],
+        names,
+        learner.probabilities,
+    )
+
+
+def thresholds(learner: PrimitiveLearner) -> dict[int, float]:
+    """Per-class "unknown" thresholds on the per-frame emission log-likelihood, from the
+    leave-one-out scores of the training demonstrations (each scored under its type's states
+    re-estimated without it): the class mean minus z pooled standard deviations, z for a
+    one-sided FALSE_UNKNOWN_RATE. A class whose demonstrations cannot be held out (a type of
+    one) takes its training mean minus the mean optimism (training minus held-out score) of
+    the others and the same margin; with no held-out evidence at all, min - 2 d nats."""
+    st = learner.fit_state_
+    types = np.asarray(st["types"], dtype=int)
+    loo = np.asarray(st["loo_scores"], dtype=float)
+    train = np.asarray(st["pooled_scores"], dtype=float)
+    d = int(st["n_features"])
+    ok = np.isfinite(loo)
+    resid = []
+    for t in set(types[ok].tolist()):
+        v = loo[ok & (types == t)]
+        if v.size > 1:
+            resid.extend((v - v.mean()).tolist())
+    spread = float(np.std(resid)) if len(resid) > 1 else float("nan")
+    optimism = float(np.mean((train - loo)[ok])) if ok.any() else float("nan")
+    thr: dict[int, float] = {}
+    for c in learner.action_classes_:
+        sel = types == c.index
+        v = loo[sel & ok]
+        if v.size and math.isfinite(spread):
+            thr[c.index] = float(v.mean() - _Z * spread)
+        elif math.isfinite(optimism) and math.isfinite(spread):
+            thr[c.index] = float(train[sel].mean() - optimism - _Z * spread)
+        elif sel.any():
+            thr[c.index] = float(train[sel].min() - 2.0 * d)
+        else:
+            thr[c.index] = -math.inf
+    return thr
+
+
+def emission_score(learner: PrimitiveLearner, lp: float, states: np.ndarray) -> float:
+    """Per-frame emission log-likelihood of a decoded sequence: its joint ln P(x, path)
+    without the start and transition terms (the scale of the leave-one-out scores)."""
+    n = len(states)
+    if n == 0 or not math.isfinite(lp):
+        return -math.inf
+    s = np.asarray(states, dtype=np.int64)
+    start = float(np.log(learner.startprob_[s[0]]))
+    if n > 1:
+        a = np.asarray(learner.transmat_[s[:-1], s[1:]]).ravel()
+        trans = float(np.log(a).sum())
+    else:
+        trans = 0.0
+    return (lp - start - trans) / n
