@@ -39,6 +39,7 @@ fn config(alpha: f64) -> CoverConfig {
         seed: 0,
         smooth_window: 5,
         arc_step: alpha / 2.0,
+        max_frames: 0,
     }
 }
 

@@ -44,11 +44,20 @@ def segment_scale(segments: dict[str, Any]) -> list[float]:
     return [float(v) for v in sd]
 
 
-def run(learner: PrimitiveLearner, segments: dict[str, Any], types: list[int], state: dict[str, Any]) -> Any:
+def run(
+    learner: PrimitiveLearner,
+    segments: dict[str, Any],
+    shapes: dict[str, Any],
+    arcs: list[float],
+    types: list[int],
+    state: dict[str, Any],
+) -> Any:
     """The core pooled fit of stored segments and types under the learner's parameters."""
     noise = np.asarray(state["noise"], dtype=float)
     return _primcore.fit_pooled(
-        segments,
+        segment_args(segments),
+        segment_args(shapes),
+        [float(v) for v in arcs],
         types,
         prior=[float(v) for v in noise**2],
         shrink=float(state["segment_frames"]),
@@ -92,9 +101,20 @@ def label_types(labels: list[str]) -> tuple[list[int], list[str]]:
     return [index[v] for v in labels], names
 
 
-def store(state: dict[str, Any], res: Any, segments: dict[str, Any], types: list[int], names: list[str]) -> None:
+def store(
+    state: dict[str, Any],
+    res: Any,
+    segments: dict[str, Any],
+    shapes: dict[str, Any],
+    arcs: list[float],
+    types: list[int],
+    names: list[str],
+) -> None:
     """Records what the pooled fit learned in the fit state."""
     state["segments"] = dict(segments)
+    state["shapes"] = dict(shapes)
+    state["arcs"] = [float(v) for v in arcs]
+    state["still_states"] = [bool(v) for v in res.still]
     state["types"] = list(types)
     state["type_names"] = list(names)
     state["type_paths"] = [list(p) for p in res.type_paths]
@@ -116,9 +136,19 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
     train = [tuple(int(s) for s in p) for p in state["train_state_paths"]]
     types = [int(t) for t in state["types"]]
     names_of_types = list(state["type_names"])
+    still = [bool(v) for v in state.get("still_states", [])]
+
+    def motion(p: tuple[int, ...]) -> tuple[int, ...]:
+        # the rest after a motion ends is part of the model, not of the motion's primitives:
+        # a push that stops after one square is then the first square of a push over two
+        k = len(p)
+        while k > 1 and p[k - 1] < len(still) and still[p[k - 1]]:
+            k -= 1
+        return p[:k]
+
     # primitives from the types' whole paths: one path per type, so no primitive is cut
     # where some demonstration happened to stop
-    distinct = sorted(set(type_paths))
+    distinct = sorted({motion(p) for p in type_paths})
     prims, shared, _ = _primcore.extract_primitives([list(p) for p in distinct])
     names = [f"p{i + 1}" for i in range(len(prims))]
     learner.primitives_ = {n: tuple(p) for n, p in zip(names, prims)}
@@ -127,6 +157,12 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
     for k, p in enumerate(prims):
         for off, s in enumerate(p):
             learner._state_prim[s] = (k, off)
+    # a trailing rest state belongs to the last primitive of its type's motion
+    for tp in type_paths:
+        m = motion(tp)
+        k, off = learner._state_prim[m[-1]]
+        for j, s in enumerate(tp[len(m) :]):
+            learner._state_prim.setdefault(s, (k, off + 1 + j))
     learner._names = names
 
     def prim_path(states: tuple[int, ...]) -> tuple[str, ...]:

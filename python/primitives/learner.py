@@ -340,10 +340,10 @@ class PrimitiveLearner(BaseEstimator):
             types, names = _pooled.label_types([str(v) for v in labels])
         else:
             types, names = self._discovered_types(seqs, state)
-        segments = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
-        res = _pooled.run(self, segments, types, state)
+        segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
+        res = _pooled.run(self, segments, shapes, arcs, types, state)
         _check_representable(res.model, state["scale"])
-        _pooled.store(state, res, segments, types, names)
+        _pooled.store(state, res, segments, shapes, arcs, types, names)
         state["new_type"] = [True] * len(seqs)
         self._restore(state, res.model)
         self._score_training(seqs)

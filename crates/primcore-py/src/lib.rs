@@ -13,9 +13,9 @@ use primcore::covering::{CoverConfig, Covering};
 use primcore::fit::{FitConfig, Fitted};
 use primcore::hmm::Model;
 use primcore::interrupt::Interrupt;
-use primcore::seq::Seq;
 use primcore::pool::PoolConfig;
 use primcore::profile::ProfileConfig;
+use primcore::seq::Seq;
 use primcore::serial::{ChainParts, ModelParts, SegmentParts};
 use primcore::viterbi::PathDecoder;
 use primcore::{PrimError, Result as CoreResult};
@@ -551,10 +551,14 @@ fn segments_dict(py: Python<'_>, p: SegmentParts) -> PyResult<Py<PyDict>> {
     Ok(out.unbind())
 }
 
-/// The frame statistics of every covering segment of every sequence
-/// (primcore::covering::cover_segments), as a segments mapping.
+/// The frame and shape statistics of every covering segment of every sequence
+/// (primcore::covering::cover_segments), as two segments mappings.
 #[pyfunction]
-fn cover_segments(py: Python<'_>, xs: Vec<PyReadonlyArray2<'_, f64>>, cover: CoverArgs) -> PyResult<Py<PyDict>> {
+fn cover_segments(
+    py: Python<'_>,
+    xs: Vec<PyReadonlyArray2<'_, f64>>,
+    cover: CoverArgs,
+) -> PyResult<(Py<PyDict>, Py<PyDict>, Vec<f64>)> {
     let cfg = cover.config(0, 0)?;
     let raw = slices(&xs)?;
     let d = raw.first().map_or(0, |r| r.2);
@@ -569,7 +573,19 @@ fn cover_segments(py: Python<'_>, xs: Vec<PyReadonlyArray2<'_, f64>>, cover: Cov
             })
             .collect::<CoreResult<Vec<_>>>()
     })?;
-    segments_dict(py, SegmentParts::from_segments(d, &segs))
+    let mut frames = Vec::with_capacity(segs.len());
+    let mut shapes = Vec::with_capacity(segs.len());
+    let mut arcs = Vec::new();
+    for (f, s, a) in segs {
+        frames.push(f);
+        shapes.push(s);
+        arcs.extend(a);
+    }
+    Ok((
+        segments_dict(py, SegmentParts::from_segments(d, &frames))?,
+        segments_dict(py, SegmentParts::from_segments(d, &shapes))?,
+        arcs,
+    ))
 }
 
 /// What `fit_pooled` returns.
@@ -582,16 +598,19 @@ struct PooledResult {
     loo: Vec<f64>,
     train: Vec<f64>,
     floors: Vec<f64>,
+    still: Vec<bool>,
 }
 
 /// The pooled model (primcore::pool::fit_pooled) of stored segment statistics and a type per
 /// sequence.
 #[pyfunction]
-#[pyo3(signature = (segments, types, *, prior, shrink, min_covar, iters, scale, theta, merge, share))]
+#[pyo3(signature = (segments, shapes, arcs, types, *, prior, shrink, min_covar, iters, scale, theta, merge, share))]
 #[allow(clippy::too_many_arguments)]
 fn fit_pooled(
     py: Python<'_>,
     segments: SegmentArgs<'_>,
+    shapes: SegmentArgs<'_>,
+    arcs: Vec<f64>,
     types: Vec<usize>,
     prior: Vec<f64>,
     shrink: f64,
@@ -603,6 +622,7 @@ fn fit_pooled(
     share: bool,
 ) -> PyResult<PooledResult> {
     let parts = segments.parts()?;
+    let shape_parts = shapes.parts()?;
     let cfg = PoolConfig {
         profile: ProfileConfig {
             prior,
@@ -618,16 +638,40 @@ fn fit_pooled(
     };
     let pooled = run_interruptible(py, |stop| {
         let segs = parts.to_segments()?;
-        primcore::pool::fit_pooled(&segs, &types, &cfg, stop)
+        let shapes = shape_parts.to_segments()?;
+        if arcs.len() != parts.n.len() {
+            return Err(PrimError::ModelFormat(format!(
+                "{} arc lengths for {} segments",
+                arcs.len(),
+                parts.n.len()
+            )));
+        }
+        let mut at = 0;
+        let arcs: Vec<Vec<f64>> = parts
+            .lens
+            .iter()
+            .map(|&l| {
+                let a = arcs[at..at + l].to_vec();
+                at += l;
+                a
+            })
+            .collect();
+        primcore::pool::fit_pooled(&segs, &shapes, &arcs, &types, &cfg, stop)
     })?;
     Ok(PooledResult {
-        model: Py::new(py, HmmModel { inner: pooled.model })?,
+        model: Py::new(
+            py,
+            HmmModel {
+                inner: pooled.model,
+            },
+        )?,
         theta: pooled.theta,
         paths: pooled.paths,
         type_paths: pooled.type_paths,
         loo: pooled.loo,
         train: pooled.train,
         floors: pooled.floors,
+        still: pooled.still,
     })
 }
 

@@ -243,7 +243,8 @@ fn arc_pieces(s: &[f64], alpha: f64) -> Vec<Piece> {
 }
 
 /// Splits every piece of more than `max_frames` frames (0: none) into equal parts of at most
-/// `max_frames` frames, each with its share of the arc range.
+/// `max_frames` frames, each with its share of the arc range: dwelling, a rest before, inside
+/// or after the motion, gets states of its own.
 fn split_long(pieces: Vec<Piece>, s: &[f64], max_frames: usize) -> Vec<Piece> {
     if max_frames == 0 {
         return pieces;
@@ -389,27 +390,24 @@ fn data_hash(data: &[f64]) -> u64 {
     })
 }
 
-/// Covers one sequence with Gaussians. `index` names the sequence in errors. Cost O(t d^2).
-///
-/// Arc-length covering: each state is the mean and covariance of the piece of path it
-/// covers, points spread uniformly along the raw polyline between frames, so neither the
-/// speed nor the sampling rate changes the states (a rest adds no mass; a coarse sampling
-/// still covers the whole piece). Equal covering: the ML moments of the frames.
-pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
+/// The segments of the covering: (first frame, stop frame, mean, covariance), the moments
+/// unwidened (see [`cover`]).
+type Moment = (usize, usize, Vec<f64>, DMatrix<f64>);
+
+/// Arc length covered by frames `a..b` of a cumulative arc-length profile `s` (the path from
+/// the first frame of the segment to the first frame of the next).
+fn piece_arc(s: &[f64], a: usize, b: usize) -> f64 {
+    let end = b.min(s.len() - 1);
+    (s[end] - s[a]).max(0.0)
+}
+
+fn segment_moments(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Vec<Moment>> {
     cfg.validate(seq.d)?;
     if seq.t == 0 {
         return Err(PrimError::seq(index, "is empty"));
     }
     let d = seq.d;
-    // Seeded by the data, not the position, so the sampled augmentation of a sequence is
-    // the same wherever it appears in the input (order independence of `fit`).
-    let mut rng = SplitMix64::new(cfg.seed ^ data_hash(seq.data));
-    let mut chain = Chain {
-        states: Vec::new(),
-        frames: Vec::new(),
-        starts: Vec::new(),
-    };
-    let moments: Vec<(usize, usize, Vec<f64>, DMatrix<f64>)> = match cfg.covering {
+    Ok(match cfg.covering {
         Covering::ArcLength { alpha } => {
             let sm = smooth(seq, cfg.smooth_window);
             let s = arc_length_profile(&sm, seq.t, d, cfg.arc_step);
@@ -451,6 +449,25 @@ pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
                 })
                 .collect()
         }
+    })
+}
+
+/// Covers one sequence with Gaussians. `index` names the sequence in errors. Cost O(t d^2).
+///
+/// Arc-length covering: each state is the mean and covariance of the piece of path it
+/// covers, points spread uniformly along the raw polyline between frames, so neither the
+/// speed nor the sampling rate changes the states (a rest adds no mass; a coarse sampling
+/// still covers the whole piece). Equal covering: the ML moments of the frames.
+pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
+    let d = seq.d;
+    let moments = segment_moments(seq, cfg, index)?;
+    // Seeded by the data, not the position, so the sampled augmentation of a sequence is
+    // the same wherever it appears in the input (order independence of `fit`).
+    let mut rng = SplitMix64::new(cfg.seed ^ data_hash(seq.data));
+    let mut chain = Chain {
+        states: Vec::new(),
+        frames: Vec::new(),
+        starts: Vec::new(),
     };
     for (start, stop, mean, mut cov) in moments {
         if cfg.n_augment == 0 {
@@ -469,16 +486,41 @@ pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
     Ok(chain)
 }
 
-/// The frame statistics (count, mean, scatter) of every segment of the covering of `seq`:
-/// what the type profiles ([`crate::profile`]) learn from. O(t d^2).
-pub fn cover_segments(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Vec<SegStats>> {
-    let chain = cover(seq, cfg, index)?;
-    Ok(chain
-        .starts
-        .iter()
-        .zip(&chain.frames)
-        .map(|(&a, &n)| SegStats::from_rows(seq.rows(a, a + n), seq.d))
-        .collect())
+/// Three views of every segment of the covering of `seq`, what the type profiles
+/// ([`crate::profile`]) learn from: the frame statistics (count, mean, scatter: the density
+/// of the frames, for the states' emissions), the shape statistics (the same frame count,
+/// with the segment's arc-length-weighted mean and covariance under arc-length covering:
+/// where the path goes whatever its speed, for deciding which states of different types are
+/// the same part of a motion; under equal covering the two coincide), and the arc length the
+/// segment covers (measured as the arc-length covering measures it, for telling rests from
+/// motion). O(t d^2).
+pub fn cover_segments(
+    seq: Seq<'_>,
+    cfg: &CoverConfig,
+    index: usize,
+) -> Result<(Vec<SegStats>, Vec<SegStats>, Vec<f64>)> {
+    let d = seq.d;
+    let moments = segment_moments(seq, cfg, index)?;
+    let sm = smooth(seq, cfg.smooth_window);
+    let profile = arc_length_profile(&sm, seq.t, d, cfg.arc_step);
+    let mut frames = Vec::with_capacity(moments.len());
+    let mut shapes = Vec::with_capacity(moments.len());
+    let mut arcs = Vec::with_capacity(moments.len());
+    for (a, b, mean, cov) in moments {
+        arcs.push(piece_arc(&profile, a, b));
+        let f = SegStats::from_rows(seq.rows(a, b), d);
+        let n = f.n;
+        let mut scatter = vec![0.0; d * d];
+        for i in 0..d {
+            for j in 0..d {
+                // symmetric by construction (cov is), scaled to the frame count
+                scatter[i * d + j] = n * 0.5 * (cov[(i, j)] + cov[(j, i)]);
+            }
+        }
+        frames.push(f);
+        shapes.push(SegStats { n, mean, scatter });
+    }
+    Ok((frames, shapes, arcs))
 }
 
 /// Arc-length covering of 2-D test data: no smoothing, no arc step, isotropic noise.

@@ -79,7 +79,11 @@ fn chain_order(model: &Model, best_pos: &[usize]) -> Vec<usize> {
 
 /// [`align`] with a threshold per (model state, chain state) pair, and the topological
 /// order it used.
-fn align_with_order(model: &Model, chain: &Chain, limit: Limit<'_>) -> (Vec<Option<usize>>, Vec<usize>) {
+fn align_with_order(
+    model: &Model,
+    chain: &Chain,
+    limit: Limit<'_>,
+) -> (Vec<Option<usize>>, Vec<usize>) {
     let k = chain.states.len();
     let m = model.n_states();
     if k == 0 || m == 0 {
@@ -93,7 +97,11 @@ fn align_with_order(model: &Model, chain: &Chain, limit: Limit<'_>) -> (Vec<Opti
         .collect();
     // earliest chain state that could merge into each model state
     let best_pos: Vec<usize> = (0..m)
-        .map(|j| (0..k).find(|&i| dist[j * k + i] < 1.0).unwrap_or(usize::MAX))
+        .map(|j| {
+            (0..k)
+                .find(|&i| dist[j * k + i] < 1.0)
+                .unwrap_or(usize::MAX)
+        })
         .collect();
     let by_rank = chain_order(model, &best_pos);
     // weight of matching chain state i with the model state at order position j: one match

@@ -57,58 +57,84 @@ pub struct Pooled {
     /// deviations (a one-sided 1 % level); what the approximate method (Sec. 5.5.1) calls a
     /// match. With a single segment, its own value less one nat per dimension.
     pub floors: Vec<f64>,
+    /// Per state, whether it is a rest: its frames move, on average, less than 5 % of the
+    /// median speed (arc length per frame) of the moving segments (the object or hand is
+    /// still).
+    pub still: Vec<bool>,
 }
 
-/// The `q` quantile of the chi-square distribution with `k` degrees of freedom (Wilson and
-/// Hilferty's cube-root approximation, within a percent for k >= 2 in the upper tail).
-fn chi2_quantile(k: f64, z: f64) -> f64 {
-    let a = 2.0 / (9.0 * k);
-    (k * (1.0 - a + z * a.sqrt()).powi(3)).max(0.0)
+/// Half the symmetric KL from each state of a chain to its nearest *distinct* neighbour in
+/// the chain, going outwards past neighbours the chain's own frames cannot tell apart from it
+/// (a rest in several pieces): the chain's resolution at that state (the thesis's theta rule
+/// of Sec. 5.6.5, taken locally). Infinite when no state of the chain differs.
+fn local_theta(states: &[crate::gaussian::Gaussian], frames: &[f64]) -> Vec<f64> {
+    let n = states.len();
+    (0..n)
+        .map(|i| {
+            let distinct = |j: usize| {
+                !crate::profile::indistinguishable(&states[i], &states[j], frames[i], frames[j])
+            };
+            let left = (0..i).rev().find(|&j| distinct(j));
+            let right = (i + 1..n).find(|&j| distinct(j));
+            0.5 * left
+                .into_iter()
+                .chain(right)
+                .map(|j| crate::kl::sym_kl(&states[i], &states[j]))
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect()
 }
 
-/// Standard normal quantile of the one-sided test level used for sharing (99 %).
-const Z_SHARE: f64 = 2.326_347_874_040_841;
-
-/// Merges the profile chains (canonical order) into one model, two states becoming one only
-/// when their frames cannot tell them apart: their symmetric KL is within what two estimates
-/// of one Gaussian from `n_a` and `n_b` frames differ by, 2 KL ~ (1/n_a + 1/n_b) chi2_k with
-/// k = d + d(d+1)/2 parameters, at the 99 % level. Frames of one demonstration are
-/// correlated, so the test is strict: states merge only where the types really move alike
-/// (tying states that differ would cost recognition the difference). Merged states are
-/// re-estimated from the pooled statistics after every chain.
+/// Merges the profile chains (canonical order) into one model by the thesis's monotone
+/// alignment, on the shape Gaussians of the states. Two states become one only when both
+///
+/// * the demonstrations cannot tell them apart: their symmetric KL is within what two
+///   estimates of one Gaussian from `m_a` and `m_b` demonstrations differ by,
+///   2 KL ~ (1/m_a + 1/m_b) chi2_k with k = d + d(d+1)/2 parameters, at the 99 % level
+///   (demonstrations are the independent samples of a motion; its frames are not), and
+/// * the new chain's state is closer than half the KL to its nearest distinct neighbour in
+///   its own chain ([`local_theta`]: theta of Sec. 5.6.5, locally): tying two states that
+///   differ by as much as a step along the motion would cost recognition the difference.
+///
+/// Merged states are re-estimated from the pooled shape statistics after every chain. A
+/// given `theta` replaces both tests.
 fn share_states(
     profiles: &[Profile],
+    shape_pools: &[Vec<SegStats>],
     chains: &[Chain],
     d: usize,
     cfg: &PoolConfig,
     stop: &dyn Interrupt,
 ) -> Result<(Model, Vec<Vec<usize>>)> {
     let k = (d + d * (d + 1) / 2) as f64;
-    let q = chi2_quantile(k, Z_SHARE);
+    let q = crate::profile::chi2_quantile(k, crate::profile::Z99);
     let stats: Vec<&[SegStats]> = profiles.iter().map(|p| p.stats.as_slice()).collect();
     let order = crate::profile::canonical_chain_order(&stats);
     let mut model = Model::empty(d, cfg.rule, cfg.profile.min_covar);
-    let mut frames: Vec<f64> = Vec::new();
+    // per model state: demonstrations and pooled shape statistics
+    let mut members: Vec<f64> = Vec::new();
     let mut pooled: Vec<SegStats> = Vec::new();
     let mut ids: Vec<Vec<usize>> = vec![Vec::new(); profiles.len()];
     for t in order {
         check(stop)?;
         let p = &profiles[t];
+        let frames: Vec<f64> = p.stats.iter().map(|s| s.n).collect();
+        let local = local_theta(&chains[t].states, &frames);
         let limit = |j: usize, i: usize| -> f64 {
             if let Some(theta) = cfg.theta {
                 return theta;
             }
-            let (na, nb) = (frames[j].max(1.0), p.stats[i].n.max(1.0));
-            0.5 * q * (1.0 / na + 1.0 / nb)
+            let (ma, mb) = (members[j].max(1.0), (p.members[i] as f64).max(1.0));
+            (0.5 * q * (1.0 / ma + 1.0 / mb)).min(local[i])
         };
         let out = model.merge_chain_with(&chains[t], &limit)?;
         for (i, &s) in out.ids.iter().enumerate() {
-            if s == frames.len() {
-                frames.push(p.stats[i].n);
-                pooled.push(p.stats[i].clone());
+            if s == members.len() {
+                members.push(p.members[i] as f64);
+                pooled.push(shape_pools[t][i].clone());
             } else {
-                frames[s] += p.stats[i].n;
-                pooled[s].absorb(&p.stats[i]);
+                members[s] += p.members[i] as f64;
+                pooled[s].absorb(&shape_pools[t][i]);
             }
             model.states[s].components = vec![(1.0, state_gaussian(&pooled[s], &cfg.profile)?)];
         }
@@ -117,14 +143,31 @@ fn share_states(
     Ok((model, ids))
 }
 
-/// Fits the pooled model: `segs[i]` are the segment statistics of demonstration i and
-/// `types[i]` its type (types are `0..n_types`, each with at least one member).
+/// Fits the pooled model: `segs[i]` are the frame statistics of the segments of
+/// demonstration i, `shapes[i]` their shape statistics (see
+/// [`crate::covering::cover_segments`]) and `types[i]` its type (types are `0..n_types`, each
+/// with at least one member). States are trained on the frames; which states of different
+/// types are one is decided on their shapes, so that a push that stops after one square and
+/// one that passes through it at speed share that square's state (Fig. 4.12).
 pub fn fit_pooled(
     segs: &[Vec<SegStats>],
+    shapes: &[Vec<SegStats>],
+    arcs: &[Vec<f64>],
     types: &[usize],
     cfg: &PoolConfig,
     stop: &dyn Interrupt,
 ) -> Result<Pooled> {
+    let same = |o: usize| o == segs.len();
+    if !same(shapes.len())
+        || !same(arcs.len())
+        || shapes.iter().zip(segs).any(|(a, b)| a.len() != b.len())
+        || arcs.iter().zip(segs).any(|(a, b)| a.len() != b.len())
+        || arcs.iter().flatten().any(|v| !(v.is_finite() && *v >= 0.0))
+    {
+        return Err(PrimError::InvalidInput(
+            "shape statistics or arc lengths do not match the frame statistics".into(),
+        ));
+    }
     if segs.is_empty() {
         return Err(PrimError::InvalidInput("no sequences given".into()));
     }
@@ -163,38 +206,65 @@ pub fn fit_pooled(
     }
 
     // 1. profiles, and the leave-one-out scores within each type
+    let typical = crate::profile::typical_speed(
+        segs.iter()
+            .zip(arcs)
+            .flat_map(|(s, a)| s.iter().zip(a.iter().copied())),
+    );
     let mut profiles: Vec<Profile> = Vec::with_capacity(n_types);
     let mut loo = vec![f64::NAN; segs.len()];
     for m in &members {
         check(stop)?;
         let chains: Vec<&[SegStats]> = m.iter().map(|&i| segs[i].as_slice()).collect();
-        let p = build_profile(&chains, &cfg.profile)?;
+        let arc: Vec<&[f64]> = m.iter().map(|&i| arcs[i].as_slice()).collect();
+        let p = build_profile(&chains, &arc, typical, &cfg.profile)?;
         for (&i, v) in m.iter().zip(loo_scores(&chains, &p, &cfg.profile)) {
             loo[i] = v;
         }
         profiles.push(p);
     }
 
-    // 2. the profiles merged into one model by the thesis's state merging
+    // 2. the profiles merged into one model by the thesis's state merging, on their shapes
+    let mut shape_pools: Vec<Vec<SegStats>> = Vec::with_capacity(profiles.len());
+    for (p, m) in profiles.iter().zip(&members) {
+        let mut pools: Vec<Option<SegStats>> = vec![None; p.states.len()];
+        for (a, &i) in p.assign.iter().zip(m) {
+            for (k, &j) in a.iter().enumerate() {
+                match &mut pools[j] {
+                    None => pools[j] = Some(shapes[i][k].clone()),
+                    Some(acc) => acc.absorb(&shapes[i][k]),
+                }
+            }
+        }
+        shape_pools.push(pools.into_iter().flatten().collect());
+    }
     let profile_chains: Vec<Chain> = profiles
         .iter()
-        .map(|p| {
-            let frames: Vec<usize> = p.stats.iter().map(|s| s.n.round().max(1.0) as usize).collect();
+        .zip(&shape_pools)
+        .map(|(p, sp)| -> Result<Chain> {
+            let frames: Vec<usize> = p
+                .stats
+                .iter()
+                .map(|s| s.n.round().max(1.0) as usize)
+                .collect();
             let mut starts = Vec::with_capacity(frames.len());
             let mut at = 0;
             for f in &frames {
                 starts.push(at);
                 at += f;
             }
-            Chain {
-                states: p.states.clone(),
+            Ok(Chain {
+                states: sp
+                    .iter()
+                    .map(|s| state_gaussian(s, &cfg.profile))
+                    .collect::<Result<Vec<_>>>()?,
                 frames,
                 starts,
-            }
+            })
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let (mut model, ids) = if cfg.share {
-        share_states(&profiles, &profile_chains, d, cfg, stop)?
+        share_states(&profiles, &shape_pools, &profile_chains, d, cfg, stop)?
     } else {
         let mut model = Model::empty(d, cfg.rule, cfg.profile.min_covar);
         let mut ids = Vec::with_capacity(profiles.len());
@@ -302,6 +372,23 @@ pub fn fit_pooled(
             train[i] = total / frames.max(1.0);
         }
     }
+    // rests: states whose frames cover almost no arc length, per frame
+    let mut arc_sum = vec![0.0f64; model.n_states()];
+    let mut frame_sum = vec![0.0f64; model.n_states()];
+    for (t, (p, m)) in profiles.iter().zip(&members).enumerate() {
+        for (a, &i) in p.assign.iter().zip(m) {
+            for (k, &j) in a.iter().enumerate() {
+                let s = new_of[ids[t][j]];
+                arc_sum[s] += arcs[i][k];
+                frame_sum[s] += segs[i][k].n;
+            }
+        }
+    }
+    let still: Vec<bool> = arc_sum
+        .iter()
+        .zip(&frame_sum)
+        .map(|(a, n)| typical > 0.0 && a / n.max(1.0) < crate::profile::STILL_FRACTION * typical)
+        .collect();
     let floors = levels
         .iter()
         .map(|v| {
@@ -322,6 +409,7 @@ pub fn fit_pooled(
         loo,
         train,
         floors,
+        still,
     })
 }
 
@@ -347,6 +435,10 @@ mod tests {
         }
     }
 
+    fn arcs(segs: &[Vec<SegStats>]) -> Vec<Vec<f64>> {
+        segs.iter().map(|s| vec![1.0; s.len()]).collect()
+    }
+
     /// Pushes from the origin along `dir` over `k` unit segments of 10 frames.
     fn push(dir: (f64, f64), k: usize, rng: &mut SplitMix64) -> Vec<SegStats> {
         (0..k)
@@ -354,7 +446,10 @@ mod tests {
                 let rows: Vec<f64> = (0..10)
                     .flat_map(|f| {
                         let s = i as f64 + f as f64 / 10.0;
-                        [s * dir.0 + 0.05 * rng.normal(), s * dir.1 + 0.05 * rng.normal()]
+                        [
+                            s * dir.0 + 0.05 * rng.normal(),
+                            s * dir.1 + 0.05 * rng.normal(),
+                        ]
                     })
                     .collect();
                 SegStats::from_rows(&rows, 2)
@@ -374,8 +469,16 @@ mod tests {
             segs.push(push((0.0, 1.0), 5 + rep % 3, &mut rng));
             types.push(1);
         }
-        let few = fit_pooled(&segs[..12], &types[..12], &cfg(true), &Never).unwrap();
-        let many = fit_pooled(&segs, &types, &cfg(true), &Never).unwrap();
+        let few = fit_pooled(
+            &segs[..12],
+            &segs[..12],
+            &arcs(&segs[..12]),
+            &types[..12],
+            &cfg(true),
+            &Never,
+        )
+        .unwrap();
+        let many = fit_pooled(&segs, &segs, &arcs(&segs), &types, &cfg(true), &Never).unwrap();
         assert!(many.model.n_states() <= few.model.n_states() + 1);
         assert!(many.model.n_states() <= 14, "{}", many.model.n_states());
         // every demonstration follows a prefix of its type's path
@@ -388,15 +491,18 @@ mod tests {
             assert!((s - 1.0).abs() < 1e-12);
         }
         assert!(many.loo.iter().all(|v| v.is_finite()));
-        let kept = fit_pooled(&segs, &types, &cfg(false), &Never).unwrap();
-        assert!(kept.model.n_states() > many.model.n_states() || many.type_paths[0][0] != many.type_paths[1][0]);
+        let kept = fit_pooled(&segs, &segs, &arcs(&segs), &types, &cfg(false), &Never).unwrap();
+        assert!(
+            kept.model.n_states() > many.model.n_states()
+                || many.type_paths[0][0] != many.type_paths[1][0]
+        );
     }
 
     #[test]
     fn bad_types_are_refused() {
         let mut rng = SplitMix64::new(1);
         let segs = vec![push((1.0, 0.0), 3, &mut rng)];
-        assert!(fit_pooled(&segs, &[1], &cfg(true), &Never).is_err());
-        assert!(fit_pooled(&segs, &[0, 0], &cfg(true), &Never).is_err());
+        assert!(fit_pooled(&segs, &segs, &arcs(&segs), &[1], &cfg(true), &Never).is_err());
+        assert!(fit_pooled(&segs, &segs, &arcs(&segs), &[0, 0], &cfg(true), &Never).is_err());
     }
 }

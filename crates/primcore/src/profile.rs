@@ -19,7 +19,9 @@
 //!    the segments aligned to them, shrunk towards the prior widening (`prior`, sigma_l^2 per
 //!    dimension) with the weight of `shrink` frames; then every chain re-aligned left to right
 //!    (each segment stays in the state of the previous one or moves to the next; a chain may
-//!    end anywhere, as a short push ends early), until no alignment changes.
+//!    end anywhere, as a short push ends early), until no alignment changes; then neighbouring
+//!    states the frames cannot tell apart (a rest the covering cut into pieces, a stationary
+//!    stretch of signal) become one and training goes on.
 //!
 //! Everything works on segment statistics (frames, mean, scatter), never on frames, so a
 //! profile can be rebuilt exactly from stored statistics. Cost per iteration O(K L d^2) for K
@@ -99,8 +101,8 @@ impl SegStats {
                 self.scatter[i * d + j] += o.scatter[i * d + j] + f * delta[i] * delta[j];
             }
         }
-        for i in 0..d {
-            self.mean[i] += delta[i] * o.n / n;
+        for (m, dl) in self.mean.iter_mut().zip(&delta) {
+            *m += dl * o.n / n;
         }
         self.n = n;
     }
@@ -120,7 +122,8 @@ impl SegStats {
         let mut scatter = vec![0.0; d * d];
         for i in 0..d {
             for j in 0..d {
-                scatter[i * d + j] = self.scatter[i * d + j] - o.scatter[i * d + j] - f * delta[i] * delta[j];
+                scatter[i * d + j] =
+                    self.scatter[i * d + j] - o.scatter[i * d + j] - f * delta[i] * delta[j];
             }
         }
         // symmetric and positive semi-definite up to rounding: the diagonal cannot go below 0
@@ -254,7 +257,11 @@ fn align(segs: &[SegStats], states: &[Gaussian]) -> Vec<usize> {
         let mut next = vec![f64::NEG_INFINITY; l];
         for j in 0..l.min(t + 1) {
             let stay = score[j];
-            let mv = if j > 0 { score[j - 1] } else { f64::NEG_INFINITY };
+            let mv = if j > 0 {
+                score[j - 1]
+            } else {
+                f64::NEG_INFINITY
+            };
             let (best, from) = if stay >= mv { (stay, 0) } else { (mv, 1) };
             if best > f64::NEG_INFINITY {
                 next[j] = best + segs[t].log_lik(&states[j]);
@@ -342,7 +349,11 @@ fn reference(chains: &[&[SegStats]], cfg: &ProfileConfig) -> usize {
         .min_by(|&a, &b| total(a).total_cmp(&total(b)).then(a.cmp(&b)))
         .unwrap_or(0);
     let mut near: Vec<usize> = (0..s).collect();
-    near.sort_by(|&a, &b| dist[med * s + a].total_cmp(&dist[med * s + b]).then(a.cmp(&b)));
+    near.sort_by(|&a, &b| {
+        dist[med * s + a]
+            .total_cmp(&dist[med * s + b])
+            .then(a.cmp(&b))
+    });
     near.truncate(((0.75 * s as f64).ceil() as usize).max(1));
     let best = near
         .into_iter()
@@ -408,9 +419,104 @@ fn compact(assign: &mut [Vec<usize>], l: usize) -> usize {
     k
 }
 
+/// The `q` quantile of the chi-square distribution with `k` degrees of freedom (Wilson and
+/// Hilferty's cube-root approximation, within a percent for k >= 2 in the upper tail), for
+/// the standard normal quantile `z` of the level.
+pub fn chi2_quantile(k: f64, z: f64) -> f64 {
+    let a = 2.0 / (9.0 * k);
+    (k * (1.0 - a + z * a.sqrt()).powi(3)).max(0.0)
+}
+
+/// Standard normal quantile of the one-sided 99 % level of the tests between states.
+pub const Z99: f64 = 2.326_347_874_040_841;
+
+/// Whether two states are one as far as `n_a` and `n_b` samples can tell: their symmetric KL
+/// is within what two estimates of one Gaussian differ by, 2 KL ~ (1/n_a + 1/n_b) chi2_k for
+/// the k = d + d(d+1)/2 parameters, at the 99 % level.
+pub fn indistinguishable(a: &Gaussian, b: &Gaussian, n_a: f64, n_b: f64) -> bool {
+    let d = a.dim();
+    let k = (d + d * (d + 1) / 2) as f64;
+    let limit = 0.5 * chi2_quantile(k, Z99) * (1.0 / n_a.max(1.0) + 1.0 / n_b.max(1.0));
+    crate::kl::sym_kl(a, b) < limit
+}
+
+/// Neighbouring states that their frames cannot tell apart ([`indistinguishable`] with the
+/// frame counts as sample sizes, a strict test: frames are correlated) are one state, the
+/// stretch they cover a longer stay: a rest split into pieces of at most `max_frames` frames
+/// by the covering, or a stationary stretch of signal. A rest and a moving state stay apart
+/// (`still`, see [`still_states`]): the stop at the end of a motion is not its last stretch
+/// of movement. Returns the new index of every state.
+fn collapse(stats: &[SegStats], states: &[Gaussian], still: &[bool]) -> Vec<usize> {
+    let mut out = Vec::with_capacity(states.len());
+    let mut k = 0usize;
+    for j in 0..states.len() {
+        if j > 0
+            && still[j - 1] == still[j]
+            && indistinguishable(&states[j - 1], &states[j], stats[j - 1].n, stats[j].n)
+        {
+            out.push(k);
+        } else {
+            if j > 0 {
+                k += 1;
+            }
+            out.push(k);
+        }
+    }
+    out
+}
+
+/// Fraction of the typical speed below which a state is a rest.
+pub const STILL_FRACTION: f64 = 0.05;
+
+/// The median speed (arc length per frame) of the moving segments (those with arc length).
+pub fn typical_speed<'a>(segs: impl IntoIterator<Item = (&'a SegStats, f64)>) -> f64 {
+    let mut v: Vec<f64> = segs
+        .into_iter()
+        .map(|(s, a)| a / s.n.max(1.0))
+        .filter(|&v| v > 0.0)
+        .collect();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(0.0)
+}
+
+/// Whether each state is a rest: its frames move, on average, less than [`STILL_FRACTION`]
+/// of the `typical` speed. `assign`/`arcs` per member chain.
+fn still_states(
+    chains: &[&[SegStats]],
+    arcs: &[&[f64]],
+    assign: &[Vec<usize>],
+    l: usize,
+    typical: f64,
+) -> Vec<bool> {
+    let mut arc = vec![0.0f64; l];
+    let mut frames = vec![0.0f64; l];
+    for ((c, a), asg) in chains.iter().zip(arcs).zip(assign) {
+        for ((s, v), &j) in c.iter().zip(a.iter()).zip(asg) {
+            arc[j] += v;
+            frames[j] += s.n;
+        }
+    }
+    arc.iter()
+        .zip(&frames)
+        .map(|(a, n)| typical > 0.0 && a / n.max(1.0) < STILL_FRACTION * typical)
+        .collect()
+}
+
 /// Builds the profile of one type from its member chains (segment statistics of each
 /// demonstration, in order). Every member must have at least one segment.
-pub fn build_profile(chains: &[&[SegStats]], cfg: &ProfileConfig) -> Result<Profile> {
+/// `arcs` are the arc lengths of the segments, `typical` the typical speed of the whole
+/// data set (see [`typical_speed`]), so that rests mean the same in every profile.
+pub fn build_profile(
+    chains: &[&[SegStats]],
+    arcs: &[&[f64]],
+    typical: f64,
+    cfg: &ProfileConfig,
+) -> Result<Profile> {
+    if arcs.len() != chains.len() || arcs.iter().zip(chains).any(|(a, c)| a.len() != c.len()) {
+        return Err(PrimError::InvalidInput(
+            "internal: arc lengths do not match the segments".into(),
+        ));
+    }
     if chains.is_empty() || chains.iter().any(|c| c.is_empty()) {
         return Err(PrimError::InvalidInput(
             "internal: a profile needs chains with at least one segment each".into(),
@@ -437,11 +543,38 @@ pub fn build_profile(chains: &[&[SegStats]], cfg: &ProfileConfig) -> Result<Prof
         .collect();
     let mut l = compact(&mut assign, refc.len());
     let (mut states, mut stats) = estimate(chains, &assign, l, cfg)?;
-    for _ in 0..cfg.iters {
+    // Viterbi training; when the alignments stop changing (or after `iters` rounds), merge
+    // the neighbours the frames cannot tell apart and train on, at most `iters` collapses
+    let mut rounds = 0usize;
+    let mut collapses = 0usize;
+    loop {
         let mut next: Vec<Vec<usize>> = chains.iter().map(|c| align(c, &states)).collect();
-        let l2 = compact(&mut next, l);
-        if next == assign && l2 == l {
-            break;
+        let mut l2 = compact(&mut next, l);
+        rounds += 1;
+        let settled = next == assign && l2 == l;
+        if settled || rounds >= cfg.iters {
+            let still = still_states(chains, arcs, &next, l2, typical);
+            let (s2, p2) = if settled {
+                (states.clone(), stats.clone())
+            } else {
+                estimate(chains, &next, l2, cfg)?
+            };
+            let merged = collapse(&p2, &s2, &still);
+            if merged.iter().enumerate().all(|(j, &m)| m == j) || collapses >= cfg.iters {
+                assign = next;
+                l = l2;
+                states = s2;
+                stats = p2;
+                break;
+            }
+            collapses += 1;
+            rounds = 0;
+            for a in &mut next {
+                for j in a.iter_mut() {
+                    *j = merged[*j];
+                }
+            }
+            l2 = compact(&mut next, l2);
         }
         assign = next;
         l = l2;
@@ -557,9 +690,8 @@ mod tests {
 
     #[test]
     fn open_dtw_matches_a_prefix() {
-        let line = |k: usize| -> Vec<SegStats> {
-            (0..k).map(|i| stats_of(&[[i as f64, 0.0]])).collect()
-        };
+        let line =
+            |k: usize| -> Vec<SegStats> { (0..k).map(|i| stats_of(&[[i as f64, 0.0]])).collect() };
         let (short, long) = (line(3), line(8));
         let (cost, first) = open_dtw(&short, &long, &[1.0, 1.0]);
         assert!(cost < 1e-12, "a prefix aligns at no cost");
@@ -603,8 +735,14 @@ mod tests {
             .map(|i| demo((1.0, 0.0), 4 + i % 5, -0.5 + i as f64 / 19.0, &mut rng))
             .collect();
         let refs: Vec<&[SegStats]> = demos.iter().map(|d| d.as_slice()).collect();
-        let p = build_profile(&refs, &profile_cfg()).unwrap();
-        assert_eq!(p.states.len(), 8, "as long as the longest typical demonstration");
+        let arcs: Vec<Vec<f64>> = demos.iter().map(|d| vec![1.0; d.len()]).collect();
+        let arcs: Vec<&[f64]> = arcs.iter().map(|a| a.as_slice()).collect();
+        let p = build_profile(&refs, &arcs, 0.1, &profile_cfg()).unwrap();
+        assert_eq!(
+            p.states.len(),
+            8,
+            "as long as the longest typical demonstration"
+        );
         for (a, d) in p.assign.iter().zip(&demos) {
             assert_eq!(a[0], 0);
             assert!(a.windows(2).all(|w| w[1] == w[0] || w[1] == w[0] + 1));
@@ -625,7 +763,8 @@ mod tests {
     fn a_single_member_profile_is_its_own_chain() {
         let mut rng = SplitMix64::new(1);
         let d = demo((0.0, 1.0), 5, 0.0, &mut rng);
-        let p = build_profile(&[&d], &profile_cfg()).unwrap();
+        let a = vec![1.0; d.len()];
+        let p = build_profile(&[&d], &[&a], 0.1, &profile_cfg()).unwrap();
         assert_eq!(p.states.len(), 5);
         assert!(loo_scores(&[&d], &p, &profile_cfg())[0].is_nan());
     }

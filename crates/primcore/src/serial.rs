@@ -346,10 +346,7 @@ impl SegmentParts {
                     && (0..d).all(|i| scatter[i * d + i] >= 0.0)
                     && (0..d).all(|i| (0..d).all(|j| scatter[i * d + j] == scatter[j * d + i]));
                 if !ok {
-                    return Err(bad(format!(
-                        "segment {} of sequence {c} is damaged",
-                        s - k
-                    )));
+                    return Err(bad(format!("segment {} of sequence {c} is damaged", s - k)));
                 }
                 segs.push(SegStats {
                     n: self.n[s],
