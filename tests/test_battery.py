@@ -25,11 +25,11 @@ def fitted():
 def finite(v):
     a = np.asarray(v, dtype=float)
     assert np.isfinite(a).all(), v
-def blob(doc, version=2):
+def blob(doc, version=3):
     payload = json.dumps(doc).encode()
     return struct.pack("<8sIQ32s", persistence.MAGIC, version, len(payload), hashlib.sha256(payload).digest()) + payload
-def doc():
-    return json.loads(persistence.to_bytes(fitted())[52:])
+def doc(**params):
+    return json.loads(persistence.to_bytes(pm.PrimitiveLearner(**params).fit(X, y))[52:])
 tmp = tempfile.mkdtemp()
 """
 
@@ -154,7 +154,31 @@ CASES = {
     ),
     "damaged chains": (
         "ModelFormatError",
-        "d = doc(); d['fit_state']['chains']['lens'][0] += 3; persistence.from_bytes(blob(d))",
+        "d = doc(pooling='none'); d['fit_state']['chains']['lens'][0] += 3; persistence.from_bytes(blob(d, 2))",
+    ),
+    "damaged segments": (
+        "ModelFormatError",
+        "d = doc(); d['fit_state']['segments']['lens'][0] += 3; persistence.from_bytes(blob(d))",
+    ),
+    "negative segment scatter": (
+        "ModelFormatError",
+        "d = doc(); d['fit_state']['shapes']['scatter'][0] = -1.0; persistence.from_bytes(blob(d))",
+    ),
+    "type paths naming missing states": (
+        "ModelFormatError",
+        "d = doc(); d['fit_state']['type_paths'][0][-1] = 999; persistence.from_bytes(blob(d))",
+    ),
+    "types out of range": (
+        "ModelFormatError",
+        "d = doc(); d['fit_state']['types'][0] = 7; persistence.from_bytes(blob(d))",
+    ),
+    "a training path off its type": (
+        "ModelFormatError",
+        "d = doc(); fs = d['fit_state']; fs['train_state_paths'][0] = fs['type_paths'][1 - fs['types'][0]]; persistence.from_bytes(blob(d))",
+    ),
+    "pooled model without its types": (
+        "ModelFormatError",
+        "d = doc(); del d['fit_state']['type_paths']; d['params']['pooling'] = 'type'; persistence.from_bytes(blob(d))",
     ),
     "failed save keeps the old file": (
         "ok",

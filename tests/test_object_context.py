@@ -43,9 +43,11 @@ def test_recognition_floors(model, split):
     approx = model.score(demos, y, "approximate")
     strict = model.score(demos, y, strict=True)
     print(f"tabletop exact {exact:.3f} approximate {approx:.3f} strict {strict:.3f}")
-    assert exact >= 0.9
-    assert approx >= 0.85
-    assert exact > strict
+    assert exact >= 0.95
+    assert approx >= 0.9
+    # the thesis's literal path matching works on pooled models too: every demonstration of
+    # an action follows a prefix of the action's path
+    assert strict >= 0.9
 
 
 def test_complex_sequences_split_into_actions(model, split):
@@ -119,15 +121,17 @@ def _same_model(a, b):
     np.testing.assert_array_equal(a.means_, b.means_)
     np.testing.assert_array_equal(a.covars_, b.covars_)
     assert (a.transmat_ != b.transmat_).nnz == 0
-    assert a.theta_ == b.theta_
+    np.testing.assert_equal(a.theta_, b.theta_)  # NaN for pooled models: no KL threshold
     assert a.primitives_ == b.primitives_
     assert a.shared_primitives_ == b.shared_primitives_
 
 
-def test_chunked_partial_fit_equals_one_fit_in_any_order(split, model):
+@pytest.mark.parametrize("pooling", ["type", "none"])
+def test_chunked_partial_fit_equals_one_fit_in_any_order(split, model, pooling):
     """Sec. 5.6.3: the primitives depend on the data, not on its order or chunking. With the
     derived quantities that cover the data fixed (threshold, alpha, noise), every chunking and
-    order gives the bit-identical model of one fit with online detection."""
+    order gives the bit-identical model of one fit (with online detection for the thesis's
+    per-demonstration models)."""
     demos, y = split.take(split.train[::2])
     inner = model.object_learner_
     params = dict(
@@ -136,6 +140,7 @@ def test_chunked_partial_fit_equals_one_fit_in_any_order(split, model):
         alpha=inner.alpha_,
         noise=inner.noise_.tolist(),
         detection="online",
+        pooling=pooling,
     )
     one = pm.ObjectContextLearner(**params).fit(demos, y)
     rng = np.random.default_rng(1)
@@ -148,15 +153,16 @@ def test_chunked_partial_fit_equals_one_fit_in_any_order(split, model):
         # the same sequences got the same paths, wherever they came in
         back = np.argsort(perm)
         assert [m.object_learner_.paths_[back[k]] for k in range(len(demos))] == one.object_learner_.paths_
-    # the model keeps chains, never frames
+    # the model keeps per-sequence statistics (segments or chains), never frames
     st = m.object_learner_.fit_state_
-    assert len(st["chains"]["lens"]) == len(demos)
-    assert len(st["chains"]["frames"]) < sum(len(d.hand) for d in demos) / 5
+    kept = st["segments"]["lens"] if pooling == "type" else st["chains"]["lens"]
+    assert len(kept) == len(demos)
+    assert sum(kept) < sum(len(d.hand) for d in demos) / 5
 
 
 def test_greedy_partial_fit_keeps_constant_memory(split):
     demos, y = split.take(split.train[::4])
-    m = pm.ObjectContextLearner(rate=100.0, incremental="greedy")
+    m = pm.ObjectContextLearner(rate=100.0, incremental="greedy", pooling="none")
     for part in np.array_split(np.arange(len(demos)), 3):
         m.partial_fit([demos[i] for i in part], y[part])
     assert "chains" not in m.object_learner_.fit_state_

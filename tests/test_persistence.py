@@ -136,10 +136,11 @@ def test_deeply_nested_payload(curves_model):
 FIXTURES = os.path.join(os.path.dirname(__file__), "fixtures")
 
 
-@pytest.mark.parametrize("version", [1, 2])
+@pytest.mark.parametrize("version", [1, 2, 3])
 def test_files_of_every_format_version_still_load_and_predict(version):
     """Checked-in files written by each format release (1: before the covering chains were
-    stored); their predictions are recorded beside them."""
+    stored; 3: pooled models), made by ``tests/fixtures/make_fixtures.py``; their
+    predictions are recorded beside them."""
     import json
 
     with open(os.path.join(FIXTURES, f"expected_v{version}.json")) as f:
@@ -155,16 +156,22 @@ def test_files_of_every_format_version_still_load_and_predict(version):
     )
     assert list(tab.predict(tb.X)) == expected["tabletop"]["predict"]
     assert tab.object_learner_.n_states_ == expected["tabletop"]["n_states"]
+    # models of the first two formats are the thesis's per-demonstration models
+    assert curves.pooling == ("type" if version >= 3 else "none")
     # a version 1 model has no chains: partial_fit still works, merging greedily
     more = pm.datasets.two_curves(n_per_curve=1, random_state=4)
     curves.partial_fit(more.X, more.y)
     assert len(curves.paths_) == 8
-    assert ("chains" in curves.fit_state_) == (version >= 2)
+    assert ("chains" in curves.fit_state_) == (version == 2)
+    assert ("segments" in curves.fit_state_) == (version >= 3)
 
 
-def test_saved_chains_continue_exact_partial_fit(tmp_path):
+@pytest.mark.parametrize("pooling", ["type", "none"])
+def test_saved_statistics_continue_exact_partial_fit(tmp_path, pooling):
+    """A saved model goes on learning as the one in memory: the stored segment statistics
+    (pooled models) or covering chains (the thesis's per-demonstration models)."""
     X, y = pm.datasets.two_curves(n_per_curve=3, random_state=2)
-    a = pm.PrimitiveLearner(detection="online").fit(X[:3], y[:3])
+    a = pm.PrimitiveLearner(detection="online", pooling=pooling).fit(X[:3], y[:3])
     a.save(tmp_path / "m.prim")
     b = pm.load(tmp_path / "m.prim")
     a.partial_fit(X[3:], y[3:])
@@ -180,25 +187,43 @@ def test_saved_chains_continue_exact_partial_fit(tmp_path):
     assert persistence.to_bytes(c) == persistence.to_bytes(a)
 
 
-def test_damaged_chains_are_refused(curves_model):
+@pytest.mark.parametrize(
+    "pooling, key, field, match",
+    [
+        ("none", "chains", "covs", "chain"),
+        ("none", "chains", "lens", "chain"),
+        ("type", "segments", "scatter", "segment"),
+        ("type", "segments", "lens", "segment"),
+        ("type", "shapes", "means", "segment"),
+    ],
+)
+def test_damaged_statistics_are_refused(two_curves, pooling, key, field, match):
     import hashlib
     import json
     import struct
 
-    doc = json.loads(persistence.to_bytes(curves_model)[52:])
-    for damage in ("cov", "lens"):
-        d = json.loads(json.dumps(doc))
-        if damage == "cov":
-            d["fit_state"]["chains"]["covs"][0] = -1.0
-        else:
-            d["fit_state"]["chains"]["lens"][0] += 1
-        payload = json.dumps(d).encode()
-        blob = (
-            struct.pack("<8sIQ32s", persistence.MAGIC, 2, len(payload), hashlib.sha256(payload).digest())
-            + payload
+    X, y = two_curves
+    model = pm.PrimitiveLearner(pooling=pooling).fit(X, y)
+    d = json.loads(persistence.to_bytes(model)[52:])
+    if field == "lens":
+        d["fit_state"][key]["lens"][0] += 1
+    elif field == "means":
+        d["fit_state"][key]["means"][0] = float("nan")
+    else:
+        d["fit_state"][key][field][0] = -1.0
+    payload = json.dumps(d).encode()
+    blob = (
+        struct.pack(
+            "<8sIQ32s",
+            persistence.MAGIC,
+            persistence.FORMAT_VERSION,
+            len(payload),
+            hashlib.sha256(payload).digest(),
         )
-        with pytest.raises(pm.ModelFormatError, match="chain"):
-            persistence.from_bytes(blob)
+        + payload
+    )
+    with pytest.raises(pm.ModelFormatError, match=match):
+        persistence.from_bytes(blob)
 
 
 _DETERMINISM = r"""

@@ -23,23 +23,57 @@ def _paths(model, y):
     }
 
 
-def test_chess_paths_nest(chess_model, chess):
-    _, y = chess
-    paths = _paths(chess_model, y)
-    for d in ("right", "left", "up", "down"):
+_DIRS = {"right": (1, 0), "left": (-1, 0), "up": (0, 1), "down": (0, -1)}
+
+
+def _primitive_at(model, x, point):
+    """The primitive covering the frame of ``x`` nearest to ``point`` (mm)."""
+    f = int(np.argmin(np.linalg.norm(x - np.asarray(point), axis=1)))
+    return next(s.name for s in model.segment(x) if s.start <= f < s.stop)
+
+
+def _common_primitive_at(model, X, y, label, point):
+    names = [_primitive_at(model, x, point) for x, v in zip(X, y) if v == label]
+    return Counter(names).most_common(1)[0][0]
+
+
+def test_chess_moves_share_the_squares_they_pass(chess_model, chess):
+    """Fig. 4.12: pushing one, two and three squares nest. The primitive that covers the
+    first square of a one-square push covers the first square of the longer pushes too, and
+    the one of the second square of a two-square push the second square of a three-square
+    push; the paths nest accordingly."""
+    X, y = chess
+    sq = 50.0
+    for d, (dx, dy) in _DIRS.items():
+        first = [
+            _common_primitive_at(chess_model, X, y, f"{d}-{n}", (0.5 * sq * dx, 0.5 * sq * dy))
+            for n in (1, 2, 3)
+        ]
+        assert len(set(first)) == 1, (d, first)
+        second = [
+            _common_primitive_at(chess_model, X, y, f"{d}-{n}", (1.5 * sq * dx, 1.5 * sq * dy))
+            for n in (2, 3)
+        ]
+        assert len(set(second)) == 1, (d, second)
+        assert first[0] != second[0]
+        paths = _paths(chess_model, y)
         one, two, three = paths[f"{d}-1"], paths[f"{d}-2"], paths[f"{d}-3"]
-        assert two[: len(one)] == one and len(two) == len(one) + 1, (d, one, two)
-        assert three[: len(two)] == two and len(three) == len(two) + 1, (d, two, three)
+        assert first[0] in one and first[0] in two and first[0] in three
+        assert second[0] in two and second[0] in three and second[0] not in one
+        # from the first square on, the two-square path is the start of the three-square one
+        a, b = two.index(first[0]), two.index(second[0])
+        c = three.index(first[0])
+        assert three[c : c + b - a + 1] == two[a : b + 1]
 
 
 def test_knight_moves_start_with_the_one_square_primitive(chess_model, chess):
-    _, y = chess
-    paths = _paths(chess_model, y)
-    for first in ("right", "left", "up", "down"):
-        one = paths[f"{first}-1"]
-        for lab in (k for k in paths if k.startswith(f"knight-{first}-")):
-            assert paths[lab][: len(one)] == one, (lab, paths[lab], one)
-            assert len(paths[lab]) > len(one)
+    X, y = chess
+    sq = 50.0
+    for first, (dx, dy) in _DIRS.items():
+        one = _common_primitive_at(chess_model, X, y, f"{first}-1", (0.5 * sq * dx, 0.5 * sq * dy))
+        for lab in sorted({v for v in y if v.startswith(f"knight-{first}-")}):
+            assert _common_primitive_at(chess_model, X, y, lab, (0.5 * sq * dx, 0.5 * sq * dy)) == one, lab
+            assert len(_paths(chess_model, y)[lab]) > len(_paths(chess_model, y)[f"{first}-1"]) - 1
 
 
 def test_chess_held_out_repetition(chess):

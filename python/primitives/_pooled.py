@@ -83,6 +83,45 @@ def concat_segments(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def take_segments(segments: dict[str, Any], idx: list[int]) -> dict[str, Any]:
+    """The segments of the sequences ``idx`` (in that order)."""
+    d = int(segments["d"])
+    lens = [int(v) for v in segments["lens"]]
+    offs = np.concatenate([[0], np.cumsum(lens)]).astype(int)
+    n = np.asarray(segments["n"], dtype=float)
+    means = np.asarray(segments["means"], dtype=float).reshape(-1, d)
+    scatter = np.asarray(segments["scatter"], dtype=float).reshape(-1, d * d)
+    rows = np.concatenate([np.arange(offs[i], offs[i + 1]) for i in idx]) if idx else np.zeros(0, int)
+    return {
+        "d": d,
+        "lens": [lens[i] for i in idx],
+        "n": n[rows],
+        "means": means[rows].ravel(),
+        "scatter": scatter[rows].ravel(),
+    }
+
+
+def take_arcs(segments: dict[str, Any], arcs: list[float], idx: list[int]) -> list[float]:
+    lens = [int(v) for v in segments["lens"]]
+    offs = np.concatenate([[0], np.cumsum(lens)]).astype(int)
+    a = np.asarray(arcs, dtype=float)
+    return [float(v) for i in idx for v in a[offs[i] : offs[i + 1]]]
+
+
+def canonical_folds(seqs: list[np.ndarray], labels: list[str], k: int) -> np.ndarray:
+    """Stratified fold of every sequence, a function of the data alone (not of its order):
+    within each label, sequences sorted by a digest of their contents, dealt round-robin."""
+    import hashlib
+
+    digest = [hashlib.sha256(np.ascontiguousarray(x).tobytes()).hexdigest() for x in seqs]
+    folds = np.zeros(len(seqs), dtype=int)
+    for lab in sorted(set(labels)):
+        idx = sorted((i for i, v in enumerate(labels) if v == lab), key=lambda i: digest[i])
+        for r, i in enumerate(idx):
+            folds[i] = r % k
+    return folds
+
+
 def segment_args(segments: dict[str, Any]) -> dict[str, Any]:
     """Stored segments (possibly read back from JSON) as primcore takes them."""
     return {
@@ -92,6 +131,34 @@ def segment_args(segments: dict[str, Any]) -> dict[str, Any]:
         "means": np.ascontiguousarray(segments["means"], dtype=np.float64).ravel(),
         "scatter": np.ascontiguousarray(segments["scatter"], dtype=np.float64).ravel(),
     }
+
+
+# the fit-state keys of a pooled fit that a per-demonstration (thesis) fit state lacks
+POOLED_KEYS = (
+    "segments",
+    "shapes",
+    "arcs",
+    "types",
+    "type_names",
+    "type_paths",
+    "loo_scores",
+    "pooled_scores",
+    "state_floors",
+    "still_states",
+    "thesis_chains",
+    "trans_scores",
+    "granularity",
+    "max_frames",
+)
+
+
+def class_types(learner: Any) -> tuple[list[int], list[str]]:
+    """The action class of every training sequence of a fitted thesis model as a type, in
+    class order, named c1, c2, ..."""
+    of = [learner._path_class.get(p, -1) for p in learner.paths_]
+    used = sorted(set(of))
+    index = {c: i for i, c in enumerate(used)}
+    return [index[c] for c in of], [f"c{i + 1}" for i in range(len(used))]
 
 
 def label_types(labels: list[str]) -> tuple[list[int], list[str]]:
@@ -121,6 +188,9 @@ def store(
     state["train_state_paths"] = [list(p) for p in res.paths]
     state["loo_scores"] = [float(v) for v in res.loo]
     state["pooled_scores"] = [float(v) for v in res.train]
+    state["trans_scores"] = [float(v) for v in res.trans]
+    # the joint per-frame score of each training alignment (what the decoder reports)
+    state["train_scores"] = [float(a + b) for a, b in zip(res.train, res.trans)]
     state["state_floors"] = [float(v) for v in res.floors]
     state["theta"] = float(res.theta)
 
@@ -179,7 +249,9 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
     labelled = state["train_labels"] is not None
     classes = []
     for t, tp in enumerate(type_paths):
-        member_paths = sorted({learner.paths_[i] for i in range(len(train)) if types[i] == t}, key=lambda p: (-len(p), p))
+        member_paths = sorted(
+            {learner.paths_[i] for i in range(len(train)) if types[i] == t}, key=lambda p: (-len(p), p)
+        )
         full = prim_path(tp)
         paths = [full] + [p for p in member_paths if p != full]
         c = ActionClass(index=t, paths=paths, n_train=sum(1 for v in types if v == t))
@@ -198,7 +270,9 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
     learner._valid_class = [valid[p] for p in sorted(valid)]
     learner._valid_prims = [prim_path(tuple(p)) for p in learner._valid_states]
     learner.classes_ = np.asarray(sorted({c.label for c in classes}), dtype=object)
-    learner.graph_ = PrimitiveGraph(((c.label, p) for c in classes for p in c.paths), learner.shared_primitives_)
+    learner.graph_ = PrimitiveGraph(
+        ((c.label, p) for c in classes for p in c.paths), learner.shared_primitives_
+    )
     counts: dict[tuple[str, ...], int] = {}
     for p in learner.paths_:
         counts[p] = counts.get(p, 0) + 1

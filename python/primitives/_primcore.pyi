@@ -10,7 +10,8 @@ __version__: str
 _F64Array = npt.NDArray[np.float64]
 
 # covering parameters, one mapping: covering ("arclength" | "equal"), alpha, segment_frames,
-# noise (per dimension), min_covar, smooth_window, arc_step
+# noise (per dimension), min_covar, smooth_window, arc_step, and optionally max_frames
+# (the dwelling cap of arc-length covering, 0: none)
 _CoverArgs = dict[str, Any]
 _I64Array = npt.NDArray[np.int64]
 
@@ -69,6 +70,55 @@ def parse_grammar_text(text: str) -> tuple[list[tuple[str, list[tuple[str, bool]
 
 def check_chains(chains: _ChainArgs) -> int:
     """Validates stored chains (ModelFormatError if damaged); returns their number."""
+
+# stored segment statistics: d, lens (segments per sequence), n (frames per segment),
+# means (flat, segments x d), scatter (flat, segments x d x d)
+_SegmentArgs = dict[str, Any]
+
+def cover_segments(xs: list[_F64Array], cover: _CoverArgs) -> tuple[_SegmentArgs, _SegmentArgs, list[float]]:
+    """The frame statistics, shape statistics and arc length of every covering segment."""
+
+def check_segments(segments: _SegmentArgs) -> int:
+    """Validates stored segment statistics (ModelFormatError if damaged); returns the number
+    of sequences."""
+
+def fit_pooled(
+    segments: _SegmentArgs,
+    shapes: _SegmentArgs,
+    arcs: list[float],
+    types: list[int],
+    *,
+    prior: list[float],
+    shrink: float,
+    min_covar: float,
+    iters: int,
+    scale: list[float],
+    theta: Optional[float],
+    merge: str,
+    share: bool,
+) -> PooledResult:
+    """The pooled model (type profiles merged where types share states), without the GIL."""
+
+@final
+class PooledResult:
+    @property
+    def model(self) -> HmmModel: ...
+    @property
+    def theta(self) -> float: ...
+    @property
+    def paths(self) -> list[list[int]]: ...
+    @property
+    def type_paths(self) -> list[list[int]]: ...
+    @property
+    def loo(self) -> list[float]: ...
+    @property
+    def train(self) -> list[float]: ...
+    @property
+    def trans(self) -> list[float]: ...
+    @property
+    def floors(self) -> list[float]: ...
+    @property
+    def still(self) -> list[bool]: ...
 
 @final
 class FitResult:
@@ -139,6 +189,7 @@ class HmmModel:
         theta: float,
         shift_cols: list[int],
         origin: list[float],
+        floors: Optional[list[float]] = None,
     ) -> list[list[tuple[int, int, list[int]]]]: ...
     def partial_fit(
         self, xs: list[_F64Array], cover: _CoverArgs, *, n_augment: int, seed: int, theta: float

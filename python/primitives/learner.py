@@ -38,6 +38,33 @@ logger = logging.getLogger("primitives")
 
 UNKNOWN = "unknown"
 _METHODS = ("exact", "approximate")
+# granularity="auto": the covering scales tried (times the derived one) and the folds
+GRANULARITY_FACTORS = (1.0, 0.5, 0.25)
+GRANULARITY_FOLDS = 5
+
+
+# frames averaged for where a sequence starts (as the approximate method measures it in
+# primcore::recognise): one frame would carry its marker noise into every shifted frame
+START_FRAMES = 5
+
+
+def _start_of(x: np.ndarray) -> list[float]:
+    """Where a sequence starts: the mean of its first START_FRAMES frames."""
+    return [float(v) for v in np.mean(x[:START_FRAMES], axis=0)]
+
+
+def _max_frames(state: dict[str, Any]) -> int:
+    """The dwelling cap of arc-length covering: twice the frames per alpha, and never more
+    than the longest training sequence (beyond it the cap changes nothing)."""
+    return int(min(2 * int(state["segment_frames"]), int(state["max_train_frames"]) + 1))
+
+
+def _clone(learner: Any) -> Any:
+    from sklearn.base import clone
+
+    out = clone(learner)
+    out._shift_cols = learner._shift_cols
+    return out
 
 
 def _data_scale(seqs: list[np.ndarray]) -> float:
@@ -135,7 +162,9 @@ class PrimitiveLearner(BaseEstimator):
         evaluated for the states kept. None: exact. 500 gives the exact result on the
         tabletop study at a third of the cost (see BENCHMARKS.md).
     incremental : {"exact", "greedy"}
-        How :meth:`partial_fit` adds sequences. "exact" keeps the covering chain of every
+        How :meth:`partial_fit` adds sequences to a ``pooling="none"`` model (pooled models
+        always keep every sequence's segment statistics and rebuild exactly). "exact" keeps
+        the covering chain of every
         training sequence (the Gaussians, ``d + d^2 + 2`` numbers per state, never the frames)
         and merges all chains again in the canonical order, so the model equals one fit of
         all the data with ``detection="online"``, whatever the order and chunking; it costs
@@ -148,6 +177,12 @@ class PrimitiveLearner(BaseEstimator):
         grammar's probabilities decide where the primitive detection is uncertain, Sec. 5.6.4;
         set ``probabilities="counts"`` for training frequencies), or by the likelihood alone.
         Reported log-probabilities are ln P(x, path) either way.
+    granularity : {"auto", "derived"}
+        The covering scale (``alpha``, or ``segment_frames`` for equal covering) when it is
+        left at None. "auto" (default, with labels and ``pooling="type"``): the derived
+        scale, half or a quarter of it, whichever recognises held-out training sequences
+        best in a stratified cross-validation (ties: the coarser); "derived": the derived
+        scale as it is. A scale the user passes is always used as given.
     pooling : {"type", "none"}
         How demonstrations share states. "type" (default): the demonstrations of each type
         (each label; without labels, each action class the thesis's procedure finds) are
@@ -185,6 +220,7 @@ class PrimitiveLearner(BaseEstimator):
         incremental: str = "exact",
         path_prior: str = "grammar",
         pooling: str = "type",
+        granularity: str = "auto",
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
@@ -204,6 +240,7 @@ class PrimitiveLearner(BaseEstimator):
         self.incremental = incremental
         self.path_prior = path_prior
         self.pooling = pooling
+        self.granularity = granularity
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose
@@ -218,6 +255,7 @@ class PrimitiveLearner(BaseEstimator):
         check_choice("incremental", self.incremental, ("exact", "greedy"))
         check_choice("path_prior", self.path_prior, ("grammar", "none"))
         check_choice("pooling", self.pooling, ("type", "none"))
+        check_choice("granularity", self.granularity, ("auto", "derived"))
         check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
         check_positive("alpha", self.alpha)
         check_positive("theta", self.theta)
@@ -285,7 +323,7 @@ class PrimitiveLearner(BaseEstimator):
         }
         state.update(
             {
-                "train_starts": [x[0].tolist() for x in seqs],
+                "train_starts": [_start_of(x) for x in seqs],
                 "max_train_frames": max(len(x) for x in seqs),
                 "train_labels": None if labels is None else [str(v) for v in labels],
             }
@@ -330,32 +368,136 @@ class PrimitiveLearner(BaseEstimator):
         self._restore(state, res.model)
         self._score_training(seqs)
 
-    def _fit_pooled(self, seqs: list[np.ndarray], labels: Optional[np.ndarray], state: dict[str, Any]) -> None:
+    def _fit_pooled(
+        self, seqs: list[np.ndarray], labels: Optional[np.ndarray], state: dict[str, Any]
+    ) -> None:
         """Type profiles (``pooling="type"``, see :mod:`primitives._pooled`)."""
         if self.covering == "arclength":
             # a segment ends after alpha of arc length or twice the typical frames per
             # alpha, whichever comes first: dwelling and slow stretches get states too
-            state["max_frames"] = 2 * int(state["segment_frames"])
+            state["max_frames"] = _max_frames(state)
+        state["granularity"] = 1.0
+        if labels is not None and self._selects_granularity():
+            state = self._select_granularity(seqs, [str(v) for v in labels], state)
         if labels is not None:
             types, names = _pooled.label_types([str(v) for v in labels])
         else:
             types, names = self._discovered_types(seqs, state)
         segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
+        self._fit_segments(types, names, state, segments, shapes, arcs)
+
+    def _selects_granularity(self) -> bool:
+        """Whether fit chooses the covering scale: ``granularity="auto"`` and the scale left
+        to the data (alpha for arc-length covering, segment_frames for equal covering)."""
+        given = self.alpha if self.covering == "arclength" else self.segment_frames
+        return self.granularity == "auto" and given is None
+
+    def _candidate_state(
+        self, seqs: list[np.ndarray], state: dict[str, Any], factor: float
+    ) -> dict[str, Any]:
+        """The fit state with the covering scale (alpha, or segment_frames) times ``factor``
+        and every parameter derived from it derived again."""
+        st = dict(state)
+        noise = self._check_params(state["n_features"])
+        scale = state["scale"]
+        if self.covering == "arclength":
+            dfl = _primcore.derive_defaults(
+                seqs,
+                alpha=float(state["alpha"]) * factor,
+                noise=None if noise is None else [v / scale for v in noise],
+            )
+            st.update(
+                alpha=float(dfl["alpha"]),
+                noise=[float(v) for v in dfl["noise"]],
+                segment_frames=int(dfl["segment_frames"]),
+                arc_step=float(dfl["arc_step"]),
+            )
+            st["max_frames"] = _max_frames(st)
+        else:
+            st["segment_frames"] = max(2, int(round(int(state["segment_frames"]) * factor)))
+        st["granularity"] = float(factor)
+        return st
+
+    def _select_granularity(
+        self, seqs: list[np.ndarray], labels: list[str], state: dict[str, Any]
+    ) -> dict[str, Any]:
+        """Chooses the covering scale (the derived one, half or a quarter of it) by the
+        recognition of held-out training sequences: stratified folds (at most
+        GRANULARITY_FOLDS), each fold recognised by the model fitted on the others; labels
+        with one sequence stay in training in every fold. A finer scale replaces a coarser
+        one only when it recognises significantly more sequences (McNemar's test on the
+        sequences the two recognise differently, one-sided 5 %), so that more data does not
+        buy more states unless recognition needs them."""
+        counts = {v: labels.count(v) for v in set(labels)}
+        k = min(GRANULARITY_FOLDS, max(counts.values()))
+        if len(counts) < 2 or k < 2:
+            return state
+        folds = _pooled.canonical_folds(seqs, labels, k)
+        for lab, c in counts.items():
+            if c < 2:  # never held out
+                folds[[i for i, v in enumerate(labels) if v == lab]] = -1
+        best: Optional[tuple[np.ndarray, float, dict[str, Any]]] = None
+        for factor in GRANULARITY_FACTORS:
+            st = self._candidate_state(seqs, state, factor)
+            segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, st))
+            correct = np.zeros(len(seqs), dtype=bool)
+            for f in range(k):
+                tr = [i for i in range(len(seqs)) if folds[i] != f]
+                te = [i for i in range(len(seqs)) if folds[i] == f]
+                if not te:
+                    continue
+                trial = _clone(self)
+                trial.granularity = "derived"
+                lab_tr = [labels[i] for i in tr]
+                types, names = _pooled.label_types(lab_tr)
+                trial._fit_segments(
+                    types,
+                    names,
+                    dict(st, train_labels=lab_tr, train_starts=[_start_of(seqs[i]) for i in tr]),
+                    _pooled.take_segments(segments, tr),
+                    _pooled.take_segments(shapes, tr),
+                    _pooled.take_arcs(segments, arcs, tr),
+                )
+                pred = trial.predict([seqs[i] * state["scale"] for i in te])
+                for p_, i in zip(pred, te):
+                    correct[i] = p_ == labels[i]
+            logger.info("granularity %g: %d held-out sequences recognised", factor, int(correct.sum()))
+            if best is None:
+                best = (correct, factor, st)
+                continue
+            gain = int(correct.sum()) - int(best[0].sum())
+            discordant = int((correct != best[0]).sum())
+            if gain >= 1 and gain > 1.6448536269514722 * math.sqrt(discordant):
+                best = (correct, factor, st)
+        assert best is not None
+        return best[2]
+
+    def _fit_segments(
+        self,
+        types: list[int],
+        names: list[str],
+        state: dict[str, Any],
+        segments: dict[str, Any],
+        shapes: dict[str, Any],
+        arcs: list[float],
+    ) -> None:
+        """The pooled fit of covered sequences of given types. Everything it keeps, the
+        training scores of the "unknown" thresholds included, comes from the segment
+        statistics, so partial_fit (without the frames) gives what fit gives."""
         res = _pooled.run(self, segments, shapes, arcs, types, state)
         _check_representable(res.model, state["scale"])
         _pooled.store(state, res, segments, shapes, arcs, types, names)
-        state["new_type"] = [True] * len(seqs)
+        state["new_type"] = [True] * len(types)
         self._restore(state, res.model)
-        self._score_training(seqs)
 
     def _discovered_types(self, seqs: list[np.ndarray], state: dict[str, Any]) -> tuple[list[int], list[str]]:
         """Types without labels: the action classes of the thesis's procedure (every
-        demonstration merged on its own, paths grouped by Alg. 5.4.1), in class order."""
-        self._fit_thesis(seqs, dict(state))
-        of = [self._path_class.get(p, -1) for p in self.paths_]
-        used = sorted(set(of))
-        index = {c: i for i, c in enumerate(used)}
-        return [index[c] for c in of], [f"c{i + 1}" for i in range(len(used))]
+        demonstration merged on its own, paths grouped by Alg. 5.4.1), in class order. The
+        thesis's chains are kept, so that partial_fit can find the types of more data."""
+        thesis = dict(state)
+        self._fit_thesis(seqs, thesis)
+        state["thesis_chains"] = thesis["chains"]
+        return _pooled.class_types(self)
 
     def _score_training(self, seqs: list[np.ndarray]) -> None:
         """Per-frame scores of the training sequences under the grammar-constrained decoder
@@ -363,10 +505,6 @@ class PrimitiveLearner(BaseEstimator):
         scores = self._decode_valid(seqs)
         per_frame = [lp / len(s) for (_, lp, _), s in zip(scores, seqs)]
         self.fit_state_["train_scores"] = per_frame
-        if "type_paths" in self.fit_state_:
-            self.fit_state_["train_emission"] = [
-                _pooled.emission_score(self, lp, st) for (_, lp, st) in scores
-            ]
         self._set_thresholds()
 
     def partial_fit(self, X: Any, y: Any = None, lengths: Any = None) -> PrimitiveLearner:
@@ -404,6 +542,9 @@ class PrimitiveLearner(BaseEstimator):
             if len(s) < 2:
                 raise InvalidInputError(f"sequence {i}: has {len(s)} frame(s); at least 2 are needed")
         state = dict(st)
+        if "type_paths" in st:
+            self._partial_fit_pooled(seqs, labels, state)
+            return self
         cover = _covering_args(self.covering, st)
         seed = check_seed(self.random_state)
         if self.incremental == "exact" and "chains" in st:
@@ -438,7 +579,7 @@ class PrimitiveLearner(BaseEstimator):
         if labels is not None:
             state["train_labels"] = list(st["train_labels"]) + [str(v) for v in labels]
         if "train_starts" in st:
-            state["train_starts"] = list(st["train_starts"]) + [x[0].tolist() for x in seqs]
+            state["train_starts"] = list(st["train_starts"]) + [_start_of(x) for x in seqs]
         state["max_train_frames"] = max([int(st.get("max_train_frames", 0))] + [len(x) for x in seqs])
         # The per-frame scores of earlier sequences were taken on the model of their time
         # (their frames are gone); they only set the "unknown" likelihood thresholds.
@@ -450,6 +591,57 @@ class PrimitiveLearner(BaseEstimator):
         self._set_thresholds()
         return self
 
+    def _partial_fit_pooled(
+        self, seqs: list[np.ndarray], labels: Optional[np.ndarray], state: dict[str, Any]
+    ) -> None:
+        """Pooled models: the new sequences covered as the first ones were, their segment
+        statistics added to the stored ones, and the model built again from all of them (the
+        same call ``fit`` makes, so the result is the model one fit of all the data gives with
+        the covering scale of the first call). Types: the labels; without labels, the classes
+        of the thesis's model of all the data, refitted exactly from its stored chains."""
+        segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
+        segments = _pooled.concat_segments(state["segments"], segments)
+        shapes = _pooled.concat_segments(state["shapes"], shapes)
+        arcs = list(state["arcs"]) + list(arcs)
+        state["train_starts"] = list(state["train_starts"]) + [_start_of(x) for x in seqs]
+        state["max_train_frames"] = max([int(state["max_train_frames"])] + [len(x) for x in seqs])
+        n_old = len(state["types"])
+        if labels is not None:
+            state["train_labels"] = list(state["train_labels"]) + [str(v) for v in labels]
+            types, names = _pooled.label_types(state["train_labels"])
+        else:
+            types, names = self._discovered_types_incremental(seqs, state, n_old)
+        self._fit_segments(types, names, state, segments, shapes, arcs)
+
+    def _discovered_types_incremental(
+        self, seqs: list[np.ndarray], state: dict[str, Any], n_old: int
+    ) -> tuple[list[int], list[str]]:
+        """The types of all sequences so far without labels: the thesis's model refitted
+        exactly from its stored chains and the new sequences, and its classes."""
+        res = _primcore.refit_model(
+            _chain_args(state["thesis_chains"]),
+            seqs,
+            _covering_args(self.covering, state),
+            n_augment=int(self.n_augment),
+            seed=check_seed(self.random_state),
+            theta=None if self.theta is None else float(self.theta),
+            merge=self.merge,
+        )
+        thesis = dict(state)
+        for k in list(thesis):
+            if k in _pooled.POOLED_KEYS:
+                del thesis[k]
+        thesis.update(
+            chains=dict(res.chains),
+            theta=float(res.theta),
+            train_state_paths=[list(p) for p in res.paths],
+            new_type=list(res.new_type),
+        )
+        probe = _clone(self)
+        probe._restore_thesis(thesis)
+        state["thesis_chains"] = dict(res.chains)
+        return _pooled.class_types(probe)
+
     def _set_thresholds(self) -> None:
         st = self.fit_state_
         if "type_paths" in st:
@@ -457,10 +649,9 @@ class PrimitiveLearner(BaseEstimator):
             # per-frame start and transition log-probability of each class's training
             # demonstrations: what separates a stream event's joint score from its emissions
             types = np.asarray(st["types"], dtype=int)
-            joint = np.asarray(st["train_scores"], dtype=float)
-            emis = np.asarray(st.get("train_emission", joint), dtype=float)
+            trans = np.asarray(st["trans_scores"], dtype=float)
             self._trans_per_frame = {
-                c.index: float(np.mean((joint - emis)[types == c.index])) if (types == c.index).any() else 0.0
+                c.index: float(np.mean(trans[types == c.index])) if (types == c.index).any() else 0.0
                 for c in self.action_classes_
             }
             return
@@ -753,7 +944,7 @@ class PrimitiveLearner(BaseEstimator):
     @staticmethod
     def _shifted(x: np.ndarray, a: int, b: int, cols: list[int], origin: np.ndarray) -> np.ndarray:
         part = x[a:b].copy()
-        part[:, cols] += origin - part[0, cols]
+        part[:, cols] += origin - np.mean(part[:START_FRAMES, cols], axis=0)
         return part
 
     def _decode_part(self, part: np.ndarray) -> tuple[str, float]:
@@ -826,7 +1017,7 @@ class PrimitiveLearner(BaseEstimator):
                 out.append(action)
                 continue
             part = x[action.start : action.stop].copy()
-            part[:, cols] += origin - part[0, cols]
+            part[:, cols] += origin - np.mean(part[:START_FRAMES, cols], axis=0)
             if strict:
                 states = self.model_.decode([part])[0][1]
             else:

@@ -44,6 +44,7 @@ _LEARNER_PARAMS = (
     "incremental",
     "path_prior",
     "pooling",
+    "granularity",
     "nan_policy",
     "random_state",
     "verbose",
@@ -196,6 +197,7 @@ class ObjectContextLearner(BaseEstimator):
         incremental: str = "exact",
         path_prior: str = "grammar",
         pooling: str = "type",
+        granularity: str = "auto",
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
@@ -219,6 +221,7 @@ class ObjectContextLearner(BaseEstimator):
         self.incremental = incremental
         self.path_prior = path_prior
         self.pooling = pooling
+        self.granularity = granularity
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose

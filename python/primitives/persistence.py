@@ -31,7 +31,10 @@ from .errors import InvalidInputError, ModelFormatError
 MAGIC = b"\x89PRIM\r\n\x1a"
 # 2: the fit state keeps the covering chains (exact partial_fit) and the first frames of the
 #    training sequences instead of their mean. Version 1 files still load.
-FORMAT_VERSION = 2
+# 3: pooled models (pooling="type"): the fit state keeps the segment statistics, the types
+#    and their paths, the held-out scores and the state floors. Versions 1 and 2 (the
+#    thesis's per-demonstration models) still load, as pooling="none" models.
+FORMAT_VERSION = 3
 _HEADER = struct.Struct("<8sIQ32s")
 
 
@@ -97,6 +100,10 @@ def save(learner: Any, path: str | os.PathLike[str]) -> None:
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=".primitives-", suffix=".tmp", dir=folder)
     try:
+        # the permissions a plain open() would give (mkstemp makes the file private)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
@@ -208,6 +215,9 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
         unknown = set(params) - set(learner.get_params(deep=False))
         if unknown:
             raise ModelFormatError(f"unknown parameters in model file: {sorted(unknown)}")
+        if "type_paths" not in state:
+            # files of versions 1 and 2 (and pooling="none" models) are per-demonstration models
+            params.setdefault("pooling", "none")
         learner.set_params(**params)
         for key in ("comp_weight", "comp_mean", "comp_cov"):
             parts[key] = np.asarray(parts[key], dtype=np.float64).ravel()
@@ -224,6 +234,10 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
         scores = state["train_scores"]
         if not (isinstance(scores, list) and len(scores) == len(paths)):
             raise ModelFormatError("training scores are missing or do not match the training paths")
+        if "type_paths" in state:
+            _check_pooled(state, model, len(paths))
+        elif learner.pooling == "type":
+            raise ModelFormatError("a pooled model file without its types")
         chains = state.get("chains")
         if chains is not None:
             from .learner import _chain_args
@@ -249,6 +263,61 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
     except InvalidInputError as exc:
         raise ModelFormatError(f"model file has invalid contents: {exc}") from None
     return learner
+
+
+def _check_pooled(state: dict, model: Any, n_seq: int) -> None:
+    """Validates the pooled part of a fit state (format 3) against the model."""
+    from . import _primcore
+    from ._pooled import segment_args
+
+    n = model.n_states
+    for key in ("segments", "shapes"):
+        if _primcore.check_segments(segment_args(state[key])) != n_seq:
+            raise ModelFormatError(f"stored {key} do not match the training sequences")
+        if int(state[key]["d"]) != model.dim:
+            raise ModelFormatError(f"stored {key} have another dimension than the model")
+    if list(state["segments"]["lens"]) != list(state["shapes"]["lens"]):
+        raise ModelFormatError("stored shapes do not match the stored segments")
+    arcs = np.asarray(state["arcs"], dtype=np.float64)
+    if arcs.shape != (int(sum(state["segments"]["lens"])),) or not (
+        np.isfinite(arcs).all() and (arcs >= 0).all()
+    ):
+        raise ModelFormatError("stored arc lengths do not match the stored segments")
+    type_paths = state["type_paths"]
+    if not all(
+        isinstance(p, list) and p and all(isinstance(s, int) and 0 <= s < n for s in p) for p in type_paths
+    ):
+        raise ModelFormatError("type paths refer to states that do not exist")
+    types = state["types"]
+    if not (
+        isinstance(types, list)
+        and len(types) == n_seq
+        and all(isinstance(t, int) and 0 <= t < len(type_paths) for t in types)
+        and set(types) == set(range(len(type_paths)))
+    ):
+        raise ModelFormatError("sequence types do not match the type paths")
+    if not (isinstance(state["type_names"], list) and len(state["type_names"]) == len(type_paths)):
+        raise ModelFormatError("type names do not match the type paths")
+    for key in ("loo_scores", "pooled_scores", "trans_scores"):
+        v = state[key]
+        if not (isinstance(v, list) and len(v) == n_seq and all(isinstance(x, (int, float)) for x in v)):
+            raise ModelFormatError(f"stored {key.replace('_', ' ')} do not match the training sequences")
+    floors = np.asarray(state["state_floors"], dtype=np.float64)
+    if floors.shape != (n,) or np.isnan(floors).any():
+        raise ModelFormatError("state floors do not match the model's states")
+    still = state["still_states"]
+    if not (isinstance(still, list) and len(still) == n and all(isinstance(v, bool) for v in still)):
+        raise ModelFormatError("rest flags do not match the model's states")
+    for path, t in zip(state["train_state_paths"], types):
+        tp = type_paths[t]
+        if path != tp[: len(path)]:
+            raise ModelFormatError("a training path is not a prefix of its type's path")
+    chains = state.get("thesis_chains")
+    if chains is not None:
+        from .learner import _chain_args
+
+        if _primcore.check_chains(_chain_args(chains)) != n_seq:
+            raise ModelFormatError("stored thesis chains do not match the training sequences")
 
 
 def load(path: str | os.PathLike[str]) -> Any:

@@ -597,6 +597,7 @@ struct PooledResult {
     type_paths: Vec<Vec<usize>>,
     loo: Vec<f64>,
     train: Vec<f64>,
+    trans: Vec<f64>,
     floors: Vec<f64>,
     still: Vec<bool>,
 }
@@ -670,6 +671,7 @@ fn fit_pooled(
         type_paths: pooled.type_paths,
         loo: pooled.loo,
         train: pooled.train,
+        trans: pooled.trans,
         floors: pooled.floors,
         still: pooled.still,
     })
@@ -682,6 +684,14 @@ fn parse_grammar_text(
     text: &str,
 ) -> PyResult<(Vec<primcore::grammar::NamedRule>, String)> {
     run(py, || primcore::grammar::text::parse(text))
+}
+
+/// Validates stored segment statistics (for loading); returns the number of sequences.
+/// Damaged parts raise ModelFormatError.
+#[pyfunction]
+fn check_segments(py: Python<'_>, segments: SegmentArgs<'_>) -> PyResult<usize> {
+    let parts = segments.parts()?;
+    run(py, || parts.to_segments().map(|s| s.len()))
 }
 
 /// Validates stored chains (for loading); returns their number. Damaged parts raise
@@ -1401,6 +1411,7 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(refit_model, m)?)?;
     m.add_function(wrap_pyfunction!(check_chains, m)?)?;
     m.add_function(wrap_pyfunction!(cover_segments, m)?)?;
+    m.add_function(wrap_pyfunction!(check_segments, m)?)?;
     m.add_function(wrap_pyfunction!(fit_pooled, m)?)?;
     m.add_function(wrap_pyfunction!(parse_grammar_text, m)?)?;
     m.add_class::<HmmModel>()?;

@@ -52,10 +52,12 @@ pub struct Pooled {
     /// Per-frame log-likelihood of every demonstration under the final model along its
     /// alignment.
     pub train: Vec<f64>,
-    /// Per state, the lowest per-frame log-likelihood a segment of a training demonstration
-    /// typically reaches in it: the mean over the state's segments less 2.33 standard
-    /// deviations (a one-sided 1 % level); what the approximate method (Sec. 5.5.1) calls a
-    /// match. With a single segment, its own value less one nat per dimension.
+    /// Per-frame log-probability of the start and transitions along the same alignment.
+    pub trans: Vec<f64>,
+    /// Per state, the level of per-frame log-likelihood a segment must reach in it to be part
+    /// of it (what the approximate method of Sec. 5.5.1 calls a match): the lower of the
+    /// lowest training segment of the state and the state's mean less 3.09 standard
+    /// deviations of the segment levels (pooled over all states; a one-sided 0.1 % level).
     pub floors: Vec<f64>,
     /// Per state, whether it is a rest: its frames move, on average, less than 5 % of the
     /// median speed (arc length per frame) of the moving segments (the object or hand is
@@ -84,6 +86,9 @@ fn local_theta(states: &[crate::gaussian::Gaussian], frames: &[f64]) -> Vec<f64>
         })
         .collect()
 }
+
+/// Standard normal quantile of the one-sided 0.1 % level of the state floors.
+const FLOOR_Z: f64 = 3.090_232_306_167_813;
 
 /// Merges the profile chains (canonical order) into one model by the thesis's monotone
 /// alignment, on the shape Gaussians of the states. Two states become one only when both
@@ -195,22 +200,30 @@ pub fn fit_pooled(
         }
     }
     let n_types = types.iter().copied().max().map_or(0, |m| m + 1);
-    let mut members: Vec<Vec<usize>> = vec![Vec::new(); n_types];
-    for (i, &t) in types.iter().enumerate() {
-        members[t].push(i);
-    }
-    if let Some(t) = members.iter().position(|m| m.is_empty()) {
+    if let Some(t) = (0..n_types).find(|t| !types.contains(t)) {
         return Err(PrimError::InvalidInput(format!(
             "type {t} has no sequences (types must be 0..{n_types})"
         )));
     }
-
-    // 1. profiles, and the leave-one-out scores within each type
     let typical = crate::profile::typical_speed(
         segs.iter()
             .zip(arcs)
             .flat_map(|(s, a)| s.iter().zip(a.iter().copied())),
     );
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); n_types];
+    for (i, &t) in types.iter().enumerate() {
+        members[t].push(i);
+    }
+    // members in a canonical order (a function of their statistics), so that every sum
+    // below runs in the same order whatever the order of the input: the model of the same
+    // data is the same bit for bit, fitted at once or added to in chunks
+    for m in &mut members {
+        let chains: Vec<&[SegStats]> = m.iter().map(|&i| segs[i].as_slice()).collect();
+        let order = crate::profile::canonical_chain_order(&chains);
+        *m = order.into_iter().map(|k| m[k]).collect();
+    }
+
+    // 1. profiles, and the leave-one-out scores within each type
     let mut profiles: Vec<Profile> = Vec::with_capacity(n_types);
     let mut loo = vec![f64::NAN; segs.len()];
     for m in &members {
@@ -354,22 +367,45 @@ pub fn fit_pooled(
             out
         })
         .collect();
-    // per-frame training scores along the alignment, under the final states, and the
-    // per-frame level of the segments in each state
+    // per-frame training scores along the alignment under the final states (emissions, and
+    // start and transitions: a state held for n frames stays n - 1 times and moves once),
+    // and the per-frame level of the segments in each state
+    let rows = model.transition_rows();
+    let log_p = |i: usize, j: usize| -> f64 {
+        rows[i]
+            .iter()
+            .find(|(k, _)| *k == j)
+            .map_or(f64::NEG_INFINITY, |(_, p)| p.ln())
+    };
+    let start = model.start_probs();
     let mut train = vec![f64::NAN; segs.len()];
+    let mut trans_score = vec![f64::NAN; segs.len()];
     let mut levels: Vec<Vec<f64>> = vec![Vec::new(); model.n_states()];
     for (t, (p, m)) in profiles.iter().zip(&members).enumerate() {
         for (a, &i) in p.assign.iter().zip(m) {
             let mut total = 0.0;
             let mut frames = 0.0;
+            let mut trans = 0.0;
+            let mut prev: Option<usize> = None;
             for (k, &j) in a.iter().enumerate() {
                 let s = new_of[ids[t][j]];
                 let ll = segs[i][k].log_lik(&model.states[s].components[0].1);
                 levels[s].push(ll / segs[i][k].n);
                 total += ll;
                 frames += segs[i][k].n;
+                trans += match prev {
+                    None => start
+                        .iter()
+                        .find(|(q, _)| *q == s)
+                        .map_or(f64::NEG_INFINITY, |(_, p)| p.ln()),
+                    Some(q) if q != s => log_p(q, s),
+                    Some(_) => log_p(s, s),
+                };
+                trans += (segs[i][k].n - 1.0) * log_p(s, s);
+                prev = Some(s);
             }
             train[i] = total / frames.max(1.0);
+            trans_score[i] = trans / frames.max(1.0);
         }
     }
     // rests: states whose frames cover almost no arc length, per frame
@@ -389,16 +425,22 @@ pub fn fit_pooled(
         .zip(&frame_sum)
         .map(|(a, n)| typical > 0.0 && a / n.max(1.0) < crate::profile::STILL_FRACTION * typical)
         .collect();
+    // the spread of segment levels within states, pooled over all states
+    let (mut ss, mut dof) = (0.0f64, 0.0f64);
+    for v in &levels {
+        if v.len() > 1 {
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            ss += v.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
+            dof += (v.len() - 1) as f64;
+        }
+    }
+    let spread = if dof > 0.0 { (ss / dof).sqrt() } else { 1.0 };
     let floors = levels
         .iter()
         .map(|v| {
-            let n = v.len() as f64;
-            let mean = v.iter().sum::<f64>() / n;
-            if v.len() < 2 {
-                return mean - d as f64;
-            }
-            let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-            mean - 2.326_347_874_040_841 * var.sqrt()
+            let mean = v.iter().sum::<f64>() / (v.len() as f64).max(1.0);
+            let lowest = v.iter().copied().fold(f64::INFINITY, f64::min);
+            lowest.min(mean - FLOOR_Z * spread)
         })
         .collect();
     Ok(Pooled {
@@ -408,6 +450,7 @@ pub fn fit_pooled(
         type_paths,
         loo,
         train,
+        trans: trans_score,
         floors,
         still,
     })

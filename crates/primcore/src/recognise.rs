@@ -24,15 +24,20 @@ pub struct ApproxConfig {
     pub cover: CoverConfig,
     /// A Gaussian matches a model state when their symmetric KL is below this (nats).
     pub theta: f64,
-    /// Instead of the KL rule (pooled models): a Gaussian matches state j when its expected
-    /// per-frame log-likelihood under the state is at least `floors[j]` (the level the
+    /// Instead of the KL rule (pooled models): a segment matches state j when the per-frame
+    /// log-likelihood of its frames under the state is at least `floors[j]` (the level the
     /// training segments of the state reach, see [`crate::pool::Pooled::floors`]).
     pub floors: Option<Vec<f64>>,
     /// Columns that are translated when a new action starts (all when empty).
     pub shift_cols: Vec<usize>,
-    /// Where the shifted columns start (the mean start of the training sequences).
+    /// Where the shifted columns start (the mean start of the training sequences, each the
+    /// mean of its first [`START_FRAMES`] frames).
     pub origin: Vec<f64>,
 }
+
+/// Frames averaged for where a piece starts (the learners measure where training sequences
+/// start the same way).
+pub const START_FRAMES: usize = 5;
 
 /// One recognised piece: frames `start..stop` of the input and the matched model states
 /// (empty: no Gaussian of the piece matched the model).
@@ -43,26 +48,19 @@ pub struct ApproxPiece {
     pub states: Vec<usize>,
 }
 
-/// Expected per-frame log-likelihood of the points of `g` under state `s`: E_g[ln N(x; s)]
-/// = ln norm - (tr(P Sigma_g) + Mahalanobis(mu_g)) / 2. O(d^2).
-pub fn expected_log_lik(s: &crate::gaussian::Gaussian, g: &crate::gaussian::Gaussian) -> f64 {
-    let d = s.dim();
-    let p = s.precision();
-    let c = g.cov();
-    let mut tr = 0.0;
-    for i in 0..d {
-        for j in 0..d {
-            tr += p[(i, j)] * c[(j, i)];
-        }
-    }
-    s.log_norm() - 0.5 * (tr + s.mahalanobis_sq(g.mean()))
-}
-
-/// How far `g` is from matching state `j`: below 0 it matches; the smallest value is the
-/// best match. KL rule: KL / theta - 1; floor rule: floor_j - expected log-likelihood.
-fn excess(model: &Model, j: usize, g: &crate::gaussian::Gaussian, cfg: &ApproxConfig) -> f64 {
+/// How far segment `i` of the covering (Gaussian `g`, frame statistics `seg`) is from
+/// matching state `j`: below 0 it matches; the smallest value is the best match. KL rule:
+/// KL / theta - 1; floor rule: floor_j - the per-frame log-likelihood of the segment's
+/// frames under the state (the statistic the floors were set on).
+fn excess(
+    model: &Model,
+    j: usize,
+    g: &crate::gaussian::Gaussian,
+    seg: &crate::profile::SegStats,
+    cfg: &ApproxConfig,
+) -> f64 {
     let v = match &cfg.floors {
-        Some(f) => f[j] - expected_log_lik(&model.states[j].components[0].1, g),
+        Some(f) => f[j] - seg.log_lik(&model.states[j].components[0].1) / seg.n,
         None => model.states[j].distance(g) / cfg.theta - 1.0,
     };
     if v.is_nan() {
@@ -143,7 +141,13 @@ pub fn approximate_with(
         // provisional (the covering of a truncated piece differs at its end), so a walk that
         // reaches them grows the window and starts again.
         let stop_at = (pos + window).min(seq.t);
-        let first: Vec<f64> = cols.iter().map(|&c| seq.data[pos * d + c]).collect();
+        // where this piece starts: the mean of its first START_FRAMES frames (one frame would
+        // carry its marker noise into every shifted frame)
+        let k = START_FRAMES.min(stop_at - pos).max(1);
+        let first: Vec<f64> = cols
+            .iter()
+            .map(|&c| (pos..pos + k).map(|f| seq.data[f * d + c]).sum::<f64>() / k as f64)
+            .collect();
         buf.clear();
         buf.extend_from_slice(&seq.data[pos * d..stop_at * d]);
         for row in buf.chunks_exact_mut(d) {
@@ -153,12 +157,19 @@ pub fn approximate_with(
         }
         let rest = Seq::new(&buf, stop_at - pos, d)?;
         let chain = cover(rest, &cfg.cover, 0)?;
+        let segs: Vec<crate::profile::SegStats> = chain
+            .starts
+            .iter()
+            .zip(&chain.frames)
+            .map(|(&a, &n)| crate::profile::SegStats::from_rows(rest.rows(a, a + n), d))
+            .collect();
         let mut cur: Option<usize> = None;
         let mut states = Vec::new();
         let mut end = chain.states.len();
         for (i, g) in chain.states.iter().enumerate() {
+            let seg = &segs[i];
             let nearest = |it: &mut dyn Iterator<Item = usize>| {
-                it.map(|j| (excess(model, j, g, cfg), j))
+                it.map(|j| (excess(model, j, g, seg, cfg), j))
                     .min_by(|a, b| a.0.total_cmp(&b.0))
             };
             let mut best = nearest(&mut reachable(model, &rows, cur).into_iter());
