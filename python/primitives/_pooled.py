@@ -67,6 +67,7 @@ def run(
         theta=None if learner.theta is None else float(learner.theta),
         merge=learner.merge,
         share=SHARE,
+        split=True,
     )
 
 
@@ -182,8 +183,9 @@ def store(
     state["shapes"] = dict(shapes)
     state["arcs"] = [float(v) for v in arcs]
     state["still_states"] = [bool(v) for v in res.still]
-    state["types"] = list(types)
-    state["type_names"] = list(names)
+    # the types after splitting labels that hold separate motions; each keeps its label
+    state["types"] = [int(t) for t in res.types]
+    state["type_names"] = [names[int(p)] for p in res.parents]
     state["type_paths"] = [list(p) for p in res.type_paths]
     state["train_state_paths"] = [list(p) for p in res.paths]
     state["loo_scores"] = [float(v) for v in res.loo]

@@ -96,6 +96,7 @@ def fit_pooled(
     theta: Optional[float],
     merge: str,
     share: bool,
+    split: bool,
 ) -> PooledResult:
     """The pooled model (type profiles merged where types share states), without the GIL."""
 
@@ -103,6 +104,10 @@ def fit_pooled(
 class PooledResult:
     @property
     def model(self) -> HmmModel: ...
+    @property
+    def types(self) -> list[int]: ...
+    @property
+    def parents(self) -> list[int]: ...
     @property
     def theta(self) -> float: ...
     @property

@@ -592,6 +592,8 @@ fn cover_segments(
 #[pyclass(module = "primitives._primcore", frozen, get_all)]
 struct PooledResult {
     model: Py<HmmModel>,
+    types: Vec<usize>,
+    parents: Vec<usize>,
     theta: f64,
     paths: Vec<Vec<usize>>,
     type_paths: Vec<Vec<usize>>,
@@ -605,7 +607,7 @@ struct PooledResult {
 /// The pooled model (primcore::pool::fit_pooled) of stored segment statistics and a type per
 /// sequence.
 #[pyfunction]
-#[pyo3(signature = (segments, shapes, arcs, types, *, prior, shrink, min_covar, iters, scale, theta, merge, share))]
+#[pyo3(signature = (segments, shapes, arcs, types, *, prior, shrink, min_covar, iters, scale, theta, merge, share, split))]
 #[allow(clippy::too_many_arguments)]
 fn fit_pooled(
     py: Python<'_>,
@@ -621,6 +623,7 @@ fn fit_pooled(
     theta: Option<f64>,
     merge: &str,
     share: bool,
+    split: bool,
 ) -> PyResult<PooledResult> {
     let parts = segments.parts()?;
     let shape_parts = shapes.parts()?;
@@ -636,6 +639,7 @@ fn fit_pooled(
         theta,
         rule: merge.parse().map_err(PyPrimError)?,
         share,
+        split,
     };
     let pooled = run_interruptible(py, |stop| {
         let segs = parts.to_segments()?;
@@ -666,6 +670,8 @@ fn fit_pooled(
                 inner: pooled.model,
             },
         )?,
+        types: pooled.types,
+        parents: pooled.parents,
         theta: pooled.theta,
         paths: pooled.paths,
         type_paths: pooled.type_paths,

@@ -32,6 +32,7 @@ pub mod rng;
 pub mod seq;
 pub mod serial;
 pub mod stream;
+pub mod types;
 pub mod viterbi;
 
 pub use error::{PrimError, Result};

@@ -35,12 +35,19 @@ pub struct PoolConfig {
     pub rule: MergeRule,
     /// Merge the profiles into shared states (false: every type keeps its own states).
     pub share: bool,
+    /// Split types whose demonstrations fall into clearly separate groups
+    /// ([`crate::types::split_types`]).
+    pub split: bool,
 }
 
 /// The result of [`fit_pooled`].
 #[derive(Debug, Clone)]
 pub struct Pooled {
     pub model: Model,
+    /// The type of every demonstration after splitting (the given types without `split`),
+    /// and the given type of every such type.
+    pub types: Vec<usize>,
+    pub parents: Vec<usize>,
     pub theta: f64,
     /// Collapsed state path of every demonstration (a prefix of its type's path).
     pub paths: Vec<Vec<usize>>,
@@ -210,6 +217,14 @@ pub fn fit_pooled(
             .zip(arcs)
             .flat_map(|(s, a)| s.iter().zip(a.iter().copied())),
     );
+    let (types, parents) = if cfg.split {
+        let chains: Vec<&[SegStats]> = segs.iter().map(|s| s.as_slice()).collect();
+        crate::types::split_types(&chains, types, &cfg.profile.scale, stop)?
+    } else {
+        (types.to_vec(), (0..n_types).collect())
+    };
+    let types = types.as_slice();
+    let n_types = parents.len();
     let mut members: Vec<Vec<usize>> = vec![Vec::new(); n_types];
     for (i, &t) in types.iter().enumerate() {
         members[t].push(i);
@@ -445,6 +460,8 @@ pub fn fit_pooled(
         .collect();
     Ok(Pooled {
         model,
+        types: types.to_vec(),
+        parents,
         theta,
         paths,
         type_paths,
@@ -475,6 +492,7 @@ mod tests {
             theta: None,
             rule: MergeRule::Fusion,
             share,
+            split: false,
         }
     }
 

@@ -1,0 +1,216 @@
+//! Sequence types (thesis Sec. 4.2.2): the kinds of demonstration one profile explains.
+//!
+//! A label sometimes holds motions that are not one motion (LASA's multi-model shapes start
+//! from separate regions; a user's label may cover two ways of doing a task). One profile of
+//! such a label would align unrelated demonstrations and blur its states, so a label is split
+//! into types when its demonstrations fall into two groups that are clearly apart: the
+//! 2-medoid partition under open-end DTW of the segment means
+//! ([`crate::profile::open_dtw`]) is kept when its mean silhouette is at least
+//! [`SILHOUETTE`] (Kaufman and Rousseeuw's "strong structure"), and each group is split
+//! again the same way. A continuum of variants (pushes fanning over 40 degrees) has no gap and
+//! stays one type; so do labels of fewer than [`MIN_SPLIT`] demonstrations.
+//!
+//! Everything runs in a canonical order of the chains, so the result does not depend on the
+//! order of the input. Cost per attempt: O(n^2) DTWs of a type of n demonstrations (each
+//! O(k^2 d) for chains of k segments).
+
+use crate::interrupt::{check, Interrupt};
+use crate::profile::{canonical_chain_order, open_dtw, SegStats};
+
+/// Smallest number of demonstrations of a type that is tried for a split (two per side).
+pub const MIN_SPLIT: usize = 4;
+
+/// Mean silhouette a split must reach.
+pub const SILHOUETTE: f64 = 0.71;
+
+fn dist(a: &[SegStats], b: &[SegStats], scale: &[f64]) -> f64 {
+    if a.len() <= b.len() {
+        open_dtw(a, b, scale).0
+    } else {
+        open_dtw(b, a, scale).0
+    }
+}
+
+/// The 2-medoid partition of a distance matrix (row-major n x n) seeded by the two members
+/// furthest apart around the medoid, and its mean silhouette; None when a side would have
+/// fewer than two members.
+fn two_medoids(dm: &[f64], n: usize) -> Option<(Vec<bool>, f64)> {
+    let total = |a: usize| dm[a * n..(a + 1) * n].iter().sum::<f64>();
+    let med = (0..n).min_by(|&a, &b| total(a).total_cmp(&total(b)).then(a.cmp(&b)))?;
+    let far = |from: usize| {
+        (0..n).max_by(|&a, &b| {
+            dm[from * n + a]
+                .total_cmp(&dm[from * n + b])
+                .then(b.cmp(&a))
+        })
+    };
+    let (mut ca, mut cb) = (far(med)?, 0);
+    cb = far(ca).unwrap_or(cb);
+    if ca == cb {
+        return None;
+    }
+    let mut side = vec![false; n];
+    for _ in 0..20 {
+        for (k, s) in side.iter_mut().enumerate() {
+            *s = dm[k * n + cb] < dm[k * n + ca];
+        }
+        let medoid = |want: bool| {
+            let group: Vec<usize> = (0..n).filter(|&k| side[k] == want).collect();
+            group.iter().copied().min_by(|&a, &b| {
+                let ta: f64 = group.iter().map(|&g| dm[a * n + g]).sum();
+                let tb: f64 = group.iter().map(|&g| dm[b * n + g]).sum();
+                ta.total_cmp(&tb).then(a.cmp(&b))
+            })
+        };
+        let (na, nb) = (medoid(false)?, medoid(true)?);
+        if (na, nb) == (ca, cb) {
+            break;
+        }
+        (ca, cb) = (na, nb);
+    }
+    let n_b = side.iter().filter(|&&s| s).count();
+    if n_b < 2 || n - n_b < 2 {
+        return None;
+    }
+    let mut sil = 0.0;
+    for i in 0..n {
+        let mean_to = |want: bool| {
+            let (sum, cnt) = (0..n)
+                .filter(|&j| j != i && side[j] == want)
+                .fold((0.0, 0usize), |(s, c), j| (s + dm[i * n + j], c + 1));
+            sum / cnt.max(1) as f64
+        };
+        let (a, b) = (mean_to(side[i]), mean_to(!side[i]));
+        let m = a.max(b);
+        sil += if m > 0.0 { (b - a) / m } else { 0.0 };
+    }
+    Some((side, sil / n as f64))
+}
+
+/// Splits every type while its demonstrations fall into clearly separate groups (see the
+/// module doc). Returns the new type of every sequence (the types of each given type
+/// numbered consecutively, in the order of the given types) and the given type of every new
+/// type.
+pub fn split_types(
+    chains: &[&[SegStats]],
+    types: &[usize],
+    scale: &[f64],
+    stop: &dyn Interrupt,
+) -> crate::Result<(Vec<usize>, Vec<usize>)> {
+    let n_types = types.iter().copied().max().map_or(0, |m| m + 1);
+    let mut out = vec![0usize; types.len()];
+    let mut parents = Vec::new();
+    for t in 0..n_types {
+        let members: Vec<usize> = (0..types.len()).filter(|&i| types[i] == t).collect();
+        let local: Vec<&[SegStats]> = members.iter().map(|&i| chains[i]).collect();
+        let order: Vec<usize> = canonical_chain_order(&local)
+            .into_iter()
+            .map(|k| members[k])
+            .collect();
+        let mut rank = vec![0usize; types.len()];
+        for (r, &i) in order.iter().enumerate() {
+            rank[i] = r;
+        }
+        let mut done: Vec<Vec<usize>> = Vec::new();
+        let mut todo = vec![order];
+        while let Some(g) = todo.pop() {
+            check(stop)?;
+            let n = g.len();
+            if n >= MIN_SPLIT {
+                let mut dm = vec![0.0; n * n];
+                for a in 0..n {
+                    for b in a + 1..n {
+                        let v = dist(chains[g[a]], chains[g[b]], scale);
+                        dm[a * n + b] = v;
+                        dm[b * n + a] = v;
+                    }
+                }
+                if let Some((side, sil)) = two_medoids(&dm, n) {
+                    if sil >= SILHOUETTE {
+                        let a: Vec<usize> = (0..n).filter(|&k| !side[k]).map(|k| g[k]).collect();
+                        let b: Vec<usize> = (0..n).filter(|&k| side[k]).map(|k| g[k]).collect();
+                        todo.push(b);
+                        todo.push(a);
+                        continue;
+                    }
+                }
+            }
+            done.push(g);
+        }
+        // sub-types in a canonical order: by the canonical rank of their first member
+        done.sort_by_key(|g| g.iter().map(|&i| rank[i]).min());
+        for g in done {
+            let id = parents.len();
+            parents.push(t);
+            for i in g {
+                out[i] = id;
+            }
+        }
+    }
+    Ok((out, parents))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interrupt::Never;
+    use crate::rng::SplitMix64;
+
+    fn line(dir: (f64, f64), k: usize, lateral: f64, rng: &mut SplitMix64) -> Vec<SegStats> {
+        (0..k)
+            .map(|i| {
+                let rows: Vec<f64> = (0..10)
+                    .flat_map(|f| {
+                        let s = i as f64 + f as f64 / 10.0;
+                        [
+                            s * dir.0 - lateral * dir.1 + 0.05 * rng.normal(),
+                            s * dir.1 + lateral * dir.0 + 0.05 * rng.normal(),
+                        ]
+                    })
+                    .collect();
+                SegStats::from_rows(&rows, 2)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_label_of_two_motions_splits_and_a_fan_does_not() {
+        let mut rng = SplitMix64::new(2);
+        let mut chains = Vec::new();
+        let mut types = Vec::new();
+        for i in 0..12 {
+            // label 0: right or up; label 1: a continuum of lateral offsets
+            let dir = if i % 2 == 0 { (1.0, 0.0) } else { (0.0, 1.0) };
+            chains.push(line(dir, 6, 0.0, &mut rng));
+            types.push(0);
+            chains.push(line((-1.0, 0.0), 6, -1.0 + i as f64 / 5.5, &mut rng));
+            types.push(1);
+        }
+        let c: Vec<&[SegStats]> = chains.iter().map(|v| v.as_slice()).collect();
+        let (new, parents) = split_types(&c, &types, &[1.0, 1.0], &Never).unwrap();
+        assert_eq!(parents, vec![0, 0, 1]);
+        for i in 0..12 {
+            assert_eq!(new[2 * i + 1], 2, "the fan stays one type");
+            assert_eq!(new[2 * i] == new[0], i % 2 == 0, "right and up apart");
+        }
+    }
+
+    #[test]
+    fn small_types_stay_whole() {
+        let mut rng = SplitMix64::new(3);
+        let chains: Vec<Vec<SegStats>> = (0..3)
+            .map(|i| {
+                line(
+                    if i == 0 { (1.0, 0.0) } else { (0.0, 1.0) },
+                    5,
+                    0.0,
+                    &mut rng,
+                )
+            })
+            .collect();
+        let c: Vec<&[SegStats]> = chains.iter().map(|v| v.as_slice()).collect();
+        let (new, parents) = split_types(&c, &[0, 0, 0], &[1.0, 1.0], &Never).unwrap();
+        assert_eq!(new, vec![0, 0, 0]);
+        assert_eq!(parents, vec![0]);
+    }
+}
