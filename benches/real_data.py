@@ -36,9 +36,8 @@ import warnings
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import machine  # noqa: E402
-
 import primitives as pm  # noqa: E402
+from _common import machine  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
