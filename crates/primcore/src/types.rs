@@ -11,8 +11,9 @@
 //! stays one type; so do labels of fewer than [`MIN_SPLIT`] demonstrations.
 //!
 //! Everything runs in a canonical order of the chains, so the result does not depend on the
-//! order of the input. Cost per attempt: O(n^2) DTWs of a type of n demonstrations (each
-//! O(k^2 d) for chains of k segments).
+//! order of the input. The medoids and the silhouette come from a canonical sample of at
+//! most [`SAMPLE`] demonstrations; the others join the nearer medoid. Cost per attempt:
+//! O(s^2 + n) DTWs for a type of n demonstrations (each O(k^2 d) for chains of k segments).
 
 use crate::interrupt::{check, Interrupt};
 use crate::profile::{canonical_chain_order, open_dtw, SegStats};
@@ -23,6 +24,9 @@ pub const MIN_SPLIT: usize = 4;
 /// Mean silhouette a split must reach.
 pub const SILHOUETTE: f64 = 0.71;
 
+/// Largest number of demonstrations the medoids and the silhouette are computed on.
+pub const SAMPLE: usize = 60;
+
 fn dist(a: &[SegStats], b: &[SegStats], scale: &[f64]) -> f64 {
     if a.len() <= b.len() {
         open_dtw(a, b, scale).0
@@ -32,9 +36,9 @@ fn dist(a: &[SegStats], b: &[SegStats], scale: &[f64]) -> f64 {
 }
 
 /// The 2-medoid partition of a distance matrix (row-major n x n) seeded by the two members
-/// furthest apart around the medoid, and its mean silhouette; None when a side would have
-/// fewer than two members.
-fn two_medoids(dm: &[f64], n: usize) -> Option<(Vec<bool>, f64)> {
+/// furthest apart around the medoid: the side of every member, the mean silhouette and the
+/// two medoids; None when a side would have fewer than two members.
+fn two_medoids(dm: &[f64], n: usize) -> Option<(Vec<bool>, f64, usize, usize)> {
     let total = |a: usize| dm[a * n..(a + 1) * n].iter().sum::<f64>();
     let med = (0..n).min_by(|&a, &b| total(a).total_cmp(&total(b)).then(a.cmp(&b)))?;
     let far = |from: usize| {
@@ -84,7 +88,7 @@ fn two_medoids(dm: &[f64], n: usize) -> Option<(Vec<bool>, f64)> {
         let m = a.max(b);
         sil += if m > 0.0 { (b - a) / m } else { 0.0 };
     }
-    Some((side, sil / n as f64))
+    Some((side, sil / n as f64, ca, cb))
 }
 
 /// Splits every type while its demonstrations fall into clearly separate groups (see the
@@ -115,20 +119,38 @@ pub fn split_types(
         let mut todo = vec![order];
         while let Some(g) = todo.pop() {
             check(stop)?;
-            let n = g.len();
-            if n >= MIN_SPLIT {
+            if g.len() >= MIN_SPLIT {
+                // g is in canonical order: an evenly spaced sample of it is canonical too
+                let step = g.len().div_ceil(SAMPLE).max(1);
+                let sample: Vec<usize> = g.iter().copied().step_by(step).collect();
+                let n = sample.len();
                 let mut dm = vec![0.0; n * n];
                 for a in 0..n {
                     for b in a + 1..n {
-                        let v = dist(chains[g[a]], chains[g[b]], scale);
+                        let v = dist(chains[sample[a]], chains[sample[b]], scale);
                         dm[a * n + b] = v;
                         dm[b * n + a] = v;
                     }
                 }
-                if let Some((side, sil)) = two_medoids(&dm, n) {
-                    if sil >= SILHOUETTE {
-                        let a: Vec<usize> = (0..n).filter(|&k| !side[k]).map(|k| g[k]).collect();
-                        let b: Vec<usize> = (0..n).filter(|&k| side[k]).map(|k| g[k]).collect();
+                if let Some((side, sil, ma, mb)) = two_medoids(&dm, n) {
+                    if sil >= SILHOUETTE && n >= MIN_SPLIT {
+                        let (ra, rb) = (chains[sample[ma]], chains[sample[mb]]);
+                        let mut in_sample = std::collections::BTreeMap::new();
+                        for (k, &i) in sample.iter().enumerate() {
+                            in_sample.insert(i, side[k]);
+                        }
+                        let (mut a, mut b) = (Vec::new(), Vec::new());
+                        for &i in &g {
+                            let to_b = match in_sample.get(&i) {
+                                Some(&s) => s,
+                                None => dist(chains[i], rb, scale) < dist(chains[i], ra, scale),
+                            };
+                            if to_b {
+                                b.push(i);
+                            } else {
+                                a.push(i);
+                            }
+                        }
                         todo.push(b);
                         todo.push(a);
                         continue;
@@ -192,6 +214,27 @@ mod tests {
         for i in 0..12 {
             assert_eq!(new[2 * i + 1], 2, "the fan stays one type");
             assert_eq!(new[2 * i] == new[0], i % 2 == 0, "right and up apart");
+        }
+    }
+
+    #[test]
+    fn large_types_split_on_a_sample_and_assign_the_rest() {
+        let mut rng = SplitMix64::new(4);
+        let chains: Vec<Vec<SegStats>> = (0..150)
+            .map(|i| {
+                line(
+                    if i % 3 == 0 { (1.0, 0.0) } else { (0.0, 1.0) },
+                    5,
+                    0.0,
+                    &mut rng,
+                )
+            })
+            .collect();
+        let c: Vec<&[SegStats]> = chains.iter().map(|v| v.as_slice()).collect();
+        let (new, parents) = split_types(&c, &vec![0; 150], &[1.0, 1.0], &Never).unwrap();
+        assert_eq!(parents, vec![0, 0]);
+        for i in 0..150 {
+            assert_eq!(new[i] == new[0], i % 3 == 0, "sequence {i}");
         }
     }
 
