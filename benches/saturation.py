@@ -35,7 +35,9 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|---|---|")
     mult = 1
     while mult <= args.max:
-        sp = make_split(0, variant=args.variant, rate=rate, simple={k: v * mult for k, v in SIMPLE_COUNTS.items()})
+        sp = make_split(
+            0, variant=args.variant, rate=rate, simple={k: v * mult for k, v in SIMPLE_COUNTS.items()}
+        )
         demos, y = sp.take(sp.train)
         td, ty = sp.take(sp.test)
         for pooling in ("type", "none"):

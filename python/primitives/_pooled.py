@@ -27,10 +27,11 @@ if TYPE_CHECKING:  # pragma: no cover
 
 # Viterbi-training iterations of a profile (it stops earlier when no alignment changes)
 ITERS = 10
-# target rate of training-like sequences called "unknown": thresholds sit z standard
-# deviations of the held-out scores below their class mean (one-sided 1 %)
-FALSE_UNKNOWN_RATE = 0.01
-_Z = 2.3263478740408408  # the 99 % quantile of the standard normal
+# "unknown" thresholds sit UNKNOWN_Z robust standard deviations of the held-out scores
+# below their class's median. Four, not the 2.3 of a nominal 1 % (normal) level: held-out
+# training scores spread less than new recordings of other sessions do (measured with
+# benches/unknown.py: 0-2 % of known test recordings called unknown at 4, up to 4 % at 2.3)
+UNKNOWN_Z = 4.0
 # merge the profiles where types share states
 SHARE = True
 
@@ -285,34 +286,41 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
     )
 
 
+def _robust_sd(v: np.ndarray) -> float:
+    """1.4826 times the median absolute deviation: the standard deviation of a normal
+    sample, unmoved by the few demonstrations that fit badly."""
+    return float(1.4826 * np.median(np.abs(v - np.median(v)))) if v.size > 1 else float("nan")
+
+
 def thresholds(learner: PrimitiveLearner) -> dict[int, float]:
-    """Per-class "unknown" thresholds on the per-frame emission log-likelihood, from the
-    leave-one-out scores of the training demonstrations (each scored under its type's states
-    re-estimated without it): the class mean minus z pooled standard deviations, z for a
-    one-sided FALSE_UNKNOWN_RATE. A class whose demonstrations cannot be held out (a type of
-    one) takes its training mean minus the mean optimism (training minus held-out score) of
-    the others and the same margin; with no held-out evidence at all, min - 2 d nats."""
+    """Per-class "unknown" thresholds on the per-frame emission log-likelihood, calibrated on
+    held-out evidence: every training demonstration is scored leave-one-out (under its type's
+    states re-estimated without it); a class's threshold is its median held-out score less
+    UNKNOWN_Z robust standard deviations (the median absolute deviation of the held-out
+    scores, pooled over the classes by its median). Robust statistics, because a few training
+    demonstrations score far below the rest when they are held out (the only ones to visit a
+    stretch of their type's path) without new demonstrations doing so. A class whose
+    demonstrations cannot be held out (a type of one) starts from its training median less the
+    median optimism (training minus held-out score) of the others; with no held-out evidence
+    at all, its lowest training score less 2 d nats."""
     st = learner.fit_state_
     types = np.asarray(st["types"], dtype=int)
     loo = np.asarray(st["loo_scores"], dtype=float)
     train = np.asarray(st["pooled_scores"], dtype=float)
     d = int(st["n_features"])
     ok = np.isfinite(loo)
-    resid = []
-    for t in set(types[ok].tolist()):
-        v = loo[ok & (types == t)]
-        if v.size > 1:
-            resid.extend((v - v.mean()).tolist())
-    spread = float(np.std(resid)) if len(resid) > 1 else float("nan")
-    optimism = float(np.mean((train - loo)[ok])) if ok.any() else float("nan")
+    sds = [_robust_sd(loo[ok & (types == t)]) for t in sorted(set(types[ok].tolist()))]
+    sds = [v for v in sds if np.isfinite(v) and v > 0]
+    spread = float(np.median(sds)) if sds else float("nan")
+    optimism = float(np.median((train - loo)[ok])) if ok.any() else float("nan")
     thr: dict[int, float] = {}
     for c in learner.action_classes_:
         sel = types == c.index
         v = loo[sel & ok]
         if v.size and math.isfinite(spread):
-            thr[c.index] = float(v.mean() - _Z * spread)
-        elif math.isfinite(optimism) and math.isfinite(spread):
-            thr[c.index] = float(train[sel].mean() - optimism - _Z * spread)
+            thr[c.index] = float(np.median(v) - UNKNOWN_Z * spread)
+        elif sel.any() and math.isfinite(optimism) and math.isfinite(spread):
+            thr[c.index] = float(np.median(train[sel]) - optimism - UNKNOWN_Z * spread)
         elif sel.any():
             thr[c.index] = float(train[sel].min() - 2.0 * d)
         else:

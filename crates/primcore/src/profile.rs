@@ -602,8 +602,9 @@ pub fn build_profile(
 }
 
 /// Leave-one-out scores of the members: for each member, the mean per-frame log-likelihood
-/// of its segments under the states re-estimated without it (alignment kept). A member whose
-/// removal empties a state has no held-out evidence: NaN.
+/// of its segments under the states re-estimated without it (alignment kept). Segments in a
+/// state that only this member visits have no held-out evidence and are left out; a member
+/// with none left scores NaN.
 pub fn loo_scores(chains: &[&[SegStats]], profile: &Profile, cfg: &ProfileConfig) -> Vec<f64> {
     chains
         .iter()
@@ -621,10 +622,10 @@ pub fn loo_scores(chains: &[&[SegStats]], profile: &Profile, cfg: &ProfileConfig
             for (j, o) in own.iter().enumerate() {
                 let Some(o) = o else { continue };
                 let Some(rest) = profile.stats[j].remove(o) else {
-                    return f64::NAN;
+                    continue;
                 };
                 let Ok(g) = state_gaussian(&rest, cfg) else {
-                    return f64::NAN;
+                    continue;
                 };
                 for (s, &jj) in c.iter().zip(a) {
                     if jj == j {
