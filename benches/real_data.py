@@ -198,8 +198,8 @@ def routines(n_routines=4, per=6, seed=0):
 
 def study_segmentation(rows):
     print("\n## Unsupervised segmentation (Hamming distance after matching; lower is better)\n")
-    print("| recordings | primitives (segment) | hmmlearn EM, true K |")
-    print("|---|---|---|")
+    print("| recordings | primitives (segment) | hmmlearn EM, true K | one label for every frame |")
+    print("|---|---|---|---|")
     for title, recs in (
         ("CMU 131 start-walk/hop-stop", cmu_recordings()),
         ("BasicMotions routines", routines()),
@@ -210,8 +210,13 @@ def study_segmentation(rows):
         model = pm.PrimitiveLearner().fit(Xs)
         ours = [hamming_after_matching(t, frame_labels(model.segment(x), len(x))) for x, t in zip(Xs, truths)]
         hmm = [hamming_after_matching(t, p) for t, p in zip(truths, hmm_segment(Xs, k))]
+        const = [hamming_after_matching(t, np.zeros(len(t), dtype=int)) for t in truths]
         rows.append((title, float(np.mean(ours)), float(np.mean(hmm))))
-        print(f"| {title} ({len(recs)}, K={k}) | **{np.mean(ours):.3f}** | {np.mean(hmm):.3f} |", flush=True)
+        print(
+            f"| {title} ({len(recs)}, K={k}) | **{np.mean(ours):.3f}** | {np.mean(hmm):.3f} | "
+            f"{np.mean(const):.3f} |",
+            flush=True,
+        )
 
 
 def main(argv=None) -> int:

@@ -129,7 +129,8 @@ def _same_model(a, b):
 @pytest.mark.parametrize("pooling", ["type", "none"])
 def test_chunked_partial_fit_equals_one_fit_in_any_order(split, model, pooling):
     """Sec. 5.6.3: the primitives depend on the data, not on its order or chunking. With the
-    derived quantities that cover the data fixed (threshold, alpha, noise), every chunking and
+    derived quantities that cover the data fixed (threshold, alpha, noise, segment frames),
+    every chunking and
     order gives the bit-identical model of one fit (with online detection for the thesis's
     per-demonstration models)."""
     demos, y = split.take(split.train[::2])
@@ -139,12 +140,13 @@ def test_chunked_partial_fit_equals_one_fit_in_any_order(split, model, pooling):
         velocity_threshold=model.velocity_threshold_,
         alpha=inner.alpha_,
         noise=inner.noise_.tolist(),
+        segment_frames=int(inner.fit_state_["segment_frames"]),
         detection="online",
         pooling=pooling,
     )
     one = pm.ObjectContextLearner(**params).fit(demos, y)
     rng = np.random.default_rng(1)
-    for n_chunks in (2, 7):
+    for n_chunks in (2, 7, 20):
         perm = rng.permutation(len(demos))
         m = pm.ObjectContextLearner(**params)
         for part in np.array_split(perm, n_chunks):

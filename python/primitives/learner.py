@@ -509,19 +509,26 @@ class PrimitiveLearner(BaseEstimator):
 
     def partial_fit(self, X: Any, y: Any = None, lengths: Any = None) -> PrimitiveLearner:
         """Adds sequences to the model without the earlier data (Sec. 5.6.3), then derives
-        primitives, classes and grammar again; all training paths are then the assigned
-        (online) ones. With ``incremental="exact"`` (default) the model is exactly the one
-        ``fit`` with ``detection="online"`` gives on all the data so far, in any order and
-        chunking; with ``"greedy"`` the new chains are merged into the current model. The first
-        call on an unfitted estimator fits with ``detection="online"``. Everything the
-        covering derives from the data is fixed by the first call's data and then kept (the
-        earlier chains were covered with it): the data scale, ``alpha`` and ``noise`` left at
-        None, the smoothing window (from the median sequence length) and the arc-length step
-        (from the marker noise, unless ``alpha / 2`` is larger). Pass ``alpha`` and ``noise``
-        for results that do not depend on which data came first; they are then exact
-        whenever ``alpha / 2`` exceeds the marker jitter and the first chunk's median
-        sequence length gives the same smoothing window. ``theta=None`` is derived again
-        from all chains in exact mode."""
+        primitives, classes and grammar again. The first call on an unfitted estimator fits.
+
+        Pooled models (``pooling="type"``, default) keep every training sequence's segment
+        statistics (frame count, mean and scatter of each covering segment, never the frames)
+        and rebuild the model from all of them, so the result is the model ``fit`` gives on
+        all the data so far, in any order and chunking, with the covering of the first call:
+        everything the covering derives from the data is fixed by the first call's data and
+        then kept (the data scale, ``alpha``, ``noise`` and ``segment_frames`` left at None,
+        the granularity chosen by ``granularity="auto"``, the smoothing window and the arc
+        step). Pass ``alpha``, ``noise`` and ``segment_frames`` for a model that is bit for bit
+        the one fit of all the data gives whatever came first. Without labels the types come
+        from the thesis's model of all the data, rebuilt exactly from its stored chains.
+
+        ``pooling="none"`` models: with ``incremental="exact"`` (default) the model is exactly
+        the one ``fit`` with ``detection="online"`` gives on all the data so far, in any order
+        and chunking (each sequence's covering chain is kept); with ``"greedy"`` the new chains
+        are merged into the current model. The same first-call rules apply (``theta=None`` is
+        derived again from all chains in exact mode); exact whenever ``alpha / 2`` exceeds the
+        marker jitter and the first chunk's median sequence length gives the same smoothing
+        window."""
         if not hasattr(self, "model_"):
             detection, self.detection = self.detection, "online"
             try:

@@ -148,8 +148,13 @@ def section_paths(rep: Report, model: ObjectContextLearner, split: Split) -> lis
     _, y = split.take(split.train)
     lines = [
         f"{ol.n_states_} states, {len(ol.primitives_)} primitives ({len(ol.shared_primitives_)} shared), "
-        f"{len(ol.action_classes_)} action classes; alpha = {ol.alpha_:.3g} mm, theta = {ol.theta_:.3g} nats, "
-        f"velocity threshold = {model.velocity_threshold_:.3g} mm/s.",
+        f"{len(ol.action_classes_)} action classes; alpha = {ol.alpha_:.3g} mm, "
+        + (
+            "states shared where the demonstrations cannot tell them apart"
+            if np.isnan(ol.theta_)
+            else f"theta = {ol.theta_:.3g} nats"
+        )
+        + f", velocity threshold = {model.velocity_threshold_:.3g} mm/s.",
         "",
         "| action | most common primitive path | share | distinct paths |",
         "|---|---|---|---|",
@@ -207,16 +212,26 @@ def section_hand_only(rep: Report, split: Split) -> float:
 
 
 def section_merge_variants(rep: Report, split: Split) -> None:
-    lines = ["| merge | states | primitives | exact | approximate |", "|---|---|---|---|---|"]
+    lines = [
+        "| pooling | merge | states | primitives | classes | exact | approximate |",
+        "|---|---|---|---|---|---|---|",
+    ]
     demos, y = split.take(split.test)
-    for merge in ("fusion", "moment", "mixture"):
-        m = fit_object_model(split, merge=merge)
+    for pooling, merge in (("type", "fusion"), ("none", "fusion"), ("none", "moment"), ("none", "mixture")):
+        m = fit_object_model(split, merge=merge, pooling=pooling)
         ol = m.object_learner_
         lines.append(
-            f"| {merge} | {ol.n_states_} | {len(ol.primitives_)} | "
+            f"| {pooling} | {merge} | {ol.n_states_} | {len(ol.primitives_)} | {len(ol.action_classes_)} | "
             f"{m.score(demos, y):.3f} | {m.score(demos, y, 'approximate'):.3f} |"
         )
-    rep.add("Merge variants (Eq. 5.3/5.4 fusion, moment matching, Ch. 4 mixtures)", *lines)
+    lines += [
+        "",
+        '`pooling="type"` (default) pools each action\'s demonstrations into one chain of states '
+        'trained on all of them; `pooling="none"` is the thesis\'s procedure, every demonstration '
+        "merged into the model on its own with the merge rule shown (Eq. 5.3/5.4 fusion, moment "
+        "matching, Ch. 4 mixtures).",
+    ]
+    rep.add("Pooling and merge variants", *lines)
 
 
 def section_order(rep: Report, split: Split) -> None:
@@ -226,7 +241,7 @@ def section_order(rep: Report, split: Split) -> None:
     fixed = {
         "alpha": ol.alpha_,
         "noise": list(ol.noise_),
-        "theta": ol.theta_,
+        "segment_frames": int(ol.fit_state_["segment_frames"]),
         "velocity_threshold": base.velocity_threshold_,
     }
     ref = ObjectContextLearner(rate=RATE, **fixed).fit(demos, y).object_learner_
@@ -241,15 +256,17 @@ def section_order(rep: Report, split: Split) -> None:
             and m.primitives_ == ref.primitives_
         )
     tdemos, ty = split.take(split.test)
-    online = ObjectContextLearner(rate=RATE, detection="online", **fixed).fit(demos, y)
-    ro = online.object_learner_
-    rows = [
-        f"| fit, online detection (all at once) | {ro.n_states_} | {len(ro.primitives_)} | "
-        f"{online.score(tdemos, ty):.3f} | reference |"
-    ]
-    for incremental in ("exact", "greedy"):
+    rows = []
+    for pooling, incremental in (("type", "exact"), ("none", "exact"), ("none", "greedy")):
+        ref_fit = ObjectContextLearner(rate=RATE, detection="online", pooling=pooling, **fixed).fit(demos, y)
+        ro = ref_fit.object_learner_
+        if incremental == "exact":
+            rows.append(
+                f"| `pooling={pooling!r}`: fit (all at once{', online detection' if pooling == 'none' else ''}) | "
+                f"{ro.n_states_} | {len(ro.primitives_)} | {ref_fit.score(tdemos, ty):.3f} | reference |"
+            )
         for chunks in (2, 5, 20):
-            m = ObjectContextLearner(rate=RATE, incremental=incremental, **fixed)
+            m = ObjectContextLearner(rate=RATE, incremental=incremental, pooling=pooling, **fixed)
             perm = rng.permutation(len(demos))
             t0 = time.perf_counter()
             for part in np.array_split(perm, chunks):
@@ -262,8 +279,9 @@ def section_order(rep: Report, split: Split) -> None:
                 and np.array_equal(mo.covars_, ro.covars_)
                 and mo.primitives_ == ro.primitives_
             )
+            what = f"`pooling={pooling!r}`" + (f", `{incremental}`" if pooling == "none" else "")
             rows.append(
-                f"| partial_fit `{incremental}`, {chunks} shuffled chunks ({dt:.1f} s) | {mo.n_states_} | "
+                f"| {what}: partial_fit, {chunks} shuffled chunks ({dt:.1f} s) | {mo.n_states_} | "
                 f"{len(mo.primitives_)} | {m.score(tdemos, ty):.3f} | {'**bit-identical**' if ident else 'differs'} |"
             )
     rep.add(
@@ -277,19 +295,22 @@ def section_order(rep: Report, split: Split) -> None:
         f"{ObjectContextLearner(rate=RATE, **fixed).fit(demos, y).score(tdemos, ty):.3f} | |",
         *rows,
         "",
-        '`partial_fit` never sees earlier frames. `incremental="exact"` (default) keeps each '
-        "sequence's covering chain (its Gaussians) and merges all chains again in the canonical "
-        "order, so any chunking and order gives the model of one fit with online detection. "
-        '`incremental="greedy"` is the thesis\'s procedure (merge only the new chains, constant '
-        "memory): which repetitions came first still decides some merges. Alpha, noise and the "
-        "velocity threshold are fixed here; left at None they are derived from the first chunk.",
+        "`partial_fit` never sees earlier frames. Pooled models (default) keep every sequence's "
+        "segment statistics (frame count, mean and scatter of each covering segment) and rebuild "
+        'from all of them; `pooling="none"` with `incremental="exact"` keeps each sequence\'s '
+        "covering chain and merges all chains again in the canonical order; either way any "
+        'chunking and order gives the model of one fit. `incremental="greedy"` is the thesis\'s '
+        "procedure (merge only the new chains, constant memory): which repetitions came first "
+        "still decides some merges. Alpha, noise, segment_frames and the velocity threshold are "
+        "fixed here; left at None they are derived from the first chunk (with its granularity).",
     )
 
 
 def section_sweeps(rep: Report, split: Split) -> None:
     demos, y = split.take(split.test)
     base = fit_object_model(split)
-    a0, t0 = base.object_learner_.alpha_, base.object_learner_.theta_
+    a0 = base.object_learner_.alpha_
+    t0 = fit_object_model(split, pooling="none").object_learner_.theta_
     lines = ["| alpha (x derived) | alpha (mm) | states | primitives | exact |", "|---|---|---|---|---|"]
     for f in (0.5, 1.0, 2.0, 4.0):
         m = fit_object_model(split, alpha=a0 * f)
@@ -298,6 +319,10 @@ def section_sweeps(rep: Report, split: Split) -> None:
             f"{len(m.object_learner_.primitives_)} | {m.score(demos, y):.3f} |"
         )
     lines += [
+        "",
+        "Theta, the KL threshold of the thesis's merging (a given theta also replaces the",
+        "statistical sharing test of pooled models), around the thesis's rule of Sec. 5.6.5 on",
+        'the per-demonstration model (`pooling="none"`):',
         "",
         "| theta (x derived) | theta (nats) | states | primitives | exact |",
         "|---|---|---|---|---|",
@@ -348,6 +373,11 @@ def figures(rep: Report, model: ObjectContextLearner, split: Split, out: str) ->
     rep.figures.append(plots.graph_figure(ol.graph_, os.path.join(out, "primitive_graph.png")))
 
 
+def _real(state: dict[str, Any], key: str) -> str:
+    v = state.get("realistic", {}).get(key)
+    return "" if v is None else f"{v:.3f}"
+
+
 def run(out: str, quick: bool = False, progress: bool = True, random_state: int = 0) -> Report:
     """Runs the study; ``quick`` (the demo) skips the sweeps and variants."""
     os.makedirs(out, exist_ok=True)
@@ -387,6 +417,31 @@ def run(out: str, quick: bool = False, progress: bool = True, random_state: int 
                 _cm(y, pred, sorted(set(y))),
             )
 
+    def realistic() -> None:
+        # the same study on recordings with the variability of people (directions spread
+        # +-20 degrees, lifting pushes, low lifts, ghost-marker spikes, 120 Hz): simulated too
+        sp = make_split(random_state, variant="realistic", rate=120.0)
+        demos, y = sp.take(sp.train)
+        model = ObjectContextLearner(rate=120.0).fit(demos, y)
+        td, ty = sp.take(sp.test)
+        cd, cy = sp.take(sp.complex_)
+        rs = {
+            "exact": evaluate.accuracy(ty, model.predict(td)),
+            "approximate": evaluate.accuracy(ty, model.predict(td, "approximate")),
+            "complex_approximate": evaluate.accuracy(cy, model.predict(cd, "approximate")),
+        }
+        state["realistic"] = rs
+        ol = model.object_learner_
+        rep.add(
+            "Realistic variant (simulated recordings with the variability of people)",
+            "Directions spread +-20 degrees around the table axes, pushes that lift the box up to "
+            "6 mm, lifts of 20-140 mm, ghost-marker spikes on 0.2 % of the frames, 120 Hz "
+            '(`pm.datasets.tabletop(variant="realistic", rate=120.0)`), default parameters: '
+            f"exact **{rs['exact']:.3f}**, approximate **{rs['approximate']:.3f}**, complex sequences "
+            f"(approximate) **{rs['complex_approximate']:.3f}**; {ol.n_states_} states, "
+            f"{len(ol.primitives_)} primitives, {len(ol.action_classes_)} action classes.",
+        )
+
     steps.append(("learn the object-space model", learn))
     steps.append(
         (
@@ -424,6 +479,7 @@ def run(out: str, quick: bool = False, progress: bool = True, random_state: int 
         ("hand segmentation boundaries", lambda: section_boundaries(rep, state["model"], state["split"]))
     )
     steps.append(("hand-only baseline", lambda: section_hand_only(rep, state["split"])))
+    steps.append(("realistic variant", realistic))
     if not quick:
         steps.append(
             (
@@ -457,11 +513,14 @@ def run(out: str, quick: bool = False, progress: bool = True, random_state: int 
         f"{len(state['split'].train)} simple demonstrations for learning, {len(state['split'].test)} held out, "
         f"{len(state['split'].complex_)} complex sequences (Table 5.1 counts). "
         "Reproduce: `python -m primitives.experiments.thesis --out DIR`.\n\n"
-        "| measure | ours | thesis |\n|---|---|---|\n"
+        "Our numbers come from the seeded simulator, the thesis's from its Vicon recordings: "
+        "they measure the same procedure on different data and are not comparable as scores.\n\n"
+        "| measure | ours, clean (simulated) | ours, realistic (simulated) | thesis (recorded) |\n"
+        "|---|---|---|---|\n"
         + "".join(
-            f"| {k} | {rep.summary[k]:.3f} | {THESIS[t]:.3f} |\n"
+            f"| {k} | {rep.summary[k]:.3f} | {_real(state, k)} | {THESIS[t]:.3f} |\n"
             if t
-            else f"| {k} | {rep.summary[k]:.3f} | |\n"
+            else f"| {k} | {rep.summary[k]:.3f} | {_real(state, k)} | |\n"
             for k, t in (
                 ("exact", "exact"),
                 ("exact_strict", "exact"),
