@@ -120,7 +120,7 @@ def study_classification(rows):
         acc = [float(np.mean(p == yte)) for p in (ours, dtw, hmm)]
         rows.append((name, *acc))
         print(
-            f"| {name} | **{acc[0]:.3f}** ({t_ours:.1f} s) | {acc[1]:.3f} ({t_dtw:.1f} s) | "
+            f"| {name} | {acc[0]:.3f} ({t_ours:.1f} s) | {acc[1]:.3f} ({t_dtw:.1f} s) | "
             f"{acc[2]:.3f} ({t_hmm:.1f} s) |",
             flush=True,
         )
@@ -213,7 +213,7 @@ def study_segmentation(rows):
         const = [hamming_after_matching(t, np.zeros(len(t), dtype=int)) for t in truths]
         rows.append((title, float(np.mean(ours)), float(np.mean(hmm))))
         print(
-            f"| {title} ({len(recs)}, K={k}) | **{np.mean(ours):.3f}** | {np.mean(hmm):.3f} | "
+            f"| {title} ({len(recs)}, K={k}) | {np.mean(ours):.3f} | {np.mean(hmm):.3f} | "
             f"{np.mean(const):.3f} |",
             flush=True,
         )

@@ -328,17 +328,37 @@ def thresholds(learner: PrimitiveLearner) -> dict[int, float]:
     return thr
 
 
+def transition_logs(learner: PrimitiveLearner) -> None:
+    """Caches the log self-loop probability of every state and the log probability of every
+    other transition, for :func:`emission_score`."""
+    t = learner.transmat_.tocoo()
+    diag = np.full(learner.n_states_, -np.inf)
+    moves: dict[tuple[int, int], float] = {}
+    with np.errstate(divide="ignore"):
+        for i, j, p in zip(t.row.tolist(), t.col.tolist(), np.log(t.data).tolist()):
+            if i == j:
+                diag[i] = p
+            else:
+                moves[(i, j)] = p
+    learner._self_log = diag
+    learner._move_log = moves
+    with np.errstate(divide="ignore"):
+        learner._start_log = np.log(learner.startprob_)
+
+
 def emission_score(learner: PrimitiveLearner, lp: float, states: np.ndarray) -> float:
     """Per-frame emission log-likelihood of a decoded sequence: its joint ln P(x, path)
-    without the start and transition terms (the scale of the leave-one-out scores)."""
+    without the start and transition terms (the scale of the leave-one-out scores). O(runs)
+    after the run-length encoding of the path."""
     n = len(states)
     if n == 0 or not math.isfinite(lp):
         return -math.inf
     s = np.asarray(states, dtype=np.int64)
-    start = float(np.log(learner.startprob_[s[0]]))
-    if n > 1:
-        a = np.asarray(learner.transmat_[s[:-1], s[1:]]).ravel()
-        trans = float(np.log(a).sum())
-    else:
-        trans = 0.0
-    return (lp - start - trans) / n
+    change = np.flatnonzero(s[1:] != s[:-1])
+    trans = float(learner._start_log[s[0]])
+    # frames that stay: every frame after the first of its run
+    stays = np.bincount(s[1:][s[1:] == s[:-1]], minlength=len(learner._self_log))
+    trans += float(np.dot(stays[stays > 0], learner._self_log[stays > 0]))
+    for k in change.tolist():
+        trans += learner._move_log.get((int(s[k]), int(s[k + 1])), -math.inf)
+    return (lp - trans) / n

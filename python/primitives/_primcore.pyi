@@ -78,6 +78,9 @@ _SegmentArgs = dict[str, Any]
 def cover_segments(xs: list[_F64Array], cover: _CoverArgs) -> tuple[_SegmentArgs, _SegmentArgs, list[float]]:
     """The frame statistics, shape statistics and arc length of every covering segment."""
 
+def repair_spikes(x: _F64Array, window: int = 3) -> tuple[_F64Array, int]:
+    """Ghost-marker spikes replaced by interpolation: the repaired copy and how many frames."""
+
 def check_segments(segments: _SegmentArgs) -> int:
     """Validates stored segment statistics (ModelFormatError if damaged); returns the number
     of sequences."""

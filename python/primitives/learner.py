@@ -703,6 +703,7 @@ class PrimitiveLearner(BaseEstimator):
             self._start_mean = np.asarray(state["start_mean"], dtype=float)
         if "type_paths" in state:
             _pooled.restore(self, state)
+            _pooled.transition_logs(self)
         else:
             self._restore_thesis(state)
         # compiled once: decoding then has no per-call setup

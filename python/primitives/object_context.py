@@ -118,31 +118,17 @@ def object_speed(pos: np.ndarray, rate: Optional[float]) -> np.ndarray:
     return np.linalg.norm(v, axis=1) * (rate if rate else 1.0)
 
 
-def repair_spikes(x: np.ndarray, floor: Optional[float] = None, window: int = 3) -> tuple[np.ndarray, int]:
-    """Ghost-marker spikes (a marker that jumps away for a few frames and back) replaced by
-    linear interpolation: a frame is a spike when it lies further from the componentwise
-    median of the ``2 window + 1`` frames around it than ten times the marker noise floor
-    and five times the upper quartile of such residuals in the sequence. Smooth motion, even
-    fast, stays next to its running median (the median of a monotone stretch is its middle
-    frame), so only isolated excursions of up to ``window`` frames are touched. Returns the
-    repaired copy and the number of frames replaced."""
-    t = len(x)
-    if t < 2 * window + 1:
-        return x, 0
-    pad = np.pad(x, ((window, window), (0, 0)), mode="edge")
-    stack = np.stack([pad[k : k + t] for k in range(2 * window + 1)])
-    r = np.linalg.norm(x - np.median(stack, axis=0), axis=1)
-    if floor is None:
-        floor = _noise_floor(x)
-    limit = max(10.0 * floor, 5.0 * float(np.quantile(r, 0.75)))
-    bad = r > limit
-    if not bad.any() or limit <= 0:
-        return x, 0
-    out = x.copy()
-    good = np.flatnonzero(~bad)
-    for j in range(x.shape[1]):
-        out[bad, j] = np.interp(np.flatnonzero(bad), good, x[good, j])
-    return out, int(bad.sum())
+def repair_spikes(x: np.ndarray, window: int = 3) -> tuple[np.ndarray, int]:
+    """Ghost-marker spikes (a marker that jumps away for up to ``window`` frames and back)
+    replaced by linear interpolation: a frame is a spike when it lies further from the
+    componentwise median of the ``2 window + 1`` frames around it than ten times the marker
+    noise floor and five times the upper quartile of such residuals in the sequence
+    (``primcore::despike``). Smooth motion, even fast, stays next to its running median, so
+    it is never touched. Returns the repaired copy and the number of frames replaced."""
+    from . import _primcore
+
+    out, n = _primcore.repair_spikes(np.ascontiguousarray(x, dtype=np.float64), window)
+    return out, int(n)
 
 
 def _noise_floor(pos: np.ndarray) -> float:

@@ -514,6 +514,25 @@ fn refit_model<'py>(
     fit_result(py, fitted, parts.d)
 }
 
+/// Ghost-marker spikes replaced by interpolation (primcore::despike): the repaired copy and
+/// the number of frames replaced.
+#[pyfunction]
+#[pyo3(signature = (x, window=3))]
+fn repair_spikes<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray2<'py, f64>,
+    window: usize,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, usize)> {
+    let (t, d) = (x.shape()[0], x.shape()[1]);
+    let mut data = x
+        .to_vec()
+        .map_err(|e| raise("InvalidInputError", e.to_string()))?;
+    let n = run(py, || {
+        Ok(primcore::despike::repair_spikes(&mut data, t, d, window))
+    })?;
+    Ok((PyArray1::from_vec(py, data).reshape([t, d])?, n))
+}
+
 /// Stored segment statistics: d, lens, n, means (flat), scatter (flat).
 #[derive(FromPyObject)]
 #[pyo3(from_item_all)]
@@ -1417,6 +1436,7 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(refit_model, m)?)?;
     m.add_function(wrap_pyfunction!(check_chains, m)?)?;
     m.add_function(wrap_pyfunction!(cover_segments, m)?)?;
+    m.add_function(wrap_pyfunction!(repair_spikes, m)?)?;
     m.add_function(wrap_pyfunction!(check_segments, m)?)?;
     m.add_function(wrap_pyfunction!(fit_pooled, m)?)?;
     m.add_function(wrap_pyfunction!(parse_grammar_text, m)?)?;

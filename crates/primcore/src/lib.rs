@@ -13,6 +13,7 @@ pub mod batch;
 pub mod consolidate;
 pub mod covering;
 pub mod defaults;
+pub mod despike;
 pub mod emission;
 pub mod error;
 pub mod fit;

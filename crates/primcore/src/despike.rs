@@ -1,0 +1,130 @@
+//! Ghost-marker spikes: a marker that jumps away for a few frames and back, as optical
+//! motion capture produces when a reflection is taken for the marker.
+//!
+//! A frame is a spike when it lies further from the componentwise median of the
+//! `2 window + 1` frames around it than both ten times the marker noise floor
+//! ([`crate::defaults::noise_floor`], the norm over the dimensions) and five times the upper
+//! quartile of such residuals in the sequence. Smooth motion, even fast, stays next to its
+//! running median (the median of a monotone stretch is its middle frame), so only isolated
+//! excursions of up to `window` frames are touched. Spikes are replaced by linear
+//! interpolation between the nearest good frames (the nearest good frame at the ends).
+//! Cost O(t d w log w).
+
+use crate::seq::Seq;
+
+/// Replaces the spikes of a row-major `t x d` sequence in place; returns how many frames
+/// were replaced. Sequences shorter than `2 window + 1` frames are left alone.
+pub fn repair_spikes(data: &mut [f64], t: usize, d: usize, window: usize) -> usize {
+    if t < 2 * window + 1 || d == 0 || data.len() != t * d {
+        return 0;
+    }
+    let floor = match Seq::new(data, t, d) {
+        Ok(s) => crate::defaults::noise_floor(s)
+            .iter()
+            .map(|v| v * v)
+            .sum::<f64>()
+            .sqrt(),
+        Err(_) => return 0,
+    };
+    // distance of every frame from the running median of its window (edges repeat)
+    let mut resid = vec![0.0; t];
+    let mut buf = Vec::with_capacity(2 * window + 1);
+    for (f, r) in resid.iter_mut().enumerate() {
+        let mut acc = 0.0;
+        for k in 0..d {
+            buf.clear();
+            for o in 0..=2 * window {
+                let g = (f + o).saturating_sub(window).min(t - 1);
+                buf.push(data[g * d + k]);
+            }
+            let mid = buf.len() / 2;
+            buf.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+            let dv = data[f * d + k] - buf[mid];
+            acc += dv * dv;
+        }
+        *r = acc.sqrt();
+    }
+    let mut sorted = resid.clone();
+    let q = (0.75 * (t - 1) as f64).round() as usize;
+    sorted.select_nth_unstable_by(q, |a, b| a.total_cmp(b));
+    let limit = (10.0 * floor).max(5.0 * sorted[q]);
+    if !(limit > 0.0 && limit.is_finite()) {
+        return 0;
+    }
+    let bad: Vec<bool> = resid.iter().map(|&r| r > limit).collect();
+    let good: Vec<usize> = (0..t).filter(|&f| !bad[f]).collect();
+    if good.is_empty() || good.len() == t {
+        return 0;
+    }
+    let mut next = 0usize; // index into `good` of the first good frame after f
+    for f in 0..t {
+        while next < good.len() && good[next] <= f {
+            next += 1;
+        }
+        if !bad[f] {
+            continue;
+        }
+        let (a, b) = (
+            next.checked_sub(1).map(|i| good[i]),
+            good.get(next).copied(),
+        );
+        for k in 0..d {
+            data[f * d + k] = match (a, b) {
+                (Some(a), Some(b)) => {
+                    let w = (f - a) as f64 / (b - a) as f64;
+                    data[a * d + k] + w * (data[b * d + k] - data[a * d + k])
+                }
+                (Some(a), None) => data[a * d + k],
+                (None, Some(b)) => data[b * d + k],
+                (None, None) => data[f * d + k],
+            };
+        }
+    }
+    bad.iter().filter(|&&b| b).count()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64;
+
+    #[test]
+    fn spikes_are_replaced_and_smooth_motion_is_not() {
+        let mut rng = SplitMix64::new(7);
+        let t = 400;
+        let clean: Vec<f64> = (0..t)
+            .flat_map(|i| {
+                let s = i as f64 / t as f64;
+                [
+                    300.0 * s * s + 0.5 * rng.normal(),
+                    50.0 * (6.0 * s).sin() + 0.5 * rng.normal(),
+                ]
+            })
+            .collect();
+        let mut x = clean.clone();
+        assert_eq!(
+            repair_spikes(&mut x, t, 2, 3),
+            0,
+            "smooth motion is left alone"
+        );
+        assert_eq!(x, clean);
+        for (f, len) in [(50usize, 1usize), (200, 3), (390, 2)] {
+            for g in f..(f + len).min(t) {
+                x[g * 2] += 120.0;
+            }
+        }
+        let n = repair_spikes(&mut x, t, 2, 3);
+        assert_eq!(n, 6);
+        for (a, b) in x.iter().zip(&clean) {
+            assert!((a - b).abs() < 5.0, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn short_or_constant_sequences_are_left_alone() {
+        let mut x = vec![1.0; 10];
+        assert_eq!(repair_spikes(&mut x, 5, 2, 3), 0);
+        let mut y = vec![2.0; 40];
+        assert_eq!(repair_spikes(&mut y, 20, 2, 3), 0);
+    }
+}
