@@ -226,6 +226,49 @@ def test_damaged_statistics_are_refused(two_curves, pooling, key, field, match):
         persistence.from_bytes(blob)
 
 
+def _set(key, value):
+    return lambda fs: fs.__setitem__(key, value)
+
+
+@pytest.mark.parametrize(
+    "damage, match",
+    [
+        (_set("max_frames", -1), "dwelling cap"),
+        (_set("segment_frames", 0), "segment_frames"),
+        (_set("segment_frames", -3), "segment_frames"),
+        (_set("smooth_window", 0), "smooth_window"),
+        (_set("alpha", -1.0), "alpha"),
+        (_set("noise", [0.1]), "noise"),
+        (_set("noise", [0.1, float("nan")]), "noise"),
+        (_set("granularity", "x"), "granularity"),
+        (_set("train_labels", ["curve1"]), "training labels"),
+        (_set("type_names", [1, 2]), "type names"),
+        (lambda fs: fs.__setitem__("types", [True] * len(fs["types"])), "sequence types"),
+        (lambda fs: fs.__setitem__("train_state_paths", [[]] * len(fs["types"])), "prefix"),
+        (lambda fs: fs.__setitem__("type_paths", [p[::-1] for p in fs["type_paths"]]), "prefix"),
+        (lambda fs: fs.__setitem__("state_floors", [float("inf")] * len(fs["state_floors"])), "floors"),
+        (lambda fs: fs.pop("still_states"), "still_states"),
+        (_set("max_train_frames", "a"), "max_train_frames"),
+    ],
+)
+def test_damaged_pooled_fit_state_is_refused(curves_model, damage, match):
+    """Every quantity a pooled model reads back is checked, so a file edited by hand (with
+    its checksum recomputed) fails on loading with a message, not later in predict."""
+    doc = _doc(curves_model)
+    assert curves_model.pooling == "type"
+    damage(doc["fit_state"])
+    with pytest.raises(pm.ModelFormatError, match=match):
+        persistence.from_bytes(_reblob(doc))
+
+
+def test_unlabelled_pooled_file_needs_its_thesis_chains(two_curves):
+    X, _ = two_curves
+    doc = _doc(pm.PrimitiveLearner().fit(X))
+    doc["fit_state"].pop("thesis_chains")
+    with pytest.raises(pm.ModelFormatError, match="thesis chains"):
+        persistence.from_bytes(_reblob(doc))
+
+
 _DETERMINISM = r"""
 import hashlib, sys
 import numpy as np, primitives as pm

@@ -15,18 +15,20 @@ Alg. 5.4.1).
 
 from __future__ import annotations
 
+import logging
 import math
+import warnings
 from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
 
 from . import _primcore
 
+logger = logging.getLogger("primitives")
+
 if TYPE_CHECKING:  # pragma: no cover
     from .learner import PrimitiveLearner
 
-# Viterbi-training iterations of a profile (it stops earlier when no alignment changes)
-ITERS = 10
 # "unknown" thresholds sit UNKNOWN_Z robust standard deviations of the held-out scores
 # below their class's median. Four, not the 2.3 of a nominal 1 % (normal) level: held-out
 # training scores spread less than new recordings of other sessions do (measured with
@@ -39,7 +41,9 @@ SHARE = True
 def segment_scale(segments: dict[str, Any]) -> list[float]:
     """Per-dimension spread of the segment means: the units of the profile's DTW distance."""
     d = int(segments["d"])
-    means = np.asarray(segments["means"], dtype=float).reshape(-1, d)
+    # sorted per dimension, so that the sums (and the last bits) do not depend on the order
+    # of the sequences
+    means = np.sort(np.asarray(segments["means"], dtype=float).reshape(-1, d), axis=0)
     sd = means.std(axis=0)
     sd[~(sd > 0)] = 1.0
     return [float(v) for v in sd]
@@ -63,7 +67,6 @@ def run(
         prior=[float(v) for v in noise**2],
         shrink=float(state["segment_frames"]),
         min_covar=float(state["min_covar_abs"]),
-        iters=ITERS,
         scale=segment_scale(segments),
         theta=None if learner.theta is None else float(learner.theta),
         merge=learner.merge,
@@ -262,13 +265,14 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
         c.label_counts = {c.label: c.n_train} if labelled else {}
         classes.append(c)
     learner.action_classes_ = classes
-    learner._path_class = {}
-    for i, p in enumerate(learner.paths_):
-        learner._path_class.setdefault(p, types[i])
+    # a path several types share (their profiles merged completely) belongs to the type with
+    # the most demonstrations on it, ties to the first type: a rule of the data, not of its
+    # order
+    learner._path_class = _majority(zip(learner.paths_, types))
     # the decoder's valid state paths: every distinct prefix a training demonstration took
-    valid: dict[tuple[int, ...], int] = {}
-    for p, t in zip(train, types):
-        valid.setdefault(p, t)
+    valid = _majority(zip(train, types))
+    # types whose every path another type claims: fit warns about them once (warn_lost)
+    learner._lost_types = [names_of_types[t] for t in sorted(set(types) - set(valid.values()))]
     learner._valid_states = [list(p) for p in sorted(valid)]
     learner._valid_class = [valid[p] for p in sorted(valid)]
     learner._valid_prims = [prim_path(tuple(p)) for p in learner._valid_states]
@@ -290,6 +294,16 @@ def _robust_sd(v: np.ndarray) -> float:
     """1.4826 times the median absolute deviation: the standard deviation of a normal
     sample, unmoved by the few demonstrations that fit badly."""
     return float(1.4826 * np.median(np.abs(v - np.median(v)))) if v.size > 1 else float("nan")
+
+
+def _majority(pairs: Any) -> dict[Any, int]:
+    """For each key, the value it comes with most often (ties: the smallest value)."""
+    from collections import Counter
+
+    counts: dict[Any, Counter] = {}
+    for k, v in pairs:
+        counts.setdefault(k, Counter())[v] += 1
+    return {k: min(c.items(), key=lambda kv: (-kv[1], kv[0]))[0] for k, c in counts.items()}
 
 
 def thresholds(learner: PrimitiveLearner) -> dict[int, float]:
@@ -362,3 +376,17 @@ def emission_score(learner: PrimitiveLearner, lp: float, states: np.ndarray) -> 
     for k in change.tolist():
         trans += learner._move_log.get((int(s[k]), int(s[k + 1])), -math.inf)
     return (lp - trans) / n
+
+
+def warn_lost(learner: PrimitiveLearner) -> None:
+    """Warns (once per fit or partial_fit, not per trial fit of the granularity folds) about
+    types that cannot be recognised because other types claim all their paths."""
+    lost = getattr(learner, "_lost_types", [])
+    if lost:
+        warnings.warn(
+            f"types {', '.join(repr(t) for t in lost)} share every path with other types (the "
+            "same motion under other labels) and cannot be recognised apart from them; their "
+            "sequences are predicted as the type with the most demonstrations on the path",
+            UserWarning,
+            stacklevel=4,
+        )

@@ -94,12 +94,12 @@ def fit_pooled(
     prior: list[float],
     shrink: float,
     min_covar: float,
-    iters: int,
     scale: list[float],
     theta: Optional[float],
     merge: str,
     share: bool,
     split: bool,
+    iters: int = ...,
 ) -> PooledResult:
     """The pooled model (type profiles merged where types share states), without the GIL."""
 

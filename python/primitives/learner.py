@@ -54,9 +54,9 @@ def _start_of(x: np.ndarray) -> list[float]:
 
 
 def _max_frames(state: dict[str, Any]) -> int:
-    """The dwelling cap of arc-length covering: twice the frames per alpha, and never more
-    than the longest training sequence (beyond it the cap changes nothing)."""
-    return int(min(2 * int(state["segment_frames"]), int(state["max_train_frames"]) + 1))
+    """The dwelling cap of arc-length covering: twice the frames per alpha (at most 2^40
+    frames, more than any sequence, so that it fits the core's integer)."""
+    return int(min(2 * int(state["segment_frames"]), 2**40))
 
 
 def _clone(learner: Any) -> Any:
@@ -104,6 +104,11 @@ def _chain_args(chains: dict[str, Any]) -> dict[str, Any]:
         "means": np.ascontiguousarray(chains["means"], dtype=np.float64).ravel(),
         "covs": np.ascontiguousarray(chains["covs"], dtype=np.float64).ravel(),
     }
+
+
+def _thesis_cover(covering: str, st: dict[str, Any]) -> dict[str, Any]:
+    """The covering of the thesis's procedure (no dwelling cap), for finding types."""
+    return dict(_covering_args(covering, st), max_frames=0)
 
 
 def _covering_args(covering: str, st: dict[str, Any]) -> dict[str, Any]:
@@ -385,6 +390,7 @@ class PrimitiveLearner(BaseEstimator):
             types, names = self._discovered_types(seqs, state)
         segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
         self._fit_segments(types, names, state, segments, shapes, arcs)
+        _pooled.warn_lost(self)
 
     def _selects_granularity(self) -> bool:
         """Whether fit chooses the covering scale: ``granularity="auto"`` and the scale left
@@ -409,7 +415,8 @@ class PrimitiveLearner(BaseEstimator):
             st.update(
                 alpha=float(dfl["alpha"]),
                 noise=[float(v) for v in dfl["noise"]],
-                segment_frames=int(dfl["segment_frames"]),
+                # a segment_frames the user passes stays (the cap and the shrink weight)
+                segment_frames=int(self.segment_frames or dfl["segment_frames"]),
                 arc_step=float(dfl["arc_step"]),
             )
             st["max_frames"] = _max_frames(st)
@@ -492,12 +499,34 @@ class PrimitiveLearner(BaseEstimator):
 
     def _discovered_types(self, seqs: list[np.ndarray], state: dict[str, Any]) -> tuple[list[int], list[str]]:
         """Types without labels: the action classes of the thesis's procedure (every
-        demonstration merged on its own, paths grouped by Alg. 5.4.1), in class order. The
-        thesis's chains are kept, so that partial_fit can find the types of more data."""
-        thesis = dict(state)
-        self._fit_thesis(seqs, thesis)
-        state["thesis_chains"] = thesis["chains"]
-        return _pooled.class_types(self)
+        demonstration merged on its own with its covering, online paths, grouped by
+        Alg. 5.4.1), in class order. Its chains are kept, so that partial_fit finds the same
+        types for all the data as fit would (the exact refit of primcore::fit::refit_with)."""
+        res = _primcore.fit_model(
+            seqs,
+            _thesis_cover(self.covering, state),
+            n_augment=int(self.n_augment),
+            seed=check_seed(self.random_state),
+            theta=None if self.theta is None else float(self.theta),
+            merge=self.merge,
+            online=True,
+        )
+        return self._thesis_classes(state, res)
+
+    def _thesis_classes(self, state: dict[str, Any], res: Any) -> tuple[list[int], list[str]]:
+        """The classes of a thesis fit result as types, on a scratch estimator (this one is
+        left as it is); its chains are kept in ``state``."""
+        state["thesis_chains"] = dict(res.chains)
+        thesis = {k: v for k, v in state.items() if k not in _pooled.POOLED_KEYS}
+        thesis.update(
+            chains=dict(res.chains),
+            theta=float(res.theta),
+            train_state_paths=[list(p) for p in res.paths],
+            new_type=list(res.new_type),
+        )
+        probe = _clone(self)
+        probe._restore_thesis(thesis)
+        return _pooled.class_types(probe)
 
     def _score_training(self, seqs: list[np.ndarray]) -> None:
         """Per-frame scores of the training sequences under the grammar-constrained decoder
@@ -519,7 +548,10 @@ class PrimitiveLearner(BaseEstimator):
         then kept (the data scale, ``alpha``, ``noise`` and ``segment_frames`` left at None,
         the granularity chosen by ``granularity="auto"``, the smoothing window and the arc
         step). Pass ``alpha``, ``noise`` and ``segment_frames`` for a model that is bit for bit
-        the one fit of all the data gives whatever came first. Without labels the types come
+        the one fit of all the data gives whatever came first, provided the first call's data
+        gives the data scale (the power of two nearest the mean per-dimension standard
+        deviation) and the smoothing window (5 frames for a median length of 50 or more, fewer
+        for shorter sequences) of all the data, as chunks of one data set do. Without labels the types come
         from the thesis's model of all the data, rebuilt exactly from its stored chains.
 
         ``pooling="none"`` models: with ``incremental="exact"`` (default) the model is exactly
@@ -619,35 +651,27 @@ class PrimitiveLearner(BaseEstimator):
         else:
             types, names = self._discovered_types_incremental(seqs, state, n_old)
         self._fit_segments(types, names, state, segments, shapes, arcs)
+        _pooled.warn_lost(self)
 
     def _discovered_types_incremental(
         self, seqs: list[np.ndarray], state: dict[str, Any], n_old: int
     ) -> tuple[list[int], list[str]]:
         """The types of all sequences so far without labels: the thesis's model refitted
         exactly from its stored chains and the new sequences, and its classes."""
+        if "thesis_chains" not in state:
+            raise InvalidInputError(
+                "partial_fit without labels needs the thesis chains this model file lacks; fit again"
+            )
         res = _primcore.refit_model(
             _chain_args(state["thesis_chains"]),
             seqs,
-            _covering_args(self.covering, state),
+            _thesis_cover(self.covering, state),
             n_augment=int(self.n_augment),
             seed=check_seed(self.random_state),
             theta=None if self.theta is None else float(self.theta),
             merge=self.merge,
         )
-        thesis = dict(state)
-        for k in list(thesis):
-            if k in _pooled.POOLED_KEYS:
-                del thesis[k]
-        thesis.update(
-            chains=dict(res.chains),
-            theta=float(res.theta),
-            train_state_paths=[list(p) for p in res.paths],
-            new_type=list(res.new_type),
-        )
-        probe = _clone(self)
-        probe._restore_thesis(thesis)
-        state["thesis_chains"] = dict(res.chains)
-        return _pooled.class_types(probe)
+        return self._thesis_classes(state, res)
 
     def _set_thresholds(self) -> None:
         st = self.fit_state_

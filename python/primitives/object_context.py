@@ -285,6 +285,7 @@ class ObjectContextLearner(BaseEstimator):
         """Learns the object-space primitives from demonstrations (hand, obj)."""
         check_positive("velocity_threshold", self.velocity_threshold)
         check_positive("rate", self.rate)
+        check_positive("rest", self.rest, allow_none=False)
         ds = self._demos(demos)
         labels = as_labels(y, len(ds))
         thr = self.velocity_threshold if self.velocity_threshold is not None else self._derive_threshold(ds)

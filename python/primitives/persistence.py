@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import struct
 import tempfile
@@ -231,9 +232,13 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
         if state.get("n_features") != model.dim:
             raise ModelFormatError("the recorded dimension does not match the model")
         learner._check_params(model.dim)
+        _check_derived(state, model.dim)
         scores = state["train_scores"]
         if not (isinstance(scores, list) and len(scores) == len(paths)):
             raise ModelFormatError("training scores are missing or do not match the training paths")
+        labels = state["train_labels"]
+        if labels is not None and not (isinstance(labels, list) and len(labels) == len(paths)):
+            raise ModelFormatError("training labels do not match the training paths")
         if "type_paths" in state:
             _check_pooled(state, model, len(paths))
         elif learner.pooling == "type":
@@ -246,6 +251,11 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
                 raise ModelFormatError("stored covering chains do not match the training paths")
             if int(chains["d"]) != model.dim:
                 raise ModelFormatError("stored covering chains have another dimension than the model")
+        mtf = state.get("max_train_frames", 1)
+        if not (isinstance(mtf, int) and not isinstance(mtf, bool) and mtf >= 1):
+            raise ModelFormatError(
+                "the longest training sequence (max_train_frames) must be a positive integer"
+            )
         if "train_starts" in state:
             starts = np.asarray(state["train_starts"], dtype=np.float64)
             if starts.shape != (len(paths), model.dim) or not np.isfinite(starts).all():
@@ -265,12 +275,49 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
     return learner
 
 
+def _positive_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 1
+
+
+def _positive_float(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+
+
+def _check_derived(state: dict, dim: int) -> None:
+    """Validates the quantities derived from the data at fit time (every format)."""
+    for key in ("segment_frames", "smooth_window"):
+        if not _positive_int(state[key]):
+            raise ModelFormatError(f"the fitted {key} must be a positive integer")
+    for key in ("alpha", "arc_step", "scale"):
+        if not _positive_float(state[key]):
+            raise ModelFormatError(f"the fitted {key} must be a positive finite number")
+    for key in ("noise", "noise_floor"):
+        v = state[key]
+        if not (isinstance(v, list) and len(v) == dim and all(_positive_float(x) for x in v)):
+            raise ModelFormatError(
+                f"the fitted {key.replace('_', ' ')} must hold {dim} positive finite numbers"
+            )
+    theta = state.get("theta")
+    if theta is not None and not (
+        isinstance(theta, (int, float)) and not isinstance(theta, bool) and (math.isnan(theta) or theta > 0)
+    ):
+        raise ModelFormatError("the fitted theta must be positive (or NaN when derived per pair)")
+
+
 def _check_pooled(state: dict, model: Any, n_seq: int) -> None:
     """Validates the pooled part of a fit state (format 3) against the model."""
     from . import _primcore
     from ._pooled import segment_args
 
     n = model.n_states
+    mf = state.get("max_frames", 0)
+    if not (isinstance(mf, int) and not isinstance(mf, bool) and 0 <= mf <= 2**40):
+        raise ModelFormatError("the dwelling cap (max_frames) must be a non-negative integer")
+    g = state.get("granularity", 1.0)
+    if g not in (1.0, 0.5, 0.25):
+        raise ModelFormatError("the granularity must be 1, 0.5 or 0.25")
+    if state["train_labels"] is None and "thesis_chains" not in state:
+        raise ModelFormatError("a pooled model fitted without labels needs its thesis chains")
     for key in ("segments", "shapes"):
         if _primcore.check_segments(segment_args(state[key])) != n_seq:
             raise ModelFormatError(f"stored {key} do not match the training sequences")
@@ -292,25 +339,28 @@ def _check_pooled(state: dict, model: Any, n_seq: int) -> None:
     if not (
         isinstance(types, list)
         and len(types) == n_seq
-        and all(isinstance(t, int) and 0 <= t < len(type_paths) for t in types)
+        and all(isinstance(t, int) and not isinstance(t, bool) and 0 <= t < len(type_paths) for t in types)
         and set(types) == set(range(len(type_paths)))
     ):
         raise ModelFormatError("sequence types do not match the type paths")
-    if not (isinstance(state["type_names"], list) and len(state["type_names"]) == len(type_paths)):
+    names = state["type_names"]
+    if not (
+        isinstance(names, list) and len(names) == len(type_paths) and all(isinstance(v, str) for v in names)
+    ):
         raise ModelFormatError("type names do not match the type paths")
     for key in ("loo_scores", "pooled_scores", "trans_scores"):
         v = state[key]
         if not (isinstance(v, list) and len(v) == n_seq and all(isinstance(x, (int, float)) for x in v)):
             raise ModelFormatError(f"stored {key.replace('_', ' ')} do not match the training sequences")
     floors = np.asarray(state["state_floors"], dtype=np.float64)
-    if floors.shape != (n,) or np.isnan(floors).any():
+    if floors.shape != (n,) or not np.isfinite(floors).all():
         raise ModelFormatError("state floors do not match the model's states")
     still = state["still_states"]
     if not (isinstance(still, list) and len(still) == n and all(isinstance(v, bool) for v in still)):
         raise ModelFormatError("rest flags do not match the model's states")
     for path, t in zip(state["train_state_paths"], types):
         tp = type_paths[t]
-        if path != tp[: len(path)]:
+        if not path or path != tp[: len(path)]:
             raise ModelFormatError("a training path is not a prefix of its type's path")
     chains = state.get("thesis_chains")
     if chains is not None:

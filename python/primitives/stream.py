@@ -157,7 +157,10 @@ class ObjectStreamRecognizer:
     Latency: ``gap`` plus the smoothing half-window after the object stops. Memory: the
     frames of the current manipulation; one that goes on for more than ``max_frames`` frames
     is recognised at that point. NaN frames (occluded markers) are carried over from the last
-    valid frame for the speed, and as missing observations for the model.
+    valid frame for the speed, and as missing observations for the model. Unlike ``fit`` and
+    ``predict``, the stream does not repair ghost-marker spikes (``outliers="repair"`` needs
+    the frames after a spike): a spike while the object rests can show as a short extra
+    manipulation; mark such frames NaN upstream if the tracker reports them.
     """
 
     def __init__(

@@ -582,15 +582,7 @@ fn cover_segments(
     let raw = slices(&xs)?;
     let d = raw.first().map_or(0, |r| r.2);
     let segs = run_interruptible(py, |stop| {
-        let ss = seqs(&raw)?;
-        primcore::seq::validate(&ss, 2)?;
-        ss.iter()
-            .enumerate()
-            .map(|(i, s)| {
-                primcore::interrupt::check(stop)?;
-                primcore::covering::cover_segments(*s, &cfg, i)
-            })
-            .collect::<CoreResult<Vec<_>>>()
+        primcore::covering::cover_all_segments(&seqs(&raw)?, &cfg, stop)
     })?;
     let mut frames = Vec::with_capacity(segs.len());
     let mut shapes = Vec::with_capacity(segs.len());
@@ -626,7 +618,7 @@ struct PooledResult {
 /// The pooled model (primcore::pool::fit_pooled) of stored segment statistics and a type per
 /// sequence.
 #[pyfunction]
-#[pyo3(signature = (segments, shapes, arcs, types, *, prior, shrink, min_covar, iters, scale, theta, merge, share, split))]
+#[pyo3(signature = (segments, shapes, arcs, types, *, prior, shrink, min_covar, scale, theta, merge, share, split, iters=primcore::profile::ITERS))]
 #[allow(clippy::too_many_arguments)]
 fn fit_pooled(
     py: Python<'_>,
@@ -637,23 +629,19 @@ fn fit_pooled(
     prior: Vec<f64>,
     shrink: f64,
     min_covar: f64,
-    iters: usize,
     scale: Vec<f64>,
     theta: Option<f64>,
     merge: &str,
     share: bool,
     split: bool,
+    iters: usize,
 ) -> PyResult<PooledResult> {
     let parts = segments.parts()?;
     let shape_parts = shapes.parts()?;
     let cfg = PoolConfig {
         profile: ProfileConfig {
-            prior,
-            shrink,
-            min_covar,
             iters,
-            sample: 40,
-            scale,
+            ..ProfileConfig::new(prior, shrink, min_covar, scale)
         },
         theta,
         rule: merge.parse().map_err(PyPrimError)?,
@@ -663,23 +651,7 @@ fn fit_pooled(
     let pooled = run_interruptible(py, |stop| {
         let segs = parts.to_segments()?;
         let shapes = shape_parts.to_segments()?;
-        if arcs.len() != parts.n.len() {
-            return Err(PrimError::ModelFormat(format!(
-                "{} arc lengths for {} segments",
-                arcs.len(),
-                parts.n.len()
-            )));
-        }
-        let mut at = 0;
-        let arcs: Vec<Vec<f64>> = parts
-            .lens
-            .iter()
-            .map(|&l| {
-                let a = arcs[at..at + l].to_vec();
-                at += l;
-                a
-            })
-            .collect();
+        let arcs = primcore::pool::split_by_lens(&arcs, &parts.lens)?;
         primcore::pool::fit_pooled(&segs, &shapes, &arcs, &types, &cfg, stop)
     })?;
     Ok(PooledResult {

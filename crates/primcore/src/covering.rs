@@ -486,6 +486,37 @@ pub fn cover(seq: Seq<'_>, cfg: &CoverConfig, index: usize) -> Result<Chain> {
     Ok(chain)
 }
 
+/// [`cover_segments`] of every sequence (at least two frames each), asking `stop` between
+/// sequences whether to give up.
+#[allow(clippy::type_complexity)]
+pub fn cover_all_segments(
+    seqs: &[Seq<'_>],
+    cfg: &CoverConfig,
+    stop: &dyn crate::interrupt::Interrupt,
+) -> Result<Vec<(Vec<SegStats>, Vec<SegStats>, Vec<f64>)>> {
+    crate::seq::validate(seqs, 2)?;
+    seqs.iter()
+        .enumerate()
+        .map(|(i, s)| {
+            crate::interrupt::check(stop)?;
+            cover_segments(*s, cfg, i)
+        })
+        .collect()
+}
+
+/// The segments of the covering of `seq` as (first frame, frame count), without building
+/// their Gaussians (which an exact rest would not give without a floor). O(t d^2).
+pub fn segment_bounds(
+    seq: Seq<'_>,
+    cfg: &CoverConfig,
+    index: usize,
+) -> Result<Vec<(usize, usize)>> {
+    Ok(segment_moments(seq, cfg, index)?
+        .into_iter()
+        .map(|(a, b, _, _)| (a, b - a))
+        .collect())
+}
+
 /// Three views of every segment of the covering of `seq`, what the type profiles
 /// ([`crate::profile`]) learn from: the frame statistics (count, mean, scatter: the density
 /// of the frames, for the states' emissions), the shape statistics (the same frame count,

@@ -5,8 +5,11 @@
 //! `2 window + 1` frames around it than both ten times the marker noise floor
 //! ([`crate::defaults::noise_floor`], the norm over the dimensions) and five times the upper
 //! quartile of such residuals in the sequence. Smooth motion, even fast, stays next to its
-//! running median (the median of a monotone stretch is its middle frame), so only isolated
-//! excursions of up to `window` frames are touched. Spikes are replaced by linear
+//! running median (the median of a monotone stretch is its middle frame), and a run of
+//! outlying frames only counts when the marker jumps into it and out of it by more than the
+//! same limit and three times the typical step of the motion around it (the tip of a fast
+//! out-and-back motion leaves the median step by step), so only
+//! isolated excursions of up to `window` frames are touched. Spikes are replaced by linear
 //! interpolation between the nearest good frames (the nearest good frame at the ends).
 //! Cost O(t d w log w).
 
@@ -51,7 +54,61 @@ pub fn repair_spikes(data: &mut [f64], t: usize, d: usize, window: usize) -> usi
     if !(limit > 0.0 && limit.is_finite()) {
         return 0;
     }
-    let bad: Vec<bool> = resid.iter().map(|&r| r > limit).collect();
+    let mut bad: Vec<bool> = resid.iter().map(|&r| r > limit).collect();
+    // a spike jumps away and back: a run of outlying frames is one only when the step into
+    // it and the step out of it (where they exist) are both larger than the limit. A fast
+    // reversal of real motion leaves its running median too, but step by step.
+    let step = |a: usize, b: usize| -> f64 {
+        (0..d)
+            .map(|k| (data[a * d + k] - data[b * d + k]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let mut f = 0;
+    while f < t {
+        if !bad[f] {
+            f += 1;
+            continue;
+        }
+        let start = f;
+        while f < t && bad[f] {
+            f += 1;
+        }
+        for b in &mut bad[start..f] {
+            *b = false;
+        }
+        // the typical step of the motion around the run, its own steps excluded
+        let mut around: Vec<f64> = (start.saturating_sub(2 * window + 1)..start.saturating_sub(1))
+            .chain(f + 1..(f + 2 * window + 1).min(t))
+            .filter(|&g| g + 1 < t)
+            .map(|g| step(g, g + 1))
+            .collect();
+        let local = if around.is_empty() {
+            0.0
+        } else {
+            let mid = around.len() / 2;
+            around.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+            around[mid]
+        };
+        let need = limit.max(3.0 * local);
+        // the spike proper: from the first jump into the run to the last jump out of it
+        // (neighbours of a spike lie off their running median too, the spike pulls it)
+        let jump = |g: usize| g > 0 && g < t && step(g - 1, g) > need;
+        let first_in = (start..f).find(|&g| jump(g)).or((start == 0).then_some(0));
+        if let Some(a) = first_in {
+            let last_out = (a + 1..=f)
+                .rev()
+                .find(|&g| jump(g))
+                .or((f == t).then_some(t));
+            if let Some(b) = last_out {
+                if b > a && !(a == 0 && b == t) {
+                    for v in &mut bad[a..b] {
+                        *v = true;
+                    }
+                }
+            }
+        }
+    }
     let good: Vec<usize> = (0..t).filter(|&f| !bad[f]).collect();
     if good.is_empty() || good.len() == t {
         return 0;
@@ -118,6 +175,27 @@ mod tests {
         for (a, b) in x.iter().zip(&clean) {
             assert!((a - b).abs() < 5.0, "{a} vs {b}");
         }
+    }
+
+    #[test]
+    fn a_fast_reversal_of_real_motion_is_not_a_spike() {
+        // quiet, then 0 -> 60 -> 0 over 20 frames, then quiet
+        let mut rng = SplitMix64::new(8);
+        let t = 200;
+        let x: Vec<f64> = (0..t)
+            .map(|i| {
+                let u = i as f64 - 90.0;
+                let bump = if (0.0..20.0).contains(&u) {
+                    60.0 * (1.0 - (u - 10.0).abs() / 10.0)
+                } else {
+                    0.0
+                };
+                bump + 0.3 * rng.normal()
+            })
+            .collect();
+        let mut y = x.clone();
+        assert_eq!(repair_spikes(&mut y, t, 1, 3), 0);
+        assert_eq!(x, y);
     }
 
     #[test]

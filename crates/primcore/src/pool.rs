@@ -155,6 +155,27 @@ fn share_states(
     Ok((model, ids))
 }
 
+/// Splits flat per-segment values (one per segment of every sequence, in order) by the
+/// sequences' segment counts `lens`.
+pub fn split_by_lens(flat: &[f64], lens: &[usize]) -> Result<Vec<Vec<f64>>> {
+    let total: usize = lens.iter().sum();
+    if flat.len() != total {
+        return Err(PrimError::InvalidInput(format!(
+            "{} values for {total} segments",
+            flat.len()
+        )));
+    }
+    let mut at = 0;
+    Ok(lens
+        .iter()
+        .map(|&l| {
+            let v = flat[at..at + l].to_vec();
+            at += l;
+            v
+        })
+        .collect())
+}
+
 /// Fits the pooled model: `segs[i]` are the frame statistics of the segments of
 /// demonstration i, `shapes[i]` their shape statistics (see
 /// [`crate::covering::cover_segments`]) and `types[i]` its type (types are `0..n_types`, each
@@ -195,6 +216,15 @@ pub fn fit_pooled(
         .find_map(|s| s.first())
         .map(|s| s.dim())
         .ok_or_else(|| PrimError::InvalidInput("every sequence is empty".into()))?;
+    cfg.profile.validate(d)?;
+    if let Some(th) = cfg.theta {
+        if !(th.is_finite() && th > 0.0) {
+            return Err(PrimError::param(
+                "theta",
+                format!("must be a positive finite KL distance, got {th}"),
+            ));
+        }
+    }
     for (i, s) in segs.iter().enumerate() {
         if s.is_empty() {
             return Err(PrimError::seq(i, "has no segments"));
@@ -306,7 +336,8 @@ pub fn fit_pooled(
         }
         (model, ids)
     };
-    let theta = f64::NAN;
+    // the given threshold, or none: states were shared by the statistical test
+    let theta = cfg.theta.unwrap_or(f64::NAN);
 
     // 3. merged states from the pooled statistics; labels are the types through them
     let n = model.n_states();

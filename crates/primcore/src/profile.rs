@@ -150,6 +150,12 @@ impl SegStats {
     }
 }
 
+/// Viterbi-training rounds of a profile (it stops earlier once no alignment changes).
+pub const ITERS: usize = 10;
+
+/// Chains sampled for the reference of a profile.
+pub const SAMPLE: usize = 40;
+
 /// Parameters of [`build_profile`].
 #[derive(Debug, Clone)]
 pub struct ProfileConfig {
@@ -165,6 +171,54 @@ pub struct ProfileConfig {
     pub sample: usize,
     /// Per-dimension scale of the DTW distance between segment means (data units).
     pub scale: Vec<f64>,
+}
+
+impl ProfileConfig {
+    /// The configuration with the default iterations ([`ITERS`]) and sample ([`SAMPLE`]).
+    pub fn new(prior: Vec<f64>, shrink: f64, min_covar: f64, scale: Vec<f64>) -> Self {
+        Self {
+            prior,
+            shrink,
+            min_covar,
+            iters: ITERS,
+            sample: SAMPLE,
+            scale,
+        }
+    }
+
+    /// Checks every value for data of dimension `d`.
+    pub fn validate(&self, d: usize) -> Result<()> {
+        if self.prior.len() != d || self.prior.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(PrimError::param(
+                "noise",
+                format!(
+                    "needs {d} finite non-negative prior variances, got {:?}",
+                    self.prior
+                ),
+            ));
+        }
+        if self.scale.len() != d || self.scale.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(PrimError::InvalidInput(format!(
+                "the distance scale needs {d} finite positive values, got {:?}",
+                self.scale
+            )));
+        }
+        if !(self.shrink.is_finite() && self.shrink >= 0.0) {
+            return Err(PrimError::param(
+                "segment_frames",
+                "the shrink weight must be finite and >= 0",
+            ));
+        }
+        if !(self.min_covar.is_finite() && self.min_covar >= 0.0) {
+            return Err(PrimError::param("min_covar", "must be finite and >= 0"));
+        }
+        if self.iters == 0 || self.sample == 0 {
+            return Err(PrimError::InvalidInput(
+                "profile iterations and sample must be at least 1".into(),
+            ));
+        }
+        Ok(())
+    }
 }
 
 /// A trained profile.
@@ -308,6 +362,7 @@ pub fn canonical_chain_order(chains: &[&[SegStats]]) -> Vec<usize> {
         for s in chains[i] {
             bits.push(s.n.to_bits());
             bits.extend(s.mean.iter().map(|v| v.to_bits()));
+            bits.extend(s.scatter.iter().map(|v| v.to_bits()));
         }
         (chains[i].len(), bits)
     };

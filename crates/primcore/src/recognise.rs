@@ -55,13 +55,14 @@ pub struct ApproxPiece {
 fn excess(
     model: &Model,
     j: usize,
-    g: &crate::gaussian::Gaussian,
+    g: Option<&crate::gaussian::Gaussian>,
     seg: &crate::profile::SegStats,
     cfg: &ApproxConfig,
 ) -> f64 {
-    let v = match &cfg.floors {
-        Some(f) => f[j] - seg.log_lik(&model.states[j].components[0].1) / seg.n,
-        None => model.states[j].distance(g) / cfg.theta - 1.0,
+    let v = match (&cfg.floors, g) {
+        (Some(f), _) => f[j] - seg.log_lik(&model.states[j].components[0].1) / seg.n,
+        (None, Some(g)) => model.states[j].distance(g) / cfg.theta - 1.0,
+        (None, None) => f64::INFINITY,
     };
     if v.is_nan() {
         f64::INFINITY
@@ -156,20 +157,30 @@ pub fn approximate_with(
             }
         }
         let rest = Seq::new(&buf, stop_at - pos, d)?;
-        let chain = cover(rest, &cfg.cover, 0)?;
-        let segs: Vec<crate::profile::SegStats> = chain
-            .starts
-            .iter()
-            .zip(&chain.frames)
-            .map(|(&a, &n)| crate::profile::SegStats::from_rows(rest.rows(a, a + n), d))
+        // the floor rule needs the segments' frame statistics only; the KL rule their
+        // (widened) Gaussians
+        let (starts, gaussians): (Vec<usize>, Vec<Option<crate::gaussian::Gaussian>>) =
+            if cfg.floors.is_some() {
+                let b = crate::covering::segment_bounds(rest, &cfg.cover, 0)?;
+                (b.iter().map(|s| s.0).collect(), vec![None; b.len()])
+            } else {
+                let chain = cover(rest, &cfg.cover, 0)?;
+                (chain.starts, chain.states.into_iter().map(Some).collect())
+            };
+        let n_seg = starts.len();
+        let segs: Vec<crate::profile::SegStats> = (0..n_seg)
+            .map(|i| {
+                let stop = starts.get(i + 1).copied().unwrap_or(rest.t);
+                crate::profile::SegStats::from_rows(rest.rows(starts[i], stop), d)
+            })
             .collect();
         let mut cur: Option<usize> = None;
         let mut states = Vec::new();
-        let mut end = chain.states.len();
-        for (i, g) in chain.states.iter().enumerate() {
+        let mut end = n_seg;
+        for (i, g) in gaussians.iter().enumerate() {
             let seg = &segs[i];
             let nearest = |it: &mut dyn Iterator<Item = usize>| {
-                it.map(|j| (excess(model, j, g, seg, cfg), j))
+                it.map(|j| (excess(model, j, g.as_ref(), seg, cfg), j))
                     .min_by(|a, b| a.0.total_cmp(&b.0))
             };
             let mut best = nearest(&mut reachable(model, &rows, cur).into_iter());
@@ -190,15 +201,15 @@ pub fn approximate_with(
             }
         }
         let truncated = stop_at < seq.t;
-        if truncated && end + 2 >= chain.states.len() {
+        if truncated && end + 2 >= n_seg {
             window *= 2;
             continue;
         }
         // frames of this piece; an unmatched first Gaussian becomes an unknown piece of its own
         let (stop, states) = if end == 0 {
-            (chain.starts.get(1).map_or(stop_at, |s| pos + s), Vec::new())
+            (starts.get(1).map_or(stop_at, |s| pos + s), Vec::new())
         } else {
-            (chain.starts.get(end).map_or(stop_at, |s| pos + s), states)
+            (starts.get(end).map_or(stop_at, |s| pos + s), states)
         };
         match pieces.last_mut() {
             Some(last) if last.states.is_empty() && states.is_empty() => last.stop = stop,
