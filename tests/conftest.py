@@ -1,6 +1,14 @@
+import os
+
 import numpy as np
 import primitives as pm
 import pytest
+from hypothesis import settings
+
+# CI draws the same examples on every run (a failure there can be rerun and debugged);
+# local runs keep drawing new ones, which is how the property tests find new cases.
+settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
 
 
 @pytest.fixture(scope="session")

@@ -99,6 +99,21 @@ def test_a_path_of_two_labels_goes_to_the_label_with_more_demonstrations():
     assert list(shuffled.predict(X)) == list(m.predict(X))
 
 
+def test_without_labels_a_type_found_twice_is_one_type():
+    # found by hypothesis: the thesis model sees a sequence and its reverse as two classes,
+    # the pooled profiles of both are one state; without labels that is one type, and
+    # nothing is reported lost (the types are ours, not the user's)
+    x = np.asarray([1.0, 168.0, 0.0, -67.0, 0.0]).reshape(5, 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = pm.PrimitiveLearner().fit([x, x[::-1]])
+    assert [c.label for c in m.action_classes_] == list(m.classes_) == ["c1"]
+    assert list(m.predict([x, x[::-1]])) == ["c1", "c1"]
+    assert m.fit_state_["types"] == [0, 0]
+    again = persistence.from_bytes(persistence.to_bytes(m))
+    assert list(again.predict([x, x[::-1]])) == ["c1", "c1"]
+
+
 def test_separable_labels_do_not_warn(two_curves):
     X, y = two_curves
     with warnings.catch_warnings():

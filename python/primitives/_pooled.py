@@ -199,6 +199,25 @@ def store(
     state["train_scores"] = [float(a + b) for a, b in zip(res.train, res.trans)]
     state["state_floors"] = [float(v) for v in res.floors]
     state["theta"] = float(res.theta)
+    if state.get("train_labels") is None:
+        absorb_lost_types(state)
+
+
+def absorb_lost_types(state: dict[str, Any]) -> None:
+    """Without labels the types are the model's own discovery, so a type whose every path
+    another type claims (their profiles merged completely: the same motion found twice) is
+    no type at all: its sequences join the type that claims their path, the types are
+    numbered again in order, and nothing is reported lost."""
+    train = [tuple(int(s) for s in p) for p in state["train_state_paths"]]
+    types = [int(t) for t in state["types"]]
+    claimed = _majority(zip(train, types))
+    keep = sorted(set(claimed.values()))
+    if len(keep) == len(set(types)):
+        return
+    index = {t: i for i, t in enumerate(keep)}
+    state["types"] = [index[t if t in index else claimed[p]] for p, t in zip(train, types)]
+    state["type_paths"] = [list(state["type_paths"][t]) for t in keep]
+    state["type_names"] = [f"c{i + 1}" for i in range(len(keep))]
 
 
 def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
