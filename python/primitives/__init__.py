@@ -7,7 +7,7 @@ recognise actions in new recordings. The numeric engine is written in Rust (prim
 
 from __future__ import annotations
 
-from . import datasets, evaluate
+from . import datasets, evaluate, io
 from ._types import Demonstration, Event, Segment
 from .errors import InvalidInputError, ModelFormatError, NotFittedError, PrimitivesError
 from .grammar import Grammar, Parse
@@ -36,5 +36,6 @@ __all__ = [
     "ModelFormatError",
     "datasets",
     "evaluate",
+    "io",
     "load",
 ]

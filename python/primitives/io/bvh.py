@@ -1,4 +1,4 @@
-"""Readers for motion recordings.
+"""BVH motion capture.
 
 ``read_bvh`` reads Biovision Hierarchy files (the format of the CMU motion-capture database
 conversions and of most animation tools): the channel values (root position in the file's
@@ -14,7 +14,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from .errors import InvalidInputError
+from ..errors import InvalidInputError
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
 
