@@ -1,4 +1,8 @@
-"""Command line: ``primitives demo`` runs the built-in studies end to end."""
+"""Command line: ``primitives demo`` runs the built-in studies end to end; ``fit``,
+``predict``, ``segment``, ``stream`` and ``inspect`` work on your own recordings.
+
+Exit codes: 0 done, 1 bad input or an unreadable file or model (one line on standard error),
+2 a wrong command line, 130 interrupted."""
 
 from __future__ import annotations
 
@@ -13,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from . import datasets, evaluate
+from . import commands, datasets, evaluate
 from .errors import PrimitivesError
 from .learner import PrimitiveLearner
 
@@ -129,17 +133,70 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     )
     p_demo.add_argument("--out", default="primitives-demo", help="folder for report.md and the figures")
     p_demo.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    p_demo.add_argument("-q", "--quiet", action="store_true", help=argparse.SUPPRESS)
+
+    p_fit = sub.add_parser("fit", help="learn a model from recordings (files or folders)")
+    p_fit.add_argument("data", nargs="+", help="recordings: files, or folders of them")
+    p_fit.add_argument("-o", "--output", required=True, help="the model file to write")
+    p_fit.add_argument(
+        "--labels",
+        choices=["stem", "folder", "none"],
+        default="none",
+        help="labels from file names (push_03.csv -> push), from folder names, or none (default)",
+    )
+    p_fit.add_argument("--labels-file", help="a CSV file of file,label rows")
+    p_fit.add_argument("--rate", type=float, help="frames per second (hand-object demonstrations)")
+    p_fit.add_argument(
+        "--nan-policy", choices=["raise", "interpolate"], default="raise", help="what NaN frames do"
+    )
+    p_predict = sub.add_parser("predict", help="the action label of every recording")
+    p_predict.add_argument("model", help="a model file written by fit")
+    p_predict.add_argument("data", nargs="+", help="recordings: files, or folders of them")
+    p_segment = sub.add_parser("segment", help="the primitive segments of one recording")
+    p_segment.add_argument("model", help="a model file written by fit")
+    p_segment.add_argument("data", help="one recording")
+    for p in (p_predict, p_segment):
+        p.add_argument("--method", choices=["exact", "approximate"], default="exact")
+        p.add_argument("--format", choices=["table", "csv", "json"], default="table")
+    p_stream = sub.add_parser(
+        "stream", help="recognise a stream of frames (a file, or - for standard input: one frame a line)"
+    )
+    p_stream.add_argument("model", help="a model file written by fit")
+    p_stream.add_argument("data", nargs="?", default="-", help="a recording, or - (default) for standard input")
+    p_stream.add_argument("--chunk", type=int, default=256, help="frames pushed at a time from a file")
+    p_stream.add_argument("--format", choices=["table", "json"], default="table")
+    p_inspect = sub.add_parser("inspect", help="states, primitives, classes and grammar of a model")
+    p_inspect.add_argument("model", help="a model file written by fit")
+    p_inspect.add_argument("--max", type=int, default=20, help="at most this many of each (default 20)")
+    for p in (p_fit, p_predict, p_segment, p_stream):
+        commands.add_reading_options(p)
+    for p in (p_fit, p_predict, p_segment, p_stream, p_inspect):
+        p.add_argument("-v", "--verbose", action="store_true", help="log progress")
+        p.add_argument("-q", "--quiet", action="store_true", help="print only results and errors")
     args = parser.parse_args(argv)
     if args.verbose:
         logging.basicConfig(level=logging.INFO, format="%(name)s: %(message)s")
+    elif args.quiet:
+        logging.getLogger("primitives").setLevel(logging.ERROR)
+    run = {
+        "fit": commands.fit,
+        "predict": commands.predict,
+        "segment": commands.segment,
+        "stream": commands.stream,
+        "inspect": commands.inspect,
+    }
     try:
         if args.command == "demo":
             return demo(list(STUDIES) if args.study == "all" else [args.study], args.out)
+        if getattr(args, "chunk", 1) < 1:
+            parser.error("--chunk must be at least 1")
+        return run[args.command](args)
     except KeyboardInterrupt:
         print("primitives: interrupted", file=sys.stderr)
         return 130
-    except (PrimitivesError, OSError) as e:
-        # bad input, a damaged model file, an unwritable folder: one line, not a traceback
+    except (PrimitivesError, OSError, ImportError) as e:
+        # bad input, a damaged model file, an unwritable folder, a reader's missing extra:
+        # one line, not a traceback
         print(f"primitives: error: {e}", file=sys.stderr)
         return 1
     return 2  # pragma: no cover - argparse rejects unknown commands

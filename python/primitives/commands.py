@@ -1,0 +1,252 @@
+"""The workflow sub-commands of the command line: fit, predict, segment, stream, inspect.
+
+Each takes the parsed arguments and returns the exit code; bad input raises a
+:class:`~primitives.PrimitivesError` (or ``OSError``) that the command line prints as one
+line. Data files are read by :func:`primitives.io.read` (folders: every recording in them,
+sorted by name).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import re
+import sys
+from collections.abc import Iterable, Sequence
+from typing import Any, Optional
+
+import numpy as np
+
+from . import io as pio
+from .errors import InvalidInputError
+
+EXTENSIONS = (".bvh", ".c3d", ".trc", ".csv", ".tsv", ".tab", ".txt", ".npy", ".npz", ".h5", ".hdf5")
+
+
+def add_reading_options(p: argparse.ArgumentParser) -> None:
+    """The options of :func:`primitives.io.read`."""
+    g = p.add_argument_group("reading the recordings")
+    g.add_argument("--columns", help="table columns to use, comma-separated names or positions")
+    g.add_argument("--markers", help="markers (C3D, TRC) or joints (BVH) to use, comma-separated")
+    g.add_argument("--hand", help="hand marker / joint / 3 columns: the data are hand-object demonstrations")
+    g.add_argument("--obj", help="object marker(s) / columns (with --hand)")
+    g.add_argument("--key", help="the array of an .npz or HDF5 file")
+    g.add_argument("--units", help="convert marker lengths to m, cm, mm, in or ft")
+
+
+def _names(v: Optional[str]) -> Optional[list[Any]]:
+    if v is None:
+        return None
+    out: list[Any] = []
+    for part in v.split(","):
+        part = part.strip()
+        out.append(int(part) if re.fullmatch(r"-?\d+", part) else part)
+    return out
+
+
+def files_of(paths: Sequence[str]) -> list[str]:
+    """The recordings named: files as given, folders by every recording file in them (sorted)."""
+    out: list[str] = []
+    for p in paths:
+        if os.path.isdir(p):
+            found = sorted(
+                os.path.join(root, f)
+                for root, _, files in os.walk(p)
+                for f in files
+                if f.lower().endswith(EXTENSIONS)
+            )
+            if not found:
+                raise InvalidInputError(f"{p}: no recordings in this folder ({' '.join(EXTENSIONS)})")
+            out.extend(found)
+        elif os.path.isfile(p):
+            out.append(p)
+        else:
+            raise InvalidInputError(f"{p}: no such file or folder")
+    return out
+
+
+def read_all(files: Sequence[str], args: argparse.Namespace) -> list[Any]:
+    """Every file read with the reading options."""
+    opts: dict[str, Any] = {
+        "columns": _names(args.columns),
+        "markers": _names(args.markers),
+        "hand": _names(args.hand),
+        "obj": _names(args.obj),
+        "key": args.key,
+        "units": args.units,
+    }
+    return [pio.read(f, **{k: v for k, v in opts.items() if v is not None}) for f in files]
+
+
+def label_of(path: str, rule: str) -> str:
+    """The label a file's name gives: ``stem`` its name without extension and without a
+    trailing run number (``push_03.csv`` -> ``push``), ``folder`` its folder's name."""
+    if rule == "folder":
+        return os.path.basename(os.path.dirname(os.path.abspath(path)))
+    stem = os.path.splitext(os.path.basename(path))[0]
+    return re.sub(r"[\s_\-.]*\d+$", "", stem) or stem
+
+
+def labels_from_file(path: str, files: Sequence[str]) -> list[str]:
+    """Labels from a CSV file of ``file,label`` rows (file names as given or their base names)."""
+    table: dict[str, str] = {}
+    with open(path, encoding="utf-8", newline="") as f:
+        for row in csv.reader(f):
+            if len(row) >= 2 and row[0].strip() and row[0].strip().lower() != "file":
+                table[row[0].strip()] = row[1].strip()
+    out = []
+    for f in files:
+        v = table.get(f, table.get(os.path.basename(f)))
+        if v is None:
+            raise InvalidInputError(f"{path}: no label for {f}")
+        out.append(v)
+    return out
+
+
+def fit(args: argparse.Namespace) -> int:
+    from .learner import PrimitiveLearner
+    from .object_context import ObjectContextLearner
+
+    files = files_of(args.data)
+    if args.labels_file:  # a labels file inside a data folder is not a recording
+        files = [f for f in files if os.path.abspath(f) != os.path.abspath(args.labels_file)]
+    data = read_all(files, args)
+    if args.labels_file:
+        y: Optional[list[str]] = labels_from_file(args.labels_file, files)
+    elif args.labels == "none":
+        y = None
+    else:
+        y = [label_of(f, args.labels) for f in files]
+    if args.hand:
+        model: Any = ObjectContextLearner(rate=args.rate, nan_policy=args.nan_policy)
+    else:
+        model = PrimitiveLearner(nan_policy=args.nan_policy)
+    model.fit(data, y)
+    model.save(args.output)
+    inner = model.object_learner_ if args.hand else model
+    if not args.quiet:
+        print(
+            f"{args.output}: {len(files)} recordings, {inner.n_states_} states, {len(inner.primitives_)} "
+            f"primitives, {len(inner.action_classes_)} action classes"
+            + (f" ({', '.join(str(c) for c in inner.classes_)})" if y is not None else "")
+        )
+    return 0
+
+
+def _load(path: str) -> Any:
+    from .persistence import load
+
+    return load(path)
+
+
+def _emit(rows: list[dict[str, Any]], fmt: str, out: Any = None) -> None:
+    out = out or sys.stdout
+    if fmt == "json":
+        json.dump(rows, out, indent=1)
+        out.write("\n")
+        return
+    if not rows:
+        return
+    keys = list(rows[0])
+    if fmt == "csv":
+        w = csv.DictWriter(out, fieldnames=keys, lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+        return
+    width = {k: max(len(k), *(len(str(r[k])) for r in rows)) for k in keys}
+    out.write("  ".join(k.ljust(width[k]) for k in keys).rstrip() + "\n")
+    for r in rows:
+        out.write("  ".join(str(r[k]).ljust(width[k]) for k in keys).rstrip() + "\n")
+
+
+def predict(args: argparse.Namespace) -> int:
+    model = _load(args.model)
+    files = files_of(args.data)
+    labels = model.predict(read_all(files, args), method=args.method)
+    _emit([{"file": f, "label": str(v)} for f, v in zip(files, labels)], args.format)
+    return 0
+
+
+def segment(args: argparse.Namespace) -> int:
+    model = _load(args.model)
+    x = read_all([args.data], args)[0]
+    segs = model.segment(x, method=args.method)
+    _emit([{"name": s.name, "start": s.start, "stop": s.stop} for s in segs], args.format)
+    return 0
+
+
+def _frames_of_text(lines: Iterable[str]) -> Iterable[np.ndarray]:
+    """Frames from text lines of numbers (commas, semicolons, tabs or spaces between them);
+    blank lines and lines starting with # are skipped, a line of names first is skipped."""
+    first = True
+    for no, line in enumerate(lines, start=1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        parts = [v for v in re.split(r"[,;\s]+", s) if v]
+        try:
+            yield np.asarray([float(v) if v.lower() != "nan" else np.nan for v in parts], dtype=float)
+        except ValueError:
+            if first:
+                first = False
+                continue  # a header line
+            raise InvalidInputError(f"standard input, line {no}: {s!r} is not a row of numbers") from None
+        first = False
+
+
+def stream(args: argparse.Namespace) -> int:
+    from .object_context import ObjectContextLearner
+
+    model = _load(args.model)
+    rec = model.stream()
+    hand_dim = 3 if isinstance(model, ObjectContextLearner) else 0
+
+    def push(frames: np.ndarray) -> list[Any]:
+        if hand_dim:
+            return list(rec.push(frames[:, :hand_dim], frames[:, hand_dim:]))
+        return list(rec.push(frames))
+
+    def show(events: list[Any]) -> None:
+        for e in events:
+            if args.format == "json":
+                print(json.dumps({"kind": e.kind, "name": e.name, "start": e.start, "stop": e.stop,
+                                  "logprob": float(e.logprob)}), flush=True)
+            else:
+                print(f"{e.kind}\t{e.name}\t{e.start}\t{e.stop}\t{float(e.logprob):.3f}", flush=True)
+
+    if args.data in (None, "-"):
+        for frame in _frames_of_text(sys.stdin):
+            show(push(frame[None, :]))
+    else:
+        x = read_all([args.data], args)[0]
+        if hasattr(x, "hand"):
+            x = np.c_[x.hand, x.obj]
+        for a in range(0, len(x), args.chunk):
+            show(push(np.asarray(x[a : a + args.chunk], dtype=float)))
+    show(list(rec.close()))
+    return 0
+
+
+def inspect(args: argparse.Namespace) -> int:
+    from .object_context import ObjectContextLearner
+
+    model = _load(args.model)
+    inner = model.object_learner_ if isinstance(model, ObjectContextLearner) else model
+    kind = type(model).__name__
+    print(f"{args.model}: {kind}, {inner.n_states_} states in {inner.means_.shape[1]} dimensions")
+    print(f"primitives: {len(inner.primitives_)} ({len(inner.shared_primitives_)} shared)")
+    for name, states in list(inner.primitives_.items())[: args.max]:
+        shared = " shared" if name in inner.shared_primitives_ else ""
+        print(f"  {name}: {len(states)} states{shared}")
+    if len(inner.primitives_) > args.max:
+        print(f"  ... {len(inner.primitives_) - args.max} more")
+    print(f"action classes: {len(inner.action_classes_)}")
+    for c in inner.action_classes_[: args.max]:
+        print(f"  {c.label}: {c.n_train} training sequences, path {' '.join(c.paths[0]) if c.paths else '-'}")
+    rules = inner.grammar_.to_string().splitlines()
+    print(f"grammar: {len(rules)} rules")
+    for r in rules[: args.max]:
+        print(f"  {r}")
+    return 0

@@ -1,0 +1,127 @@
+"""fit / predict / segment / stream / inspect on recordings in files, as a user runs them:
+results on standard output, one-line errors and exit codes a script can rely on."""
+
+import csv
+import io
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+
+def cli(args, cwd, stdin=None):
+    code = "import sys\nfrom primitives.cli import main\nsys.exit(main(sys.argv[1:]))\n"
+    return subprocess.run(
+        [sys.executable, "-c", code, *args], cwd=cwd, capture_output=True, text=True, input=stdin, timeout=600
+    )
+
+
+def _line(direction, n, rng):
+    t = np.linspace(0, 1, n)[:, None]
+    return t * 10 * np.asarray(direction, float) + 0.05 * rng.normal(size=(n, 2))
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    root = tmp_path_factory.mktemp("recordings")
+    rng = np.random.default_rng(0)
+    for i in range(4):
+        for name, direction in (("right", (1, 0)), ("up", (0, 1))):
+            x = _line(direction, 50 + 3 * i, rng)
+            np.savetxt(root / f"{name}_{i:02d}.csv", x, delimiter=",", header="x,y", comments="")
+    return root
+
+
+@pytest.fixture(scope="module")
+def model(folder, tmp_path_factory):
+    out = tmp_path_factory.mktemp("model") / "m.prim"
+    r = cli(["fit", str(folder), "-o", str(out), "--labels", "stem"], folder)
+    assert r.returncode == 0, r.stderr
+    assert "8 recordings" in r.stdout and "(right, up)" in r.stdout
+    return out
+
+
+def test_predict_in_three_formats(folder, model):
+    files = sorted(str(p) for p in folder.glob("*.csv"))
+    r = cli(["predict", str(model), *files, "--format", "csv"], folder)
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(io.StringIO(r.stdout)))
+    assert [row["label"] for row in rows] == [("right" if "right" in f else "up") for f in files]
+    r = cli(["predict", str(model), str(folder), "--format", "json"], folder)
+    assert [d["label"] for d in json.loads(r.stdout)] == [row["label"] for row in rows]
+    r = cli(["predict", str(model), files[0]], folder)
+    assert r.stdout.splitlines()[0].split() == ["file", "label"] and r.stdout.split()[-1] == "right"
+
+
+def test_segment_and_inspect(folder, model):
+    f = str(sorted(folder.glob("up_*.csv"))[0])
+    r = cli(["segment", str(model), f, "--format", "json"], folder)
+    assert r.returncode == 0, r.stderr
+    segs = json.loads(r.stdout)
+    assert segs[0]["start"] == 0 and segs[-1]["stop"] == 50
+    assert all(a["stop"] == b["start"] for a, b in zip(segs, segs[1:]))
+    r = cli(["inspect", str(model)], folder)
+    assert r.returncode == 0, r.stderr
+    assert "PrimitiveLearner" in r.stdout and "action classes: 2" in r.stdout and "grammar:" in r.stdout
+
+
+def test_stream_from_a_file_and_from_standard_input(folder, model):
+    rng = np.random.default_rng(5)
+    x = np.vstack([_line((1, 0), 52, rng), _line((0, 1), 52, rng) + [10, 0]])
+    f = folder.parent / "session.csv"
+    np.savetxt(f, x, delimiter=",", header="x,y", comments="")
+    r = cli(["stream", str(model), str(f), "--chunk", "7"], folder)
+    assert r.returncode == 0, r.stderr
+    events = [line.split("\t") for line in r.stdout.splitlines()]
+    assert events and all(e[0] in ("primitive", "action") for e in events)
+    text = "x y\n" + "\n".join(f"{a} {b}" for a, b in x) + "\n"
+    r2 = cli(["stream", str(model), "-"], folder, stdin=text)
+    assert r2.returncode == 0, r2.stderr
+    assert r2.stdout == r.stdout, "events do not depend on how the frames arrive"
+
+
+def test_errors_are_one_line_with_exit_code_1(folder, model, tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y\n1,oops\n")
+    for args in (
+        ["predict", str(model), str(tmp_path / "missing.csv")],
+        ["predict", str(model), str(bad)],
+        ["inspect", str(bad)],
+        ["fit", str(folder), "-o", str(tmp_path / "m.prim"), "--labels-file", str(bad)],
+    ):
+        r = cli(args, tmp_path)
+        assert r.returncode == 1, (args, r.stdout, r.stderr)
+        assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert r.stderr.startswith("primitives: error: ")
+    r = cli(["stream", str(model), "-"], tmp_path, stdin="1 2\n1 2 3\n")
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    r = cli(["predict"], tmp_path)
+    assert r.returncode == 2
+
+
+def test_labels_from_a_file_and_hand_object_recordings(tmp_path):
+    import primitives as pm
+
+    data = pm.datasets.tabletop(random_state=0)
+    demos = [d for d in data.X if d.label in ("pr", "pf")][:16]
+    rows = []
+    for i, d in enumerate(demos):
+        p = tmp_path / f"rec{i}.npy"
+        np.save(p, np.c_[d.hand, d.obj])
+        rows.append(f"rec{i}.npy,{d.label}")
+    (tmp_path / "labels.csv").write_text("file,label\n" + "\n".join(rows) + "\n")
+    out = tmp_path / "ocl.prim"
+    r = cli(
+        ["fit", str(tmp_path), "-o", str(out), "--labels-file", str(tmp_path / "labels.csv"),
+         "--hand", "0,1,2", "--obj", "3,4,5", "--rate", "100"],
+        tmp_path,
+    )
+    assert r.returncode == 0, r.stderr
+    r = cli(["predict", str(out), str(tmp_path / "rec0.npy"), str(tmp_path / "rec1.npy"),
+             "--hand", "0,1,2", "--obj", "3,4,5", "--format", "json"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert [d["label"] for d in json.loads(r.stdout)] == [demos[0].label, demos[1].label]
+    r = cli(["inspect", str(out)], tmp_path)
+    assert "ObjectContextLearner" in r.stdout
