@@ -142,3 +142,14 @@ def test_approximate_recognition_agrees_with_exact_on_training_data(two_curves):
     # and it survives a save and load
     back = persistence.from_bytes(persistence.to_bytes(m))
     assert list(back.predict(X, method="approximate")) == list(y)
+
+
+@pytest.mark.parametrize("pooling", ["type", "none"])
+def test_types_give_each_training_sequence_its_class(two_curves, pooling):
+    X, y = two_curves
+    m = pm.PrimitiveLearner(pooling=pooling).fit(X, y)
+    assert m.types_.shape == (len(X),) and m.types_.dtype == np.int64
+    labels = [m.action_classes_[t].label if t >= 0 else "unknown" for t in m.types_]
+    assert labels == list(y)
+    again = persistence.from_bytes(persistence.to_bytes(m))
+    np.testing.assert_array_equal(again.types_, m.types_)

@@ -205,6 +205,13 @@ class PrimitiveLearner(BaseEstimator):
         Seed of the sampled augmentation; results are deterministic for a given value.
     verbose : bool
         Progress bars (tqdm) on prediction over many sequences.
+
+    Fitted attributes (besides those of the contract: ``n_states_``, ``means_``, ...):
+    ``types_`` is the type (thesis Sec. 4.2.2: the kind of sequence the model explains as
+    one) of every training sequence in training order, an index into ``action_classes_``
+    (-1 for a sequence no class holds). Pooled models: its label's type, or, where a label
+    holds clearly separate motions, the part it falls in; without labels, the action class
+    the thesis's procedure finds. ``pooling="none"``: the class of its primitive path.
     """
 
     def __init__(
@@ -728,8 +735,10 @@ class PrimitiveLearner(BaseEstimator):
         if "type_paths" in state:
             _pooled.restore(self, state)
             _pooled.transition_logs(self)
+            self.types_ = np.asarray(state["types"], dtype=np.int64)
         else:
             self._restore_thesis(state)
+            self.types_ = np.asarray([self._path_class.get(p, -1) for p in self.paths_], dtype=np.int64)
         # compiled once: decoding then has no per-call setup
         prior = None
         if self.path_prior == "grammar":
