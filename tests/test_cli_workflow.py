@@ -125,3 +125,15 @@ def test_labels_from_a_file_and_hand_object_recordings(tmp_path):
     assert [d["label"] for d in json.loads(r.stdout)] == [demos[0].label, demos[1].label]
     r = cli(["inspect", str(out)], tmp_path)
     assert "ObjectContextLearner" in r.stdout
+
+
+def test_report_with_predictions_confusion_matrix_and_figures(folder, model, tmp_path):
+    out = tmp_path / "rep"
+    r = cli(["report", str(model), str(folder), "--labels", "stem", "--out", str(out)], folder)
+    assert r.returncode == 0, r.stderr
+    text = (out / "report.md").read_text()
+    assert "Accuracy 1.000 over 8 recordings." in text and "| true \\ predicted |" in text
+    for png in ("states.png", "primitive_graph.png", "segmentation.png"):
+        assert (out / png).stat().st_size > 1000 and f"({png})" in text
+    r = cli(["report", str(model), "--out", str(tmp_path / "bare")], folder)
+    assert r.returncode == 0 and "action classes: 2" in (tmp_path / "bare" / "report.md").read_text()

@@ -168,9 +168,18 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p_inspect = sub.add_parser("inspect", help="states, primitives, classes and grammar of a model")
     p_inspect.add_argument("model", help="a model file written by fit")
     p_inspect.add_argument("--max", type=int, default=20, help="at most this many of each (default 20)")
-    for p in (p_fit, p_predict, p_segment, p_stream):
+    p_report = sub.add_parser("report", help="report.md and figures for a model (and recordings)")
+    p_report.add_argument("model", help="a model file written by fit")
+    p_report.add_argument("data", nargs="*", help="recordings to predict and draw (files or folders)")
+    p_report.add_argument("--out", default="primitives-report", help="folder for report.md and the figures")
+    p_report.add_argument("--labels", choices=["stem", "folder", "none"], default="none",
+                          help="true labels from file or folder names, for the confusion matrix")
+    p_report.add_argument("--labels-file", help="a CSV file of file,label rows")
+    p_report.add_argument("--method", choices=["exact", "approximate"], default="exact")
+    p_report.add_argument("--max", type=int, default=20, help="at most this many of each (default 20)")
+    for p in (p_fit, p_predict, p_segment, p_stream, p_report):
         commands.add_reading_options(p)
-    for p in (p_fit, p_predict, p_segment, p_stream, p_inspect):
+    for p in (p_fit, p_predict, p_segment, p_stream, p_inspect, p_report):
         p.add_argument("-v", "--verbose", action="store_true", help="log progress")
         p.add_argument("-q", "--quiet", action="store_true", help="print only results and errors")
     args = parser.parse_args(argv)
@@ -184,6 +193,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         "segment": commands.segment,
         "stream": commands.stream,
         "inspect": commands.inspect,
+        "report": commands.report,
     }
     try:
         if args.command == "demo":

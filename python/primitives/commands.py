@@ -229,24 +229,87 @@ def stream(args: argparse.Namespace) -> int:
     return 0
 
 
+def summary(model: Any, name: str, most: int) -> list[str]:
+    """What ``inspect`` prints: states, primitives, classes and the grammar, at most ``most``
+    of each."""
+    from .object_context import ObjectContextLearner
+
+    inner = model.object_learner_ if isinstance(model, ObjectContextLearner) else model
+    lines = [
+        f"{name}: {type(model).__name__}, {inner.n_states_} states in {inner.means_.shape[1]} dimensions",
+        f"primitives: {len(inner.primitives_)} ({len(inner.shared_primitives_)} shared)",
+    ]
+    for prim, states in list(inner.primitives_.items())[:most]:
+        shared = " shared" if prim in inner.shared_primitives_ else ""
+        lines.append(f"  {prim}: {len(states)} states{shared}")
+    if len(inner.primitives_) > most:
+        lines.append(f"  ... {len(inner.primitives_) - most} more")
+    lines.append(f"action classes: {len(inner.action_classes_)}")
+    for c in inner.action_classes_[:most]:
+        lines.append(f"  {c.label}: {c.n_train} training sequences, path {' '.join(c.paths[0]) if c.paths else '-'}")
+    rules = inner.grammar_.to_string().splitlines()
+    lines.append(f"grammar: {len(rules)} rules")
+    lines.extend(f"  {r}" for r in rules[:most])
+    return lines
+
+
 def inspect(args: argparse.Namespace) -> int:
+    print("\n".join(summary(_load(args.model), args.model, args.max)))
+    return 0
+
+
+def report(args: argparse.Namespace) -> int:
+    """``report.md`` and figures for a model (and recordings, with their labels if named):
+    the model's summary, the predictions, the confusion matrix, the states, the primitive
+    graph and the segmentation of the first recording."""
+    from . import evaluate
     from .object_context import ObjectContextLearner
 
     model = _load(args.model)
     inner = model.object_learner_ if isinstance(model, ObjectContextLearner) else model
-    kind = type(model).__name__
-    print(f"{args.model}: {kind}, {inner.n_states_} states in {inner.means_.shape[1]} dimensions")
-    print(f"primitives: {len(inner.primitives_)} ({len(inner.shared_primitives_)} shared)")
-    for name, states in list(inner.primitives_.items())[: args.max]:
-        shared = " shared" if name in inner.shared_primitives_ else ""
-        print(f"  {name}: {len(states)} states{shared}")
-    if len(inner.primitives_) > args.max:
-        print(f"  ... {len(inner.primitives_) - args.max} more")
-    print(f"action classes: {len(inner.action_classes_)}")
-    for c in inner.action_classes_[: args.max]:
-        print(f"  {c.label}: {c.n_train} training sequences, path {' '.join(c.paths[0]) if c.paths else '-'}")
-    rules = inner.grammar_.to_string().splitlines()
-    print(f"grammar: {len(rules)} rules")
-    for r in rules[: args.max]:
-        print(f"  {r}")
+    os.makedirs(args.out, exist_ok=True)
+    md = ["# Model report", "", "```", *summary(model, os.path.basename(args.model), args.max), "```", ""]
+    files = files_of(args.data) if args.data else []
+    data = read_all(files, args) if files else []
+    figures: list[str] = []
+    if files:
+        pred = [str(v) for v in model.predict(data, method=args.method)]
+        truth: Optional[list[str]] = None
+        if args.labels_file:
+            truth = labels_from_file(args.labels_file, files)
+        elif args.labels != "none":
+            truth = [label_of(f, args.labels) for f in files]
+        md += ["## Predictions", "", "| recording | predicted |" + (" true |" if truth else ""), "|---|---|" + ("---|" if truth else "")]
+        for i, (f, v) in enumerate(zip(files, pred)):
+            md.append(f"| {os.path.basename(f)} | {v} |" + (f" {truth[i]} |" if truth else ""))
+        md.append("")
+        if truth:
+            cm = evaluate.confusion_matrix(truth, pred)
+            md += [f"Accuracy {evaluate.accuracy(truth, pred):.3f} over {len(files)} recordings.", "", cm.to_markdown(), ""]
+    try:
+        from . import plots
+
+        if inner.means_.shape[1] >= 2:
+            figures.append(plots.states_figure(inner, os.path.join(args.out, "states.png"), title="States and primitives"))
+        figures.append(plots.graph_figure(inner.graph_, os.path.join(args.out, "primitive_graph.png")))
+        if data:
+            first = data[0]
+            x = np.c_[first.hand, first.obj] if hasattr(first, "hand") else np.asarray(first)
+            if x.shape[1] >= 2:
+                segs = model.segment(first, method=args.method)
+                figures.append(
+                    plots.segmentation_figure(x[:, :2], segs, [], os.path.join(args.out, "segmentation.png"),
+                                              title=f"Primitives of {os.path.basename(files[0])}")
+                )
+    except ImportError as e:  # matplotlib missing or broken: the report without figures
+        md += [f"(no figures: {e})", ""]
+    if figures:
+        md += ["## Figures", ""] + [f"![{os.path.basename(f)}]({os.path.basename(f)})" for f in figures] + [""]
+    path = os.path.join(args.out, "report.md")
+    tmp = path + ".tmp"
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write("\n".join(md))
+    os.replace(tmp, path)
+    if not args.quiet:
+        print(f"report written to {os.path.abspath(path)} ({len(figures)} figures)")
     return 0
