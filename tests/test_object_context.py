@@ -269,3 +269,41 @@ def test_stream_grammar_parses_segmented_recordings(model, split):
     assert ok == 6
     assert g.accepts(tokens) and g.logprob(tokens) > -math.inf
     assert not g.accepts(tokens[:-1])
+
+
+def test_the_composed_form_equals_the_keyword_form(tmp_path):
+    import pickle
+
+    from sklearn.base import clone
+
+    data = pm.datasets.tabletop(simple={"pr": 6, "pf": 6}, complex={}, random_state=1)
+    demos, y = list(data.X), list(data.y)
+    composed = pm.ObjectContextLearner(learner=pm.PrimitiveLearner(granularity="derived"), rate=100.0)
+    keyword = pm.ObjectContextLearner(granularity="derived", rate=100.0)
+    composed.fit(demos, y)
+    keyword.fit(demos, y)
+    assert list(composed.predict(demos)) == list(keyword.predict(demos))
+    assert composed.object_learner_.n_states_ == keyword.object_learner_.n_states_
+    assert composed.learner.get_params()["granularity"] == "derived"
+    assert not hasattr(composed.learner, "model_"), "the template is cloned, never fitted"
+    params = composed.get_params(deep=True)
+    assert params["learner__granularity"] == "derived" and params["learner__alpha"] is None
+    c = clone(composed).set_params(learner__alpha=25.0)
+    assert c.learner.alpha == 25.0 and composed.learner.alpha is None
+    c.fit(demos, y)
+    assert c.object_learner_.alpha_ == 25.0
+    back = pm.load(_saved(composed, tmp_path))
+    assert back.learner.granularity == "derived"
+    assert list(back.predict(demos)) == list(composed.predict(demos))
+    assert list(pickle.loads(pickle.dumps(composed)).predict(demos)) == list(composed.predict(demos))
+    with pytest.raises(pm.InvalidInputError, match="in learner= or as keywords, not both: alpha"):
+        pm.ObjectContextLearner(learner=pm.PrimitiveLearner(), alpha=3.0).fit(demos, y)
+    online = pm.ObjectContextLearner(learner=pm.PrimitiveLearner(pooling="none"), rate=100.0)
+    online.partial_fit(demos[:6], y[:6])
+    assert online.object_learner_.detection == "online" and online.learner.detection == "batch"
+
+
+def _saved(model, folder):
+    path = str(folder / "m.prim")
+    model.save(path)
+    return path

@@ -137,6 +137,12 @@ def _noise_floor(pos: np.ndarray) -> float:
     return float(np.linalg.norm(1.4826 * mad / np.sqrt(6)))
 
 
+def _differs(a: Any, b: Any) -> bool:
+    if a is None or b is None:
+        return a is not b
+    return not np.array_equal(np.asarray(a, dtype=object), np.asarray(b, dtype=object))
+
+
 class ObjectContextLearner(BaseEstimator):
     """Primitives in the object space, inducing the hand segmentation (thesis Ch. 5).
 
@@ -158,12 +164,19 @@ class ObjectContextLearner(BaseEstimator):
         velocity threshold inside a demonstration for ``method="approximate"`` to treat the
         manipulations before and after as separate actions (the approximate method then still
         splits back-to-back actions without a rest, Sec. 5.5.1).
+    learner : PrimitiveLearner or None
+        The learner of the object space, as a template (it is cloned, never fitted itself):
+        ``ObjectContextLearner(learner=PrimitiveLearner(alpha=20.0), rate=120.0)``. Its
+        parameters are then reached as ``learner__alpha`` (``get_params(deep=True)``,
+        ``set_params``, grid searches). None (default): the keyword form, a PrimitiveLearner
+        of the other parameters below; give the options one way or the other, not both.
     The other parameters are those of :class:`PrimitiveLearner`, applied in the object space.
     """
 
     def __init__(
         self,
         *,
+        learner: Optional[PrimitiveLearner] = None,
         velocity_threshold: Optional[float] = None,
         rate: Optional[float] = None,
         outliers: str = "repair",
@@ -188,6 +201,7 @@ class ObjectContextLearner(BaseEstimator):
         random_state: Optional[int] = None,
         verbose: bool = False,
     ):
+        self.learner = learner
         self.velocity_threshold = velocity_threshold
         self.rate = rate
         self.outliers = outliers
@@ -218,9 +232,10 @@ class ObjectContextLearner(BaseEstimator):
             raise InvalidInputError("demos: pass a list of (hand, obj) pairs or pm.Demonstration objects")
         if len(demos) == 0:
             raise InvalidInputError("demos: is empty")
-        check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
+        nan_policy = self._option("nan_policy")
+        check_choice("nan_policy", nan_policy, ("raise", "interpolate"))
         check_choice("outliers", self.outliers, ("repair", "keep"))
-        out = [_as_demo(d, i, self.nan_policy) for i, d in enumerate(demos)]
+        out = [_as_demo(d, i, nan_policy) for i, d in enumerate(demos)]
         if self.outliers == "repair":
             fixed = []
             for hand, obj in out:
@@ -275,14 +290,43 @@ class ObjectContextLearner(BaseEstimator):
             parts.append(part)
         return parts
 
-    def _learner(self) -> PrimitiveLearner:
-        m = PrimitiveLearner(**{k: getattr(self, k) for k in _LEARNER_PARAMS})
+    def _keyword_options(self) -> dict[str, Any]:
+        """The PrimitiveLearner options given as keywords (those that differ from the
+        defaults)."""
+        defaults = PrimitiveLearner().get_params(deep=False)
+        return {k: getattr(self, k) for k in _LEARNER_PARAMS if _differs(getattr(self, k), defaults[k])}
+
+    def _option(self, name: str) -> Any:
+        """A PrimitiveLearner option as it applies: from ``learner`` when given."""
+        return getattr(self.learner, name) if self.learner is not None else getattr(self, name)
+
+    def _learner(self, detection: Optional[str] = None) -> PrimitiveLearner:
+        if self.learner is None:
+            params = {k: getattr(self, k) for k in _LEARNER_PARAMS}
+        else:
+            if not isinstance(self.learner, PrimitiveLearner):
+                raise InvalidInputError(
+                    f"learner: expected a PrimitiveLearner, got {type(self.learner).__name__}"
+                )
+            given = self._keyword_options()
+            if given:
+                raise InvalidInputError(
+                    "give the PrimitiveLearner options in learner= or as keywords, not both: "
+                    + ", ".join(sorted(given))
+                )
+            params = self.learner.get_params(deep=False)
+        if detection is not None:
+            params["detection"] = detection
+        m = PrimitiveLearner(**params)
         m._shift_cols = [0, 1, 2]
         return m
 
     # ------------------------------------------------------------------ API
     def fit(self, demos: Any, y: Any = None) -> ObjectContextLearner:
         """Learns the object-space primitives from demonstrations (hand, obj)."""
+        return self._fit(demos, y)
+
+    def _fit(self, demos: Any, y: Any, detection: Optional[str] = None) -> ObjectContextLearner:
         check_positive("velocity_threshold", self.velocity_threshold)
         check_positive("rate", self.rate)
         check_positive("rest", self.rest, allow_none=False)
@@ -290,7 +334,7 @@ class ObjectContextLearner(BaseEstimator):
         labels = as_labels(y, len(ds))
         thr = self.velocity_threshold if self.velocity_threshold is not None else self._derive_threshold(ds)
         gates = self._gate(ds, thr)
-        learner = self._learner()
+        learner = self._learner(detection)
         learner.fit(self._act_parts(ds, gates), labels)
         self.velocity_threshold_ = float(thr)
         self.object_learner_ = learner
@@ -303,11 +347,7 @@ class ObjectContextLearner(BaseEstimator):
         """Adds demonstrations without the earlier ones (Sec. 5.6.3). The velocity threshold
         is derived on the first call (unless given) and then kept."""
         if not hasattr(self, "object_learner_"):
-            detection, self.detection = self.detection, "online"
-            try:
-                return self.fit(demos, y)
-            finally:
-                self.detection = detection
+            return self._fit(demos, y, detection="online")
         ds, gates, parts = self._prepare(demos)
         self.object_learner_.partial_fit(parts, as_labels(y, len(ds)))
         self.gates_ = list(self.gates_) + gates

@@ -65,7 +65,13 @@ def _doc(learner: Any) -> dict:
             "format": "primitives.model",
             "version": FORMAT_VERSION,
             "class": "ObjectContextLearner",
-            "params": _jsonable(learner.get_params(deep=False)),
+            # the composed form's template learner by its parameters (never a pickle)
+            "params": _jsonable(
+                {
+                    **learner.get_params(deep=False),
+                    "learner": None if learner.learner is None else learner.learner.get_params(deep=False),
+                }
+            ),
             "fitted": {
                 "velocity_threshold": float(learner.velocity_threshold_),
                 "n_features": int(learner.n_features_in_),
@@ -185,6 +191,11 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
             unknown = set(params) - set(ocl.get_params(deep=False))
             if unknown:
                 raise ModelFormatError(f"unknown parameters in model file: {sorted(unknown)}")
+            template = params.pop("learner", None)
+            if template is not None:
+                if not isinstance(template, dict) or set(template) - set(PrimitiveLearner().get_params()):
+                    raise ModelFormatError("the template learner's parameters are damaged")
+                params["learner"] = PrimitiveLearner(**template)
             ocl.set_params(**params)
             check_positive("velocity_threshold", ocl.velocity_threshold)
             check_positive("rate", ocl.rate)
