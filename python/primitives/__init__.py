@@ -10,6 +10,7 @@ from __future__ import annotations
 from . import datasets, evaluate, io
 from ._types import Demonstration, Event, Segment
 from .errors import InvalidInputError, ModelFormatError, NotFittedError, PrimitivesError
+from .fit_state import FitState
 from .grammar import Grammar, Parse
 from .graph import PrimitiveGraph
 from .learner import PrimitiveLearner
@@ -30,6 +31,7 @@ __all__ = [
     "Segment",
     "Event",
     "Demonstration",
+    "FitState",
     "PrimitivesError",
     "InvalidInputError",
     "NotFittedError",

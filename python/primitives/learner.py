@@ -94,6 +94,12 @@ def _check_representable(model: Any, scale: float) -> None:
         )
 
 
+def _plain_params(learner: Any) -> dict[str, Any]:
+    """get_params(deep=False) with arrays as lists (a FitState's parameters compare and
+    pickle as plain values)."""
+    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in learner.get_params(deep=False).items()}
+
+
 def _chain_args(chains: dict[str, Any]) -> dict[str, Any]:
     """Stored covering chains (fit state, possibly read back from JSON) as primcore takes them."""
     return {
@@ -1076,6 +1082,56 @@ class PrimitiveLearner(BaseEstimator):
 
         self._check_fitted()
         return StreamRecognizer(self, **options)
+
+    # ------------------------------------------------------------------ fit states
+    def fit_state(self) -> Any:
+        """This model's :class:`~primitives.FitState`: every training sequence's statistics
+        (never its frames), the parameters and the covering; merge states of parts with
+        ``FitState.merge`` / ``sum(states)`` and build the model of all of them with
+        :meth:`from_state`. Pooled models (``pooling="type"``, the default) only."""
+        from .fit_state import FitState, split_state
+
+        self._check_fitted()
+        if "type_paths" not in self.fit_state_:
+            raise InvalidInputError(
+                'fit states are kept by pooled models (pooling="type", the default); a '
+                'pooling="none" model merges its chains with partial_fit instead'
+            )
+        covering, seqs = split_state(self.fit_state_)
+        return FitState("PrimitiveLearner", _plain_params(self), covering, seqs)
+
+    @classmethod
+    def from_state(cls, state: Any) -> PrimitiveLearner:
+        """The fitted learner of a :class:`~primitives.FitState`: the model one ``fit`` of
+        all its sequences gives when that fit covers them the same way (see the FitState
+        docs); the training sequences in the state's canonical order."""
+        from .fit_state import FitState, join_state
+
+        if not isinstance(state, FitState) or state.estimator != "PrimitiveLearner":
+            raise InvalidInputError(
+                f"from_state: expected the FitState of a PrimitiveLearner, got {state!r}"
+            )
+        learner = cls(**state.params)
+        learner._build(join_state(state.covering_state, state.sequences))
+        return learner
+
+    def _build(self, state: dict[str, Any]) -> None:
+        """The pooled model of stored statistics (what fit and partial_fit end with)."""
+        if state["train_labels"] is not None:
+            types, names = _pooled.label_types(list(state["train_labels"]))
+        else:
+            res = _primcore.refit_model(
+                _chain_args(state["thesis_chains"]),
+                [],
+                _thesis_cover(self.covering, state),
+                n_augment=int(self.n_augment),
+                seed=check_seed(self.random_state),
+                theta=None if self.theta is None else float(self.theta),
+                merge=self.merge,
+            )
+            types, names = self._thesis_classes(state, res)
+        self._fit_segments(types, names, state, state["segments"], state["shapes"], state["arcs"])
+        _pooled.warn_lost(self)
 
     # ------------------------------------------------------------------ persistence
     def save(self, path: Any) -> None:

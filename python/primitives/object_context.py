@@ -476,6 +476,45 @@ class ObjectContextLearner(BaseEstimator):
         again (see :meth:`pm.Grammar.stream`)."""
         return self.grammar_.stream(p_continue, before="approach", after="retrieve")
 
+    def fit_state(self) -> Any:
+        """This model's :class:`~primitives.FitState` (that of its object-space learner, with
+        the velocity threshold, which states that merge share)."""
+        from .fit_state import FitState
+        from .learner import _plain_params
+
+        if not hasattr(self, "object_learner_"):
+            raise NotFittedError("call fit(demos) first")
+        inner = self.object_learner_.fit_state()
+        params = _plain_params(self)
+        params["learner"] = None if self.learner is None else _plain_params(self.learner)
+        outer = {
+            "velocity_threshold": float(self.velocity_threshold_),
+            "n_features": int(self.n_features_in_),
+            "inner_params": inner.params,
+        }
+        return FitState("ObjectContextLearner", params, inner.covering_state, inner.sequences, outer)
+
+    @classmethod
+    def from_state(cls, state: Any) -> ObjectContextLearner:
+        """The fitted learner of an ObjectContextLearner's :class:`~primitives.FitState`."""
+        from .fit_state import FitState, join_state
+
+        if not isinstance(state, FitState) or state.estimator != "ObjectContextLearner":
+            raise InvalidInputError(f"from_state: expected the FitState of an ObjectContextLearner, got {state!r}")
+        params = dict(state.params)
+        if params.get("learner") is not None:
+            params["learner"] = PrimitiveLearner(**params["learner"])
+        ocl = cls(**params)
+        inner = PrimitiveLearner(**state.outer["inner_params"])
+        inner._shift_cols = [0, 1, 2]
+        inner._build(join_state(state.covering_state, state.sequences))
+        ocl.object_learner_ = inner
+        ocl.velocity_threshold_ = float(state.outer["velocity_threshold"])
+        ocl.n_features_in_ = int(state.outer["n_features"])
+        ocl.gates_ = []  # the gates of the demonstrations are not kept
+        ocl.classes_ = inner.classes_
+        return ocl
+
     def save(self, path: Any) -> None:
         from .persistence import save
 

@@ -204,7 +204,19 @@ pub fn refit_with(
     cfg: &FitConfig,
     stop: &dyn Interrupt,
 ) -> Result<Fitted> {
-    let d = crate::seq::validate(seqs, 2)?;
+    // no new sequences: the stored chains alone (merging fit states)
+    let d = if seqs.is_empty() {
+        old.iter()
+            .find_map(|c| c.states.first())
+            .map(|g| g.dim())
+            .ok_or_else(|| {
+                PrimError::InvalidInput(
+                    "no sequences given and no stored chains: nothing to fit".into(),
+                )
+            })?
+    } else {
+        crate::seq::validate(seqs, 2)?
+    };
     cfg.cover.validate(d)?;
     if let Some(g) = old.iter().find_map(|c| c.states.first()) {
         if g.dim() != d {
@@ -495,6 +507,11 @@ mod tests {
         a.sort();
         b.sort();
         assert_eq!(a, b);
+        // the chains alone, no new sequence (merging fit states): the same model again
+        let again = refit_with(&whole.chains, &[], &cfg, &Never).unwrap();
+        assert_eq!(again.model.to_parts(), whole.model.to_parts());
+        assert_eq!(again.paths, whole.paths);
+        assert!(refit_with(&[], &[], &cfg, &Never).is_err());
     }
 
     #[test]

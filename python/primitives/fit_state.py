@@ -1,0 +1,311 @@
+"""What a fit keeps of its data, as a value that merges: learning as map (cover each
+sequence) and reduce (merge the states), for any engine that runs such jobs.
+
+A :class:`FitState` holds, per training sequence, the statistics the pooled model is built
+from (frame count, mean and scatter of every covering segment, its shape statistics and arc
+lengths, its first frame, its label, and without labels the covering chain the thesis's
+type discovery uses), never its frames; plus the estimator's parameters and the covering it
+was fitted with. ``FitState.merge(a, b)`` (also ``a + b`` and ``sum(states)``) keeps the
+sequences of both in a canonical order (sorted by a digest of their statistics), so it is
+associative and commutative; ``PrimitiveLearner.from_state(s)`` builds the model from all of
+them, which is the model one ``fit`` of all the data gives, bit for bit, *when that fit
+covers the data the same way*: states merge only when their coverings are equal (the same
+data scale, ``alpha``, ``noise``, ``segment_frames``, smoothing window, arc step, dwelling
+cap and granularity), which holds when the parts are fitted with those given (see
+:meth:`FitState.covering`) and their data share the data scale and smoothing window.
+
+Size: per sequence about ``(2 d^2 + 2 d + 1) x 8`` bytes per covering segment (two sets of
+statistics), plus ``(d^2 + d + 2) x 8`` per chain state without labels; nothing grows with
+the frames.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+import numpy as np
+
+from .errors import InvalidInputError
+
+# keys of a pooled fit state that describe the covering (equal in states that merge); the
+# lengths among them are kept in the data's units, so that parts whose data scale (a power
+# of two) differs still merge: scaling by a power of two is exact
+COVERING_KEYS = (
+    "n_features",
+    "alpha",
+    "noise",
+    "segment_frames",
+    "smooth_window",
+    "arc_step",
+    "min_covar_abs",
+    "max_frames",
+    "granularity",
+)
+_LENGTHS = ("alpha", "noise", "arc_step")
+
+
+@dataclass(frozen=True)
+class SequenceStats:
+    """One training sequence's statistics (see the module doc). Arrays are read-only."""
+
+    n: np.ndarray  # (k,) frames per covering segment
+    means: np.ndarray  # (k, d)
+    scatter: np.ndarray  # (k, d * d)
+    shape_n: np.ndarray
+    shape_means: np.ndarray
+    shape_scatter: np.ndarray
+    arcs: np.ndarray  # (k,)
+    start: np.ndarray  # (d,) the mean of its first frames (scaled units)
+    label: Optional[str]
+    chain: Optional[dict[str, np.ndarray]] = None  # frames, starts, means, covs
+
+    def digest(self) -> str:
+        h = hashlib.sha256()
+        for a in (self.n, self.means, self.scatter, self.shape_means, self.arcs, self.start):
+            h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        h.update(repr(self.label).encode())
+        return h.hexdigest()
+
+    @property
+    def frames(self) -> int:
+        return int(round(float(np.sum(self.n))))
+
+    @property
+    def nbytes(self) -> int:
+        arrays = [self.n, self.means, self.scatter, self.shape_n, self.shape_means, self.shape_scatter, self.arcs, self.start]
+        arrays += list((self.chain or {}).values())
+        return int(sum(np.asarray(a).nbytes for a in arrays))
+
+
+@dataclass(frozen=True)
+class FitState:
+    """A mergeable fit state (module doc). Get one with ``learner.fit_state()``; build a
+    learner with ``PrimitiveLearner.from_state(s)`` / ``ObjectContextLearner.from_state(s)``."""
+
+    estimator: str
+    params: dict[str, Any]
+    covering_state: dict[str, Any]
+    sequences: tuple[SequenceStats, ...]
+    outer: dict[str, Any] = field(default_factory=dict)  # ObjectContextLearner: its own fitted values
+
+    @property
+    def n_sequences(self) -> int:
+        return len(self.sequences)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the per-sequence statistics."""
+        return sum(s.nbytes for s in self.sequences)
+
+    def covering(self) -> dict[str, Any]:
+        """The parameters (in the data's units) that make every part cover its data as this
+        state did: pass them to the learners of the other parts (``learner.set_params(**s.covering())``
+        or ``learner__...`` for an ObjectContextLearner), so that their states merge."""
+        st = self.covering_state
+        out = {
+            "alpha": float(st["alpha"]),
+            "noise": [float(v) for v in st["noise"]],
+            "segment_frames": int(st["segment_frames"]),
+            "granularity": "derived",
+        }
+        if self.estimator == "ObjectContextLearner":
+            out["velocity_threshold"] = float(self.outer["velocity_threshold"])
+        return out
+
+    def __repr__(self) -> str:
+        return f"FitState({self.estimator}, {self.n_sequences} sequences, {self.nbytes} bytes)"
+
+    # ------------------------------------------------------------------ merging
+    @staticmethod
+    def merge(a: FitState, b: FitState) -> FitState:
+        """The state of the sequences of both, in canonical order (associative and
+        commutative). Raises InvalidInputError naming what differs when the two were fitted
+        by different estimators, parameters or coverings."""
+        if not isinstance(a, FitState) or not isinstance(b, FitState):
+            raise InvalidInputError(f"FitState.merge: expected two FitStates, got {type(a).__name__} and {type(b).__name__}")
+        if a.estimator != b.estimator:
+            raise InvalidInputError(f"FitState.merge: states of a {a.estimator} and of a {b.estimator}")
+        differ = sorted(k for k in set(a.params) | set(b.params) if _key(a.params.get(k)) != _key(b.params.get(k)))
+        if differ:
+            raise InvalidInputError(f"FitState.merge: the estimators' parameters differ: {', '.join(differ)}")
+        differ = sorted(
+            k
+            for k in set(a.covering_state) | set(b.covering_state)
+            if k != "noise_floor" and _key(a.covering_state.get(k)) != _key(b.covering_state.get(k))
+        )
+        differ += sorted(k for k in set(a.outer) | set(b.outer) if _key(a.outer.get(k)) != _key(b.outer.get(k)))
+        if differ:
+            raise InvalidInputError(
+                "FitState.merge: the parts were covered differently ("
+                + ", ".join(differ)
+                + " differ): fit every part with the covering of one of them, "
+                "learner.set_params(**state.covering()), so that their states merge"
+            )
+        if (a.sequences and b.sequences) and ((a.sequences[0].label is None) != (b.sequences[0].label is None)):
+            raise InvalidInputError("FitState.merge: one state has labels and the other not")
+        covering = dict(a.covering_state)
+        # the noise floor only informs the derivation of what was given: the lower of both
+        covering["noise_floor"] = [
+            float(min(u, v)) for u, v in zip(a.covering_state["noise_floor"], b.covering_state["noise_floor"])
+        ]
+        return FitState(a.estimator, dict(a.params), covering, _canonical(a.sequences + b.sequences), dict(a.outer))
+
+    def __add__(self, other: FitState) -> FitState:
+        return FitState.merge(self, other)
+
+    def __radd__(self, other: Any) -> FitState:
+        if isinstance(other, int) and other == 0:  # sum(states) starts at 0
+            return self
+        return NotImplemented
+
+
+def _key(v: Any) -> Any:
+    """A comparable form of a parameter or covering value (floats by their bits)."""
+    if isinstance(v, float):
+        return ("f", float(v).hex()) if not math.isnan(v) else ("nan",)
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return tuple(_key(x) for x in np.asarray(v, dtype=object).ravel().tolist())
+    if isinstance(v, dict):
+        return tuple(sorted((k, _key(x)) for k, x in v.items()))
+    if isinstance(v, (np.floating,)):
+        return _key(float(v))
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    return v
+
+
+def _canonical(seqs: tuple[SequenceStats, ...] | list[SequenceStats]) -> tuple[SequenceStats, ...]:
+    return tuple(sorted(seqs, key=lambda s: s.digest()))
+
+
+def _rows(flat: Any, k: int) -> np.ndarray:
+    a = np.asarray(flat, dtype=np.float64)
+    return a.reshape(k, -1) if k else a.reshape(0, 0)
+
+
+def split_state(state: dict[str, Any]) -> tuple[dict[str, Any], tuple[SequenceStats, ...]]:
+    """A pooled learner's fit state as (covering, per-sequence statistics), both in the
+    data's units."""
+    c = float(state["scale"])
+    seg, shp = state["segments"], state["shapes"]
+    lens = [int(v) for v in seg["lens"]]
+    offs = np.concatenate([[0], np.cumsum(lens)]).astype(int)
+    total = int(offs[-1])
+    n, means, scatter = (
+        np.asarray(seg["n"], dtype=np.float64),
+        _rows(seg["means"], total) * c,
+        _rows(seg["scatter"], total) * (c * c),
+    )
+    sn, smeans, sscatter = (
+        np.asarray(shp["n"], dtype=np.float64),
+        _rows(shp["means"], total) * c,
+        _rows(shp["scatter"], total) * (c * c),
+    )
+    arcs = np.asarray(state["arcs"], dtype=np.float64) * c
+    labels = state["train_labels"]
+    chains = state.get("thesis_chains")
+    if state.get("train_labels") is None and chains is None:
+        raise InvalidInputError("this model keeps no thesis chains (an older file): fit again to get its fit state")
+    chain_parts: list[Optional[dict[str, np.ndarray]]] = [None] * len(lens)
+    if chains is not None and labels is None:
+        d = int(chains["d"])
+        clens = [int(v) for v in chains["lens"]]
+        coffs = np.concatenate([[0], np.cumsum(clens)]).astype(int)
+        cmeans = np.asarray(chains["means"], dtype=np.float64).reshape(-1, d) * c
+        ccovs = np.asarray(chains["covs"], dtype=np.float64).reshape(-1, d * d) * (c * c)
+        frames = np.asarray(chains["frames"], dtype=np.int64)
+        starts = np.asarray(chains["starts"], dtype=np.int64)
+        chain_parts = [
+            {
+                "frames": frames[coffs[i] : coffs[i + 1]].copy(),
+                "starts": starts[coffs[i] : coffs[i + 1]].copy(),
+                "means": cmeans[coffs[i] : coffs[i + 1]].copy(),
+                "covs": ccovs[coffs[i] : coffs[i + 1]].copy(),
+            }
+            for i in range(len(clens))
+        ]
+    out = []
+    for i in range(len(lens)):
+        a, b = offs[i], offs[i + 1]
+        out.append(
+            SequenceStats(
+                n=n[a:b].copy(),
+                means=means[a:b].copy(),
+                scatter=scatter[a:b].copy(),
+                shape_n=sn[a:b].copy(),
+                shape_means=smeans[a:b].copy(),
+                shape_scatter=sscatter[a:b].copy(),
+                arcs=arcs[a:b].copy(),
+                start=np.asarray(state["train_starts"][i], dtype=np.float64) * c,
+                label=None if labels is None else str(labels[i]),
+                chain=chain_parts[i],
+            )
+        )
+    covering = {k: state[k] for k in COVERING_KEYS if k in state}
+    for k in _LENGTHS:
+        covering[k] = [float(v) * c for v in covering[k]] if isinstance(covering[k], list) else float(covering[k]) * c
+    covering["noise_floor"] = [float(v) * c for v in state["noise_floor"]]
+    return covering, _canonical(out)
+
+
+def data_scale(seqs: tuple[SequenceStats, ...]) -> float:
+    """The data scale one fit of all these sequences derives (the mean per-dimension
+    standard deviation of all frames rounded to a power of two), from their segment
+    statistics. Equal to the scale from the frames unless that standard deviation lies
+    within rounding error of a power of two times sqrt(2)."""
+    n = np.concatenate([s.n for s in seqs])
+    means = np.concatenate([s.means for s in seqs])
+    d = means.shape[1]
+    var_within = np.concatenate([s.scatter for s in seqs]).reshape(-1, d, d)[:, np.arange(d), np.arange(d)].sum(0)
+    peak = float(np.max(np.abs(means))) or 1.0
+    mu = (n[:, None] * (means / peak)).sum(0) / n.sum()
+    var = (var_within / peak**2 + (n[:, None] * (means / peak - mu) ** 2).sum(0)) / n.sum()
+    sd = float(np.mean(np.sqrt(np.maximum(var, 0.0)))) * peak
+    if not (sd > 0 and np.isfinite(sd)):
+        return 1.0 if peak == 0 else math.ldexp(1.0, int(np.clip(round(math.log2(peak)), -1000, 1000)))
+    return math.ldexp(1.0, int(np.clip(round(math.log2(sd)), -1000, 1000)))
+
+
+def join_state(covering: dict[str, Any], seqs: tuple[SequenceStats, ...]) -> dict[str, Any]:
+    """The inverse of :func:`split_state`: the stored part of a pooled fit state."""
+    if not seqs:
+        raise InvalidInputError("FitState: holds no sequences")
+    d = int(covering["n_features"])
+    c = data_scale(seqs)
+
+    def seg(n: list[np.ndarray], m: list[np.ndarray], s: list[np.ndarray]) -> dict[str, Any]:
+        return {
+            "d": d,
+            "lens": [len(v) for v in n],
+            "n": np.concatenate(n),
+            "means": np.concatenate([v.ravel() for v in m]) / c,
+            "scatter": np.concatenate([v.ravel() for v in s]) / (c * c),
+        }
+
+    state = dict(covering)
+    state["scale"] = c
+    for k in (*_LENGTHS, "noise_floor"):
+        state[k] = [float(v) / c for v in state[k]] if isinstance(state[k], list) else float(state[k]) / c
+    state["segments"] = seg([s.n for s in seqs], [s.means for s in seqs], [s.scatter for s in seqs])
+    state["shapes"] = seg([s.shape_n for s in seqs], [s.shape_means for s in seqs], [s.shape_scatter for s in seqs])
+    state["arcs"] = [float(v) / c for s in seqs for v in s.arcs]
+    state["train_starts"] = [[float(v) / c for v in s.start] for s in seqs]
+    state["max_train_frames"] = max(s.frames for s in seqs)
+    labelled = seqs[0].label is not None
+    state["train_labels"] = [str(s.label) for s in seqs] if labelled else None
+    if not labelled:
+        chains = [s.chain for s in seqs]
+        if any(c is None for c in chains):
+            raise InvalidInputError("FitState: an unlabelled sequence without its covering chain")
+        state["thesis_chains"] = {
+            "d": d,
+            "lens": [len(ch["frames"]) for ch in chains if ch is not None],
+            "frames": [int(v) for ch in chains if ch is not None for v in ch["frames"]],
+            "starts": [int(v) for ch in chains if ch is not None for v in ch["starts"]],
+            "means": np.concatenate([ch["means"].ravel() for ch in chains if ch is not None]) / c,
+            "covs": np.concatenate([ch["covs"].ravel() for ch in chains if ch is not None]) / (c * c),
+        }
+    return state
