@@ -242,3 +242,19 @@ def test_random_grammar_text_parses_or_errors(text):
     for probe in (g.terminals[:1], g.terminals[:3]):
         g.parse(probe)
         g.next_symbols(probe)
+
+
+def test_misaligned_arrays_are_read():
+    """Arrays read back from buffers (Dask, Ray, memory maps) may start at any byte."""
+    x = np.linspace(0, 1, 120).reshape(60, 2) * [10, 3]
+    raw = np.zeros(x.nbytes + 1, dtype=np.uint8)
+    odd = np.frombuffer(raw.data, dtype=np.uint8, count=x.nbytes, offset=1).view(np.float64).reshape(60, 2)
+    odd[:] = x
+    assert not odd.flags.aligned
+    m = pm.PrimitiveLearner().fit([x, x[::-1]])
+    assert m.decode(odd)[0] == m.decode(x)[0]
+    oc = pm.datasets.tabletop(simple={"pr": 2}, complex={}, random_state=0).X[0]
+    hand = np.frombuffer(bytearray(oc.hand.nbytes + 1), dtype=np.uint8, count=oc.hand.nbytes, offset=1)
+    hand = hand.view(np.float64).reshape(oc.hand.shape)
+    hand[:] = oc.hand
+    pm.ObjectContextLearner(rate=100.0).fit([(hand, oc.obj), (oc.hand, oc.obj)])

@@ -15,6 +15,13 @@ import numpy as np
 from .errors import InvalidInputError
 
 
+def c_float64(x: Any) -> np.ndarray:
+    """``x`` as a C-contiguous, aligned float64 array (a copy only when needed). Aligned too:
+    arrays read back from pickles or buffers (Dask, Ray, memory maps) may start at any
+    byte, and the core reads whole doubles."""
+    return np.require(x, dtype=np.float64, requirements=["C", "A"])
+
+
 def _as_float_array(x: Any, where: str) -> np.ndarray:
     if isinstance(x, (str, bytes)):
         raise InvalidInputError(f"{where}: got a string; pass a numeric (T, d) array")
@@ -26,7 +33,7 @@ def _as_float_array(x: Any, where: str) -> np.ndarray:
         raise InvalidInputError(
             f"{where}: has dtype {arr.dtype}; pass numbers (float or int), not {arr.dtype.kind!r}"
         )
-    return np.ascontiguousarray(arr, dtype=np.float64)
+    return c_float64(arr)
 
 
 NAN_POLICIES = ("raise", "interpolate")
@@ -74,7 +81,7 @@ def as_sequences(
         if int(lens.sum()) != arr.shape[0]:
             raise InvalidInputError(f"lengths: sum to {int(lens.sum())} but X has {arr.shape[0]} frames")
         bounds = np.concatenate([[0], np.cumsum(lens)])
-        seqs = [np.ascontiguousarray(arr[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+        seqs = [c_float64(arr[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
     elif isinstance(X, np.ndarray) and X.ndim == 2 and X.dtype.kind in "fiub":
         seqs = [_as_float_array(X, "sequence 0")]
     else:

@@ -24,7 +24,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from ._types import Demonstration, Segment
-from ._validation import as_labels, check_choice, check_positive, interpolate_nan
+from ._validation import as_labels, c_float64, check_choice, check_positive, interpolate_nan
 from .errors import InvalidInputError, NotFittedError
 from .learner import UNKNOWN, PrimitiveLearner
 
@@ -71,7 +71,7 @@ def _as_demo(d: Any, i: int, nan_policy: str = "raise") -> tuple[np.ndarray, np.
             raise InvalidInputError(f"demonstration {i}: {name} is not a numeric array") from None
         if arr.dtype.kind not in "fiub":
             raise InvalidInputError(f"demonstration {i}: {name} has dtype {arr.dtype}; pass numbers")
-        arr = np.ascontiguousarray(arr, dtype=np.float64)
+        arr = c_float64(arr)
         if arr.ndim != 2:
             raise InvalidInputError(
                 f"demonstration {i}: {name} must be 2-D (T, columns), got shape {arr.shape}"
@@ -127,7 +127,7 @@ def repair_spikes(x: np.ndarray, window: int = 3) -> tuple[np.ndarray, int]:
     it is never touched. Returns the repaired copy and the number of frames replaced."""
     from . import _primcore
 
-    out, n = _primcore.repair_spikes(np.ascontiguousarray(x, dtype=np.float64), window)
+    out, n = _primcore.repair_spikes(c_float64(x), window)
     return out, int(n)
 
 

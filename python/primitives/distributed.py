@@ -1,0 +1,290 @@
+"""Fit and recognise on Dask and Ray (``pip install 'primitives[dask]'`` / ``'primitives[ray]'``).
+
+Learning is a map and a reduce: every partition of the data is fitted on a worker into a
+:class:`~primitives.FitState` (segment statistics, never frames), the states are merged
+(associative and commutative, so any reduction tree gives the same state), and the model is
+built once from the merged state. The result is the model ``learner.fit`` of all the data
+gives with the covering the first partition derives (or the one the learner is given), bit
+for bit; see :class:`~primitives.FitState` for why the covering must be shared.
+
+Items are what the learners take, one recording each: an ``(T, d)`` array or ``(x, label)``
+for a :class:`~primitives.PrimitiveLearner`; a :class:`~primitives.Demonstration`, a
+``(hand, obj)`` pair or ``((hand, obj), label)`` for an
+:class:`~primitives.ObjectContextLearner`. An item may also be a file path (or
+``(path, label)``): the worker reads it with :func:`primitives.io.read` and ``read_options``,
+so the frames never pass through the driver.
+
+Recognition ships the model once (a dask delayed value / ``ray.put``), predicts a partition
+at a time and returns the labels in input order; a recording that fails becomes a
+:class:`RecordingError` in its place instead of failing the job. Each worker's native thread
+pool is capped (``threads``, default 1 per worker) so that workers do not fight over cores.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any, Iterable, Optional, Sequence
+
+import numpy as np
+
+from .errors import InvalidInputError, PrimitivesError
+
+
+@dataclass(frozen=True)
+class RecordingError:
+    """A recording that could not be predicted: its position in the input and the error."""
+
+    index: int
+    error: str
+
+    def __str__(self) -> str:
+        return f"error: {self.error}"
+
+
+def _cap_threads(threads: int) -> None:
+    # rayon reads this once, when the worker process first runs parallel work
+    os.environ.setdefault("RAYON_NUM_THREADS", str(int(threads)))
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def _is_path(v: Any) -> bool:
+    return isinstance(v, (str, os.PathLike))
+
+
+def _split(item: Any) -> tuple[Any, Optional[str]]:
+    """(recording, label or None) of one item."""
+    from ._types import Demonstration
+
+    if isinstance(item, Demonstration):
+        return item, item.label
+    if isinstance(item, tuple) and len(item) == 2 and isinstance(item[1], (str, np.str_)):
+        return item[0], str(item[1])
+    return item, None
+
+
+def _load(rec: Any, read_options: dict[str, Any]) -> Any:
+    if _is_path(rec):
+        from . import io as pio
+
+        return pio.read(rec, **read_options)
+    return rec
+
+
+def _learner_kind(learner: Any) -> tuple[Any, bool]:
+    from .learner import PrimitiveLearner
+    from .object_context import ObjectContextLearner
+
+    if learner is None:
+        return PrimitiveLearner(), False
+    if isinstance(learner, ObjectContextLearner):
+        return learner, True
+    if isinstance(learner, PrimitiveLearner):
+        return learner, False
+    raise InvalidInputError(f"learner: expected a PrimitiveLearner or ObjectContextLearner, got {type(learner).__name__}")
+
+
+def _part_data(items: Iterable[Any], read_options: dict[str, Any]) -> tuple[list[Any], Optional[list[str]]]:
+    recs, labels = [], []
+    for it in items:
+        rec, label = _split(it)
+        recs.append(_load(rec, read_options))
+        labels.append(label)
+    if not recs:
+        return [], None
+    given = [v is not None for v in labels]
+    if any(given) and not all(given):
+        raise InvalidInputError("items: give a label with every recording or with none")
+    return recs, ([str(v) for v in labels] if all(given) else None)
+
+
+def _fit_part(items: Iterable[Any], params: dict[str, Any], kind: str, read_options: dict[str, Any], threads: int) -> list[Any]:
+    """The FitState of one partition ([] for an empty one)."""
+    _cap_threads(threads)
+    recs, labels = _part_data(list(items), read_options)
+    if not recs:
+        return []
+    return [_estimator(kind, params).fit(recs, labels).fit_state()]
+
+
+def _covering_of_part(items: Iterable[Any], params: dict[str, Any], kind: str, read_options: dict[str, Any], threads: int) -> dict[str, Any]:
+    states = _fit_part(items, params, kind, read_options, threads)
+    if not states:
+        raise InvalidInputError("the first partition is empty: the covering cannot be derived from it")
+    return states[0].covering()
+
+
+def _estimator(kind: str, params: dict[str, Any]) -> Any:
+    from .learner import PrimitiveLearner
+    from .object_context import ObjectContextLearner
+
+    if kind == "ObjectContextLearner":
+        p = dict(params)
+        if isinstance(p.get("learner"), dict):
+            p["learner"] = PrimitiveLearner(**p["learner"])
+        return ObjectContextLearner(**p)
+    return PrimitiveLearner(**params)
+
+
+def _params(learner: Any) -> dict[str, Any]:
+    p = dict(learner.get_params(deep=False))
+    if p.get("learner") is not None:
+        p["learner"] = p["learner"].get_params(deep=False)
+    return p
+
+
+def _with_covering(learner: Any, object_context: bool, covering: dict[str, Any]) -> dict[str, Any]:
+    """The learner's parameters with the covering set (on the template learner of a composed
+    ObjectContextLearner)."""
+    p = _params(learner)
+    cov = dict(covering)
+    if object_context:
+        p["velocity_threshold"] = cov.pop("velocity_threshold")
+        if p.get("learner") is not None:
+            p["learner"].update(cov)
+            return p
+    p.update(cov)
+    return p
+
+
+def _needs_covering(learner: Any, object_context: bool) -> bool:
+    inner = learner.learner if object_context and learner.learner is not None else learner
+    missing = inner.alpha is None or inner.noise is None or inner.segment_frames is None or inner.granularity == "auto"
+    return missing or (object_context and learner.velocity_threshold is None)
+
+
+def _merge_all(states: Iterable[Any]) -> Any:
+    from .fit_state import FitState
+
+    out = None
+    for s in states:
+        for t in s if isinstance(s, list) else [s]:
+            out = t if out is None else FitState.merge(out, t)
+    return [] if out is None else [out]
+
+
+def _predict_part(items: Iterable[Any], model: Any, read_options: dict[str, Any], method: str, threads: int) -> list[Any]:
+    """Labels of one partition, a failed recording as a RecordingError (index within the
+    partition; the caller makes it global)."""
+    _cap_threads(threads)
+    recs: list[Any] = []
+    out: list[Any] = []
+    for i, it in enumerate(items):
+        rec, _ = _split(it)
+        try:
+            recs.append(_load(rec, read_options))
+            out.append(None)
+        except (PrimitivesError, OSError, ValueError) as e:
+            recs.append(None)
+            out.append(RecordingError(i, str(e)))
+    ok = [i for i, v in enumerate(out) if v is None]
+    try:
+        labels = model.predict([recs[i] for i in ok], method=method) if ok else []
+        for i, v in zip(ok, labels):
+            out[i] = str(v)
+    except (PrimitivesError, ValueError):
+        for i in ok:  # find the recordings that fail, one at a time
+            try:
+                out[i] = str(model.predict([recs[i]], method=method)[0])
+            except (PrimitivesError, ValueError) as e:
+                out[i] = RecordingError(i, str(e))
+    return out
+
+
+def _globalise(parts: Sequence[list[Any]]) -> list[Any]:
+    out: list[Any] = []
+    for part in parts:
+        base = len(out)
+        out.extend(RecordingError(base + v.index, v.error) if isinstance(v, RecordingError) else v for v in part)
+    return out
+
+
+# ---------------------------------------------------------------------------- Dask
+def fit_dask(bag: Any, learner: Any = None, *, read_options: Optional[dict[str, Any]] = None, threads: int = 1) -> Any:
+    """The learner fitted on a ``dask.bag`` of items (module doc), partition by partition on
+    the workers. ``learner`` (default ``PrimitiveLearner()``) is a template: it is not
+    changed. Without a complete covering in its parameters (alpha, noise, segment_frames,
+    granularity; the velocity threshold of an object-context learner) the first partition's
+    is derived on a worker and used for all."""
+    import dask
+
+    template, oc = _learner_kind(learner)
+    kind = type(template).__name__
+    ro = dict(read_options or {})
+    params = _params(template)
+    if _needs_covering(template, oc):
+        first = bag.to_delayed()[0]
+        covering = dask.delayed(_covering_of_part)(first, params, kind, ro, threads).compute()
+        params = _with_covering(template, oc, covering)
+    merged = bag.map_partitions(_fit_part, params, kind, ro, threads).reduction(_merge_all, _merge_all).compute()
+    if not merged:
+        raise InvalidInputError("fit_dask: the bag holds no recordings")
+    return type(template).from_state(merged[0])
+
+
+def predict_dask(model: Any, bag: Any, *, method: str = "exact", read_options: Optional[dict[str, Any]] = None, threads: int = 1) -> list[Any]:
+    """The label of every item of a ``dask.bag``, in input order (a failed recording: a
+    :class:`RecordingError` in its place). The model is shipped once to each worker."""
+    import dask
+
+    shipped = dask.delayed(model, traverse=False)
+    parts = [
+        dask.delayed(_predict_part)(p, shipped, dict(read_options or {}), method, threads) for p in bag.to_delayed()
+    ]
+    return _globalise(dask.compute(*parts))
+
+
+# ---------------------------------------------------------------------------- Ray
+def _chunks(items: Sequence[Any], n: int) -> list[list[Any]]:
+    k = max(1, -(-len(items) // max(1, n)))
+    return [list(items[a : a + k]) for a in range(0, len(items), k)]
+
+
+def _ray_parts(items: Sequence[Any], parts: Optional[int]) -> list[list[Any]]:
+    import ray
+
+    if not ray.is_initialized():
+        raise InvalidInputError("Ray is not running: call ray.init() first")
+    n = parts or max(1, int(ray.cluster_resources().get("CPU", 1)))
+    return _chunks(list(items), n)
+
+
+def fit_ray(items: Sequence[Any], learner: Any = None, *, parts: Optional[int] = None,
+            read_options: Optional[dict[str, Any]] = None, threads: int = 1) -> Any:
+    """:func:`fit_dask` on Ray tasks: ``items`` (module doc) split into ``parts`` (default:
+    one per CPU of the cluster), each fitted into a FitState by a task, merged on the
+    driver."""
+    import ray
+
+    template, oc = _learner_kind(learner)
+    kind = type(template).__name__
+    ro = dict(read_options or {})
+    chunks = _ray_parts(items, parts)
+    if not chunks:
+        raise InvalidInputError("fit_ray: no recordings")
+    opts = {"num_cpus": 1, "runtime_env": {"env_vars": {"RAYON_NUM_THREADS": str(threads)}}}
+    params = _params(template)
+    if _needs_covering(template, oc):
+        covering = ray.get(ray.remote(**opts)(_covering_of_part).remote(chunks[0], params, kind, ro, threads))
+        params = _with_covering(template, oc, covering)
+    task = ray.remote(**opts)(_fit_part)
+    states = ray.get([task.remote(c, params, kind, ro, threads) for c in chunks])
+    merged = _merge_all(states)
+    if not merged:
+        raise InvalidInputError("fit_ray: no recordings")
+    return type(template).from_state(merged[0])
+
+
+def predict_ray(model: Any, items: Sequence[Any], *, method: str = "exact", parts: Optional[int] = None,
+                read_options: Optional[dict[str, Any]] = None, threads: int = 1) -> list[Any]:
+    """:func:`predict_dask` on Ray tasks: the model put once into the object store, labels in
+    input order."""
+    import ray
+
+    chunks = _ray_parts(items, parts)
+    ref = ray.put(model)
+    task = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": str(threads)}})(_predict_part)
+    return _globalise(ray.get([task.remote(c, ref, dict(read_options or {}), method, threads) for c in chunks]))
+
+
+__all__ = ["RecordingError", "fit_dask", "predict_dask", "fit_ray", "predict_ray"]
