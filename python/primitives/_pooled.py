@@ -242,25 +242,43 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
         return p[:k]
 
     # primitives from the types' whole paths: one path per type, so no primitive is cut
-    # where some demonstration happened to stop
-    distinct = sorted({motion(p) for p in type_paths})
-    prims, shared, _ = _primcore.extract_primitives([list(p) for p in distinct])
-    names = [f"p{i + 1}" for i in range(len(prims))]
-    learner.primitives_ = {n: tuple(p) for n, p in zip(names, prims)}
-    learner.shared_primitives_ = {n for n, s in zip(names, shared) if s}
-    learner._state_prim = {}
-    for k, p in enumerate(prims):
-        for off, s in enumerate(p):
-            learner._state_prim[s] = (k, off)
+    # where some demonstration happened to stop; "shared" across the types' labels
+    from . import _extraction
+
+    label_index = {v: i for i, v in enumerate(sorted(set(names_of_types)))}
+    owner: dict[tuple[int, ...], int] = {}
+    for t, tp in enumerate(type_paths):
+        m = motion(tp)
+        owner[m] = min(owner.get(m, len(label_index)), label_index[names_of_types[t]])
+    distinct = sorted(owner)
+    ext = _extraction.extract(distinct, [owner[p] for p in distinct], getattr(learner, "primitives", "partition"))
+    names = ext.names
+    learner._extraction = ext
+    learner.primitives_ = dict(zip(names, ext.states))
+    learner.shared_primitives_ = set(ext.shared)
+    learner._state_prim = dict(ext.state_prim)
     # a trailing rest state belongs to the last primitive of its type's motion
     for tp in type_paths:
         m = motion(tp)
         k, off = learner._state_prim[m[-1]]
+        if ext.method == "lcs":  # the motion's own last primitive
+            k = names.index(ext.paths[distinct.index(m)][-1])
+            off = len(ext.states[k]) - 1
         for j, s in enumerate(tp[len(m) :]):
             learner._state_prim.setdefault(s, (k, off + 1 + j))
+            ext.tails.setdefault(k, set()).add(s)
     learner._names = names
 
     def prim_path(states: tuple[int, ...]) -> tuple[str, ...]:
+        if ext.method == "lcs":
+            m = motion(states)
+            if m in owner:  # a whole motion (and its rest): its own decomposition
+                return ext.paths[distinct.index(m)]
+            toks, i = [], 0
+            for k, n in ext.read(list(states)):
+                toks.append(names[k] if k >= 0 else f"s{states[i]}")
+                i += n
+            return tuple(toks)
         out: list[str] = []
         prev: Optional[tuple[int, int]] = None
         for s in states:

@@ -30,6 +30,12 @@ def longest_common(strings: list[list[int]], owners: Optional[list[int]] = None)
 def extract_primitives(paths: list[list[int]]) -> tuple[list[list[int]], list[bool], list[list[int]]]:
     """(primitives as state lists, shared flags, primitive path of every input path)."""
 
+def extract_primitives_lcs(
+    paths: list[list[int]], owners: list[int]
+) -> tuple[list[list[int]], list[bool], list[list[int]]]:
+    """The thesis's LCS extraction: shared primitives common to paths of two or more owners,
+    the rest unique; (primitives, shared flags, primitive path of every input path)."""
+
 def cover(
     x: _F64Array, cover: _CoverArgs, *, n_augment: int = 0, seed: int = 0
 ) -> tuple[_F64Array, _F64Array, list[int]]:

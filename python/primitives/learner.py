@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse
 from sklearn.base import BaseEstimator
 
-from . import _pooled, _primcore
+from . import _extraction, _pooled, _primcore
 from ._types import Segment
 from ._validation import as_labels, as_sequences, check_choice, check_positive, check_seed
 from .classes import group_paths, match_path
@@ -202,6 +202,18 @@ class PrimitiveLearner(BaseEstimator):
         the model's size follows the number of types, not of demonstrations, and recognition
         generalises between demonstrations. "none": the thesis's procedure (Sec. 4.2.3), every
         demonstration's chain merged into the model on its own; the model grows with the data.
+    primitives : {"partition", "lcs"}
+        How primitives are cut from the paths (see :mod:`primitives._extraction`).
+        "partition" (default): every state in exactly one primitive, the paths cut at every
+        branch, so that every decoded state reads as one primitive (what streams need).
+        "lcs": the thesis's Alg. 4.2.1 as written, the longest substrings common to two or
+        more action types (labels, or the types found) shared and the rest unique; a state
+        may lie in several primitives. On the built-in studies (two curves, chess, the clean
+        and realistic tabletop, LASA) both give the same recognition and, for the pooled
+        type paths, the same primitives; "lcs" calls fewer of them shared (chess: 18 of 44
+        against 23, shared across labels rather than across paths). The partition is the
+        default because every decoded state then reads as one primitive, which streams
+        need (an "lcs" model refuses ``stream()``).
     nan_policy : {"raise", "interpolate"}
         What NaN values (occluded markers) in the input do: raise :class:`InvalidInputError`
         naming the sequence, frame and dimension, or be filled by linear interpolation over
@@ -239,6 +251,7 @@ class PrimitiveLearner(BaseEstimator):
         path_prior: str = "grammar",
         pooling: str = "type",
         granularity: str = "auto",
+        primitives: str = "partition",
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
@@ -259,6 +272,7 @@ class PrimitiveLearner(BaseEstimator):
         self.path_prior = path_prior
         self.pooling = pooling
         self.granularity = granularity
+        self.primitives = primitives
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose
@@ -275,6 +289,7 @@ class PrimitiveLearner(BaseEstimator):
         check_choice("pooling", self.pooling, ("type", "none"))
         check_choice("granularity", self.granularity, ("auto", "derived"))
         check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
+        check_choice("primitives", self.primitives, _extraction.METHODS)
         check_positive("alpha", self.alpha)
         check_positive("theta", self.theta)
         check_positive("segment_frames", self.segment_frames, integer=True)
@@ -759,17 +774,18 @@ class PrimitiveLearner(BaseEstimator):
         primitives partition the training demonstrations' paths, classes group them
         (Alg. 5.4.1/5.4.2), and each distinct primitive path is a valid decoder path."""
         train = [tuple(p) for p in state["train_state_paths"]]
-        prims, shared, ppaths = _primcore.extract_primitives([list(p) for p in train])
-        names = [f"p{i + 1}" for i in range(len(prims))]
-        self.primitives_ = {n: tuple(p) for n, p in zip(names, prims)}
-        self.shared_primitives_ = {n for n, s in zip(names, shared) if s}
-        self._state_prim: dict[int, tuple[int, int]] = {}
-        for k, p in enumerate(prims):
-            for off, s in enumerate(p):
-                self._state_prim[s] = (k, off)
-        self._names = names
-        self.paths_ = [tuple(names[k] for k in pp) for pp in ppaths]
         labels = state["train_labels"]
+        # owners for "shared": the labels; without labels, every distinct path its own
+        owner_names = [str(v) for v in labels] if labels is not None else [repr(p) for p in train]
+        index = {v: i for i, v in enumerate(sorted(set(owner_names)))}
+        ext = _extraction.extract(train, [index[v] for v in owner_names], self.primitives)
+        self._extraction = ext
+        names = ext.names
+        self.primitives_ = dict(zip(names, ext.states))
+        self.shared_primitives_ = set(ext.shared)
+        self._state_prim: dict[int, tuple[int, int]] = ext.state_prim
+        self._names = names
+        self.paths_ = list(ext.paths)
         self.action_classes_, self._path_class = group_paths(self.paths_, self.grouping, labels)
         # the valid state paths of the constrained decoder, one per distinct primitive path
         valid: dict[tuple[str, ...], tuple[int, ...]] = {}
@@ -833,6 +849,8 @@ class PrimitiveLearner(BaseEstimator):
         """Primitive tokens with frame ranges of a per-frame state path. A new token starts
         when the primitive changes or the path re-enters a primitive other than at its next
         state."""
+        if self._extraction.method == "lcs":
+            return self._tokens_lcs(states)
         toks: list[tuple[str, int, int]] = []
         prev: Optional[tuple[int, int]] = None
         for f, s in enumerate(states.tolist()):
@@ -843,6 +861,25 @@ class PrimitiveLearner(BaseEstimator):
             else:
                 toks.append((self._names[k] if k >= 0 else f"s{s}", f, f + 1))
             prev = (k, off)
+        return toks
+
+    def _tokens_lcs(self, states: np.ndarray) -> list[tuple[str, int, int]]:
+        """:meth:`_tokens` for overlapping primitives: the runs of the path read by the
+        longest primitive that matches (``_extraction.Extraction.read``)."""
+        seq = states.tolist()
+        runs: list[int] = []
+        starts: list[int] = []
+        for f, s in enumerate(seq):
+            if not runs or runs[-1] != s:
+                runs.append(int(s))
+                starts.append(f)
+        starts.append(len(seq))
+        toks: list[tuple[str, int, int]] = []
+        i = 0
+        for k, n in self._extraction.read(runs):
+            name = self._names[k] if k >= 0 else f"s{runs[i]}"
+            toks.append((name, starts[i], starts[i + n]))
+            i += n
         return toks
 
     def _check_method(self, method: str) -> None:
@@ -975,12 +1012,7 @@ class PrimitiveLearner(BaseEstimator):
                         segs.append(Segment(UNKNOWN, a, b))
                     continue
                 if strict:
-                    tokens: list[str] = []
-                    for s_ in states:
-                        k = self._state_prim.get(int(s_), (-1, 0))[0]
-                        name = self._names[k] if k >= 0 else f"s{s_}"
-                        if not tokens or tokens[-1] != name:
-                            tokens.append(name)
+                    tokens = [t[0] for t in self._tokens(np.asarray(states, dtype=np.int64))]
                     c = match_path(tuple(tokens), self.action_classes_, self._path_class, self.grouping)
                     segs.append(Segment(self._class_label(c), a, b))
                 else:
@@ -1081,6 +1113,11 @@ class PrimitiveLearner(BaseEstimator):
         from .stream import StreamRecognizer
 
         self._check_fitted()
+        if self._extraction.method == "lcs":
+            raise InvalidInputError(
+                'streams name primitives state by state, which needs primitives="partition" '
+                '(the default); this model was fitted with primitives="lcs"'
+            )
         return StreamRecognizer(self, **options)
 
     # ------------------------------------------------------------------ fit states

@@ -45,6 +45,7 @@ _LEARNER_PARAMS = (
     "path_prior",
     "pooling",
     "granularity",
+    "primitives",
     "nan_policy",
     "random_state",
     "verbose",
@@ -197,6 +198,7 @@ class ObjectContextLearner(BaseEstimator):
         path_prior: str = "grammar",
         pooling: str = "type",
         granularity: str = "auto",
+        primitives: str = "partition",
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
@@ -222,6 +224,7 @@ class ObjectContextLearner(BaseEstimator):
         self.path_prior = path_prior
         self.pooling = pooling
         self.granularity = granularity
+        self.primitives = primitives
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose

@@ -285,6 +285,20 @@ fn extract_primitives(py: Python<'_>, paths: Vec<Vec<usize>>) -> PyResult<Extrac
     })
 }
 
+/// The thesis's LCS extraction (primcore::primitives::extract_lcs) of paths with owners
+/// (action types): (primitives, shared flags, primitive paths).
+#[pyfunction]
+fn extract_primitives_lcs(
+    py: Python<'_>,
+    paths: Vec<Vec<usize>>,
+    owners: Vec<usize>,
+) -> PyResult<ExtractionParts> {
+    run(py, || {
+        let e = primcore::primitives::extract_lcs(&paths, &owners);
+        Ok((e.primitives, e.shared, e.paths))
+    })
+}
+
 /// Gaussian covering of one sequence: (means (K, d), covariances (K, d, d), frame counts).
 #[pyfunction]
 #[pyo3(signature = (x, cover, *, n_augment=0, seed=0))]
@@ -1403,6 +1417,7 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sym_kl, m)?)?;
     m.add_function(wrap_pyfunction!(longest_common, m)?)?;
     m.add_function(wrap_pyfunction!(extract_primitives, m)?)?;
+    m.add_function(wrap_pyfunction!(extract_primitives_lcs, m)?)?;
     m.add_function(wrap_pyfunction!(cover, m)?)?;
     m.add_function(wrap_pyfunction!(fit_model, m)?)?;
     m.add_function(wrap_pyfunction!(refit_model, m)?)?;

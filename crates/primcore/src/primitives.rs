@@ -171,6 +171,84 @@ fn lcs_cuts(distinct: &[Vec<usize>]) -> BTreeSet<(usize, usize)> {
     cuts
 }
 
+/// The thesis's own extraction (Sec. 4.2.4, Alg. 4.2.1) without forcing a partition: the
+/// longest substring common to paths of two or more owners is cut out of every path piece
+/// and kept as a shared primitive, again and again until no piece shares anything with a
+/// piece of another owner; the pieces left are the unique primitives. `owners[i]` is the
+/// owner of `paths[i]` (its action type; pass the path index to mean "distinct paths"), and
+/// a path several owners share belongs to the lowest. A state may then lie in several
+/// primitives: on [1,2,3], [1,2,4], [5,2,3] (three owners) the primitives are [1,2] and [3]
+/// (shared), [4] and [5,2] (unique). Numbered like [`extract`], by first appearance in the
+/// sorted distinct paths. Cost: one LCS round per extracted substring.
+pub fn extract_lcs(paths: &[Vec<usize>], owners: &[usize]) -> Extraction {
+    let mut owner_of: BTreeMap<Vec<usize>, usize> = BTreeMap::new();
+    for (i, p) in paths.iter().enumerate() {
+        if p.is_empty() {
+            continue;
+        }
+        let o = owners.get(i).copied().unwrap_or(i);
+        let e = owner_of.entry(p.clone()).or_insert(o);
+        *e = (*e).min(o);
+    }
+    let distinct: Vec<Vec<usize>> = owner_of.keys().cloned().collect();
+    // pieces: (distinct path, offset, symbols); found: (distinct path, offset, substring)
+    let mut pieces: Vec<(usize, usize, Vec<u32>)> = distinct
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (i, 0, p.iter().map(|&s| s as u32).collect()))
+        .collect();
+    let mut found: Vec<(usize, usize, Vec<usize>)> = Vec::new();
+    loop {
+        let refs: Vec<&[u32]> = pieces.iter().map(|p| p.2.as_slice()).collect();
+        let piece_owners: Vec<usize> = pieces.iter().map(|p| owner_of[&distinct[p.0]]).collect();
+        let Some(common) = longest_common(&refs, &piece_owners) else {
+            break;
+        };
+        let states: Vec<usize> = common.iter().map(|&s| s as usize).collect();
+        let mut next = Vec::new();
+        for (path, off, sym) in pieces {
+            let mut last = 0;
+            for o in occurrences(&sym, &common) {
+                found.push((path, off + o, states.clone()));
+                if o > last {
+                    next.push((path, off + last, sym[last..o].to_vec()));
+                }
+                last = o + common.len();
+            }
+            if last < sym.len() {
+                next.push((path, off + last, sym[last..].to_vec()));
+            }
+        }
+        pieces = next;
+    }
+    for (path, off, sym) in pieces {
+        found.push((path, off, sym.iter().map(|&s| s as usize).collect()));
+    }
+    found.sort();
+    let mut index: BTreeMap<Vec<usize>, usize> = BTreeMap::new();
+    let mut primitives: Vec<Vec<usize>> = Vec::new();
+    let mut split: Vec<Vec<usize>> = vec![Vec::new(); distinct.len()];
+    let mut owners_of: Vec<BTreeSet<usize>> = Vec::new();
+    for (path, _, states) in found {
+        let id = *index.entry(states.clone()).or_insert_with(|| {
+            primitives.push(states);
+            owners_of.push(BTreeSet::new());
+            primitives.len() - 1
+        });
+        owners_of[id].insert(owner_of[&distinct[path]]);
+        split[path].push(id);
+    }
+    let lookup: BTreeMap<&Vec<usize>, &Vec<usize>> = distinct.iter().zip(split.iter()).collect();
+    Extraction {
+        shared: owners_of.iter().map(|o| o.len() >= 2).collect(),
+        primitives,
+        paths: paths
+            .iter()
+            .map(|p| lookup.get(p).map(|v| (*v).clone()).unwrap_or_default())
+            .collect(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -181,6 +259,52 @@ mod tests {
             .iter()
             .map(|&p| e.primitives[p].clone())
             .collect()
+    }
+
+    #[test]
+    fn lcs_extraction_gives_the_thesis_worked_example() {
+        let paths = vec![vec![1, 2, 3], vec![1, 2, 4], vec![5, 2, 3]];
+        let e = extract_lcs(&paths, &[0, 1, 2]);
+        assert_eq!(names(&e, 0), vec![vec![1, 2], vec![3]]);
+        assert_eq!(names(&e, 1), vec![vec![1, 2], vec![4]]);
+        assert_eq!(names(&e, 2), vec![vec![5, 2], vec![3]]);
+        let shared: BTreeSet<Vec<usize>> = e
+            .primitives
+            .iter()
+            .zip(&e.shared)
+            .filter(|(_, s)| **s)
+            .map(|(p, _)| p.clone())
+            .collect();
+        assert_eq!(shared, BTreeSet::from([vec![1, 2], vec![3]]));
+        // the partition cuts at every branch instead
+        assert_eq!(extract(&paths).primitives.len(), 5);
+        // within one owner nothing is shared: each distinct path is one unique primitive
+        let one = extract_lcs(&paths, &[0, 0, 0]);
+        assert_eq!(one.primitives.len(), 3);
+        assert!(one.shared.iter().all(|s| !s));
+        // the two curves: the common start is shared, the ends are unique
+        let c = extract_lcs(&[vec![0, 1, 2, 3, 4], vec![0, 1, 2, 7, 8]], &[0, 1]);
+        assert_eq!(c.primitives, vec![vec![0, 1, 2], vec![3, 4], vec![7, 8]]);
+        assert_eq!(c.shared, vec![true, false, false]);
+    }
+
+    proptest! {
+        #[test]
+        fn lcs_pieces_concatenate_to_each_path(
+            paths in proptest::collection::vec(proptest::collection::vec(0usize..6, 1..8), 1..6),
+            owners in proptest::collection::vec(0usize..3, 6),
+        ) {
+            let e = extract_lcs(&paths, &owners);
+            for (i, p) in paths.iter().enumerate() {
+                let joined: Vec<usize> = e.paths[i].iter().flat_map(|&k| e.primitives[k].clone()).collect();
+                prop_assert_eq!(&joined, p);
+            }
+            let mut order: Vec<Vec<usize>> = paths.clone();
+            order.reverse();
+            let mut rev_owners: Vec<usize> = owners[..paths.len()].to_vec();
+            rev_owners.reverse();
+            prop_assert_eq!(extract_lcs(&order, &rev_owners).primitives, e.primitives);
+        }
     }
 
     #[test]
