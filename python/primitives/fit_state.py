@@ -43,6 +43,8 @@ COVERING_KEYS = (
     "min_covar_abs",
     "max_frames",
     "granularity",
+    "input_features",
+    "velocity",
 )
 _LENGTHS = ("alpha", "noise", "arc_step")
 
@@ -111,6 +113,8 @@ class FitState:
             "segment_frames": int(st["segment_frames"]),
             "granularity": "derived",
         }
+        if st.get("velocity") is not None:
+            out["velocity_scale"] = [float(v) for v in st["velocity"]["scale"]]
         if self.estimator == "ObjectContextLearner":
             out["velocity_threshold"] = float(self.outer["velocity_threshold"])
         return out

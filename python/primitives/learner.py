@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse
 from sklearn.base import BaseEstimator
 
-from . import _extraction, _pooled, _primcore
+from . import _extraction, _features, _pooled, _primcore
 from ._types import Segment
 from ._validation import as_labels, as_sequences, check_choice, check_positive, check_seed
 from .classes import group_paths, match_path
@@ -202,6 +202,17 @@ class PrimitiveLearner(BaseEstimator):
         the model's size follows the number of types, not of demonstrations, and recognition
         generalises between demonstrations. "none": the thesis's procedure (Sec. 4.2.3), every
         demonstration's chain merged into the model on its own; the model grows with the data.
+    features : {"auto", "positions", "velocity"}
+        What the states are Gaussians over (see :mod:`primitives._features`). "auto"
+        (default): the input as given, and for a scalar signal (``d == 1``) its causal
+        velocity too, scaled to the signal's spread, since a signal's values alone cannot
+        tell its rising from its falling parts (GunPoint: 0.74 -> 0.95 held-out accuracy;
+        ``benches/real_data.py``). "positions": the input as given; "velocity": velocity
+        added for any ``d``. The fitted ``means_`` and ``covars_`` then have ``2 d``
+        columns; every method still takes the ``d``-column input.
+    velocity_scale : float, list of floats or None
+        The factor of the velocity features (per input dimension). None: the training
+        signal's standard deviation over that of its velocity, fixed by the first fit.
     primitives : {"partition", "lcs"}
         How primitives are cut from the paths (see :mod:`primitives._extraction`).
         "partition" (default): every state in exactly one primitive, the paths cut at every
@@ -252,6 +263,8 @@ class PrimitiveLearner(BaseEstimator):
         pooling: str = "type",
         granularity: str = "auto",
         primitives: str = "partition",
+        features: str = "auto",
+        velocity_scale: Any = None,
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
@@ -273,6 +286,8 @@ class PrimitiveLearner(BaseEstimator):
         self.pooling = pooling
         self.granularity = granularity
         self.primitives = primitives
+        self.features = features
+        self.velocity_scale = velocity_scale
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose
@@ -290,6 +305,7 @@ class PrimitiveLearner(BaseEstimator):
         check_choice("granularity", self.granularity, ("auto", "derived"))
         check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
         check_choice("primitives", self.primitives, _extraction.METHODS)
+        check_choice("features", self.features, _features.CHOICES)
         check_positive("alpha", self.alpha)
         check_positive("theta", self.theta)
         check_positive("segment_frames", self.segment_frames, integer=True)
@@ -320,6 +336,17 @@ class PrimitiveLearner(BaseEstimator):
             )
         return [float(v) for v in np.broadcast_to(arr, (d,))]
 
+    def _velocity_scale(self, d: int) -> Optional[list[float]]:
+        """The given velocity_scale, one per input dimension (None: derive it)."""
+        if self.velocity_scale is None:
+            return None
+        arr = np.atleast_1d(np.asarray(self.velocity_scale, dtype=float))
+        if arr.ndim != 1 or arr.size not in (1, d) or not np.isfinite(arr).all() or (arr <= 0).any():
+            raise InvalidInputError(
+                f"invalid parameter `velocity_scale`: a positive number or {d} of them, got {self.velocity_scale!r}"
+            )
+        return [float(v) for v in np.broadcast_to(arr, (d,))]
+
     def fit(self, X: Any, y: Any = None, lengths: Any = None) -> PrimitiveLearner:
         """Learns the model, the primitives, the classes and the grammar.
 
@@ -329,6 +356,13 @@ class PrimitiveLearner(BaseEstimator):
         check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
         raw = as_sequences(X, lengths, nan_policy=self.nan_policy)
         labels = as_labels(y, len(raw))
+        d_in = raw[0].shape[1]
+        velocity = None
+        if _features.wanted(self.features, d_in):
+            window = _features.window_of([len(x) for x in raw])
+            vscale = self._velocity_scale(d_in) or _features.derive_scale(raw, window)
+            raw = [_features.with_velocity(x, window, vscale) for x in raw]
+            velocity = {"window": window, "scale": vscale}
         d = raw[0].shape[1]
         noise = self._check_params(d)
         # The core works on data divided by one global scale (the mean per-dimension std, a power of two, of
@@ -353,6 +387,8 @@ class PrimitiveLearner(BaseEstimator):
             "arc_step": float(dfl["arc_step"]),
             "min_covar_abs": floor,
             "scale": scale,
+            "input_features": d_in,
+            "velocity": velocity,
         }
         state.update(
             {
@@ -493,7 +529,7 @@ class PrimitiveLearner(BaseEstimator):
                     _pooled.take_segments(shapes, tr),
                     _pooled.take_arcs(segments, arcs, tr),
                 )
-                pred = trial.predict([seqs[i] * state["scale"] for i in te])
+                pred = trial._predict_scaled([seqs[i] for i in te])
                 for p_, i in zip(pred, te):
                     correct[i] = p_ == labels[i]
             logger.info("granularity %g: %d held-out sequences recognised", factor, int(correct.sum()))
@@ -595,7 +631,7 @@ class PrimitiveLearner(BaseEstimator):
                 return self.fit(X, y, lengths)
             finally:
                 self.detection = detection
-        self._check_params(self.n_features_in_)
+        self._check_params(self._model_dim)
         seqs = self._inputs(X, lengths)
         labels = as_labels(y, len(seqs))
         st = self.fit_state_
@@ -733,7 +769,9 @@ class PrimitiveLearner(BaseEstimator):
         """Sets every fitted attribute from the plain fit state and the Rust model."""
         self.fit_state_ = state
         self.model_ = model
-        self.n_features_in_ = state["n_features"]
+        self._model_dim = int(state["n_features"])
+        self.n_features_in_ = int(state.get("input_features", state["n_features"]))
+        self._velocity = state.get("velocity")
         scale = float(state.get("scale", 1.0))
         self.scale_ = scale
         self.alpha_ = state["alpha"] * scale
@@ -749,7 +787,7 @@ class PrimitiveLearner(BaseEstimator):
         self.startprob_ = model.startprob()
         self.state_labels_ = [tuple(v) for v in model.labels()]
         if "train_starts" in state:  # exactly rounded, so the same in any order
-            starts = np.asarray(state["train_starts"], dtype=float).reshape(-1, self.n_features_in_)
+            starts = np.asarray(state["train_starts"], dtype=float).reshape(-1, self._model_dim)
             self._start_mean = np.array([math.fsum(c) / len(c) for c in starts.T])
         else:  # files of the first format release
             self._start_mean = np.asarray(state["start_mean"], dtype=float)
@@ -820,6 +858,9 @@ class PrimitiveLearner(BaseEstimator):
                 raise InvalidInputError(
                     f"sequence {i}: has dimension {s.shape[1]} but the model was fitted on {self.n_features_in_}"
                 )
+        if self._velocity is not None:
+            v = self._velocity
+            seqs = [_features.with_velocity(x, int(v["window"]), v["scale"]) for x in seqs]
         return [x / self.scale_ for x in seqs]
 
     def _batches(self, seqs: list[np.ndarray], size: int = 256) -> Any:
@@ -929,7 +970,10 @@ class PrimitiveLearner(BaseEstimator):
         decoder, and pieces that one action explains about as well are joined (see
         ``_join_pieces``)."""
         self._check_method(method)
-        seqs = self._inputs(X, lengths)
+        return self._predict_scaled(self._inputs(X, lengths), method, strict)
+
+    def _predict_scaled(self, seqs: list[np.ndarray], method: str = "exact", strict: bool = False) -> np.ndarray:
+        """:meth:`predict` of sequences already in the model's (scaled) units."""
         if method == "approximate":
             return np.asarray(
                 ["-".join(p.name for p in pieces) or UNKNOWN for pieces in self._approximate(seqs, strict)],
@@ -974,7 +1018,7 @@ class PrimitiveLearner(BaseEstimator):
     _approx_factor = 4.0
 
     def _shift_setup(self) -> tuple[list[int], np.ndarray]:
-        cols = list(range(self.n_features_in_)) if self._shift_cols is None else list(self._shift_cols)
+        cols = list(range(self._model_dim)) if self._shift_cols is None else list(self._shift_cols)
         return cols, self._start_mean[cols]
 
     def _approximate(self, seqs: list[np.ndarray], strict: bool) -> list[list[Segment]]:
@@ -987,7 +1031,7 @@ class PrimitiveLearner(BaseEstimator):
         if "type_paths" in st:
             # pooled states already hold the spread: the test sequence's Gaussians are not
             # widened, and a Gaussian matches a state at the level its training segments reach
-            cover = dict(_covering_args(self.covering, st), noise=[0.0] * self.n_features_in_)
+            cover = dict(_covering_args(self.covering, st), noise=[0.0] * self._model_dim)
             pieces = self.model_.approximate(
                 seqs, cover, theta=1.0, shift_cols=cols, origin=origin.tolist(), floors=st["state_floors"]
             )

@@ -46,6 +46,8 @@ _LEARNER_PARAMS = (
     "pooling",
     "granularity",
     "primitives",
+    "features",
+    "velocity_scale",
     "nan_policy",
     "random_state",
     "verbose",
@@ -199,6 +201,8 @@ class ObjectContextLearner(BaseEstimator):
         pooling: str = "type",
         granularity: str = "auto",
         primitives: str = "partition",
+        features: str = "auto",
+        velocity_scale: Any = None,
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
@@ -225,6 +229,8 @@ class ObjectContextLearner(BaseEstimator):
         self.pooling = pooling
         self.granularity = granularity
         self.primitives = primitives
+        self.features = features
+        self.velocity_scale = velocity_scale
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose

@@ -308,6 +308,20 @@ def _check_derived(state: dict, dim: int) -> None:
             raise ModelFormatError(
                 f"the fitted {key.replace('_', ' ')} must hold {dim} positive finite numbers"
             )
+    d_in = state.get("input_features", dim)
+    vel = state.get("velocity")
+    if not _positive_int(d_in) or (vel is None and d_in != dim):
+        raise ModelFormatError("the input dimension does not match the model's")
+    if vel is not None:
+        if not (
+            isinstance(vel, dict)
+            and _positive_int(vel.get("window"))
+            and isinstance(vel.get("scale"), list)
+            and len(vel["scale"]) == d_in
+            and all(_positive_float(x) for x in vel["scale"])
+            and dim == 2 * d_in
+        ):
+            raise ModelFormatError("the velocity features' window and scale are damaged")
     theta = state.get("theta")
     if theta is not None and not (
         isinstance(theta, (int, float)) and not isinstance(theta, bool) and (math.isnan(theta) or theta > 0)

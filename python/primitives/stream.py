@@ -24,6 +24,7 @@ from typing import Any, Optional
 
 import numpy as np
 
+from . import _features
 from ._types import Event
 from .errors import InvalidInputError
 
@@ -78,6 +79,8 @@ class StreamRecognizer:
         )
         self._stream = self._spec.open()
         self._d = learner.n_features_in_
+        vel = getattr(learner, "_velocity", None)
+        self._velocity = None if vel is None else _features.Online(int(vel["window"]), vel["scale"])
         self._log_scale = math.log(learner.scale_)
         self.closed = False
 
@@ -104,6 +107,8 @@ class StreamRecognizer:
             raise InvalidInputError(
                 f"frames must be (T, {self._d}) (the model's dimension), got shape {x.shape}"
             )
+        if self._velocity is not None:
+            x = self._velocity.push(x)
         return np.ascontiguousarray(x / self.learner.scale_)
 
     def _events(self, raw: list[tuple[str, int, int, int, float, int]]) -> list[Event]:

@@ -325,6 +325,9 @@ impl Moments {
             for j in 0..d {
                 cov[(i, j)] = self.sq[i * d + j] / self.w - rel[i] * rel[j];
             }
+            // E[x^2] - E[x]^2 can come out a rounding error below zero (a dimension that
+            // barely moves); a variance cannot
+            cov[(i, i)] = cov[(i, i)].max(0.0);
         }
         let o = self.origin.clone().unwrap_or_else(|| vec![0.0; d]);
         (rel.iter().zip(&o).map(|(r, o)| r + o).collect(), cov)
@@ -572,6 +575,25 @@ pub(crate) fn test_config(alpha: f64, noise: f64) -> CoverConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        // a dimension that barely moves: E[x^2] - E[x]^2 must not come out below zero (it
+        // did, -1.4e-17, on an accelerometer recording with its velocity, and the pooled
+        // fit then refused the segment as damaged)
+        #[test]
+        fn moment_variances_are_never_negative(
+            pts in proptest::collection::vec((0.95f64..1.0, -0.004f64..0.004), 2..12),
+            w in 0.001f64..1.0,
+        ) {
+            let mut m = Moments::new(2);
+            for p in pts.windows(2) {
+                m.add_line(&[p[0].0, p[0].1], &[p[1].0, p[1].1], w);
+            }
+            let (_, c) = m.finish();
+            prop_assert!(c[(0, 0)] >= 0.0 && c[(1, 1)] >= 0.0);
+        }
+    }
 
     fn line(t: usize, len: f64) -> Vec<f64> {
         (0..t)
