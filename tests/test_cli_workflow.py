@@ -137,3 +137,57 @@ def test_report_with_predictions_confusion_matrix_and_figures(folder, model, tmp
         assert (out / png).stat().st_size > 1000 and f"({png})" in text
     r = cli(["report", str(model), "--out", str(tmp_path / "bare")], folder)
     assert r.returncode == 0 and "action classes: 2" in (tmp_path / "bare" / "report.md").read_text()
+
+
+def test_the_round_trip_on_real_bvh_and_on_c3d_files(tmp_path):
+    import pathlib
+    import warnings
+
+    c3d = pytest.importorskip("c3d", reason="the io extra (c3d) is part of the test extras")
+    bvh = pathlib.Path(__file__).resolve().parents[1] / "data" / "cmu-bvh"
+    model = tmp_path / "walk.prim"
+    r = cli(["fit", str(bvh), "-o", str(model), "--markers", "Hips"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    first = str(sorted(bvh.glob("*.bvh"))[0])
+    for args in (
+        ["predict", str(model), str(bvh), "--markers", "Hips"],
+        ["segment", str(model), first, "--markers", "Hips"],
+        ["inspect", str(model)],
+        ["report", str(model), str(bvh), "--markers", "Hips", "--out", str(tmp_path / "rep")],
+        ["stream", str(model), first, "--markers", "Hips"],
+    ):
+        r = cli(args, tmp_path)
+        assert r.returncode == 0 and r.stdout.strip(), (args, r.stderr)
+    # C3D files written by the reference package: hand-object demonstrations by marker name
+    data = pm_tabletop()
+    folder = tmp_path / "c3d"
+    folder.mkdir()
+    for i, d in enumerate(data):
+        w = c3d.Writer(point_rate=100.0)
+        frames = []
+        for f in range(len(d.hand)):
+            p = np.zeros((2, 5), np.float32)
+            p[0, :3], p[1, :3] = d.hand[f], d.obj[f, :3]
+            frames.append((p, np.zeros((0, 0), np.float32)))
+        w.add_frames(frames)
+        w.set_point_labels(["RHand", "Box"])
+        with open(folder / f"{d.label}_{i:02d}.c3d", "wb") as fh, warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            w.write(fh)
+    model = tmp_path / "push.prim"
+    r = cli(["fit", str(folder), "-o", str(model), "--labels", "stem", "--hand", "RHand", "--obj", "Box",
+             "--rate", "100"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    r = cli(["predict", str(model), str(folder), "--hand", "RHand", "--obj", "Box", "--format", "json"], tmp_path)
+    assert r.returncode == 0, r.stderr
+    got = [d["label"] for d in json.loads(r.stdout)]
+    assert np.mean([g == pathlib.Path(f).name.split("_")[0] for g, f in zip(got, sorted(str(p) for p in folder.glob("*.c3d")))]) >= 0.9
+    r = cli(["predict", str(model), str(folder), "--hand", "Wrist", "--obj", "Box"], tmp_path)
+    assert r.returncode == 1 and "no marker 'Wrist'" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def pm_tabletop():
+    import primitives as pm
+
+    data = pm.datasets.tabletop(simple={"pr": 5, "pf": 5}, complex={}, random_state=4)
+    return list(data.X)
