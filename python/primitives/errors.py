@@ -7,6 +7,8 @@ scikit-learn style estimators keeps working.
 
 from __future__ import annotations
 
+from sklearn.exceptions import NotFittedError as _SklearnNotFittedError
+
 
 class PrimitivesError(Exception):
     """Base class of all errors raised by primitives."""
@@ -16,8 +18,10 @@ class InvalidInputError(PrimitivesError, ValueError):
     """Input data or a parameter is unusable; the message names the sequence and the problem."""
 
 
-class NotFittedError(PrimitivesError, ValueError):
-    """The estimator has to be fitted before this call."""
+class NotFittedError(PrimitivesError, _SklearnNotFittedError):
+    """The estimator has to be fitted before this call (also scikit-learn's NotFittedError,
+    a ValueError and AttributeError, so ``sklearn.utils.validation`` helpers and code that
+    catches scikit-learn's class see it)."""
 
 
 class ModelFormatError(PrimitivesError, ValueError):

@@ -24,7 +24,7 @@ from typing import Any, Optional
 
 import numpy as np
 import scipy.sparse
-from sklearn.base import BaseEstimator
+from sklearn.base import BaseEstimator, ClassifierMixin
 
 from . import _extraction, _features, _pooled, _primcore
 from ._types import Segment
@@ -131,7 +131,7 @@ def _covering_args(covering: str, st: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-class PrimitiveLearner(BaseEstimator):
+class PrimitiveLearner(ClassifierMixin, BaseEstimator):
     """Learns action primitives from unlabelled trajectories (thesis Ch. 4).
 
     Parameters

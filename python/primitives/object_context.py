@@ -21,7 +21,7 @@ from collections.abc import Sequence
 from typing import Any, Optional
 
 import numpy as np
-from sklearn.base import BaseEstimator
+from sklearn.base import BaseEstimator, ClassifierMixin
 
 from ._types import Demonstration, Segment
 from ._validation import as_labels, c_float64, check_choice, check_positive, interpolate_nan
@@ -146,7 +146,7 @@ def _differs(a: Any, b: Any) -> bool:
     return not np.array_equal(np.asarray(a, dtype=object), np.asarray(b, dtype=object))
 
 
-class ObjectContextLearner(BaseEstimator):
+class ObjectContextLearner(ClassifierMixin, BaseEstimator):
     """Primitives in the object space, inducing the hand segmentation (thesis Ch. 5).
 
     Parameters

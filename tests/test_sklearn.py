@@ -1,0 +1,42 @@
+"""scikit-learn on lists of variable-length sequences: cross-validation, grid search, clone,
+the classifier type and scikit-learn's NotFittedError."""
+
+import numpy as np
+import primitives as pm
+import pytest
+from sklearn.base import clone, is_classifier
+from sklearn.exceptions import NotFittedError as SkNotFitted
+from sklearn.model_selection import GridSearchCV, StratifiedKFold, cross_val_score
+
+
+def _data():
+    rng = np.random.default_rng(0)
+    X, y = [], []
+    for i in range(12):
+        t = np.linspace(0, 1, 60 + 5 * (i % 4))[:, None]
+        for name, d in (("right", (1.0, 0.0)), ("up", (0.0, 1.0)), ("diag", (0.7, 0.7))):
+            X.append(t * 10 * np.asarray(d) + 0.1 * rng.normal(size=(len(t), 2)))
+            y.append(name)
+    return X, np.asarray(y, dtype=object)
+
+
+def test_cross_validation_and_grid_search_on_lists_of_sequences():
+    X, y = _data()
+    assert is_classifier(pm.PrimitiveLearner()) and is_classifier(pm.ObjectContextLearner())
+    scores = cross_val_score(pm.PrimitiveLearner(), X, y, cv=StratifiedKFold(3))
+    assert scores.shape == (3,) and scores.min() >= 0.9
+    grid = GridSearchCV(pm.PrimitiveLearner(), {"granularity": ["auto", "derived"], "alpha": [None, 3.0]}, cv=3)
+    grid.fit(X, y)
+    assert set(grid.best_params_) == {"granularity", "alpha"}
+    assert grid.score(X, y) >= 0.9
+    assert list(grid.predict(X[:3])) == list(y[:3])
+    c = clone(pm.PrimitiveLearner(alpha=2.0, primitives="lcs"))
+    assert c.get_params()["alpha"] == 2.0 and c.get_params()["primitives"] == "lcs"
+
+
+def test_not_fitted_is_also_scikit_learns():
+    with pytest.raises(SkNotFitted):
+        pm.PrimitiveLearner().predict([np.zeros((5, 2))])
+    with pytest.raises(pm.NotFittedError):
+        pm.ObjectContextLearner().predict([(np.zeros((5, 3)), np.zeros((5, 3)))])
+    assert issubclass(pm.NotFittedError, ValueError) and issubclass(pm.NotFittedError, pm.PrimitivesError)
