@@ -92,3 +92,23 @@ def test_dask_object_context(client):
     )
     assert _arrays(m.object_learner_) == _arrays(one.object_learner_)
     assert pd.predict_dask(m, db.from_sequence(demos, npartitions=3)) == list(one.predict(demos))
+
+
+def test_dask_scalar_signals_share_the_velocity_scale(client):
+    import dask.bag as db
+
+    rng = np.random.default_rng(7)
+    X, y = [], []
+    for i in range(12):
+        t = np.linspace(0, 1, 70 + 3 * i)
+        up = np.where(t < 0.5, t, 1 - t) * 2
+        for name, sig in (("rise-fall", up), ("fall-rise", 1 - up)):
+            X.append((sig * (1 + 0.3 * (i % 3)) + 0.01 * rng.normal(size=t.size))[:, None])
+            y.append(name)
+    m = pd.fit_dask(db.from_sequence(list(zip(X, y)), npartitions=4))
+    first = pm.PrimitiveLearner().fit(X[:6], y[:6]).fit_state().covering()
+    assert "velocity_scale" in first
+    assert _arrays(m) == _arrays(pm.PrimitiveLearner(**first).fit(X, y))
+    # a covering given without the velocity scale: the first partition's is used for all
+    given = {k: v for k, v in first.items() if k != "velocity_scale"}
+    assert _arrays(pd.fit_dask(db.from_sequence(list(zip(X, y)), npartitions=4), pm.PrimitiveLearner(**given))) == _arrays(m)

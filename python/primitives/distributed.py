@@ -150,6 +150,8 @@ def _with_covering(learner: Any, object_context: bool, covering: dict[str, Any])
 def _needs_covering(learner: Any, object_context: bool) -> bool:
     inner = learner.learner if object_context and learner.learner is not None else learner
     missing = inner.alpha is None or inner.noise is None or inner.segment_frames is None or inner.granularity == "auto"
+    # velocity features (scalar signals by default) scale by the data unless given
+    missing = missing or (inner.velocity_scale is None and inner.features != "positions")
     return missing or (object_context and learner.velocity_threshold is None)
 
 
@@ -204,8 +206,9 @@ def fit_dask(bag: Any, learner: Any = None, *, read_options: Optional[dict[str, 
     """The learner fitted on a ``dask.bag`` of items (module doc), partition by partition on
     the workers. ``learner`` (default ``PrimitiveLearner()``) is a template: it is not
     changed. Without a complete covering in its parameters (alpha, noise, segment_frames,
-    granularity; the velocity threshold of an object-context learner) the first partition's
-    is derived on a worker and used for all."""
+    granularity, the velocity scale unless ``features="positions"``; the velocity threshold
+    of an object-context learner) the first partition's is derived on a worker and used for
+    all."""
     import dask
 
     template, oc = _learner_kind(learner)
