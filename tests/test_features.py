@@ -70,3 +70,17 @@ def test_streams_files_and_fit_states_keep_the_velocity():
     one = pm.PrimitiveLearner(**cov).fit(X, y)
     merged = pm.PrimitiveLearner.from_state(sum(parts))
     assert np.asarray(merged.means_).tobytes() == np.asarray(one.means_).tobytes()
+
+
+def test_stream_log_probabilities_count_every_modelled_column():
+    X, y = _gestures()
+    small = pm.PrimitiveLearner().fit(X, y)
+    big = pm.PrimitiveLearner().fit([x * 1024.0 for x in X], y)  # a power of two: exact
+    session = np.vstack([X[0], X[1] + (X[0][-1] - X[1][0])])
+    a, b = small.stream(), big.stream()
+    ea = a.push(session) + a.close()
+    eb = b.push(session * 1024.0) + b.close()
+    assert [(e.kind, e.name, e.start, e.stop) for e in ea] == [(e.kind, e.name, e.start, e.stop) for e in eb]
+    for u, v in zip(ea, eb):
+        # densities in the data's units: 2 modelled columns (the signal and its velocity)
+        assert v.logprob == pytest.approx(u.logprob - (u.stop - u.start) * 2 * np.log(1024.0), rel=1e-9, abs=1e-6)

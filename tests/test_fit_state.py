@@ -99,3 +99,11 @@ def test_object_context_states_merge_to_one_fit():
     assert _model_arrays(m.object_learner_) == _model_arrays(one.object_learner_)
     assert list(m.predict(demos)) == list(one.predict(demos))
     assert m.velocity_threshold_ == one.velocity_threshold_
+
+
+def test_equal_numbers_and_prediction_settings_do_not_block_a_merge():
+    X, y = pm.datasets.two_curves(n_per_curve=6, random_state=1)
+    a = pm.PrimitiveLearner(alpha=20, noise=3, segment_frames=10).fit(X[:6], y[:6]).fit_state()
+    b = pm.PrimitiveLearner(alpha=20.0, noise=3.0, segment_frames=10, verbose=True, beam=50.0)
+    merged = a + b.fit(X[6:], y[6:]).fit_state()
+    assert merged.n_sequences == len(X)

@@ -62,3 +62,12 @@ def test_lcs_models_refuse_to_stream_and_bad_choices_are_named():
     oc = pm.ObjectContextLearner(primitives="lcs")
     assert oc.get_params()["primitives"] == "lcs"
     assert np.isfinite(m.decode(X[0])[0])
+
+
+def test_the_reader_prefers_a_whole_primitive_to_part_of_a_longer_one():
+    ext = _extraction.Extraction(
+        names=["p1", "p2"], states=[(1, 2, 3), (1, 2)], shared=set(), paths=[], method="lcs"
+    )
+    assert ext.read([1, 2]) == [(1, 2)]
+    assert ext.read([1, 2, 3]) == [(0, 3)]
+    assert ext.read([1, 2, 3, 1]) == [(0, 3), (0, 1)], "a path may end inside a primitive"

@@ -196,3 +196,18 @@ def test_a_missing_extra_is_named(tmp_path, monkeypatch):
         pio.read_c3d(tmp_path / "x.c3d")
     with pytest.raises(ImportError, match=r"pip install 'primitives\[io\]'"):
         pio.read_hdf5(tmp_path / "x.h5")
+
+
+def test_a_table_without_a_header_keeps_its_first_frame(tmp_path):
+    p = tmp_path / "plain.csv"
+    p.write_text("1.0,2.0\n3.0,4.0\n5.0,6.0\n")
+    data, names = pio.read_csv(p)
+    np.testing.assert_array_equal(data, [[1, 2], [3, 4], [5, 6]])
+    assert names == ["column 0", "column 1"]
+    x = np.arange(12.0).reshape(6, 2) + 0.5
+    np.savetxt(tmp_path / "saved.txt", x, header="x y")  # the header as a '# x y' comment
+    np.testing.assert_array_equal(pm.io.read(tmp_path / "saved.txt"), x)
+    (tmp_path / "pandas.csv").write_text("0,1\n7,8\n")  # pandas's names of unnamed columns
+    np.testing.assert_array_equal(pm.io.read(tmp_path / "pandas.csv"), [[7, 8]])
+    with pytest.raises(pm.InvalidInputError, match="columns= and key= are for tables"):
+        pm.io.read(tmp_path / "missing.trc", columns=[0])

@@ -52,12 +52,19 @@ class Extraction:
         i = 0
         while i < len(runs):
             best: Optional[tuple[int, int]] = None
-            for k in self._starting.get(runs[i], []):
+            starting = self._starting.get(runs[i], [])
+            for k in starting:  # whole matches first, longest first
                 p = self.states[k]
-                n = min(len(p), len(runs) - i)
-                if tuple(runs[i : i + n]) == p[:n] and (n == len(p) or i + n == len(runs)):
-                    best = (k, n)
+                if tuple(runs[i : i + len(p)]) == p:
+                    best = (k, len(p))
                     break
+            if best is None:  # then one the path ends inside of
+                for k in starting:
+                    p = self.states[k]
+                    n = len(runs) - i
+                    if n < len(p) and tuple(runs[i:]) == p[:n]:
+                        best = (k, n)
+                        break
             if best is None:
                 best = (-1, 1)
             k, n = best

@@ -171,7 +171,10 @@ def predict(args: argparse.Namespace) -> int:
 
 def segment(args: argparse.Namespace) -> int:
     model = _load(args.model)
-    x = read_all([args.data], args)[0]
+    files = files_of([args.data])
+    if len(files) != 1:
+        raise InvalidInputError(f"{args.data}: segment takes one recording, this folder holds {len(files)}")
+    x = read_all(files, args)[0]
     segs = model.segment(x, method=args.method)
     _emit([{"name": s.name, "start": s.start, "stop": s.stop} for s in segs], args.format)
     return 0

@@ -114,6 +114,11 @@ def _covering_of_part(items: Iterable[Any], params: dict[str, Any], kind: str, r
     return states[0].covering()
 
 
+def _covering_or_none(items: Iterable[Any], params: dict[str, Any], kind: str, read_options: dict[str, Any], threads: int) -> Optional[dict[str, Any]]:
+    states = _fit_part(items, params, kind, read_options, threads)
+    return states[0].covering() if states else None
+
+
 def _estimator(kind: str, params: dict[str, Any]) -> Any:
     from .learner import PrimitiveLearner
     from .object_context import ObjectContextLearner
@@ -176,19 +181,19 @@ def _predict_part(items: Iterable[Any], model: Any, read_options: dict[str, Any]
         try:
             recs.append(_load(rec, read_options))
             out.append(None)
-        except (PrimitivesError, OSError, ValueError) as e:
+        except Exception as e:  # a bad item or file is reported, never the job's end
             recs.append(None)
-            out.append(RecordingError(i, str(e)))
+            out.append(RecordingError(i, f"{type(e).__name__}: {e}" if not isinstance(e, PrimitivesError) else str(e)))
     ok = [i for i, v in enumerate(out) if v is None]
     try:
         labels = model.predict([recs[i] for i in ok], method=method) if ok else []
         for i, v in zip(ok, labels):
             out[i] = str(v)
-    except (PrimitivesError, ValueError):
+    except Exception:
         for i in ok:  # find the recordings that fail, one at a time
             try:
                 out[i] = str(model.predict([recs[i]], method=method)[0])
-            except (PrimitivesError, ValueError) as e:
+            except Exception as e:
                 out[i] = RecordingError(i, str(e))
     return out
 
@@ -216,8 +221,13 @@ def fit_dask(bag: Any, learner: Any = None, *, read_options: Optional[dict[str, 
     ro = dict(read_options or {})
     params = _params(template)
     if _needs_covering(template, oc):
-        first = bag.to_delayed()[0]
-        covering = dask.delayed(_covering_of_part)(first, params, kind, ro, threads).compute()
+        covering = None
+        for part in bag.to_delayed():  # the first partition that holds recordings
+            covering = dask.delayed(_covering_or_none)(part, params, kind, ro, threads).compute()
+            if covering is not None:
+                break
+        if covering is None:
+            raise InvalidInputError("fit_dask: the bag holds no recordings")
         params = _with_covering(template, oc, covering)
     merged = bag.map_partitions(_fit_part, params, kind, ro, threads).reduction(_merge_all, _merge_all).compute()
     if not merged:

@@ -12,11 +12,16 @@ them, which is the model one ``fit`` of all the data gives, bit for bit, *when t
 covers the data the same way*: states merge only when their coverings are equal (the same
 data scale, ``alpha``, ``noise``, ``segment_frames``, smoothing window, arc step, dwelling
 cap and granularity), which holds when the parts are fitted with those given (see
-:meth:`FitState.covering`) and their data share the data scale and smoothing window.
+:meth:`FitState.covering`) and their data share the smoothing window and the arc step
+(derived from the median sequence length and the marker jitter: parts of one data set do,
+parts of only short or only still recordings may not, and then they do not merge). Parts of
+different data scales (a power of two) merge exactly, except where the covariance floor
+``min_covar`` (relative to the scaled data) binds and with ``n_augment > 0`` (the sampled
+noise is seeded by the scaled data).
 
-Size: per sequence about ``(2 d^2 + 2 d + 1) x 8`` bytes per covering segment (two sets of
-statistics), plus ``(d^2 + d + 2) x 8`` per chain state without labels; nothing grows with
-the frames.
+Size: per sequence ``(2 d^2 + 2 d + 3) x 8`` bytes per covering segment (two sets of
+statistics and the arc length) and ``8 d`` for its start, plus ``(d^2 + d + 2) x 8`` per
+chain state without labels; nothing grows with the frames.
 """
 
 from __future__ import annotations
@@ -60,7 +65,7 @@ class SequenceStats:
     shape_means: np.ndarray
     shape_scatter: np.ndarray
     arcs: np.ndarray  # (k,)
-    start: np.ndarray  # (d,) the mean of its first frames (scaled units)
+    start: np.ndarray  # (d,) the mean of its first frames (data units)
     label: Optional[str]
     chain: Optional[dict[str, np.ndarray]] = None  # frames, starts, means, covs
 
@@ -132,7 +137,11 @@ class FitState:
             raise InvalidInputError(f"FitState.merge: expected two FitStates, got {type(a).__name__} and {type(b).__name__}")
         if a.estimator != b.estimator:
             raise InvalidInputError(f"FitState.merge: states of a {a.estimator} and of a {b.estimator}")
-        differ = sorted(k for k in set(a.params) | set(b.params) if _key(a.params.get(k)) != _key(b.params.get(k)))
+        differ = sorted(
+            k
+            for k in set(a.params) | set(b.params)
+            if k not in _PREDICTION_ONLY and _key(a.params.get(k)) != _key(b.params.get(k))
+        )
         if differ:
             raise InvalidInputError(f"FitState.merge: the estimators' parameters differ: {', '.join(differ)}")
         differ = sorted(
@@ -142,11 +151,22 @@ class FitState:
         )
         differ += sorted(k for k in set(a.outer) | set(b.outer) if _key(a.outer.get(k)) != _key(b.outer.get(k)))
         if differ:
+            # what a learner's parameters set, against what only the data's lengths and
+            # jitter decide (the smoothing window; the arc step once alpha is shared)
+            settable = {"alpha", "noise", "segment_frames", "max_frames", "granularity", "velocity"}
+            derived = not (set(differ) & settable)
             raise InvalidInputError(
                 "FitState.merge: the parts were covered differently ("
                 + ", ".join(differ)
-                + " differ): fit every part with the covering of one of them, "
-                "learner.set_params(**state.covering()), so that their states merge"
+                + " differ): "
+                + (
+                    "the smoothing window and arc step follow the parts' median sequence length "
+                    "and marker jitter, so parts this different cannot merge; split the data so "
+                    "that every part holds recordings of every kind"
+                    if derived
+                    else "fit every part with the covering of one of them, "
+                    "learner.set_params(**state.covering()), so that their states merge"
+                )
             )
         if (a.sequences and b.sequences) and ((a.sequences[0].label is None) != (b.sequences[0].label is None)):
             raise InvalidInputError("FitState.merge: one state has labels and the other not")
@@ -166,8 +186,15 @@ class FitState:
         return NotImplemented
 
 
+# parameters that change only how a fitted model predicts, not what it learns
+_PREDICTION_ONLY = {"verbose", "beam", "path_prior"}
+
+
 def _key(v: Any) -> Any:
-    """A comparable form of a parameter or covering value (floats by their bits)."""
+    """A comparable form of a parameter or covering value (numbers by their bits as floats,
+    so 2 and 2.0 are one value)."""
+    if isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)):
+        v = float(v)
     if isinstance(v, float):
         return ("f", float(v).hex()) if not math.isnan(v) else ("nan",)
     if isinstance(v, (list, tuple, np.ndarray)):

@@ -79,6 +79,9 @@ class StreamRecognizer:
         )
         self._stream = self._spec.open()
         self._d = learner.n_features_in_
+        # the model's own dimension (with velocity features twice the input's): the units
+        # correction of a density counts every modelled column
+        self._model_d = int(getattr(learner, "_model_dim", self._d))
         vel = getattr(learner, "_velocity", None)
         self._velocity = None if vel is None else _features.Online(int(vel["window"]), vel["scale"])
         self._log_scale = math.log(learner.scale_)
@@ -122,7 +125,7 @@ class StreamRecognizer:
             else:
                 name = lr._valid_label(ident, lp, max(int(observed), 1))
             out.append(
-                Event(kind, name, int(start), int(stop), float(lp) - observed * self._d * self._log_scale)
+                Event(kind, name, int(start), int(stop), float(lp) - observed * self._model_d * self._log_scale)
             )
         return out
 

@@ -81,6 +81,8 @@ def read(
             raise InvalidInputError(f"{p}: hand= must name one marker or three columns (x, y, z), got {h.shape[1]}")
         return Demonstration(hand=h, obj=o, label=label)
 
+    if ext in (".bvh", ".c3d", ".trc") and (columns is not None or key is not None):
+        raise InvalidInputError(f"{p}: columns= and key= are for tables; name markers or joints with markers=")
     if ext == ".bvh":
         if units is not None:
             raise InvalidInputError(f"{p}: BVH files state no length unit; convert the array yourself")

@@ -49,11 +49,20 @@ def _as_table(a: np.ndarray, where: str) -> np.ndarray:
     return a
 
 
+def _is_number(v: str) -> bool:
+    try:
+        float(v)
+    except ValueError:
+        return False
+    return True
+
+
 def read_csv(
     path: str | os.PathLike[str], columns: Columns = None, *, delimiter: Optional[str] = None
 ) -> tuple[np.ndarray, list[str]]:
-    """Reads a delimited text table whose first line names the columns: ``(data (T, d),
-    names)``. The delimiter is a tab for ``.tsv`` / ``.tab`` files and otherwise sniffed
+    """Reads a delimited text table whose first line names the columns (or, when it is a row
+    of numbers other than pandas's ``0, 1, ...``, is the first frame; the columns are then
+    named ``column 0``, ...): ``(data (T, d), names)``. The delimiter is a tab for ``.tsv`` / ``.tab`` files and otherwise sniffed
     (comma, semicolon, tab or space) unless given. ``columns`` picks columns by name or
     position."""
     path = os.fspath(path)
@@ -62,7 +71,7 @@ def read_csv(
     with open(path, encoding="utf-8-sig", errors="replace", newline="") as f:
         text = f.read()
     lines = [v for v in text.splitlines() if v.strip() and not v.lstrip().startswith("#")]
-    if len(lines) < 2:
+    if not lines:
         raise InvalidInputError(f"{path}: expected a header line and at least one row")
     if delimiter is None:
         if path.lower().endswith((".tsv", ".tab")):
@@ -74,6 +83,13 @@ def read_csv(
                 delimiter = ","
     rows = list(csv.reader(lines, delimiter=delimiter, skipinitialspace=True))
     names = [v.strip() for v in rows[0]]
+    # a first line of numbers is a frame (no header), unless it is 0, 1, ..., d - 1: the
+    # column names pandas writes for an unnamed table
+    if all(_is_number(v) for v in names) and names != [str(j) for j in range(len(names))]:
+        names = [f"column {j}" for j in range(len(names))]
+        rows = [names] + rows
+    if len(rows) < 2:
+        raise InvalidInputError(f"{path}: expected a header line and at least one row")
     out = np.full((len(rows) - 1, len(names)), np.nan)
     for i, r in enumerate(rows[1:]):
         if len(r) > len(names) and any(v.strip() for v in r[len(names) :]):
