@@ -5,11 +5,8 @@ input order, and a bad recording becomes an error row."""
 import numpy as np
 import primitives as pm
 import pytest
+from _helpers import model_arrays
 from primitives import distributed as pd
-
-
-def _arrays(m):
-    return (m.n_states_, np.asarray(m.means_).tobytes(), np.asarray(m.covars_).tobytes(), m.transmat_.toarray().tobytes())
 
 
 @pytest.fixture(scope="module")
@@ -37,10 +34,10 @@ def test_dask_fit_and_predict(client, data, tmp_path):
     # the covering of the first partition, then one fit of everything with it
     first = pm.PrimitiveLearner().fit(X[:4], y[:4]).fit_state().covering()
     one = pm.PrimitiveLearner(**first).fit(X, y)
-    assert _arrays(m) == _arrays(one)
+    assert model_arrays(m) == model_arrays(one)
     # a given covering is used as given
     given = pm.PrimitiveLearner(**first)
-    assert _arrays(pd.fit_dask(bag, given)) == _arrays(one)
+    assert model_arrays(pd.fit_dask(bag, given)) == model_arrays(one)
     assert given.get_params() == pm.PrimitiveLearner(**first).get_params(), "the template is not changed"
     # recognition in input order, a bad recording as an error row
     items = X[:5] + [np.full((10, 2), np.nan)] + X[5:]
@@ -54,7 +51,7 @@ def test_dask_fit_and_predict(client, data, tmp_path):
         p = tmp_path / f"{y[i]}_{i:02d}.npy"
         np.save(p, x)
         paths.append((str(p), y[i]))
-    assert _arrays(pd.fit_dask(db.from_sequence(paths, npartitions=4))) == _arrays(m)
+    assert model_arrays(pd.fit_dask(db.from_sequence(paths, npartitions=4))) == model_arrays(m)
 
 
 def test_ray_fit_and_predict(data):
@@ -64,7 +61,7 @@ def test_ray_fit_and_predict(data):
     try:
         m = pd.fit_ray(list(zip(X, y)), parts=4)
         first = pm.PrimitiveLearner().fit(X[:4], y[:4]).fit_state().covering()
-        assert _arrays(m) == _arrays(pm.PrimitiveLearner(**first).fit(X, y))
+        assert model_arrays(m) == model_arrays(pm.PrimitiveLearner(**first).fit(X, y))
         out = pd.predict_ray(m, X + ["/no/such/file.csv"], parts=3)
         assert out[:-1] == list(m.predict(X))
         assert isinstance(out[-1], pd.RecordingError) and out[-1].index == len(X)
@@ -90,7 +87,7 @@ def test_dask_object_context(client):
     one = pm.ObjectContextLearner(rate=100.0, velocity_threshold=cov.pop("velocity_threshold"), **cov).fit(
         demos, [d.label for d in demos]
     )
-    assert _arrays(m.object_learner_) == _arrays(one.object_learner_)
+    assert model_arrays(m.object_learner_) == model_arrays(one.object_learner_)
     assert pd.predict_dask(m, db.from_sequence(demos, npartitions=3)) == list(one.predict(demos))
 
 
@@ -108,7 +105,7 @@ def test_dask_scalar_signals_share_the_velocity_scale(client):
     m = pd.fit_dask(db.from_sequence(list(zip(X, y)), npartitions=4))
     first = pm.PrimitiveLearner().fit(X[:6], y[:6]).fit_state().covering()
     assert "velocity_scale" in first
-    assert _arrays(m) == _arrays(pm.PrimitiveLearner(**first).fit(X, y))
+    assert model_arrays(m) == model_arrays(pm.PrimitiveLearner(**first).fit(X, y))
     # a covering given without the velocity scale: the first partition's is used for all
     given = {k: v for k, v in first.items() if k != "velocity_scale"}
-    assert _arrays(pd.fit_dask(db.from_sequence(list(zip(X, y)), npartitions=4), pm.PrimitiveLearner(**given))) == _arrays(m)
+    assert model_arrays(pd.fit_dask(db.from_sequence(list(zip(X, y)), npartitions=4), pm.PrimitiveLearner(**given))) == model_arrays(m)

@@ -7,19 +7,7 @@ import pickle
 import numpy as np
 import primitives as pm
 import pytest
-
-
-def _model_arrays(m):
-    return (
-        m.n_states_,
-        np.asarray(m.means_).tobytes(),
-        np.asarray(m.covars_).tobytes(),
-        m.transmat_.toarray().tobytes(),
-        m.startprob_.tobytes(),
-        m.primitives_,
-        tuple(m.classes_),
-    )
-
+from _helpers import model_arrays
 
 COVER = dict(alpha=20.0, noise=3.0, segment_frames=10)
 
@@ -39,13 +27,13 @@ def test_any_reduction_tree_gives_the_model_of_one_fit(labelled):
     for tree in trees:
         assert tree.n_sequences == len(X)
         m = pm.PrimitiveLearner.from_state(tree)
-        assert _model_arrays(m) == _model_arrays(one)
+        assert model_arrays(m) == model_arrays(one)
         assert list(m.predict(X)) == list(one.predict(X))
         assert sorted(m.paths_) == sorted(one.paths_)
     # the merged state is the same value whatever the tree
     assert [s.digest() for s in trees[0].sequences] == [s.digest() for s in trees[1].sequences]
     # and a learner's own state rebuilds it
-    assert _model_arrays(pm.PrimitiveLearner.from_state(one.fit_state())) == _model_arrays(one)
+    assert model_arrays(pm.PrimitiveLearner.from_state(one.fit_state())) == model_arrays(one)
 
 
 def test_the_state_pickles_small_and_holds_no_frames():
@@ -60,7 +48,7 @@ def test_the_state_pickles_small_and_holds_no_frames():
     assert s.nbytes == segments * (2 * (1 + d + d * d) + 1) * 8 + len(X) * d * 8
     assert len(blob) < 1.5 * s.nbytes + 20_000
     back = pickle.loads(blob)
-    assert _model_arrays(pm.PrimitiveLearner.from_state(back)) == _model_arrays(m)
+    assert model_arrays(pm.PrimitiveLearner.from_state(back)) == model_arrays(m)
     assert "sequences" in repr(s) and s.nbytes > 0
 
 
@@ -81,7 +69,7 @@ def test_states_that_cannot_merge_say_why():
     cover = d1.covering()
     parts = [pm.PrimitiveLearner(**cover).fit(X[a:b], y[a:b]).fit_state() for a, b in ((0, 6), (6, 12))]
     one = pm.PrimitiveLearner(**cover).fit(X, y)
-    assert _model_arrays(pm.PrimitiveLearner.from_state(sum(parts))) == _model_arrays(one)
+    assert model_arrays(pm.PrimitiveLearner.from_state(sum(parts))) == model_arrays(one)
     with pytest.raises(pm.InvalidInputError, match='pooling="type"'):
         pm.PrimitiveLearner(pooling="none").fit(X, y).fit_state()
     with pytest.raises(pm.InvalidInputError, match="expected the FitState of a PrimitiveLearner"):
@@ -96,7 +84,7 @@ def test_object_context_states_merge_to_one_fit():
     a = pm.ObjectContextLearner(**kw).fit(demos[::2], y[::2]).fit_state()
     b = pm.ObjectContextLearner(**kw).fit(demos[1::2], y[1::2]).fit_state()
     m = pm.ObjectContextLearner.from_state(b + a)
-    assert _model_arrays(m.object_learner_) == _model_arrays(one.object_learner_)
+    assert model_arrays(m.object_learner_) == model_arrays(one.object_learner_)
     assert list(m.predict(demos)) == list(one.predict(demos))
     assert m.velocity_threshold_ == one.velocity_threshold_
 

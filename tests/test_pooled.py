@@ -6,6 +6,7 @@ import warnings
 import numpy as np
 import primitives as pm
 import pytest
+from _helpers import model_arrays
 from primitives import persistence
 
 
@@ -14,16 +15,6 @@ def _line(direction, n, rng, length=10.0, rest=0):
     x = t * length * np.asarray(direction, dtype=float)
     x = np.vstack([x, np.repeat(x[-1:], rest, 0)])
     return x + 0.05 * rng.normal(size=x.shape)
-
-
-def _model_arrays(m):
-    return (
-        m.n_states_,
-        np.asarray(m.means_).tobytes(),
-        np.asarray(m.covars_).tobytes(),
-        m.transmat_.toarray().tobytes(),
-        m.startprob_.tobytes(),
-    )
 
 
 @pytest.mark.parametrize("covering", ["arclength", "equal"])
@@ -50,7 +41,7 @@ def test_the_dwelling_cap_does_not_come_from_the_first_chunk():
     chunked.partial_fit(short, ys)
     chunked.partial_fit(long, ys)
     assert one.fit_state_["max_frames"] == chunked.fit_state_["max_frames"] == 80
-    assert _model_arrays(one) == _model_arrays(chunked)
+    assert model_arrays(one) == model_arrays(chunked)
     assert list(one.predict(short + long)) == list(chunked.predict(short + long))
 
 
@@ -63,7 +54,7 @@ def test_partial_fit_with_a_given_covering_is_fit(covering, labelled):
     chunked = pm.PrimitiveLearner(**kw)
     for a, b in [(0, 3), (3, 7), (7, 12)]:
         chunked.partial_fit(X[a:b], y[a:b] if labelled else None)
-    assert _model_arrays(one) == _model_arrays(chunked)
+    assert model_arrays(one) == model_arrays(chunked)
     assert list(one.predict(X)) == list(chunked.predict(X))
     assert one.primitives_ == chunked.primitives_
 

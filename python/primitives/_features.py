@@ -28,9 +28,11 @@ def wanted(features: str, d: int) -> bool:
 
 
 def window_of(lengths: Sequence[int]) -> int:
-    """The covering's smoothing window rule (``primcore::defaults::smooth_window``)."""
-    t_med = sorted(int(v) for v in lengths)[len(lengths) // 2]
-    return 5 if t_med >= 50 else 3 if t_med >= 20 else 1
+    """The covering's smoothing window of sequences of these lengths
+    (``primcore::defaults::smooth_window`` of the median length)."""
+    from . import _primcore
+
+    return int(_primcore.smooth_window(sorted(int(v) for v in lengths)[len(lengths) // 2]))
 
 
 def _smoothed(x: np.ndarray, window: int) -> np.ndarray:
@@ -73,21 +75,22 @@ class Online:
         self._last: Optional[np.ndarray] = None
 
     def push(self, frames: np.ndarray) -> np.ndarray:
-        out = np.empty((len(frames), 2 * frames.shape[1]))
-        for t, f in enumerate(frames):
-            if not np.isfinite(f).all():
-                out[t] = np.nan
-                continue
-            if self._buf is None:
-                self._buf = np.repeat(f[None, :], self.window, axis=0)
-            else:
-                self._buf = np.vstack([self._buf[1:], f[None, :]])
-            acc = self._buf[0].copy()
-            for j in range(1, self.window):
-                acc += self._buf[j]
-            s = acc / self.window
-            v = np.zeros_like(s) if self._last is None else s - self._last
-            self._last = s
-            out[t, : len(f)] = f
-            out[t, len(f) :] = v * self.scale
+        out = np.full((len(frames), 2 * frames.shape[1]), np.nan)
+        ok = np.isfinite(frames).all(axis=1)
+        x = frames[ok]
+        if len(x) == 0:
+            return out
+        if self._buf is None:  # the first frame repeated before the start, as in the batch
+            self._buf = np.repeat(x[:1], self.window - 1, axis=0)
+        ext = np.vstack([self._buf, x])
+        acc = ext[: len(x)].copy()
+        for j in range(1, self.window):  # the additions of _smoothed, in its order
+            acc += ext[j : j + len(x)]
+        s = acc / self.window
+        prev = s[:1] if self._last is None else self._last[None, :]
+        v = np.diff(np.vstack([prev, s]), axis=0)
+        self._buf = ext[len(ext) - (self.window - 1) :]
+        self._last = s[-1]
+        out[ok, : x.shape[1]] = x
+        out[ok, x.shape[1] :] = v * self.scale
         return out

@@ -30,6 +30,9 @@ def longest_common(strings: list[list[int]], owners: Optional[list[int]] = None)
 def extract_primitives(paths: list[list[int]]) -> tuple[list[list[int]], list[bool], list[list[int]]]:
     """(primitives as state lists, shared flags, primitive path of every input path)."""
 
+def smooth_window(t_med: int) -> int:
+    """The smoothing window (frames) the defaults give a data set of median length t_med."""
+
 def extract_primitives_lcs(
     paths: list[list[int]], owners: list[int]
 ) -> tuple[list[list[int]], list[bool], list[list[int]]]:

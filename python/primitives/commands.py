@@ -105,20 +105,24 @@ def labels_from_file(path: str, files: Sequence[str]) -> list[str]:
     return out
 
 
+def recordings_and_labels(args: argparse.Namespace) -> tuple[list[str], Optional[list[str]]]:
+    """The recordings named on the command line (a labels file among them left out) and their
+    labels by ``--labels-file`` or ``--labels`` (None: no labels)."""
+    files = files_of(args.data)
+    if args.labels_file:
+        files = [f for f in files if os.path.abspath(f) != os.path.abspath(args.labels_file)]
+        return files, labels_from_file(args.labels_file, files)
+    if args.labels == "none":
+        return files, None
+    return files, [label_of(f, args.labels) for f in files]
+
+
 def fit(args: argparse.Namespace) -> int:
     from .learner import PrimitiveLearner
     from .object_context import ObjectContextLearner
 
-    files = files_of(args.data)
-    if args.labels_file:  # a labels file inside a data folder is not a recording
-        files = [f for f in files if os.path.abspath(f) != os.path.abspath(args.labels_file)]
+    files, y = recordings_and_labels(args)
     data = read_all(files, args)
-    if args.labels_file:
-        y: Optional[list[str]] = labels_from_file(args.labels_file, files)
-    elif args.labels == "none":
-        y = None
-    else:
-        y = [label_of(f, args.labels) for f in files]
     if args.hand:
         model: Any = ObjectContextLearner(rate=args.rate, nan_policy=args.nan_policy)
     else:
@@ -272,16 +276,11 @@ def report(args: argparse.Namespace) -> int:
     inner = model.object_learner_ if isinstance(model, ObjectContextLearner) else model
     os.makedirs(args.out, exist_ok=True)
     md = ["# Model report", "", "```", *summary(model, os.path.basename(args.model), args.max), "```", ""]
-    files = files_of(args.data) if args.data else []
+    files, truth = recordings_and_labels(args) if args.data else ([], None)
     data = read_all(files, args) if files else []
     figures: list[str] = []
     if files:
         pred = [str(v) for v in model.predict(data, method=args.method)]
-        truth: Optional[list[str]] = None
-        if args.labels_file:
-            truth = labels_from_file(args.labels_file, files)
-        elif args.labels != "none":
-            truth = [label_of(f, args.labels) for f in files]
         md += ["## Predictions", "", "| recording | predicted |" + (" true |" if truth else ""), "|---|---|" + ("---|" if truth else "")]
         for i, (f, v) in enumerate(zip(files, pred)):
             md.append(f"| {os.path.basename(f)} | {v} |" + (f" {truth[i]} |" if truth else ""))

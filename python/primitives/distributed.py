@@ -124,18 +124,14 @@ def _estimator(kind: str, params: dict[str, Any]) -> Any:
     from .object_context import ObjectContextLearner
 
     if kind == "ObjectContextLearner":
-        p = dict(params)
-        if isinstance(p.get("learner"), dict):
-            p["learner"] = PrimitiveLearner(**p["learner"])
-        return ObjectContextLearner(**p)
+        return ObjectContextLearner.from_plain_params(params)
     return PrimitiveLearner(**params)
 
 
 def _params(learner: Any) -> dict[str, Any]:
-    p = dict(learner.get_params(deep=False))
-    if p.get("learner") is not None:
-        p["learner"] = p["learner"].get_params(deep=False)
-    return p
+    from .learner import _plain_params
+
+    return _plain_params(learner)
 
 
 def _with_covering(learner: Any, object_context: bool, covering: dict[str, Any]) -> dict[str, Any]:

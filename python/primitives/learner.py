@@ -95,9 +95,18 @@ def _check_representable(model: Any, scale: float) -> None:
 
 
 def _plain_params(learner: Any) -> dict[str, Any]:
-    """get_params(deep=False) with arrays as lists (a FitState's parameters compare and
-    pickle as plain values)."""
-    return {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in learner.get_params(deep=False).items()}
+    """get_params(deep=False) as plain values: arrays as lists, and a template estimator
+    (ObjectContextLearner's ``learner``) as its own plain parameters, so that fit states,
+    model files and tasks compare, store and ship parameters, never objects. The inverse is
+    ``ObjectContextLearner.from_plain_params``."""
+    out: dict[str, Any] = {}
+    for k, v in learner.get_params(deep=False).items():
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        elif isinstance(v, BaseEstimator):
+            v = _plain_params(v)
+        out[k] = v
+    return out
 
 
 def _chain_args(chains: dict[str, Any]) -> dict[str, Any]:
@@ -703,25 +712,21 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
         the covering scale of the first call). Types: the labels; without labels, the classes
         of the thesis's model of all the data, refitted exactly from its stored chains."""
         segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
-        segments = _pooled.concat_segments(state["segments"], segments)
-        shapes = _pooled.concat_segments(state["shapes"], shapes)
-        arcs = list(state["arcs"]) + list(arcs)
+        state["segments"] = _pooled.concat_segments(state["segments"], segments)
+        state["shapes"] = _pooled.concat_segments(state["shapes"], shapes)
+        state["arcs"] = list(state["arcs"]) + list(arcs)
         state["train_starts"] = list(state["train_starts"]) + [_start_of(x) for x in seqs]
         state["max_train_frames"] = max([int(state["max_train_frames"])] + [len(x) for x in seqs])
-        n_old = len(state["types"])
         if labels is not None:
             state["train_labels"] = list(state["train_labels"]) + [str(v) for v in labels]
-            types, names = _pooled.label_types(state["train_labels"])
-        else:
-            types, names = self._discovered_types_incremental(seqs, state, n_old)
-        self._fit_segments(types, names, state, segments, shapes, arcs)
-        _pooled.warn_lost(self)
+        self._build(state, seqs)
 
     def _discovered_types_incremental(
-        self, seqs: list[np.ndarray], state: dict[str, Any], n_old: int
+        self, seqs: list[np.ndarray], state: dict[str, Any]
     ) -> tuple[list[int], list[str]]:
         """The types of all sequences so far without labels: the thesis's model refitted
-        exactly from its stored chains and the new sequences, and its classes."""
+        exactly from its stored chains and the new sequences (none when merging fit
+        states), and its classes."""
         if "thesis_chains" not in state:
             raise InvalidInputError(
                 "partial_fit without labels needs the thesis chains this model file lacks; fit again"
@@ -1196,21 +1201,15 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
         learner._build(join_state(state.covering_state, state.sequences))
         return learner
 
-    def _build(self, state: dict[str, Any]) -> None:
-        """The pooled model of stored statistics (what fit and partial_fit end with)."""
+    def _build(self, state: dict[str, Any], new_seqs: Optional[list[np.ndarray]] = None) -> None:
+        """The pooled model of the stored statistics in ``state`` (what partial_fit and
+        from_state end with). Types: the labels; without labels, the classes of the thesis's
+        model refitted from the stored chains and ``new_seqs`` (the sequences whose
+        statistics were just added, whose chains are not stored yet)."""
         if state["train_labels"] is not None:
             types, names = _pooled.label_types(list(state["train_labels"]))
         else:
-            res = _primcore.refit_model(
-                _chain_args(state["thesis_chains"]),
-                [],
-                _thesis_cover(self.covering, state),
-                n_augment=int(self.n_augment),
-                seed=check_seed(self.random_state),
-                theta=None if self.theta is None else float(self.theta),
-                merge=self.merge,
-            )
-            types, names = self._thesis_classes(state, res)
+            types, names = self._discovered_types_incremental(list(new_seqs or []), state)
         self._fit_segments(types, names, state, state["segments"], state["shapes"], state["arcs"])
         _pooled.warn_lost(self)
 

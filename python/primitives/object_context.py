@@ -495,7 +495,6 @@ class ObjectContextLearner(ClassifierMixin, BaseEstimator):
             raise NotFittedError("call fit(demos) first")
         inner = self.object_learner_.fit_state()
         params = _plain_params(self)
-        params["learner"] = None if self.learner is None else _plain_params(self.learner)
         outer = {
             "velocity_threshold": float(self.velocity_threshold_),
             "n_features": int(self.n_features_in_),
@@ -504,16 +503,22 @@ class ObjectContextLearner(ClassifierMixin, BaseEstimator):
         return FitState("ObjectContextLearner", params, inner.covering_state, inner.sequences, outer)
 
     @classmethod
+    def from_plain_params(cls, params: dict[str, Any]) -> ObjectContextLearner:
+        """An unfitted learner of plain parameters (``learner`` as a parameter dict), the
+        inverse of ``learner._plain_params``."""
+        p = dict(params)
+        if isinstance(p.get("learner"), dict):
+            p["learner"] = PrimitiveLearner(**p["learner"])
+        return cls(**p)
+
+    @classmethod
     def from_state(cls, state: Any) -> ObjectContextLearner:
         """The fitted learner of an ObjectContextLearner's :class:`~primitives.FitState`."""
         from .fit_state import FitState, join_state
 
         if not isinstance(state, FitState) or state.estimator != "ObjectContextLearner":
             raise InvalidInputError(f"from_state: expected the FitState of an ObjectContextLearner, got {state!r}")
-        params = dict(state.params)
-        if params.get("learner") is not None:
-            params["learner"] = PrimitiveLearner(**params["learner"])
-        ocl = cls(**params)
+        ocl = cls.from_plain_params(state.params)
         inner = PrimitiveLearner(**state.outer["inner_params"])
         inner._shift_cols = [0, 1, 2]
         inner._build(join_state(state.covering_state, state.sequences))

@@ -56,6 +56,7 @@ def _jsonable(v: Any) -> Any:
 def _doc(learner: Any) -> dict:
     """The JSON document of a fitted PrimitiveLearner or ObjectContextLearner."""
     from .errors import NotFittedError
+    from .learner import _plain_params
     from .object_context import ObjectContextLearner
 
     if isinstance(learner, ObjectContextLearner):
@@ -65,13 +66,8 @@ def _doc(learner: Any) -> dict:
             "format": "primitives.model",
             "version": FORMAT_VERSION,
             "class": "ObjectContextLearner",
-            # the composed form's template learner by its parameters (never a pickle)
-            "params": _jsonable(
-                {
-                    **learner.get_params(deep=False),
-                    "learner": None if learner.learner is None else learner.learner.get_params(deep=False),
-                }
-            ),
+            # plain values only: the composed form's template learner by its parameters
+            "params": _jsonable(_plain_params(learner)),
             "fitted": {
                 "velocity_threshold": float(learner.velocity_threshold_),
                 "n_features": int(learner.n_features_in_),
@@ -186,17 +182,16 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
         if inner:
             raise ModelFormatError("an ObjectContextLearner cannot contain another one")
         try:
-            ocl = ObjectContextLearner()
             params = dict(doc["params"])
-            unknown = set(params) - set(ocl.get_params(deep=False))
+            unknown = set(params) - set(ObjectContextLearner().get_params(deep=False))
             if unknown:
                 raise ModelFormatError(f"unknown parameters in model file: {sorted(unknown)}")
-            template = params.pop("learner", None)
-            if template is not None:
-                if not isinstance(template, dict) or set(template) - set(PrimitiveLearner().get_params()):
-                    raise ModelFormatError("the template learner's parameters are damaged")
-                params["learner"] = PrimitiveLearner(**template)
-            ocl.set_params(**params)
+            template = params.get("learner")
+            if template is not None and (
+                not isinstance(template, dict) or set(template) - set(PrimitiveLearner().get_params())
+            ):
+                raise ModelFormatError("the template learner's parameters are damaged")
+            ocl = ObjectContextLearner.from_plain_params(params)
             check_positive("velocity_threshold", ocl.velocity_threshold)
             check_positive("rate", ocl.rate)
             inner = _from_doc(doc["object_learner"], inner=True)

@@ -285,6 +285,13 @@ fn extract_primitives(py: Python<'_>, paths: Vec<Vec<usize>>) -> PyResult<Extrac
     })
 }
 
+/// The smoothing window (frames) the defaults give a data set of median length `t_med`
+/// (primcore::defaults::smooth_window).
+#[pyfunction]
+fn smooth_window(t_med: usize) -> usize {
+    primcore::defaults::smooth_window(t_med)
+}
+
 /// The thesis's LCS extraction (primcore::primitives::extract_lcs) of paths with owners
 /// (action types): (primitives, shared flags, primitive paths).
 #[pyfunction]
@@ -1418,6 +1425,7 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(longest_common, m)?)?;
     m.add_function(wrap_pyfunction!(extract_primitives, m)?)?;
     m.add_function(wrap_pyfunction!(extract_primitives_lcs, m)?)?;
+    m.add_function(wrap_pyfunction!(smooth_window, m)?)?;
     m.add_function(wrap_pyfunction!(cover, m)?)?;
     m.add_function(wrap_pyfunction!(fit_model, m)?)?;
     m.add_function(wrap_pyfunction!(refit_model, m)?)?;

@@ -15,6 +15,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..errors import InvalidInputError
+from ._common import existing_file
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
 
@@ -125,10 +126,9 @@ def _forward_kinematics(motion: BvhMotion) -> np.ndarray:
     return pos
 
 
-def read_bvh(path: str) -> BvhMotion:
+def read_bvh(path: str | os.PathLike[str]) -> BvhMotion:
     """Reads a BVH file (see :class:`BvhMotion`). Errors name the file and the line."""
-    if not os.path.isfile(path):
-        raise InvalidInputError(f"{path}: no such file")
+    path = existing_file(path)
     with open(path, encoding="utf-8", errors="replace") as f:
         lines = f.read().splitlines()
     joints: list[BvhJoint] = []

@@ -16,6 +16,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from ..errors import InvalidInputError
+from ._common import existing_file, optional
 
 # metres per unit
 _LENGTH = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254, "ft": 0.3048}
@@ -65,13 +66,8 @@ class MarkerData:
 def read_c3d(path: str | os.PathLike[str]) -> MarkerData:
     """Reads the 3-D points of a C3D file (needs the ``c3d`` package: ``pip install
     'primitives[io]'``). Analog channels are not read."""
-    path = os.fspath(path)
-    try:
-        import c3d
-    except ImportError:
-        raise ImportError("reading C3D files needs the c3d package: pip install 'primitives[io]'") from None
-    if not os.path.isfile(path):
-        raise InvalidInputError(f"{path}: no such file")
+    c3d = optional("c3d", "C3D files")
+    path = existing_file(path)
     import warnings
 
     try:
@@ -103,9 +99,7 @@ def read_trc(path: str | os.PathLike[str]) -> MarkerData:
     the rate / frame-count / units table, marker names, X1 Y1 Z1 ... column names), then one
     tab-separated row per frame: frame number, time, then x y z per marker. Empty cells are
     NaN (an occluded marker)."""
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise InvalidInputError(f"{path}: no such file")
+    path = existing_file(path)
     with open(path, encoding="utf-8", errors="replace") as f:
         lines = f.read().splitlines()
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):

@@ -14,6 +14,7 @@ from typing import Optional, Sequence, Union
 import numpy as np
 
 from ..errors import InvalidInputError
+from ._common import existing_file, optional
 
 Columns = Optional[Sequence[Union[str, int]]]
 
@@ -65,9 +66,7 @@ def read_csv(
     named ``column 0``, ...): ``(data (T, d), names)``. The delimiter is a tab for ``.tsv`` / ``.tab`` files and otherwise sniffed
     (comma, semicolon, tab or space) unless given. ``columns`` picks columns by name or
     position."""
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise InvalidInputError(f"{path}: no such file")
+    path = existing_file(path)
     with open(path, encoding="utf-8-sig", errors="replace", newline="") as f:
         text = f.read()
     lines = [v for v in text.splitlines() if v.strip() and not v.lstrip().startswith("#")]
@@ -111,9 +110,7 @@ def read_csv(
 def read_npy(path: str | os.PathLike[str], key: Optional[str] = None, columns: Columns = None) -> np.ndarray:
     """A ``(T, d)`` table from ``.npy`` or from array ``key`` of an ``.npz`` (the only array
     when there is one). Never unpickles: object arrays are refused."""
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise InvalidInputError(f"{path}: no such file")
+    path = existing_file(path)
     try:
         loaded = np.load(path, allow_pickle=False)
     except ValueError as e:
@@ -139,13 +136,8 @@ def read_npy(path: str | os.PathLike[str], key: Optional[str] = None, columns: C
 def read_hdf5(path: str | os.PathLike[str], key: Optional[str] = None, columns: Columns = None) -> np.ndarray:
     """A ``(T, d)`` table from dataset ``key`` of an HDF5 file (the only dataset when there is
     one; needs ``h5py``: ``pip install 'primitives[io]'``)."""
-    path = os.fspath(path)
-    try:
-        import h5py
-    except ImportError:
-        raise ImportError("reading HDF5 files needs h5py: pip install 'primitives[io]'") from None
-    if not os.path.isfile(path):
-        raise InvalidInputError(f"{path}: no such file")
+    h5py = optional("h5py", "HDF5 files")
+    path = existing_file(path)
     try:
         with h5py.File(path, "r") as f:
             found: list[str] = []
