@@ -163,6 +163,7 @@ def test_cli_tabletop_demo_writes_report_and_figures(tmp_path, capsys):
         assert (tmp_path / f).stat().st_size > 0
 
 
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_ctrl_c_interrupts_a_long_fit_and_leaves_the_model_unchanged(curves_model, two_curves):
     import copy
     import os
@@ -173,13 +174,32 @@ def test_ctrl_c_interrupts_a_long_fit_and_leaves_the_model_unchanged(curves_mode
     X = [np.cumsum(rng.normal(size=(300, 2)), axis=0) for _ in range(3000)]  # many seconds to fit
     m = copy.deepcopy(curves_model)
     before = m.means_.copy()
-    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
+    # CPython drops a KeyboardInterrupt raised inside a garbage-collector callback ("Exception
+    # ignored in ..."), so one SIGINT that lands there is lost, as a user's first Ctrl-C would be.
+    # Keep pressing until one is seen, and ignore the presses that arrive after it.
+    seen = threading.Event()
+
+    def on_sigint(signum, frame):
+        if not seen.is_set():
+            raise KeyboardInterrupt
+
+    def press():
+        while not seen.wait(0.3):
+            os.kill(os.getpid(), signal.SIGINT)
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    presser = threading.Thread(target=press, daemon=True)
+    presser.start()
     try:
         with pytest.raises(KeyboardInterrupt):
-            m.fit(X)
+            try:
+                m.fit(X)
+            finally:
+                seen.set()
     finally:
-        timer.cancel()
+        seen.set()
+        presser.join()
+        signal.signal(signal.SIGINT, previous)
     np.testing.assert_array_equal(m.means_, before)
     assert list(m.predict(two_curves.X)) == list(two_curves.y)
 
