@@ -27,6 +27,7 @@ import scipy.sparse
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from . import _extraction, _features, _pooled, _primcore
+from ._snapshot import Snapshotted, learns, reads
 from ._types import Segment
 from ._validation import as_labels, as_sequences, check_choice, check_positive, check_seed
 from .classes import group_paths, match_path
@@ -140,7 +141,7 @@ def _covering_args(covering: str, st: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-class PrimitiveLearner(ClassifierMixin, BaseEstimator):
+class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
     """Learns action primitives from unlabelled trajectories (thesis Ch. 4).
 
     Parameters
@@ -356,6 +357,7 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
             )
         return [float(v) for v in np.broadcast_to(arr, (d,))]
 
+    @learns
     def fit(self, X: Any, y: Any = None, lengths: Any = None) -> PrimitiveLearner:
         """Learns the model, the primitives, the classes and the grammar.
 
@@ -609,6 +611,7 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
         self.fit_state_["train_scores"] = per_frame
         self._set_thresholds()
 
+    @learns
     def partial_fit(self, X: Any, y: Any = None, lengths: Any = None) -> PrimitiveLearner:
         """Adds sequences to the model without the earlier data (Sec. 5.6.3), then derives
         primitives, classes and grammar again. The first call on an unfitted estimator fits.
@@ -935,6 +938,7 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
         return UNKNOWN if c is None else self.action_classes_[c].label
 
     # ------------------------------------------------------------------ public API
+    @reads
     def decode(self, x: Any, lengths: Any = None) -> tuple[float, np.ndarray]:
         """Unconstrained Viterbi on the merged HMM: ``(ln P(x, path), state id per frame)``.
 
@@ -951,6 +955,7 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
         states = out[0][1] if len(out) == 1 else np.concatenate([p for _, p in out])
         return lp, states
 
+    @reads
     def transform(self, X: Any, lengths: Any = None, *, strict: bool = False) -> list[tuple[str, ...]]:
         """The primitive path of every sequence: the most probable valid path (default) or,
         with ``strict=True``, the primitives of the unconstrained Viterbi path."""
@@ -962,6 +967,7 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
             return [tuple(t[0] for t in self._tokens(st)) for _, st in self._decode_free(seqs)]
         return [self._valid_prims[w] if w >= 0 else () for w, _, _ in self._decode_valid(seqs)]
 
+    @reads
     def predict(
         self, X: Any, lengths: Any = None, *, method: str = "exact", strict: bool = False
     ) -> np.ndarray:
@@ -1110,11 +1116,13 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
             out.append((seg, lp))
         return [s for s, _ in out]
 
+    @reads
     def recognise(self, x: Any, *, strict: bool = False) -> list[Segment]:
         """The actions of one long sequence by the approximate method: segments named by
         their labels over frames ``start..stop``."""
         return self._approximate(self._inputs([x]), strict)[0]
 
+    @reads
     def score(
         self, X: Any, y: Any, lengths: Any = None, *, method: str = "exact", strict: bool = False
     ) -> float:
@@ -1123,6 +1131,7 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
         truth = as_labels(y, len(pred))
         return float(np.mean(pred == truth))
 
+    @reads
     def segment(self, x: Any, method: str = "exact", *, strict: bool = False) -> list[Segment]:
         """Primitive segments (``Segment(name, start, stop)``, stop exclusive) of one sequence."""
         self._check_method(method)
@@ -1156,6 +1165,7 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
             out.extend(Segment(n, action.start + a, action.start + b) for n, a, b in self._tokens(states))
         return out
 
+    @reads
     def stream(self, **options: Any) -> Any:
         """A :class:`pm.StreamRecognizer` for long or live recordings of several actions in a
         row (options: ``p_continue``, ``beam``, ``max_lag``; see its documentation)."""
@@ -1170,6 +1180,7 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
         return StreamRecognizer(self, **options)
 
     # ------------------------------------------------------------------ fit states
+    @reads
     def fit_state(self) -> Any:
         """This model's :class:`~primitives.FitState`: every training sequence's statistics
         (never its frames), the parameters and the covering; merge states of parts with
@@ -1214,6 +1225,7 @@ class PrimitiveLearner(ClassifierMixin, BaseEstimator):
         _pooled.warn_lost(self)
 
     # ------------------------------------------------------------------ persistence
+    @reads
     def save(self, path: Any) -> None:
         """Writes the fitted model to ``path`` (atomic; see :mod:`primitives.persistence`)."""
         from .persistence import save

@@ -23,6 +23,7 @@ from typing import Any, Optional
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
+from ._snapshot import Snapshotted, learns, reads
 from ._types import Demonstration, Segment
 from ._validation import as_labels, c_float64, check_choice, check_positive, interpolate_nan
 from .errors import InvalidInputError, NotFittedError
@@ -146,7 +147,7 @@ def _differs(a: Any, b: Any) -> bool:
     return not np.array_equal(np.asarray(a, dtype=object), np.asarray(b, dtype=object))
 
 
-class ObjectContextLearner(ClassifierMixin, BaseEstimator):
+class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
     """Primitives in the object space, inducing the hand segmentation (thesis Ch. 5).
 
     Parameters
@@ -331,6 +332,7 @@ class ObjectContextLearner(ClassifierMixin, BaseEstimator):
         return m
 
     # ------------------------------------------------------------------ API
+    @learns
     def fit(self, demos: Any, y: Any = None) -> ObjectContextLearner:
         """Learns the object-space primitives from demonstrations (hand, obj)."""
         return self._fit(demos, y)
@@ -352,6 +354,7 @@ class ObjectContextLearner(ClassifierMixin, BaseEstimator):
         self.classes_ = learner.classes_
         return self
 
+    @learns
     def partial_fit(self, demos: Any, y: Any = None) -> ObjectContextLearner:
         """Adds demonstrations without the earlier ones (Sec. 5.6.3). The velocity threshold
         is derived on the first call (unless given) and then kept."""
@@ -381,6 +384,7 @@ class ObjectContextLearner(ClassifierMixin, BaseEstimator):
         gates = self._gate(ds, self.velocity_threshold_)
         return ds, gates, self._act_parts(ds, gates)
 
+    @reads
     def transform(self, demos: Any, *, strict: bool = False) -> list[tuple[str, ...]]:
         """Object-space primitive path of every demonstration."""
         return self.object_learner_.transform(self._prepare(demos)[2], strict=strict)
@@ -422,6 +426,7 @@ class ObjectContextLearner(ClassifierMixin, BaseEstimator):
                 out.append(Segment(s.name, a + s.start, a + s.stop))
         return out
 
+    @reads
     def predict(self, demos: Any, method: str = "exact", *, strict: bool = False) -> np.ndarray:
         """Action label of every demonstration; ``method="approximate"`` splits a sequence of
         several manipulations into actions (``"pr-pd"``): first where the object rests for
@@ -435,10 +440,12 @@ class ObjectContextLearner(ClassifierMixin, BaseEstimator):
             labels.append("-".join(names) or UNKNOWN)
         return np.asarray(labels, dtype=object)
 
+    @reads
     def score(self, demos: Any, y: Any, method: str = "exact", *, strict: bool = False) -> float:
         pred = self.predict(demos, method, strict=strict)
         return float(np.mean(pred == as_labels(y, len(pred))))
 
+    @reads
     def segment(self, demo: Any, method: str = "exact", *, strict: bool = False) -> list[Segment]:
         """Segments over the hand frames: ``approach``, the object-space primitives (or, with
         ``method="approximate"``, the primitives of each recognised action), ``retrieve``."""
@@ -460,11 +467,13 @@ class ObjectContextLearner(ClassifierMixin, BaseEstimator):
             out.append(Segment("retrieve", t2 + 1, T))
         return out
 
+    @reads
     def recognise(self, demo: Any, *, strict: bool = False) -> list[Segment]:
         """The actions of one demonstration by the approximate method, over hand frames."""
         ds, gates, _ = self._prepare([demo])
         return self._recognise(ds[0][1], gates[0], strict)
 
+    @reads
     def stream(self, **options: Any) -> Any:
         """A :class:`pm.ObjectStreamRecognizer` for live recordings: ``push(hand, obj)``
         (options: ``gap``, ``max_frames``)."""
@@ -479,12 +488,14 @@ class ObjectContextLearner(ClassifierMixin, BaseEstimator):
         self._check_fitted()
         return self.object_learner_.grammar_
 
+    @reads
     def stream_grammar(self, p_continue: float = 0.5) -> Any:
         """The grammar of recordings with several manipulations, over the tokens
         :meth:`segment` produces: ``approach``, an action's primitives, ``retrieve``, and
         again (see :meth:`pm.Grammar.stream`)."""
         return self.grammar_.stream(p_continue, before="approach", after="retrieve")
 
+    @reads
     def fit_state(self) -> Any:
         """This model's :class:`~primitives.FitState` (that of its object-space learner, with
         the velocity threshold, which states that merge share)."""
@@ -529,6 +540,7 @@ class ObjectContextLearner(ClassifierMixin, BaseEstimator):
         ocl.classes_ = inner.classes_
         return ocl
 
+    @reads
     def save(self, path: Any) -> None:
         from .persistence import save
 
