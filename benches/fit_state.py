@@ -14,7 +14,12 @@ from _common import machine
 
 
 def arrays(m: pm.PrimitiveLearner) -> tuple:
-    return (m.n_states_, np.asarray(m.means_).tobytes(), np.asarray(m.covars_).tobytes(), m.transmat_.toarray().tobytes())
+    return (
+        m.n_states_,
+        np.asarray(m.means_).tobytes(),
+        np.asarray(m.covars_).tobytes(),
+        m.transmat_.toarray().tobytes(),
+    )
 
 
 def main() -> int:
@@ -38,8 +43,12 @@ def main() -> int:
     same = arrays(m.object_learner_) == arrays(one.object_learner_)
     agree = float(np.mean(m.predict(demos) == one.predict(demos)))
     print(f"{len(demos)} demonstrations, one fit {t_one:.2f} s; 4 parts + merge + build {t_parts:.2f} s")
-    print(f"states {m.object_learner_.n_states_} (one fit {one.object_learner_.n_states_}); model arrays identical: {same}")
-    print(f"predictions equal on {agree:.3f} of the demonstrations; merged state {len(pickle.dumps(merged)) / 1e6:.2f} MB pickled")
+    print(
+        f"states {m.object_learner_.n_states_} (one fit {one.object_learner_.n_states_}); model arrays identical: {same}"
+    )
+    print(
+        f"predictions equal on {agree:.3f} of the demonstrations; merged state {len(pickle.dumps(merged)) / 1e6:.2f} MB pickled"
+    )
     return 0 if same and agree == 1.0 else 1
 
 

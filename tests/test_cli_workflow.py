@@ -114,13 +114,38 @@ def test_labels_from_a_file_and_hand_object_recordings(tmp_path):
     (tmp_path / "labels.csv").write_text("file,label\n" + "\n".join(rows) + "\n")
     out = tmp_path / "ocl.prim"
     r = cli(
-        ["fit", str(tmp_path), "-o", str(out), "--labels-file", str(tmp_path / "labels.csv"),
-         "--hand", "0,1,2", "--obj", "3,4,5", "--rate", "100"],
+        [
+            "fit",
+            str(tmp_path),
+            "-o",
+            str(out),
+            "--labels-file",
+            str(tmp_path / "labels.csv"),
+            "--hand",
+            "0,1,2",
+            "--obj",
+            "3,4,5",
+            "--rate",
+            "100",
+        ],
         tmp_path,
     )
     assert r.returncode == 0, r.stderr
-    r = cli(["predict", str(out), str(tmp_path / "rec0.npy"), str(tmp_path / "rec1.npy"),
-             "--hand", "0,1,2", "--obj", "3,4,5", "--format", "json"], tmp_path)
+    r = cli(
+        [
+            "predict",
+            str(out),
+            str(tmp_path / "rec0.npy"),
+            str(tmp_path / "rec1.npy"),
+            "--hand",
+            "0,1,2",
+            "--obj",
+            "3,4,5",
+            "--format",
+            "json",
+        ],
+        tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     assert [d["label"] for d in json.loads(r.stdout)] == [demos[0].label, demos[1].label]
     r = cli(["inspect", str(out)], tmp_path)
@@ -175,13 +200,38 @@ def test_the_round_trip_on_real_bvh_and_on_c3d_files(tmp_path):
             warnings.simplefilter("ignore")
             w.write(fh)
     model = tmp_path / "push.prim"
-    r = cli(["fit", str(folder), "-o", str(model), "--labels", "stem", "--hand", "RHand", "--obj", "Box",
-             "--rate", "100"], tmp_path)
+    r = cli(
+        [
+            "fit",
+            str(folder),
+            "-o",
+            str(model),
+            "--labels",
+            "stem",
+            "--hand",
+            "RHand",
+            "--obj",
+            "Box",
+            "--rate",
+            "100",
+        ],
+        tmp_path,
+    )
     assert r.returncode == 0, r.stderr
-    r = cli(["predict", str(model), str(folder), "--hand", "RHand", "--obj", "Box", "--format", "json"], tmp_path)
+    r = cli(
+        ["predict", str(model), str(folder), "--hand", "RHand", "--obj", "Box", "--format", "json"], tmp_path
+    )
     assert r.returncode == 0, r.stderr
     got = [d["label"] for d in json.loads(r.stdout)]
-    assert np.mean([g == pathlib.Path(f).name.split("_")[0] for g, f in zip(got, sorted(str(p) for p in folder.glob("*.c3d")))]) >= 0.9
+    assert (
+        np.mean(
+            [
+                g == pathlib.Path(f).name.split("_")[0]
+                for g, f in zip(got, sorted(str(p) for p in folder.glob("*.c3d")))
+            ]
+        )
+        >= 0.9
+    )
     r = cli(["predict", str(model), str(folder), "--hand", "Wrist", "--obj", "Box"], tmp_path)
     assert r.returncode == 1 and "no marker 'Wrist'" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 

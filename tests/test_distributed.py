@@ -18,7 +18,9 @@ def data():
 @pytest.fixture(scope="module")
 def client():
     distributed = pytest.importorskip("distributed", reason="the dask extra is part of the test extras")
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
     c = distributed.Client(cluster)
     yield c
     c.close()
@@ -83,7 +85,12 @@ def test_dask_object_context(client):
     demos = list(data.X)
     template = pm.ObjectContextLearner(learner=pm.PrimitiveLearner(), rate=100.0)
     m = pd.fit_dask(db.from_sequence(demos, npartitions=2), template)
-    cov = pm.ObjectContextLearner(rate=100.0).fit(demos[:4], [d.label for d in demos[:4]]).fit_state().covering()
+    cov = (
+        pm.ObjectContextLearner(rate=100.0)
+        .fit(demos[:4], [d.label for d in demos[:4]])
+        .fit_state()
+        .covering()
+    )
     one = pm.ObjectContextLearner(rate=100.0, velocity_threshold=cov.pop("velocity_threshold"), **cov).fit(
         demos, [d.label for d in demos]
     )
@@ -108,4 +115,6 @@ def test_dask_scalar_signals_share_the_velocity_scale(client):
     assert model_arrays(m) == model_arrays(pm.PrimitiveLearner(**first).fit(X, y))
     # a covering given without the velocity scale: the first partition's is used for all
     given = {k: v for k, v in first.items() if k != "velocity_scale"}
-    assert model_arrays(pd.fit_dask(db.from_sequence(list(zip(X, y)), npartitions=4), pm.PrimitiveLearner(**given))) == model_arrays(m)
+    assert model_arrays(
+        pd.fit_dask(db.from_sequence(list(zip(X, y)), npartitions=4), pm.PrimitiveLearner(**given))
+    ) == model_arrays(m)

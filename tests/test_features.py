@@ -63,7 +63,10 @@ def test_streams_files_and_fit_states_keep_the_velocity():
     assert events == whole.push(session) + whole.close()
     assert any(e.kind == "action" for e in events)
     again = persistence.from_bytes(persistence.to_bytes(m))
-    assert list(again.predict(X)) == list(m.predict(X)) and again.fit_state_["velocity"] == m.fit_state_["velocity"]
+    assert (
+        list(again.predict(X)) == list(m.predict(X))
+        and again.fit_state_["velocity"] == m.fit_state_["velocity"]
+    )
     cov = m.fit_state().covering()
     assert cov["velocity_scale"] == m.fit_state_["velocity"]["scale"]
     parts = [pm.PrimitiveLearner(**cov).fit(X[a:b], y[a:b]).fit_state() for a, b in ((0, 5), (5, 12))]
@@ -83,4 +86,6 @@ def test_stream_log_probabilities_count_every_modelled_column():
     assert [(e.kind, e.name, e.start, e.stop) for e in ea] == [(e.kind, e.name, e.start, e.stop) for e in eb]
     for u, v in zip(ea, eb):
         # densities in the data's units: 2 modelled columns (the signal and its velocity)
-        assert v.logprob == pytest.approx(u.logprob - (u.stop - u.start) * 2 * np.log(1024.0), rel=1e-9, abs=1e-6)
+        assert v.logprob == pytest.approx(
+            u.logprob - (u.stop - u.start) * 2 * np.log(1024.0), rel=1e-9, abs=1e-6
+        )

@@ -18,7 +18,9 @@ def test_any_reduction_tree_gives_the_model_of_one_fit(labelled):
     y = list(y) if labelled else None
     one = pm.PrimitiveLearner(**COVER).fit(X, y)
     parts = [(0, 3), (3, 5), (5, 9), (9, 12)]
-    states = [pm.PrimitiveLearner(**COVER).fit(X[a:b], None if y is None else y[a:b]).fit_state() for a, b in parts]
+    states = [
+        pm.PrimitiveLearner(**COVER).fit(X[a:b], None if y is None else y[a:b]).fit_state() for a, b in parts
+    ]
     trees = [
         sum(states),
         pm.FitState.merge(pm.FitState.merge(states[3], states[1]), pm.FitState.merge(states[0], states[2])),
@@ -63,7 +65,9 @@ def test_states_that_cannot_merge_say_why():
     d1 = pm.PrimitiveLearner().fit(X[:6], y[:6]).fit_state()
     rng = np.random.default_rng(0)
     d2 = pm.PrimitiveLearner().fit([x * 3 + rng.normal(size=x.shape) for x in X[6:]], y[6:]).fit_state()
-    with pytest.raises(pm.InvalidInputError, match=r"covered differently .*set_params\(\*\*state.covering\(\)\)"):
+    with pytest.raises(
+        pm.InvalidInputError, match=r"covered differently .*set_params\(\*\*state.covering\(\)\)"
+    ):
         d1 + d2
     # ... and following it makes them merge, into the model one fit with that covering gives
     cover = d1.covering()

@@ -132,7 +132,11 @@ def test_a_fitted_model_from_files(tmp_path):
         ("wide.csv", "a,b\n1,2,3\n", "3 values for 2 columns"),
         ("inf.csv", "a\ninf\n", "infinite"),
         ("bad.trc", "hello\n1\n2\n3\n4\n", "not a TRC file"),
-        ("count.trc", "PathFileType\t4\nDataRate\tNumMarkers\n100\t3\nFrame#\tTime\ta\t\t\n\n1\t0\t1\t2\t3\n", "1 marker names for NumMarkers 3"),
+        (
+            "count.trc",
+            "PathFileType\t4\nDataRate\tNumMarkers\n100\t3\nFrame#\tTime\ta\t\t\n\n1\t0\t1\t2\t3\n",
+            "1 marker names for NumMarkers 3",
+        ),
         ("bad.c3d", "not a c3d file at all, just text" * 20, "not a readable C3D file"),
         ("bad.npy", "text", "not a"),
         ("bad.h5", "text", "not a readable HDF5 file"),

@@ -25,7 +25,9 @@ def test_cross_validation_and_grid_search_on_lists_of_sequences():
     assert is_classifier(pm.PrimitiveLearner()) and is_classifier(pm.ObjectContextLearner())
     scores = cross_val_score(pm.PrimitiveLearner(), X, y, cv=StratifiedKFold(3))
     assert scores.shape == (3,) and scores.min() >= 0.9
-    grid = GridSearchCV(pm.PrimitiveLearner(), {"granularity": ["auto", "derived"], "alpha": [None, 3.0]}, cv=3)
+    grid = GridSearchCV(
+        pm.PrimitiveLearner(), {"granularity": ["auto", "derived"], "alpha": [None, 3.0]}, cv=3
+    )
     grid.fit(X, y)
     assert set(grid.best_params_) == {"granularity", "alpha"}
     assert grid.score(X, y) >= 0.9

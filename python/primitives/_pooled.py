@@ -251,7 +251,9 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
         m = motion(tp)
         owner[m] = min(owner.get(m, len(label_index)), label_index[names_of_types[t]])
     distinct = sorted(owner)
-    ext = _extraction.extract(distinct, [owner[p] for p in distinct], getattr(learner, "primitives", "partition"))
+    ext = _extraction.extract(
+        distinct, [owner[p] for p in distinct], getattr(learner, "primitives", "partition")
+    )
     names = ext.names
     learner._extraction = ext
     learner.primitives_ = dict(zip(names, ext.states))

@@ -162,7 +162,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         "stream", help="recognise a stream of frames (a file, or - for standard input: one frame a line)"
     )
     p_stream.add_argument("model", help="a model file written by fit")
-    p_stream.add_argument("data", nargs="?", default="-", help="a recording, or - (default) for standard input")
+    p_stream.add_argument(
+        "data", nargs="?", default="-", help="a recording, or - (default) for standard input"
+    )
     p_stream.add_argument("--chunk", type=int, default=256, help="frames pushed at a time from a file")
     p_stream.add_argument("--format", choices=["table", "json"], default="table")
     p_inspect = sub.add_parser("inspect", help="states, primitives, classes and grammar of a model")
@@ -172,8 +174,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     p_report.add_argument("model", help="a model file written by fit")
     p_report.add_argument("data", nargs="*", help="recordings to predict and draw (files or folders)")
     p_report.add_argument("--out", default="primitives-report", help="folder for report.md and the figures")
-    p_report.add_argument("--labels", choices=["stem", "folder", "none"], default="none",
-                          help="true labels from file or folder names, for the confusion matrix")
+    p_report.add_argument(
+        "--labels",
+        choices=["stem", "folder", "none"],
+        default="none",
+        help="true labels from file or folder names, for the confusion matrix",
+    )
     p_report.add_argument("--labels-file", help="a CSV file of file,label rows")
     p_report.add_argument("--method", choices=["exact", "approximate"], default="exact")
     p_report.add_argument("--max", type=int, default=20, help="at most this many of each (default 20)")

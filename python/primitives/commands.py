@@ -218,8 +218,18 @@ def stream(args: argparse.Namespace) -> int:
     def show(events: list[Any]) -> None:
         for e in events:
             if args.format == "json":
-                print(json.dumps({"kind": e.kind, "name": e.name, "start": e.start, "stop": e.stop,
-                                  "logprob": float(e.logprob)}), flush=True)
+                print(
+                    json.dumps(
+                        {
+                            "kind": e.kind,
+                            "name": e.name,
+                            "start": e.start,
+                            "stop": e.stop,
+                            "logprob": float(e.logprob),
+                        }
+                    ),
+                    flush=True,
+                )
             else:
                 print(f"{e.kind}\t{e.name}\t{e.start}\t{e.stop}\t{float(e.logprob):.3f}", flush=True)
 
@@ -253,7 +263,9 @@ def summary(model: Any, name: str, most: int) -> list[str]:
         lines.append(f"  ... {len(inner.primitives_) - most} more")
     lines.append(f"action classes: {len(inner.action_classes_)}")
     for c in inner.action_classes_[:most]:
-        lines.append(f"  {c.label}: {c.n_train} training sequences, path {' '.join(c.paths[0]) if c.paths else '-'}")
+        lines.append(
+            f"  {c.label}: {c.n_train} training sequences, path {' '.join(c.paths[0]) if c.paths else '-'}"
+        )
     rules = inner.grammar_.to_string().splitlines()
     lines.append(f"grammar: {len(rules)} rules")
     lines.extend(f"  {r}" for r in rules[:most])
@@ -281,18 +293,32 @@ def report(args: argparse.Namespace) -> int:
     figures: list[str] = []
     if files:
         pred = [str(v) for v in model.predict(data, method=args.method)]
-        md += ["## Predictions", "", "| recording | predicted |" + (" true |" if truth else ""), "|---|---|" + ("---|" if truth else "")]
+        md += [
+            "## Predictions",
+            "",
+            "| recording | predicted |" + (" true |" if truth else ""),
+            "|---|---|" + ("---|" if truth else ""),
+        ]
         for i, (f, v) in enumerate(zip(files, pred)):
             md.append(f"| {os.path.basename(f)} | {v} |" + (f" {truth[i]} |" if truth else ""))
         md.append("")
         if truth:
             cm = evaluate.confusion_matrix(truth, pred)
-            md += [f"Accuracy {evaluate.accuracy(truth, pred):.3f} over {len(files)} recordings.", "", cm.to_markdown(), ""]
+            md += [
+                f"Accuracy {evaluate.accuracy(truth, pred):.3f} over {len(files)} recordings.",
+                "",
+                cm.to_markdown(),
+                "",
+            ]
     try:
         from . import plots
 
         if inner.means_.shape[1] >= 2:
-            figures.append(plots.states_figure(inner, os.path.join(args.out, "states.png"), title="States and primitives"))
+            figures.append(
+                plots.states_figure(
+                    inner, os.path.join(args.out, "states.png"), title="States and primitives"
+                )
+            )
         figures.append(plots.graph_figure(inner.graph_, os.path.join(args.out, "primitive_graph.png")))
         if data:
             first = data[0]
@@ -300,13 +326,20 @@ def report(args: argparse.Namespace) -> int:
             if x.shape[1] >= 2:
                 segs = model.segment(first, method=args.method)
                 figures.append(
-                    plots.segmentation_figure(x[:, :2], segs, [], os.path.join(args.out, "segmentation.png"),
-                                              title=f"Primitives of {os.path.basename(files[0])}")
+                    plots.segmentation_figure(
+                        x[:, :2],
+                        segs,
+                        [],
+                        os.path.join(args.out, "segmentation.png"),
+                        title=f"Primitives of {os.path.basename(files[0])}",
+                    )
                 )
     except ImportError as e:  # matplotlib missing or broken: the report without figures
         md += [f"(no figures: {e})", ""]
     if figures:
-        md += ["## Figures", ""] + [f"![{os.path.basename(f)}]({os.path.basename(f)})" for f in figures] + [""]
+        md += (
+            ["## Figures", ""] + [f"![{os.path.basename(f)}]({os.path.basename(f)})" for f in figures] + [""]
+        )
     path = os.path.join(args.out, "report.md")
     tmp = path + ".tmp"
     with open(tmp, "w", encoding="utf-8") as fh:

@@ -81,7 +81,9 @@ def _learner_kind(learner: Any) -> tuple[Any, bool]:
         return learner, True
     if isinstance(learner, PrimitiveLearner):
         return learner, False
-    raise InvalidInputError(f"learner: expected a PrimitiveLearner or ObjectContextLearner, got {type(learner).__name__}")
+    raise InvalidInputError(
+        f"learner: expected a PrimitiveLearner or ObjectContextLearner, got {type(learner).__name__}"
+    )
 
 
 def _part_data(items: Iterable[Any], read_options: dict[str, Any]) -> tuple[list[Any], Optional[list[str]]]:
@@ -98,7 +100,9 @@ def _part_data(items: Iterable[Any], read_options: dict[str, Any]) -> tuple[list
     return recs, ([str(v) for v in labels] if all(given) else None)
 
 
-def _fit_part(items: Iterable[Any], params: dict[str, Any], kind: str, read_options: dict[str, Any], threads: int) -> list[Any]:
+def _fit_part(
+    items: Iterable[Any], params: dict[str, Any], kind: str, read_options: dict[str, Any], threads: int
+) -> list[Any]:
     """The FitState of one partition ([] for an empty one)."""
     _cap_threads(threads)
     recs, labels = _part_data(list(items), read_options)
@@ -107,14 +111,18 @@ def _fit_part(items: Iterable[Any], params: dict[str, Any], kind: str, read_opti
     return [_estimator(kind, params).fit(recs, labels).fit_state()]
 
 
-def _covering_of_part(items: Iterable[Any], params: dict[str, Any], kind: str, read_options: dict[str, Any], threads: int) -> dict[str, Any]:
+def _covering_of_part(
+    items: Iterable[Any], params: dict[str, Any], kind: str, read_options: dict[str, Any], threads: int
+) -> dict[str, Any]:
     states = _fit_part(items, params, kind, read_options, threads)
     if not states:
         raise InvalidInputError("the first partition is empty: the covering cannot be derived from it")
     return states[0].covering()
 
 
-def _covering_or_none(items: Iterable[Any], params: dict[str, Any], kind: str, read_options: dict[str, Any], threads: int) -> Optional[dict[str, Any]]:
+def _covering_or_none(
+    items: Iterable[Any], params: dict[str, Any], kind: str, read_options: dict[str, Any], threads: int
+) -> Optional[dict[str, Any]]:
     states = _fit_part(items, params, kind, read_options, threads)
     return states[0].covering() if states else None
 
@@ -150,7 +158,12 @@ def _with_covering(learner: Any, object_context: bool, covering: dict[str, Any])
 
 def _needs_covering(learner: Any, object_context: bool) -> bool:
     inner = learner.learner if object_context and learner.learner is not None else learner
-    missing = inner.alpha is None or inner.noise is None or inner.segment_frames is None or inner.granularity == "auto"
+    missing = (
+        inner.alpha is None
+        or inner.noise is None
+        or inner.segment_frames is None
+        or inner.granularity == "auto"
+    )
     # velocity features (scalar signals by default) scale by the data unless given
     missing = missing or (inner.velocity_scale is None and inner.features != "positions")
     return missing or (object_context and learner.velocity_threshold is None)
@@ -166,7 +179,9 @@ def _merge_all(states: Iterable[Any]) -> Any:
     return [] if out is None else [out]
 
 
-def _predict_part(items: Iterable[Any], model: Any, read_options: dict[str, Any], method: str, threads: int) -> list[Any]:
+def _predict_part(
+    items: Iterable[Any], model: Any, read_options: dict[str, Any], method: str, threads: int
+) -> list[Any]:
     """Labels of one partition, a failed recording as a RecordingError (index within the
     partition; the caller makes it global)."""
     _cap_threads(threads)
@@ -179,7 +194,11 @@ def _predict_part(items: Iterable[Any], model: Any, read_options: dict[str, Any]
             out.append(None)
         except Exception as e:  # a bad item or file is reported, never the job's end
             recs.append(None)
-            out.append(RecordingError(i, f"{type(e).__name__}: {e}" if not isinstance(e, PrimitivesError) else str(e)))
+            out.append(
+                RecordingError(
+                    i, f"{type(e).__name__}: {e}" if not isinstance(e, PrimitivesError) else str(e)
+                )
+            )
     ok = [i for i, v in enumerate(out) if v is None]
     try:
         labels = model.predict([recs[i] for i in ok], method=method) if ok else []
@@ -198,12 +217,16 @@ def _globalise(parts: Sequence[list[Any]]) -> list[Any]:
     out: list[Any] = []
     for part in parts:
         base = len(out)
-        out.extend(RecordingError(base + v.index, v.error) if isinstance(v, RecordingError) else v for v in part)
+        out.extend(
+            RecordingError(base + v.index, v.error) if isinstance(v, RecordingError) else v for v in part
+        )
     return out
 
 
 # ---------------------------------------------------------------------------- Dask
-def fit_dask(bag: Any, learner: Any = None, *, read_options: Optional[dict[str, Any]] = None, threads: int = 1) -> Any:
+def fit_dask(
+    bag: Any, learner: Any = None, *, read_options: Optional[dict[str, Any]] = None, threads: int = 1
+) -> Any:
     """The learner fitted on a ``dask.bag`` of items (module doc), partition by partition on
     the workers. ``learner`` (default ``PrimitiveLearner()``) is a template: it is not
     changed. Without a complete covering in its parameters (alpha, noise, segment_frames,
@@ -225,20 +248,30 @@ def fit_dask(bag: Any, learner: Any = None, *, read_options: Optional[dict[str, 
         if covering is None:
             raise InvalidInputError("fit_dask: the bag holds no recordings")
         params = _with_covering(template, oc, covering)
-    merged = bag.map_partitions(_fit_part, params, kind, ro, threads).reduction(_merge_all, _merge_all).compute()
+    merged = (
+        bag.map_partitions(_fit_part, params, kind, ro, threads).reduction(_merge_all, _merge_all).compute()
+    )
     if not merged:
         raise InvalidInputError("fit_dask: the bag holds no recordings")
     return type(template).from_state(merged[0])
 
 
-def predict_dask(model: Any, bag: Any, *, method: str = "exact", read_options: Optional[dict[str, Any]] = None, threads: int = 1) -> list[Any]:
+def predict_dask(
+    model: Any,
+    bag: Any,
+    *,
+    method: str = "exact",
+    read_options: Optional[dict[str, Any]] = None,
+    threads: int = 1,
+) -> list[Any]:
     """The label of every item of a ``dask.bag``, in input order (a failed recording: a
     :class:`RecordingError` in its place). The model is shipped once to each worker."""
     import dask
 
     shipped = dask.delayed(model, traverse=False)
     parts = [
-        dask.delayed(_predict_part)(p, shipped, dict(read_options or {}), method, threads) for p in bag.to_delayed()
+        dask.delayed(_predict_part)(p, shipped, dict(read_options or {}), method, threads)
+        for p in bag.to_delayed()
     ]
     return _globalise(dask.compute(*parts))
 
@@ -258,8 +291,14 @@ def _ray_parts(items: Sequence[Any], parts: Optional[int]) -> list[list[Any]]:
     return _chunks(list(items), n)
 
 
-def fit_ray(items: Sequence[Any], learner: Any = None, *, parts: Optional[int] = None,
-            read_options: Optional[dict[str, Any]] = None, threads: int = 1) -> Any:
+def fit_ray(
+    items: Sequence[Any],
+    learner: Any = None,
+    *,
+    parts: Optional[int] = None,
+    read_options: Optional[dict[str, Any]] = None,
+    threads: int = 1,
+) -> Any:
     """:func:`fit_dask` on Ray tasks: ``items`` (module doc) split into ``parts`` (default:
     one per CPU of the cluster), each fitted into a FitState by a task, merged on the
     driver."""
@@ -284,16 +323,27 @@ def fit_ray(items: Sequence[Any], learner: Any = None, *, parts: Optional[int] =
     return type(template).from_state(merged[0])
 
 
-def predict_ray(model: Any, items: Sequence[Any], *, method: str = "exact", parts: Optional[int] = None,
-                read_options: Optional[dict[str, Any]] = None, threads: int = 1) -> list[Any]:
+def predict_ray(
+    model: Any,
+    items: Sequence[Any],
+    *,
+    method: str = "exact",
+    parts: Optional[int] = None,
+    read_options: Optional[dict[str, Any]] = None,
+    threads: int = 1,
+) -> list[Any]:
     """:func:`predict_dask` on Ray tasks: the model put once into the object store, labels in
     input order."""
     import ray
 
     chunks = _ray_parts(items, parts)
     ref = ray.put(model)
-    task = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": str(threads)}})(_predict_part)
-    return _globalise(ray.get([task.remote(c, ref, dict(read_options or {}), method, threads) for c in chunks]))
+    task = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": str(threads)}})(
+        _predict_part
+    )
+    return _globalise(
+        ray.get([task.remote(c, ref, dict(read_options or {}), method, threads) for c in chunks])
+    )
 
 
 __all__ = ["RecordingError", "fit_dask", "predict_dask", "fit_ray", "predict_ray"]

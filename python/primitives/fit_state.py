@@ -82,7 +82,16 @@ class SequenceStats:
 
     @property
     def nbytes(self) -> int:
-        arrays = [self.n, self.means, self.scatter, self.shape_n, self.shape_means, self.shape_scatter, self.arcs, self.start]
+        arrays = [
+            self.n,
+            self.means,
+            self.scatter,
+            self.shape_n,
+            self.shape_means,
+            self.shape_scatter,
+            self.arcs,
+            self.start,
+        ]
         arrays += list((self.chain or {}).values())
         return int(sum(np.asarray(a).nbytes for a in arrays))
 
@@ -134,7 +143,9 @@ class FitState:
         commutative). Raises InvalidInputError naming what differs when the two were fitted
         by different estimators, parameters or coverings."""
         if not isinstance(a, FitState) or not isinstance(b, FitState):
-            raise InvalidInputError(f"FitState.merge: expected two FitStates, got {type(a).__name__} and {type(b).__name__}")
+            raise InvalidInputError(
+                f"FitState.merge: expected two FitStates, got {type(a).__name__} and {type(b).__name__}"
+            )
         if a.estimator != b.estimator:
             raise InvalidInputError(f"FitState.merge: states of a {a.estimator} and of a {b.estimator}")
         differ = sorted(
@@ -149,7 +160,9 @@ class FitState:
             for k in set(a.covering_state) | set(b.covering_state)
             if k != "noise_floor" and _key(a.covering_state.get(k)) != _key(b.covering_state.get(k))
         )
-        differ += sorted(k for k in set(a.outer) | set(b.outer) if _key(a.outer.get(k)) != _key(b.outer.get(k)))
+        differ += sorted(
+            k for k in set(a.outer) | set(b.outer) if _key(a.outer.get(k)) != _key(b.outer.get(k))
+        )
         if differ:
             # what a learner's parameters set, against what only the data's lengths and
             # jitter decide (the smoothing window; the arc step once alpha is shared)
@@ -168,14 +181,18 @@ class FitState:
                     "learner.set_params(**state.covering()), so that their states merge"
                 )
             )
-        if (a.sequences and b.sequences) and ((a.sequences[0].label is None) != (b.sequences[0].label is None)):
+        if (a.sequences and b.sequences) and (
+            (a.sequences[0].label is None) != (b.sequences[0].label is None)
+        ):
             raise InvalidInputError("FitState.merge: one state has labels and the other not")
         covering = dict(a.covering_state)
         # the noise floor only informs the derivation of what was given: the lower of both
         covering["noise_floor"] = [
             float(min(u, v)) for u, v in zip(a.covering_state["noise_floor"], b.covering_state["noise_floor"])
         ]
-        return FitState(a.estimator, dict(a.params), covering, _canonical(a.sequences + b.sequences), dict(a.outer))
+        return FitState(
+            a.estimator, dict(a.params), covering, _canonical(a.sequences + b.sequences), dict(a.outer)
+        )
 
     def __add__(self, other: FitState) -> FitState:
         return FitState.merge(self, other)
@@ -239,7 +256,9 @@ def split_state(state: dict[str, Any]) -> tuple[dict[str, Any], tuple[SequenceSt
     labels = state["train_labels"]
     chains = state.get("thesis_chains")
     if state.get("train_labels") is None and chains is None:
-        raise InvalidInputError("this model keeps no thesis chains (an older file): fit again to get its fit state")
+        raise InvalidInputError(
+            "this model keeps no thesis chains (an older file): fit again to get its fit state"
+        )
     chain_parts: list[Optional[dict[str, np.ndarray]]] = [None] * len(lens)
     if chains is not None and labels is None:
         d = int(chains["d"])
@@ -277,7 +296,9 @@ def split_state(state: dict[str, Any]) -> tuple[dict[str, Any], tuple[SequenceSt
         )
     covering = {k: state[k] for k in COVERING_KEYS if k in state}
     for k in _LENGTHS:
-        covering[k] = [float(v) * c for v in covering[k]] if isinstance(covering[k], list) else float(covering[k]) * c
+        covering[k] = (
+            [float(v) * c for v in covering[k]] if isinstance(covering[k], list) else float(covering[k]) * c
+        )
     covering["noise_floor"] = [float(v) * c for v in state["noise_floor"]]
     return covering, _canonical(out)
 
@@ -290,7 +311,9 @@ def data_scale(seqs: tuple[SequenceStats, ...]) -> float:
     n = np.concatenate([s.n for s in seqs])
     means = np.concatenate([s.means for s in seqs])
     d = means.shape[1]
-    var_within = np.concatenate([s.scatter for s in seqs]).reshape(-1, d, d)[:, np.arange(d), np.arange(d)].sum(0)
+    var_within = (
+        np.concatenate([s.scatter for s in seqs]).reshape(-1, d, d)[:, np.arange(d), np.arange(d)].sum(0)
+    )
     peak = float(np.max(np.abs(means))) or 1.0
     mu = (n[:, None] * (means / peak)).sum(0) / n.sum()
     var = (var_within / peak**2 + (n[:, None] * (means / peak - mu) ** 2).sum(0)) / n.sum()
@@ -321,7 +344,9 @@ def join_state(covering: dict[str, Any], seqs: tuple[SequenceStats, ...]) -> dic
     for k in (*_LENGTHS, "noise_floor"):
         state[k] = [float(v) / c for v in state[k]] if isinstance(state[k], list) else float(state[k]) / c
     state["segments"] = seg([s.n for s in seqs], [s.means for s in seqs], [s.scatter for s in seqs])
-    state["shapes"] = seg([s.shape_n for s in seqs], [s.shape_means for s in seqs], [s.shape_scatter for s in seqs])
+    state["shapes"] = seg(
+        [s.shape_n for s in seqs], [s.shape_means for s in seqs], [s.shape_scatter for s in seqs]
+    )
     state["arcs"] = [float(v) / c for s in seqs for v in s.arcs]
     state["train_starts"] = [[float(v) / c for v in s.start] for s in seqs]
     state["max_train_frames"] = max(s.frames for s in seqs)

@@ -983,7 +983,9 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         self._check_method(method)
         return self._predict_scaled(self._inputs(X, lengths), method, strict)
 
-    def _predict_scaled(self, seqs: list[np.ndarray], method: str = "exact", strict: bool = False) -> np.ndarray:
+    def _predict_scaled(
+        self, seqs: list[np.ndarray], method: str = "exact", strict: bool = False
+    ) -> np.ndarray:
         """:meth:`predict` of sequences already in the model's (scaled) units."""
         if method == "approximate":
             return np.asarray(
@@ -1205,9 +1207,7 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         from .fit_state import FitState, join_state
 
         if not isinstance(state, FitState) or state.estimator != "PrimitiveLearner":
-            raise InvalidInputError(
-                f"from_state: expected the FitState of a PrimitiveLearner, got {state!r}"
-            )
+            raise InvalidInputError(f"from_state: expected the FitState of a PrimitiveLearner, got {state!r}")
         learner = cls(**state.params)
         learner._build(join_state(state.covering_state, state.sequences))
         return learner

@@ -528,7 +528,9 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         from .fit_state import FitState, join_state
 
         if not isinstance(state, FitState) or state.estimator != "ObjectContextLearner":
-            raise InvalidInputError(f"from_state: expected the FitState of an ObjectContextLearner, got {state!r}")
+            raise InvalidInputError(
+                f"from_state: expected the FitState of an ObjectContextLearner, got {state!r}"
+            )
         ocl = cls.from_plain_params(state.params)
         inner = PrimitiveLearner(**state.outer["inner_params"])
         inner._shift_cols = [0, 1, 2]

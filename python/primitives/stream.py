@@ -125,7 +125,9 @@ class StreamRecognizer:
             else:
                 name = lr._valid_label(ident, lp, max(int(observed), 1))
             out.append(
-                Event(kind, name, int(start), int(stop), float(lp) - observed * self._model_d * self._log_scale)
+                Event(
+                    kind, name, int(start), int(stop), float(lp) - observed * self._model_d * self._log_scale
+                )
             )
         return out
 

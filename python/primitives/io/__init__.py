@@ -78,26 +78,38 @@ def read(
 
     def demo(h: np.ndarray, o: np.ndarray) -> Demonstration:
         if h.shape[1] != 3:
-            raise InvalidInputError(f"{p}: hand= must name one marker or three columns (x, y, z), got {h.shape[1]}")
+            raise InvalidInputError(
+                f"{p}: hand= must name one marker or three columns (x, y, z), got {h.shape[1]}"
+            )
         return Demonstration(hand=h, obj=o, label=label)
 
     if ext in (".bvh", ".c3d", ".trc") and (columns is not None or key is not None):
-        raise InvalidInputError(f"{p}: columns= and key= are for tables; name markers or joints with markers=")
+        raise InvalidInputError(
+            f"{p}: columns= and key= are for tables; name markers or joints with markers="
+        )
     if ext == ".bvh":
         if units is not None:
             raise InvalidInputError(f"{p}: BVH files state no length unit; convert the array yourself")
         m = read_bvh(p)
         if hand is not None:
-            return demo(m.positions([str(v) for v in hand]).reshape(len(m.channels), -1),
-                        m.positions([str(v) for v in obj or []]).reshape(len(m.channels), -1))
-        return m.positions(None if markers is None else [str(v) for v in markers]).reshape(len(m.channels), -1)
+            return demo(
+                m.positions([str(v) for v in hand]).reshape(len(m.channels), -1),
+                m.positions([str(v) for v in obj or []]).reshape(len(m.channels), -1),
+            )
+        return m.positions(None if markers is None else [str(v) for v in markers]).reshape(
+            len(m.channels), -1
+        )
     if ext in (".c3d", ".trc"):
         md = read_c3d(p) if ext == ".c3d" else read_trc(p)
         if hand is not None:
-            return demo(md.positions([str(v) for v in hand], units), md.positions([str(v) for v in obj or []], units))
+            return demo(
+                md.positions([str(v) for v in hand], units), md.positions([str(v) for v in obj or []], units)
+            )
         return md.positions(None if markers is None else [str(v) for v in markers], units)
     if markers is not None or units is not None:
-        raise InvalidInputError(f"{p}: markers= and units= are for marker files (.c3d, .trc, .bvh); use columns=")
+        raise InvalidInputError(
+            f"{p}: markers= and units= are for marker files (.c3d, .trc, .bvh); use columns="
+        )
     if ext in _TABLES:
         table, names = read_csv(p)
     elif ext in (".npy", ".npz"):

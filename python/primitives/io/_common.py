@@ -22,4 +22,6 @@ def optional(module: str, what: str) -> ModuleType:
     try:
         return importlib.import_module(module)
     except ImportError:
-        raise ImportError(f"reading {what} needs the {module} package: pip install 'primitives[io]'") from None
+        raise ImportError(
+            f"reading {what} needs the {module} package: pip install 'primitives[io]'"
+        ) from None

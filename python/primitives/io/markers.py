@@ -53,7 +53,9 @@ class MarkerData:
         low = [v.lower() for v in self.labels]
         if name.lower() in low:
             return low.index(name.lower())
-        raise InvalidInputError(f"{self.path or 'recording'}: no marker {name!r}; markers: {', '.join(self.labels)}")
+        raise InvalidInputError(
+            f"{self.path or 'recording'}: no marker {name!r}; markers: {', '.join(self.labels)}"
+        )
 
     def positions(self, markers: Optional[Sequence[str]] = None, units: Optional[str] = None) -> np.ndarray:
         """``(T, 3 k)`` positions of the named markers (all of them by default), side by side,
@@ -113,7 +115,9 @@ def read_trc(path: str | os.PathLike[str]) -> MarkerData:
     except (KeyError, ValueError):
         raise InvalidInputError(f"{path}, line 3: DataRate and NumMarkers must be numbers") from None
     if not (rate > 0 and np.isfinite(rate)) or n_markers < 1:
-        raise InvalidInputError(f"{path}, line 3: DataRate {rate} and NumMarkers {n_markers} must be positive")
+        raise InvalidInputError(
+            f"{path}, line 3: DataRate {rate} and NumMarkers {n_markers} must be positive"
+        )
     units = table.get("Units", "mm") or "mm"
     names = [v.strip() for v in lines[3].split("\t")[2:] if v.strip()]
     if len(names) != n_markers:
@@ -155,4 +159,3 @@ def write_trc(path: str | os.PathLike[str], data: MarkerData) -> None:
     with open(tmp, "w", encoding="utf-8") as fh:
         fh.write("\n".join(head + body) + "\n")
     os.replace(tmp, path)
-

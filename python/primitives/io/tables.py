@@ -19,7 +19,9 @@ from ._common import existing_file, optional
 Columns = Optional[Sequence[Union[str, int]]]
 
 
-def pick_columns(data: np.ndarray, names: list[str], columns: Columns, where: str) -> tuple[np.ndarray, list[str]]:
+def pick_columns(
+    data: np.ndarray, names: list[str], columns: Columns, where: str
+) -> tuple[np.ndarray, list[str]]:
     """The chosen columns (by name or position) of a 2-D table."""
     if columns is None:
         return data, names
@@ -32,7 +34,9 @@ def pick_columns(data: np.ndarray, names: list[str], columns: Columns, where: st
         elif isinstance(c, str) and c in names:
             idx.append(names.index(c))
         else:
-            raise InvalidInputError(f"{where}: no column {c!r}; columns: {', '.join(names) or '(none named)'}")
+            raise InvalidInputError(
+                f"{where}: no column {c!r}; columns: {', '.join(names) or '(none named)'}"
+            )
     return data[:, idx], [names[i] for i in idx] if names else []
 
 
