@@ -6,6 +6,32 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+__all__ = [
+    "derive_defaults",
+    "sym_kl",
+    "longest_common",
+    "extract_primitives",
+    "extract_primitives_lcs",
+    "smooth_window",
+    "cover",
+    "fit_model",
+    "refit_model",
+    "check_chains",
+    "cover_segments",
+    "repair_spikes",
+    "check_segments",
+    "fit_pooled",
+    "parse_grammar_text",
+    "HmmModel",
+    "FitResult",
+    "PooledResult",
+    "ValidPathDecoder",
+    "StreamSpec",
+    "OnlineStream",
+    "RightLinearGrammar",
+    "PcfgParser",
+    "__version__",
+]
 
 _F64Array = npt.NDArray[np.float64]
 
@@ -211,6 +237,16 @@ class HmmModel:
     def partial_fit(
         self, xs: list[_F64Array], cover: _CoverArgs, *, n_augment: int, seed: int, theta: float
     ) -> tuple[HmmModel, list[int], list[list[int]], list[bool], list[list[int]]]: ...
+    def stream_spec(
+        self,
+        paths: list[list[int]],
+        prior: Optional[list[float]],
+        state_prim: list[tuple[int, int]],
+        *,
+        p_continue: float,
+        beam: float,
+        max_lag: int,
+    ) -> StreamSpec: ...
     def to_parts(self) -> dict[str, Any]: ...
     @staticmethod
     def from_parts(

@@ -37,7 +37,7 @@ class Snapshotted:
     copies leave the learning lock out (a new one is made when it is first needed)."""
 
     def __getstate__(self) -> dict[str, Any]:
-        state = super().__getstate__()  # type: ignore[misc]
+        state: dict[str, Any] = dict(super().__getstate__())  # type: ignore[misc]
         state.pop(_LOCK_KEY, None)
         return state
 

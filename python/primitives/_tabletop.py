@@ -102,9 +102,10 @@ def _spikes(x: np.ndarray, rng: np.random.Generator, real: Realism) -> np.ndarra
     for _ in range(n):
         t = int(rng.integers(0, len(x)))
         k = int(rng.integers(1, real.spike_frames + 1))
-        v = rng.normal(size=x.shape[1])
+        v = np.asarray(rng.normal(size=x.shape[1]), dtype=float)
         v[3:] = 0.0  # orientation columns are not marker positions
-        v *= rng.uniform(*real.spike_size) / max(np.linalg.norm(v), 1e-12)
+        low, high = real.spike_size
+        v *= rng.uniform(low, high) / max(float(np.linalg.norm(v)), 1e-12)
         x[t : t + k] += v
     return x
 

@@ -75,13 +75,13 @@ def group_paths(
         classes[c].n_train += 1
         if y is not None:
             labels[c][y[k]] += 1
-    for c in classes:
-        if y is not None and labels[c.index]:
+    for ac in classes:
+        if y is not None and labels[ac.index]:
             # majority label; ties go to the alphabetically first
-            c.label = min(labels[c.index].items(), key=lambda kv: (-kv[1], kv[0]))[0]
-            c.label_counts = dict(labels[c.index])
+            ac.label = min(labels[ac.index].items(), key=lambda kv: (-kv[1], kv[0]))[0]
+            ac.label_counts = dict(labels[ac.index])
         else:
-            c.label = f"c{c.index + 1}"
+            ac.label = f"c{ac.index + 1}"
     return classes, of
 
 

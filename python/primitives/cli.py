@@ -13,7 +13,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Sequence
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -108,7 +108,11 @@ def study_tabletop(out: str) -> list[str]:
     ]
 
 
-STUDIES = {"tabletop": study_tabletop, "two_curves": study_two_curves, "chess": study_chess}
+STUDIES: dict[str, Callable[..., list[str]]] = {
+    "tabletop": study_tabletop,
+    "two_curves": study_two_curves,
+    "chess": study_chess,
+}
 
 
 def demo(studies: Sequence[str], out: str) -> int:

@@ -92,8 +92,8 @@ def label_of(path: str, rule: str) -> str:
 def labels_from_file(path: str, files: Sequence[str]) -> list[str]:
     """Labels from a CSV file of ``file,label`` rows (file names as given or their base names)."""
     table: dict[str, str] = {}
-    with open(path, encoding="utf-8", newline="") as f:
-        for row in csv.reader(f):
+    with open(path, encoding="utf-8", newline="") as rows:
+        for row in csv.reader(rows):
             if len(row) >= 2 and row[0].strip() and row[0].strip().lower() != "file":
                 table[row[0].strip()] = row[1].strip()
     out = []

@@ -18,9 +18,10 @@ from .errors import InvalidInputError
 
 @dataclass
 class Dataset:
-    """Sequences ``X`` (list of ``(T_i, d)`` arrays), labels ``y``, and per-sequence info."""
+    """Sequences ``X`` (list of ``(T_i, d)`` arrays, or of :class:`~primitives.Demonstration`
+    for the object-action sets), labels ``y``, and per-sequence info."""
 
-    X: list[np.ndarray]
+    X: list[Any]
     y: np.ndarray
     description: str = ""
     info: list[dict[str, Any]] = field(default_factory=list)
@@ -345,7 +346,7 @@ def tabletop(
     )
     return Dataset(
         demos,
-        np.asarray([d.label for d in demos], dtype=object),  # type: ignore[arg-type]
+        np.asarray([d.label for d in demos], dtype=object),
         f"tabletop object actions (mm, simulated, {variant})",
         info,
     )

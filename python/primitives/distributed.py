@@ -310,10 +310,12 @@ def fit_ray(
     chunks = _ray_parts(items, parts)
     if not chunks:
         raise InvalidInputError("fit_ray: no recordings")
-    opts = {"num_cpus": 1, "runtime_env": {"env_vars": {"RAYON_NUM_THREADS": str(threads)}}}
+    opts: dict[str, Any] = {"num_cpus": 1, "runtime_env": {"env_vars": {"RAYON_NUM_THREADS": str(threads)}}}
     params = _params(template)
     if _needs_covering(template, oc):
-        covering = ray.get(ray.remote(**opts)(_covering_of_part).remote(chunks[0], params, kind, ro, threads))
+        covering: dict[str, Any] = ray.get(
+            ray.remote(**opts)(_covering_of_part).remote(chunks[0], params, kind, ro, threads)
+        )
         params = _with_covering(template, oc, covering)
     task = ray.remote(**opts)(_fit_part)
     states = ray.get([task.remote(c, params, kind, ro, threads) for c in chunks])

@@ -416,7 +416,9 @@ def action_grammar(
         if len(v) == 1:
             continue
         nt = name(v)
-        alts = [(((v[-1], True), (name(c), False)), float(through[c])) for c in children[v]]
+        alts: list[tuple[tuple[Symbol, ...], float]] = [
+            (((v[-1], True), (name(c), False)), float(through[c])) for c in children[v]
+        ]
         if v in ending:
             alts.append((((v[-1], True),), float(ending[v])))
         if nt not in emitted:

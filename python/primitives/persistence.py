@@ -194,24 +194,24 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
             ocl = ObjectContextLearner.from_plain_params(params)
             check_positive("velocity_threshold", ocl.velocity_threshold)
             check_positive("rate", ocl.rate)
-            inner = _from_doc(doc["object_learner"], inner=True)
+            object_learner = _from_doc(doc["object_learner"], inner=True)
             fitted = dict(doc["fitted"])
             thr = float(fitted["velocity_threshold"])
             if not (np.isfinite(thr) and thr > 0):
                 raise ModelFormatError("velocity threshold must be positive")
             ocl.velocity_threshold_ = thr
             ocl.n_features_in_ = int(fitted["n_features"])
-            if ocl.n_features_in_ != inner.n_features_in_:
+            if ocl.n_features_in_ != object_learner.n_features_in_:
                 raise ModelFormatError("object feature count does not match the object-space model")
         except ModelFormatError:
             raise
         except InvalidInputError as exc:
             raise ModelFormatError(f"model file has invalid parameters: {exc}") from None
-        ocl.object_learner_ = inner
-        ocl.classes_ = inner.classes_
+        ocl.object_learner_ = object_learner
+        ocl.classes_ = object_learner.classes_
         ocl.gates_ = []
         return ocl
-    cls = classes.get(doc.get("class"))
+    cls = classes.get(str(doc.get("class")))
     if cls is None:
         raise ModelFormatError(f"unknown model class {doc.get('class')!r}")
     try:

@@ -3,7 +3,7 @@
 //! constants tuned to a particular data set.
 //!
 //! * noise floor sigma_f (per dimension): robust std of the white measurement noise, from
-//!   second differences: sigma_f = 1.4826 MAD(x[t+1] - 2 x[t] + x[t-1]) / sqrt(6) (a smooth
+//!   second differences: sigma_f = 1.4826 MAD(x\[t+1\] - 2 x\[t\] + x\[t-1\]) / sqrt(6) (a smooth
 //!   motion has nearly zero second difference; white noise of std s has 6 s^2), median over
 //!   sequences.
 //! * smoothing window w for arc length: 5 frames, fewer for sequences shorter than 50/20.

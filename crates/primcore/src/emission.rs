@@ -160,7 +160,7 @@ impl Emissions {
     /// Fills `out` (row-major `t x cols.len()`) with ln b_j(x_f) for the states `cols`.
     /// Works on blocks of frames transposed to one array per dimension, so the loop over the
     /// block's frames for one Gaussian is straight-line arithmetic the compiler vectorises;
-    /// states are done in groups of [`GROUP`] whose results are written back as contiguous
+    /// states are done in groups of `GROUP` whose results are written back as contiguous
     /// pieces of the output rows.
     ///
     /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (4 doubles per vector

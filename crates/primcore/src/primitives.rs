@@ -177,8 +177,8 @@ fn lcs_cuts(distinct: &[Vec<usize>]) -> BTreeSet<(usize, usize)> {
 /// piece of another owner; the pieces left are the unique primitives. `owners[i]` is the
 /// owner of `paths[i]` (its action type; pass the path index to mean "distinct paths"), and
 /// a path several owners share belongs to the lowest. A state may then lie in several
-/// primitives: on [1,2,3], [1,2,4], [5,2,3] (three owners) the primitives are [1,2] and [3]
-/// (shared), [4] and [5,2] (unique). Numbered like [`extract`], by first appearance in the
+/// primitives: on `[1,2,3]`, `[1,2,4]`, `[5,2,3]` (three owners) the primitives are `[1,2]` and `[3]`
+/// (shared), `[4]` and `[5,2]` (unique). Numbered like [`extract`], by first appearance in the
 /// sorted distinct paths. Cost: one LCS round per extracted substring.
 pub fn extract_lcs(paths: &[Vec<usize>], owners: &[usize]) -> Extraction {
     let mut owner_of: BTreeMap<Vec<usize>, usize> = BTreeMap::new();

@@ -194,7 +194,7 @@ impl Model {
     }
 }
 
-/// The covering chains an exact incremental fit keeps ([`crate::fit::refit`]), as flat
+/// The covering chains an exact incremental fit keeps ([`crate::fit::refit_with`]), as flat
 /// arrays: per chain its number of states; per state its frame count, first frame, mean (d)
 /// and covariance (d*d row-major, floor included).
 #[derive(Debug, Clone, PartialEq, Default)]

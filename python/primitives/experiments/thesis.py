@@ -50,7 +50,8 @@ def make_split(random_state: int = 0, **tabletop: Any) -> Split:
     y = ds.y
     cx = np.array([i["complex"] for i in ds.info])
     rng = np.random.default_rng(random_state)
-    train, test = [], []
+    train: list[int] = []
+    test: list[int] = []
     for lab in sorted(set(y[~cx])):
         idx = np.flatnonzero((y == lab) & ~cx)
         rng.shuffle(idx)
@@ -79,7 +80,7 @@ class Report:
         return path
 
 
-def _cm(y_true: Sequence[str], y_pred: Sequence[str], labels: Sequence[str]) -> str:
+def _cm(y_true: Sequence[str] | np.ndarray, y_pred: Sequence[str] | np.ndarray, labels: Sequence[str]) -> str:
     return evaluate.confusion_matrix(y_true, y_pred, labels).to_markdown()
 
 
