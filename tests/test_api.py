@@ -213,3 +213,12 @@ def test_path_prior_options(two_curves):
     assert a.score(X, y) == b.score(X, y) == 1.0
     with pytest.raises(pm.InvalidInputError, match="path_prior"):
         pm.PrimitiveLearner(path_prior="uniform").fit(X, y)
+
+
+def test_error_classes_separate_input_outcomes_limits_and_bugs():
+    # model outcomes and resource limits are InvalidInputErrors too (what those calls raised
+    # before they had classes of their own); a bare PrimitivesError is the library's bug
+    for cls in (pm.NoPathError, pm.ResourceLimitError):
+        assert issubclass(cls, pm.InvalidInputError) and issubclass(cls, ValueError)
+    assert not issubclass(pm.PrimitivesError, ValueError)
+    assert set(pm.errors.__all__) <= set(pm.__all__)

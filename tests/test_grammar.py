@@ -388,8 +388,9 @@ def test_general_grammar_prediction_and_limits():
     assert g.prefix_logprob([]) == pytest.approx(0.0)
     assert g.inside_logprob(["a", "a", "b", "b"]) == pytest.approx(math.log(0.4 * 0.6))
     # hostile input: bounded work, a clear error
-    with pytest.raises(pm.InvalidInputError, match="too many"):
+    with pytest.raises(pm.ResourceLimitError, match="too many") as err:
         g.parse(["a"] * 20000)
+    assert isinstance(err.value, pm.InvalidInputError)  # the class raised before it existed
     # a unary cycle of probability one (NLTK accepts sums within 0.01): an error, not a hang
     cyc = pm.Grammar.from_string("S -> A [1.0]\nA -> S [1.0] | 'a' [0.005]\n")
     with pytest.raises(pm.InvalidInputError, match="converge"):

@@ -9,7 +9,14 @@ from __future__ import annotations
 
 from . import datasets, evaluate, io
 from ._types import Demonstration, Event, Segment
-from .errors import InvalidInputError, ModelFormatError, NotFittedError, PrimitivesError
+from .errors import (
+    InvalidInputError,
+    ModelFormatError,
+    NoPathError,
+    NotFittedError,
+    PrimitivesError,
+    ResourceLimitError,
+)
 from .fit_state import FitState
 from .grammar import Grammar, Parse
 from .graph import PrimitiveGraph
@@ -34,6 +41,8 @@ __all__ = [
     "FitState",
     "PrimitivesError",
     "InvalidInputError",
+    "NoPathError",
+    "ResourceLimitError",
     "NotFittedError",
     "ModelFormatError",
     "datasets",

@@ -4,7 +4,7 @@
 
 mod error;
 
-use error::{raise, PyPrimError};
+use error::{raise, Class, PyPrimError};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyUntypedArrayMethods,
@@ -141,8 +141,11 @@ fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> CoreResult<T> + Send) -> PyR
                 .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
                 .unwrap_or_else(|| "unknown".into());
             Err(raise(
-                "PrimitivesError",
-                format!("internal error in primcore ({what}); please report it"),
+                Class::Primitives,
+                format!(
+                    "internal error in primitives ({what}); this is a bug, please report it \
+                     with the call and the data that raised it"
+                ),
             ))
         }
     }
@@ -152,7 +155,7 @@ fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> CoreResult<T> + Send) -> PyR
 fn check_beam(beam: f64) -> PyResult<()> {
     if beam.is_nan() || beam <= 0.0 {
         return Err(raise(
-            "InvalidInputError",
+            Class::InvalidInput,
             format!("beam must be a positive number of nats, got {beam}"),
         ));
     }
@@ -168,7 +171,7 @@ fn slices<'a>(arrays: &'a [PyReadonlyArray2<'_, f64>]) -> PyResult<Vec<(&'a [f64
             let shape = a.shape();
             let s = a.as_slice().map_err(|_| {
                 raise(
-                    "InvalidInputError",
+                    Class::InvalidInput,
                     format!("sequence {i}: array must be C-contiguous float64"),
                 )
             })?;
@@ -227,7 +230,7 @@ fn sym_kl(
     let d = mean_a.len();
     if mean_b.len() != d || cov_a.shape() != [d, d] || cov_b.shape() != [d, d] {
         return Err(raise(
-            "InvalidInputError",
+            Class::InvalidInput,
             "means and covariances must share one dimension".into(),
         ));
     }
@@ -236,14 +239,14 @@ fn sym_kl(
         d,
         &cov_a
             .to_vec()
-            .map_err(|e| raise("InvalidInputError", e.to_string()))?,
+            .map_err(|e| raise(Class::InvalidInput, e.to_string()))?,
     );
     let cb = nalgebra::DMatrix::from_row_slice(
         d,
         d,
         &cov_b
             .to_vec()
-            .map_err(|e| raise("InvalidInputError", e.to_string()))?,
+            .map_err(|e| raise(Class::InvalidInput, e.to_string()))?,
     );
     run(py, || {
         let a = primcore::gaussian::Gaussian::new(mean_a, ca, 0.0)?;
@@ -263,7 +266,7 @@ fn longest_common(
     let owners = owners.unwrap_or_else(|| (0..strings.len()).collect());
     if owners.len() != strings.len() {
         return Err(raise(
-            "InvalidInputError",
+            Class::InvalidInput,
             "owners must have one entry per string".into(),
         ));
     }
@@ -372,7 +375,7 @@ impl CoverArgs {
             },
             other => {
                 return Err(raise(
-                    "InvalidInputError",
+                    Class::InvalidInput,
                     format!(
                         "invalid parameter `covering`: {other:?}; use \"arclength\" or \"equal\""
                     ),
@@ -427,7 +430,7 @@ impl ChainArgs<'_> {
     fn parts(&self) -> PyResult<ChainParts> {
         let vecf = |a: &PyReadonlyArray1<'_, f64>| {
             a.to_vec()
-                .map_err(|e| raise("ModelFormatError", e.to_string()))
+                .map_err(|e| raise(Class::ModelFormat, e.to_string()))
         };
         Ok(ChainParts {
             d: self.d,
@@ -547,7 +550,7 @@ fn repair_spikes<'py>(
     let (t, d) = (x.shape()[0], x.shape()[1]);
     let mut data = x
         .to_vec()
-        .map_err(|e| raise("InvalidInputError", e.to_string()))?;
+        .map_err(|e| raise(Class::InvalidInput, e.to_string()))?;
     let n = run(py, || {
         Ok(primcore::despike::repair_spikes(&mut data, t, d, window))
     })?;
@@ -569,7 +572,7 @@ impl SegmentArgs<'_> {
     fn parts(&self) -> PyResult<SegmentParts> {
         let vecf = |a: &PyReadonlyArray1<'_, f64>| {
             a.to_vec()
-                .map_err(|e| raise("ModelFormatError", e.to_string()))
+                .map_err(|e| raise(Class::ModelFormat, e.to_string()))
         };
         Ok(SegmentParts {
             d: self.d,
@@ -1027,7 +1030,7 @@ impl HmmModel {
     ) -> PyResult<HmmModel> {
         let vecf = |a: &PyReadonlyArray1<'_, f64>| {
             a.to_vec()
-                .map_err(|e| raise("ModelFormatError", e.to_string()))
+                .map_err(|e| raise(Class::ModelFormat, e.to_string()))
         };
         let parts = ModelParts {
             d,
@@ -1075,7 +1078,7 @@ fn frames_of<'a>(x: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(&'a [f64], usize
     let t = x.shape()[0];
     let s = x.as_slice().map_err(|_| {
         raise(
-            "InvalidInputError",
+            Class::InvalidInput,
             "frames must be a C-contiguous float64 (T, d) array".into(),
         )
     })?;

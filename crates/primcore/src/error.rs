@@ -30,6 +30,20 @@ pub enum PrimError {
     #[error("{0}")]
     NotFitted(String),
 
+    /// Valid input that no state path of the model explains (probability 0): a model
+    /// outcome, not a fault of the data's form.
+    #[error("{0}")]
+    NoPath(String),
+
+    /// Valid input beyond a limit of the chosen method (cubic parsing of a long stream,
+    /// back-pointer storage of a beam); the message says what to do instead.
+    #[error("{0}")]
+    ResourceLimit(String),
+
+    /// A broken invariant of primcore itself: a bug, never the caller's fault.
+    #[error("internal error in primitives: {0}; this is a bug, please report it with the call and the data that raised it")]
+    Internal(String),
+
     /// A long computation was asked to stop (Ctrl-C); nothing was changed.
     #[error("interrupted; nothing was changed")]
     Interrupted,
@@ -50,5 +64,21 @@ impl PrimError {
             name,
             problem: problem.into(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn internal_errors_say_they_are_ours() {
+        let msg = PrimError::Internal("broken unary chain".into()).to_string();
+        assert!(msg.starts_with("internal error in primitives: broken unary chain"));
+        assert!(msg.contains("please report"));
+        // the caller's errors carry no such wording
+        assert!(!PrimError::ResourceLimit("too many".into())
+            .to_string()
+            .contains("report"));
     }
 }

@@ -91,7 +91,7 @@ pub fn decode_beam_with(
         crate::viterbi::decode_long(&start, &preds, &em, seq.data, seq.t, stop)?
     };
     decoded.ok_or_else(|| {
-        PrimError::InvalidInput(
+        PrimError::NoPath(
             "the sequence has zero probability under the model (no state path reaches its end)"
                 .into(),
         )

@@ -439,9 +439,7 @@ fn estimate(
     }
     let stats: Vec<SegStats> = pools.into_iter().flatten().collect();
     if stats.len() != l {
-        return Err(PrimError::InvalidInput(
-            "internal: a profile state has no segment".into(),
-        ));
+        return Err(PrimError::Internal("a profile state has no segment".into()));
     }
     let states = stats
         .iter()
@@ -568,13 +566,13 @@ pub fn build_profile(
     cfg: &ProfileConfig,
 ) -> Result<Profile> {
     if arcs.len() != chains.len() || arcs.iter().zip(chains).any(|(a, c)| a.len() != c.len()) {
-        return Err(PrimError::InvalidInput(
-            "internal: arc lengths do not match the segments".into(),
+        return Err(PrimError::Internal(
+            "arc lengths do not match the segments".into(),
         ));
     }
     if chains.is_empty() || chains.iter().any(|c| c.is_empty()) {
-        return Err(PrimError::InvalidInput(
-            "internal: a profile needs chains with at least one segment each".into(),
+        return Err(PrimError::Internal(
+            "a profile needs chains with at least one segment each".into(),
         ));
     }
     let r = reference(chains, cfg);

@@ -615,7 +615,7 @@ impl OnlineDecoder {
                     .map(|(e, _)| e)
             });
             let Some(end) = end else {
-                return Err(PrimError::InvalidInput(
+                return Err(PrimError::NoPath(
                     "no state path explains the stream (every hypothesis has probability 0)".into(),
                 ));
             };
@@ -651,7 +651,7 @@ impl OnlineDecoder {
             }
         }
         if !alive {
-            return Err(PrimError::InvalidInput(
+            return Err(PrimError::NoPath(
                 "no state path explains the stream (every hypothesis has probability 0)".into(),
             ));
         }
@@ -713,9 +713,7 @@ impl OnlineDecoder {
                         entered_by_restart[k] = true;
                         s = self.hist.restart_from[k] as usize;
                         if s >= trie.base.len() {
-                            return Err(PrimError::InvalidInput(
-                                "internal: broken restart pointer".into(),
-                            ));
+                            return Err(PrimError::Internal("broken restart pointer".into()));
                         }
                     }
                 }
@@ -734,9 +732,7 @@ impl OnlineDecoder {
                 }
             };
             if expected != prev as usize {
-                return Err(PrimError::InvalidInput(
-                    "internal: decided paths do not join".into(),
-                ));
+                return Err(PrimError::Internal("decided paths do not join".into()));
             }
         }
         let mut x = Vec::with_capacity(self.hist.d);

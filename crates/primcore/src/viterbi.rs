@@ -612,7 +612,7 @@ fn decode_long_budget(
         return Ok(None);
     }
     if preds.iter().any(|p| p.len() > u16::MAX as usize) {
-        return Err(crate::PrimError::InvalidInput(
+        return Err(crate::PrimError::ResourceLimit(
             "a state has more than 65535 predecessors".into(),
         ));
     }
@@ -839,7 +839,7 @@ pub fn decode_beam(
             pred[j] = u32::MAX;
         }
         if back.len() > BEAM_BACK_MAX {
-            return Err(crate::PrimError::InvalidInput(format!(
+            return Err(crate::PrimError::ResourceLimit(format!(
                 "the beam keeps too many states over {t} frames for its back-pointers; \
                  decode exactly (beam=None), which checkpoints, or narrow the beam"
             )));

@@ -142,9 +142,9 @@ impl RightLinear {
         for i in (0..last).rev() {
             let cur = nts[i + 1];
             let row = &back[i];
-            let k = row.binary_search_by_key(&cur, |e| e.0).map_err(|_| {
-                PrimError::InvalidInput("internal: broken back-pointer chain".into())
-            })?;
+            let k = row
+                .binary_search_by_key(&cur, |e| e.0)
+                .map_err(|_| PrimError::Internal("broken back-pointer chain".into()))?;
             nts[i] = row[k].1;
         }
         Ok(Some(BestParse {

@@ -92,7 +92,7 @@ pub fn binarise(g: &Pcfg) -> Result<Binarised> {
 }
 
 fn too_many() -> PrimError {
-    PrimError::InvalidInput(format!(
+    PrimError::ResourceLimit(format!(
         "the grammar needs more than {MAX_NONTERMINALS} nonterminals after binarisation; split it"
     ))
 }

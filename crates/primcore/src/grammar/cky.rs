@@ -143,7 +143,7 @@ impl Cky {
         }
         let tf = t as f64;
         if tf * tf * tf * self.binary.len().max(1) as f64 / 6.0 > 2e10 {
-            return Err(PrimError::InvalidInput(format!(
+            return Err(PrimError::ResourceLimit(format!(
                 "{t} tokens are too many for a general grammar with {} binary rules (cubic \
                  cost); right-linear grammars parse streams of any length",
                 self.binary.len()
@@ -205,8 +205,8 @@ impl Cky {
         depth: usize,
     ) -> Result<Tree> {
         if depth > 4 * t + 4 * self.n + 16 {
-            return Err(PrimError::InvalidInput(
-                "internal: parse tree reconstruction did not terminate".into(),
+            return Err(PrimError::Internal(
+                "parse tree reconstruction did not terminate".into(),
             ));
         }
         let n = self.n;
@@ -228,9 +228,7 @@ impl Cky {
                 // the best chain a -> s1 -> ... -> b: expand one step at a time
                 let step = self.via[a as usize * n + b as usize];
                 if step == u32::MAX {
-                    return Err(PrimError::InvalidInput(
-                        "internal: broken unary chain".into(),
-                    ));
+                    return Err(PrimError::Internal("broken unary chain".into()));
                 }
                 let sub = if step == b {
                     self.build_no_unary(chart, tokens, t, b, i, j, depth + 1)?
@@ -239,11 +237,7 @@ impl Cky {
                 };
                 vec![sub]
             }
-            Back::None => {
-                return Err(PrimError::InvalidInput(
-                    "internal: missing back-pointer".into(),
-                ))
-            }
+            Back::None => return Err(PrimError::Internal("missing back-pointer".into())),
         };
         Ok(Tree::Node(a, kids))
     }
@@ -267,9 +261,7 @@ impl Cky {
         let step = self.via[from as usize * self.n + to as usize];
         // a best unary chain is a simple path: at most n steps
         if step == u32::MAX || depth > self.n {
-            return Err(PrimError::InvalidInput(
-                "internal: broken unary chain".into(),
-            ));
+            return Err(PrimError::Internal("broken unary chain".into()));
         }
         Ok(Tree::Node(
             from,

@@ -370,7 +370,7 @@ impl Inside {
         }
         let t = tokens.len() as f64;
         if t * t * t * self.n_binary.max(1) as f64 / 6.0 > MAX_WORK {
-            return Err(PrimError::InvalidInput(format!(
+            return Err(PrimError::ResourceLimit(format!(
                 "{} tokens are too many for a general grammar with {} binary rules (cubic \
                  cost); right-linear grammars parse streams of any length",
                 tokens.len(),
