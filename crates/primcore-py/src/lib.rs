@@ -66,14 +66,15 @@ fn run_interruptible<T: Send>(
     f: impl FnOnce(&dyn Interrupt) -> CoreResult<T> + Send,
 ) -> PyResult<T> {
     let signals = Signals::new();
-    match run(py, || f(&signals)) {
-        Err(e) if e.get_type(py).name().is_ok_and(|n| n == "PrimitivesError") => {
+    match detached(py, || f(&signals)) {
+        Ok(v) => Ok(v),
+        Err(Failure::Core(PrimError::Interrupted)) => {
             match signals.error.lock().ok().and_then(|mut s| s.take()) {
                 Some(kbd) => Err(kbd),
-                None => Err(e),
+                None => Err(Failure::Core(PrimError::Interrupted).into()),
             }
         }
-        other => other,
+        Err(e) => Err(e.into()),
     }
 }
 
@@ -129,26 +130,48 @@ fn run_watched<T: Send>(
     }
 }
 
-/// Runs `f` without the GIL and turns both core errors and panics into Python exceptions.
-fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> CoreResult<T> + Send) -> PyResult<T> {
-    match py.detach(|| catch_unwind(AssertUnwindSafe(f))) {
-        Ok(Ok(v)) => Ok(v),
-        Ok(Err(e)) => Err(PyPrimError(e).into()),
-        Err(p) => {
-            let what = p
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_else(|| "unknown".into());
-            Err(raise(
+/// What a detached core call can end with besides a result.
+enum Failure {
+    Core(PrimError),
+    /// A panic of the core, with its message: always a bug of ours.
+    Panic(String),
+}
+
+impl From<Failure> for PyErr {
+    fn from(f: Failure) -> PyErr {
+        match f {
+            Failure::Core(e) => PyPrimError(e).into(),
+            Failure::Panic(what) => raise(
                 Class::Primitives,
                 format!(
                     "internal error in primitives ({what}); this is a bug, please report it \
                      with the call and the data that raised it"
                 ),
-            ))
+            ),
         }
     }
+}
+
+/// Runs `f` without the GIL, catching a panic.
+fn detached<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce() -> CoreResult<T> + Send,
+) -> Result<T, Failure> {
+    match py.detach(|| catch_unwind(AssertUnwindSafe(f))) {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(e)) => Err(Failure::Core(e)),
+        Err(p) => Err(Failure::Panic(
+            p.downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown".into()),
+        )),
+    }
+}
+
+/// Runs `f` without the GIL and turns both core errors and panics into Python exceptions.
+fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> CoreResult<T> + Send) -> PyResult<T> {
+    detached(py, f).map_err(PyErr::from)
 }
 
 /// A decoder's beam: a positive number of nats (infinite: exact).
@@ -1242,22 +1265,27 @@ impl RightLinearGrammar {
     /// the grammar is not right-linear.
     #[staticmethod]
     #[pyo3(signature = (rules, start))]
-    fn compile(rules: Vec<primcore::grammar::NamedRule>, start: String) -> PyResult<Option<Self>> {
-        let pcfg =
-            primcore::grammar::Pcfg::from_named(&rules, Some(&start)).map_err(PyPrimError)?;
-        let index = pcfg
-            .terminals
-            .iter()
-            .enumerate()
-            .map(|(i, t)| (t.clone(), i as u32))
-            .collect();
-        Ok(
-            primcore::grammar::RightLinear::new(&pcfg).map(|automaton| Self {
-                pcfg,
-                automaton,
-                index,
-            }),
-        )
+    fn compile(
+        py: Python<'_>,
+        rules: Vec<primcore::grammar::NamedRule>,
+        start: String,
+    ) -> PyResult<Option<Self>> {
+        run(py, || {
+            let pcfg = primcore::grammar::Pcfg::from_named(&rules, Some(&start))?;
+            let index = pcfg
+                .terminals
+                .iter()
+                .enumerate()
+                .map(|(i, t)| (t.clone(), i as u32))
+                .collect();
+            Ok(
+                primcore::grammar::RightLinear::new(&pcfg).map(|automaton| Self {
+                    pcfg,
+                    automaton,
+                    index,
+                }),
+            )
+        })
     }
 
     /// Best derivation: (ln p, the nonterminal expanded at every token) or None.
@@ -1349,12 +1377,17 @@ fn tree_to_py<'py>(
 impl PcfgParser {
     /// Compiles rules `(lhs, [(symbol, is_terminal), ...], probability)`.
     #[staticmethod]
-    fn compile(rules: Vec<primcore::grammar::NamedRule>, start: String) -> PyResult<Self> {
-        let pcfg =
-            primcore::grammar::Pcfg::from_named(&rules, Some(&start)).map_err(PyPrimError)?;
-        let cky = primcore::grammar::cky::Cky::new(&pcfg).map_err(PyPrimError)?;
-        let inside = primcore::grammar::inside::Inside::new(&pcfg).map_err(PyPrimError)?;
-        Ok(Self { pcfg, cky, inside })
+    fn compile(
+        py: Python<'_>,
+        rules: Vec<primcore::grammar::NamedRule>,
+        start: String,
+    ) -> PyResult<Self> {
+        run(py, || {
+            let pcfg = primcore::grammar::Pcfg::from_named(&rules, Some(&start))?;
+            let cky = primcore::grammar::cky::Cky::new(&pcfg)?;
+            let inside = primcore::grammar::inside::Inside::new(&pcfg)?;
+            Ok(Self { pcfg, cky, inside })
+        })
     }
 
     /// ln of the total (inside) probability over all derivations (-inf: not in the language).
