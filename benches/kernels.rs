@@ -11,7 +11,7 @@ use primcore::hmm::MergeRule;
 use primcore::lcs::longest_common;
 use primcore::rng::SplitMix64;
 use primcore::seq::Seq;
-use primcore::viterbi::PathDecoder;
+use primcore::viterbi::{Beam, PathDecoder};
 use std::hint::black_box;
 
 /// A smooth 3-D random walk of `t` frames with marker noise.
@@ -147,10 +147,11 @@ fn bench_path_decoder(c: &mut Criterion) {
             .collect();
         g.throughput(Throughput::Elements(t as u64));
         for (name, beam) in [("exact", f64::INFINITY), ("beam500", 500.0)] {
+            let beam = Beam::new(beam).unwrap();
             g.bench_with_input(
                 BenchmarkId::new(format!("{name}_nodes_{}", dec.n_nodes()), t),
                 &x,
-                |b, x| b.iter(|| dec.decode(black_box(x), t, beam)),
+                |b, x| b.iter(|| dec.decode(Seq::new(black_box(x), t, 3).unwrap(), beam)),
             );
         }
     }

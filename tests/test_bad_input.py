@@ -176,9 +176,13 @@ def test_parameter_errors_are_invalid_input(params):
         pm.PrimitiveLearner(**params).fit([np.c_[10 * t, t], np.c_[10 * t, -t]])
 
 
-def test_decoding_against_unknown_states_is_a_clean_result(curves_model, two_curves):
-    w, lp, states = curves_model.model_.decode_paths([two_curves.X[0]], [[999]])[0]
-    assert w == -1 and lp == -np.inf and states.size == 0
+def test_decoding_against_unknown_states_is_a_clear_error(curves_model, two_curves):
+    with pytest.raises(pm.InvalidInputError, match="state the model does not have"):
+        curves_model.model_.decode_paths([two_curves.X[0]], [[999]])
+    with pytest.raises(pm.InvalidInputError, match="beam"):
+        curves_model.model_.decode_paths([two_curves.X[0]], [[0]], beam=-1.0)
+    with pytest.raises(pm.InvalidInputError, match="sequence 0: sequence has dimension 1"):
+        curves_model.model_.decode_paths([np.ascontiguousarray(two_curves.X[0][:, :1])], [[0]])
 
 
 def test_nan_policy_interpolates_occluded_frames(two_curves):

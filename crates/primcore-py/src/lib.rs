@@ -17,7 +17,7 @@ use primcore::pool::PoolConfig;
 use primcore::profile::ProfileConfig;
 use primcore::seq::Seq;
 use primcore::serial::{ChainParts, ModelParts, SegmentParts};
-use primcore::viterbi::PathDecoder;
+use primcore::viterbi::{Beam, PathDecoder};
 use primcore::{PrimError, Result as CoreResult};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -172,17 +172,6 @@ fn detached<T: Send>(
 /// Runs `f` without the GIL and turns both core errors and panics into Python exceptions.
 fn run<T: Send>(py: Python<'_>, f: impl FnOnce() -> CoreResult<T> + Send) -> PyResult<T> {
     detached(py, f).map_err(PyErr::from)
-}
-
-/// A decoder's beam: a positive number of nats (infinite: exact).
-fn check_beam(beam: f64) -> PyResult<()> {
-    if beam.is_nan() || beam <= 0.0 {
-        return Err(raise(
-            Class::InvalidInput,
-            format!("beam must be a positive number of nats, got {beam}"),
-        ));
-    }
-    Ok(())
 }
 
 /// Borrows C-contiguous float64 (T, d) arrays as row-major slices.
@@ -833,7 +822,7 @@ impl HmmModel {
         xs: Vec<PyReadonlyArray2<'py, f64>>,
         beam: f64,
     ) -> PyResult<Vec<(f64, Bound<'py, PyArray1<i64>>)>> {
-        check_beam(beam)?;
+        let beam = Beam::new(beam).map_err(PyPrimError)?;
         let raw = slices(&xs)?;
         let model = &self.inner;
         let one = |stop: &dyn Interrupt| {
@@ -881,13 +870,8 @@ impl HmmModel {
         paths: Vec<Vec<usize>>,
         beam: f64,
     ) -> PyResult<Vec<(i64, f64, Bound<'py, PyArray1<i64>>)>> {
-        match py.detach(|| PathDecoder::new(&self.inner, &paths)) {
-            Ok(dec) => ValidPathDecoder { inner: dec }.decode(py, xs, beam),
-            // a path naming a state the model lacks can never be decoded
-            Err(_) => Ok((0..xs.len())
-                .map(|_| (-1, f64::NEG_INFINITY, Vec::<i64>::new().into_pyarray(py)))
-                .collect()),
-        }
+        let dec = run(py, || PathDecoder::new(&self.inner, &paths))?;
+        ValidPathDecoder { inner: dec }.decode(py, xs, beam)
     }
 
     /// The stream recogniser of `paths` (see primcore::stream): `prior` ln prior per path,
@@ -1192,7 +1176,7 @@ impl ValidPathDecoder {
         xs: Vec<PyReadonlyArray2<'py, f64>>,
         beam: f64,
     ) -> PyResult<Vec<(i64, f64, Bound<'py, PyArray1<i64>>)>> {
-        check_beam(beam)?;
+        let beam = Beam::new(beam).map_err(PyPrimError)?;
         let raw = slices(&xs)?;
         let dec = &self.inner;
         let one = |stop: &dyn Interrupt| {
@@ -1200,20 +1184,9 @@ impl ValidPathDecoder {
             primcore::batch::par_map(
                 ss.len(),
                 |i| {
-                    let s = ss[i];
-                    primcore::seq::validate(std::slice::from_ref(&s), 1)
-                        .map_err(|e| reindex(e, i))?;
-                    if s.d != dec.dim() {
-                        return Err(PrimError::InvalidSequence {
-                            index: i,
-                            problem: format!(
-                                "has dimension {} but the model was fitted on dimension {}",
-                                s.d,
-                                dec.dim()
-                            ),
-                        });
-                    }
-                    Ok(dec.decode(s.data, s.t, beam))
+                    primcore::seq::validate(std::slice::from_ref(&ss[i]), 1)
+                        .and_then(|_| dec.decode(ss[i], beam))
+                        .map_err(|e| reindex(e, i))
                 },
                 stop,
             )

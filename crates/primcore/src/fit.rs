@@ -53,21 +53,14 @@ pub fn decode(model: &Model, seq: Seq<'_>) -> Result<Decoded> {
 /// [`decode`] with Ctrl-C checks: the long-sequence kernel ([`crate::viterbi::decode_long`]),
 /// which never allocates T x N tables.
 pub fn decode_with(model: &Model, seq: Seq<'_>, stop: &dyn Interrupt) -> Result<Decoded> {
-    if seq.d != model.d {
-        return Err(PrimError::InvalidInput(format!(
-            "sequence has dimension {} but the model was fitted on dimension {}",
-            seq.d, model.d
-        )));
-    }
-    decode_beam_with(model, seq, f64::INFINITY, stop)
+    decode_beam_with(model, seq, crate::viterbi::Beam::EXACT, stop)
 }
 
-/// [`decode_with`] with beam pruning (`beam` nats; infinite: exact) via
-/// [`crate::viterbi::decode_beam`].
+/// [`decode_with`] with beam pruning via [`crate::viterbi::decode_beam`].
 pub fn decode_beam_with(
     model: &Model,
     seq: Seq<'_>,
-    beam: f64,
+    beam: crate::viterbi::Beam,
     stop: &dyn Interrupt,
 ) -> Result<Decoded> {
     if seq.d != model.d {
@@ -79,14 +72,14 @@ pub fn decode_beam_with(
     let em = crate::emission::Emissions::new(model);
     let preds = model.log_predecessors();
     let start = model.log_start();
-    let decoded = if beam.is_finite() {
+    let decoded = if beam.nats().is_finite() {
         let mut succ = vec![Vec::new(); preds.len()];
         for (j, p) in preds.iter().enumerate() {
             for &(i, lp) in p {
                 succ[i].push((j, lp));
             }
         }
-        crate::viterbi::decode_beam(&start, &succ, &em, seq.data, seq.t, beam, stop)?
+        crate::viterbi::decode_beam(&start, &succ, &em, seq.data, seq.t, beam.nats(), stop)?
     } else {
         crate::viterbi::decode_long(&start, &preds, &em, seq.data, seq.t, stop)?
     };

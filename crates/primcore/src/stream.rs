@@ -86,12 +86,7 @@ impl StreamSpec {
                 format!("must lie in (0, 1), got {p_continue}"),
             ));
         }
-        if beam.is_nan() || beam <= 0.0 {
-            return Err(PrimError::param(
-                "beam",
-                format!("must be a positive number of nats, got {beam}"),
-            ));
-        }
+        let beam = crate::viterbi::Beam::new(beam)?.nats();
         if max_lag == 0 {
             return Err(PrimError::param("max_lag", "must be at least 1 frame"));
         }

@@ -9,6 +9,33 @@
 
 use std::collections::BTreeMap;
 
+/// A decoder's beam: states more than this many nats below the best are pruned. Positive;
+/// infinite means exact decoding. Built only through [`Beam::new`], so every decoder can
+/// rely on it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Beam(f64);
+
+impl Beam {
+    /// Exact decoding: nothing is pruned.
+    pub const EXACT: Beam = Beam(f64::INFINITY);
+
+    /// A beam of `nats` (positive; `f64::INFINITY` is exact).
+    pub fn new(nats: f64) -> crate::Result<Beam> {
+        if nats.is_nan() || nats <= 0.0 {
+            return Err(crate::PrimError::param(
+                "beam",
+                format!("must be a positive number of nats, got {nats}"),
+            ));
+        }
+        Ok(Beam(nats))
+    }
+
+    /// The width in nats (infinite when exact).
+    pub fn nats(self) -> f64 {
+        self.0
+    }
+}
+
 /// Best state path and its natural-log joint probability ln P(x, path).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decoded {
@@ -545,10 +572,25 @@ impl PathDecoder {
         self.trie.base.len()
     }
 
-    /// Most probable valid path of `data` (`t x d`, row-major): (path index, ln P(x, path),
-    /// HMM state per frame), or None when no valid path has non-zero probability.
-    /// `beam = f64::INFINITY` is exact: O(t (U d^2 + n)) for U used states and n nodes.
-    pub fn decode(&self, data: &[f64], t: usize, beam: f64) -> Option<(usize, Decoded)> {
+    /// Most probable valid path of `seq`: (path index, ln P(x, path), HMM state per frame),
+    /// or None when no valid path has non-zero probability. [`Beam::EXACT`] is exact:
+    /// O(t (U d^2 + n)) for U used states and n nodes.
+    pub fn decode(
+        &self,
+        seq: crate::seq::Seq<'_>,
+        beam: Beam,
+    ) -> crate::Result<Option<(usize, Decoded)>> {
+        if seq.d != self.dim() {
+            return Err(crate::PrimError::InvalidInput(format!(
+                "sequence has dimension {} but the model was fitted on dimension {}",
+                seq.d,
+                self.dim()
+            )));
+        }
+        Ok(self.decode_frames(seq.data, seq.t, beam.nats()))
+    }
+
+    fn decode_frames(&self, data: &[f64], t: usize, beam: f64) -> Option<(usize, Decoded)> {
         if beam.is_finite() {
             let em = &self.emissions;
             let d = em.dim();
@@ -1066,7 +1108,9 @@ mod tests {
             let log_b = f.model.log_emissions(&x, t);
             let rows = f.model.transition_rows();
             let reference = trie.decode(&f.model.log_start(), &rows, &log_b, f.model.n_states(), t);
-            for got in [dec.decode(&x, t, f64::INFINITY), dec.decode(&x, t, 1e300)] {
+            let sq = crate::seq::Seq::new(&x, t, 2).unwrap();
+            let decode = |b: f64| dec.decode(sq, Beam::new(b).unwrap()).unwrap();
+            for got in [decode(f64::INFINITY), decode(1e300)] {
                 match (&reference, got) {
                     (None, None) => {}
                     (Some((wa, da)), Some((wb, db))) => {
