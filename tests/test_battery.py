@@ -199,7 +199,7 @@ CASES = {
         "g = pm.Grammar.from_string(\"S -> 'a' S [0.5] | 'a' [0.5]\\n\"); assert g.parse(['zzz']) is None and g.logprob(['zzz']) == -np.inf",
     ),
     "general grammar, hostile length": (
-        "InvalidInputError",
+        "ResourceLimitError",  # an InvalidInputError too
         "g = pm.Grammar.from_string(\"S -> S S [0.5] | 'a' [0.5]\\n\"); g.parse(['a'] * 50000)",
     ),
     "object and hand of different lengths": (

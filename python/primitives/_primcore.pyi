@@ -8,12 +8,10 @@ import numpy.typing as npt
 __version__: str
 __all__ = [
     "derive_defaults",
-    "sym_kl",
     "longest_common",
     "extract_primitives",
     "extract_primitives_lcs",
     "smooth_window",
-    "cover",
     "fit_model",
     "refit_model",
     "check_chains",
@@ -47,9 +45,6 @@ def derive_defaults(
     """Parameters derived from the data: noise_floor, smooth_window, arc_step, alpha,
     noise, segment_frames, arc_lengths."""
 
-def sym_kl(mean_a: list[float], cov_a: _F64Array, mean_b: list[float], cov_b: _F64Array) -> float:
-    """Symmetric KL divergence (Eq. 4.2) in nats."""
-
 def longest_common(strings: list[list[int]], owners: Optional[list[int]] = None) -> Optional[list[int]]:
     """Longest substring common to strings of at least two different owners."""
 
@@ -64,12 +59,6 @@ def extract_primitives_lcs(
 ) -> tuple[list[list[int]], list[bool], list[list[int]]]:
     """The thesis's LCS extraction: shared primitives common to paths of two or more owners,
     the rest unique; (primitives, shared flags, primitive path of every input path)."""
-
-def cover(
-    x: _F64Array, cover: _CoverArgs, *, n_augment: int = 0, seed: int = 0
-) -> tuple[_F64Array, _F64Array, list[int]]:
-    """Gaussian covering of one (T, d) sequence: means (K, d), covariances (K, d, d),
-    frames per state."""
 
 def fit_model(
     xs: list[_F64Array],
