@@ -57,6 +57,18 @@ def test_single_action_stream_matches_predict(chess_learner, chess):
         assert [a.name for a in acts] == list(chess_learner.predict([X[i]]))
 
 
+def test_stream_primitive_events_are_the_segments_of_segment():
+    # two tokenisers (the stream's, from trie nodes, and segment()'s, from the state path)
+    # must cut a recording into the same primitives; held-out recordings, pushed in chunks
+    train, test = pm.datasets.chess_moves(random_state=1), pm.datasets.chess_moves(random_state=7)
+    m = pm.PrimitiveLearner().fit(train.X, train.y)
+    for x in list(test.X)[:30]:
+        rec = m.stream()
+        events = [e for a in range(0, len(x), 7) for e in rec.push(x[a : a + 7])] + rec.close()
+        prims = [(e.name, e.start, e.stop) for e in events if e.kind == "primitive"]
+        assert prims == [(s.name, s.start, s.stop) for s in m.segment(x)]
+
+
 def test_latency_is_bounded_and_memory_flat(chess_learner, chess):
     X, _ = chess
     rec = chess_learner.stream(max_lag=60)
