@@ -364,6 +364,10 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         X : list of ``(T_i, d)`` arrays, or one ``(sum T_i, d)`` array with ``lengths``.
         y : optional labels, one per sequence; each class then predicts its majority label.
         """
+        return self._fit(X, y, lengths, online=self.detection == "online")
+
+    def _fit(self, X: Any, y: Any, lengths: Any, *, online: bool) -> PrimitiveLearner:
+        """:meth:`fit` with the thesis's detection given (``partial_fit`` starts online)."""
         check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
         raw = as_sequences(X, lengths, nan_policy=self.nan_policy)
         labels = as_labels(y, len(raw))
@@ -411,7 +415,7 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         if self.pooling == "type":
             self._fit_pooled(seqs, labels, state)
         else:
-            self._fit_thesis(seqs, state)
+            self._fit_thesis(seqs, state, online)
         logger.info(
             "fitted %d sequences: %d states, %d primitives (%d shared), %d classes, theta=%.4g, alpha=%.4g",
             len(seqs),
@@ -424,7 +428,7 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         )
         return self
 
-    def _fit_thesis(self, seqs: list[np.ndarray], state: dict[str, Any]) -> None:
+    def _fit_thesis(self, seqs: list[np.ndarray], state: dict[str, Any], online: bool) -> None:
         """The thesis's procedure (``pooling="none"``): every chain merged on its own."""
         res = _primcore.fit_model(
             seqs,
@@ -433,7 +437,7 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
             seed=check_seed(self.random_state),
             theta=None if self.theta is None else float(self.theta),
             merge=self.merge,
-            online=self.detection == "online",
+            online=online,
         )
         if self.incremental == "exact":
             state["chains"] = dict(res.chains)
@@ -638,11 +642,7 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         marker jitter and the first chunk's median sequence length gives the same smoothing
         window."""
         if not hasattr(self, "model_"):
-            detection, self.detection = self.detection, "online"
-            try:
-                return self.fit(X, y, lengths)
-            finally:
-                self.detection = detection
+            return self._fit(X, y, lengths, online=True)
         self._check_params(self._model_dim)
         seqs = self._inputs(X, lengths)
         labels = as_labels(y, len(seqs))
