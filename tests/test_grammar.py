@@ -3,6 +3,7 @@
 import math
 
 import nltk
+import numpy as np
 import primitives as pm
 import pytest
 from hypothesis import given, settings
@@ -348,7 +349,9 @@ def test_prefix_probabilities_add_up(text, prefix):
     parts = {a: math.exp(g.prefix_logprob(prefix + [a]) - pre) for a in _T}
     parts["</s>"] = math.exp(g.inside_logprob(prefix) - pre) if prefix else 0.0
     total = sum(parts.values())
-    assert total == pytest.approx(1.0, abs=1e-8)
+    # critical grammars (S -> S S [0.5] | 'a' [0.5]: one expected child) sum their prefix
+    # series slowly, to about 1e-7
+    assert total == pytest.approx(1.0, abs=1e-6)
     want = {a: p for a, p in parts.items() if p > 0}
     assert set(nxt) == set(want)
     for a, p in want.items():
@@ -431,3 +434,57 @@ def test_strong_recursion_is_exact_not_refused():
     # evaluating F(z) - z = (1 - z)^2 / 2 in double precision
     crit = pm.Grammar.from_string("S -> S S [0.5] | 'a' [0.5]\n")
     assert crit.prefix_logprob([]) == pytest.approx(0.0, abs=1e-7)
+
+
+def _nltk_style_stream_grammar(actions):
+    """The stream grammar as people write it in NLTK text: regular, not right-linear."""
+    lines = ["S -> ACT S [0.3] | ACT [0.7]"]
+    lines.append("ACT -> " + " | ".join(f"A{i} [{p}]" for i, (_, p) in enumerate(actions)))
+    for i, (prims, _) in enumerate(actions):
+        names = [f"A{i}"] + [f"A{i}_{k}" for k in range(1, len(prims))]
+        for k, prim in enumerate(prims):
+            rhs = f"'{prim}'" + (f" {names[k + 1]}" if k + 1 < len(prims) else "")
+            lines.append(f"{names[k]} -> {rhs} [1.0]")
+    return pm.Grammar.from_string("\n".join(lines) + "\n")
+
+
+ACTIONS = [(("p1", "p2"), 0.5), (("p1", "p3", "p4"), 0.25), (("p5",), 0.25)]
+
+
+def test_nltk_style_stream_grammars_run_as_automata_and_equal_nltk():
+    g = _nltk_style_stream_grammar(ACTIONS)
+    assert g.is_regular and not g.is_right_linear
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        acts = rng.integers(len(ACTIONS), size=rng.integers(1, 5))
+        tokens = [p for a in acts for p in ACTIONS[a][0]]
+        ours = g.parse(tokens)
+        theirs, tree = nltk_logprob(g, tokens)
+        assert ours is not None and ours.logprob == pytest.approx(theirs, abs=1e-9)
+        assert shape(ours.to_nltk()) == shape(tree)
+        assert ours.leaves() == tokens
+        assert g.logprob(tokens) == pytest.approx(theirs, abs=1e-9)
+    assert g.parse(["p1", "p4"]) is None and g.logprob(["p2"]) == -math.inf
+
+
+def test_regular_grammars_total_probabilities_equal_the_general_parser():
+    from primitives import _primcore
+
+    # ambiguous on purpose: "a b" is one action or two (the sums differ from the best parse)
+    g = pm.Grammar.from_string("S -> X S [0.4] | X [0.6]\nX -> 'a' [0.5] | 'a' 'b' [0.3] | 'b' [0.2]\n")
+    assert g.is_regular and not g.is_right_linear
+    cky = _primcore.PcfgParser.compile([(r.lhs, list(r.rhs), r.prob) for r in g.rules], g.start)
+    for tokens in (["a"], ["a", "b"], ["a", "b", "a", "b", "b"], ["b", "a"]):
+        assert g.inside_logprob(tokens) == pytest.approx(cky.inside(tokens), abs=1e-12)
+        ambiguous = "a b" in " ".join(tokens)
+        assert (g.inside_logprob(tokens) > g.logprob(tokens) + 1e-9) == ambiguous
+
+
+def test_a_stream_of_a_hundred_thousand_primitives_parses_as_an_automaton():
+    g = _nltk_style_stream_grammar(ACTIONS)
+    one = ["p1", "p2", "p1", "p3", "p4", "p5"]  # three actions
+    tokens = one * 16_667  # 100,002 primitives, 50,001 actions
+    p = g.parse(tokens)  # the general parser refuses this length (cubic cost)
+    per_round = 3 * math.log(0.3) + math.log(0.5 * 0.25 * 0.25)
+    assert p is not None and p.logprob == pytest.approx(16_667 * per_round - math.log(0.3) + math.log(0.7))
+    assert len(p.leaves()) == len(tokens)

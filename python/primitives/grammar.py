@@ -7,8 +7,9 @@ P1 P2 P5 P6) has no parse. The grammar is right-linear (``A -> 'p' B | 'p'``).
 
 :class:`Grammar` reads and writes NLTK's PCFG text (fixed-point probabilities, normalised
 per left-hand side), converts to and from ``nltk.PCFG``, and parses in Rust: right-linear
-grammars as weighted automata in O(n x rules), other grammars by probabilistic CKY (NLTK is
-only needed for ``to_nltk``). All log-probabilities are natural logarithms.
+grammars, and regular grammars of other shapes such as the stream grammars people write in
+NLTK (``S -> ACT S | ACT``; see :attr:`Grammar.is_regular`), as weighted automata in
+O(n x arcs), other grammars by probabilistic CKY (NLTK is only needed for ``to_nltk``). All log-probabilities are natural logarithms.
 """
 
 from __future__ import annotations
@@ -120,18 +121,21 @@ class Grammar:
             (len(r.rhs) == 1 and r.rhs[0][1]) or (len(r.rhs) == 2 and r.rhs[0][1] and not r.rhs[1][1])
             for r in self.rules
         )
-        self._automaton: Any = None  # the Rust weighted automaton, compiled on first use
+        # the Rust weighted automaton, compiled on first use (False: the grammar has none)
+        self._automaton: Any = None
         self._cky: Any = None  # the Rust CKY parser of general grammars, compiled on first use
 
     def _engine(self) -> Any:
-        """The compiled right-linear automaton (primcore::grammar)."""
+        """The compiled weighted automaton (primcore::grammar), or None when the grammar is
+        not regular by primcore::grammar::regular's criterion."""
         if self._automaton is None:
             from . import _primcore
 
-            self._automaton = _primcore.RightLinearGrammar.compile(
+            compiled = _primcore.GrammarAutomaton.compile(
                 [(r.lhs, [(sym, term) for sym, term in r.rhs], r.prob) for r in self.rules], self.start
             )
-        return self._automaton
+            self._automaton = False if compiled is None else compiled
+        return self._automaton or None
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -156,6 +160,15 @@ class Grammar:
     @property
     def is_right_linear(self) -> bool:
         return self._right_linear
+
+    @property
+    def is_regular(self) -> bool:
+        """Whether the grammar runs as a weighted automaton, in time linear in the input:
+        right-linear grammars, and grammars of other shapes in which no nonterminal reaches
+        itself except as the last symbol of a rule and no unary rules form a cycle (e.g.
+        ``S -> ACT S | ACT``, ``ACT -> A0 | A1``, ``A0 -> 'p1' A0_1``). Other grammars
+        (self-embedding, left recursion) are parsed by CKY, in cubic time."""
+        return self._engine() is not None
 
     def to_string(self) -> str:
         """NLTK PCFG text: one line per left-hand side, the start symbol first."""
@@ -213,20 +226,23 @@ class Grammar:
             return None
         if self._right_linear:
             return self._parse_right_linear(tokens)
+        if self._engine() is not None:
+            return self._parse_regular(tokens)
         return self._parse_general(tokens)
 
     def logprob(self, tokens: Sequence[str]) -> float:
         """Natural log-probability of the best parse; ``-inf`` when there is none. For
         right-linear grammars this runs in O(n x rules) in Rust, for streams of any length."""
         engine = self._automaton
-        if engine is not None and type(tokens) is list and tokens:
+        if engine and type(tokens) is list and tokens:
             try:  # the fast path: a list of str goes to Rust as it is
                 return float(engine.best_logprob(tokens))
             except TypeError:
                 pass
         tokens = _tokens(tokens)
-        if self._right_linear:
-            return self._engine().best_logprob(tokens) if tokens else -math.inf
+        engine = self._engine()
+        if engine is not None:
+            return engine.best_logprob(tokens) if tokens else -math.inf
         p = self.parse(tokens)
         return -math.inf if p is None else p.logprob
 
@@ -235,8 +251,9 @@ class Grammar:
         when not in the language). Right-linear grammars: forward algorithm, O(n x rules);
         others: sum-product CKY with the unary series summed, O(n^3)."""
         tokens = _tokens(tokens)
-        if self._right_linear:
-            return self._engine().inside(tokens)
+        engine = self._engine()
+        if engine is not None:
+            return engine.inside(tokens)
         return self._general().inside(tokens)
 
     def prefix_logprob(self, prefix: Sequence[str]) -> float:
@@ -254,6 +271,9 @@ class Grammar:
         Jelinek-Lafferty over the binarised grammar otherwise. Empty when the prefix cannot
         occur."""
         tokens = _tokens(prefix)
+        # the automaton's distribution assumes every derivation ends (a consistent grammar);
+        # prefix probabilities are exact for any grammar, so only right-linear ones (the
+        # learned grammars, whose derivations always end) take the automaton
         engine = self._engine() if self._right_linear else self._general()
         return dict(sorted(engine.next_symbols(tokens)))
 
@@ -307,6 +327,33 @@ class Grammar:
         for k in range(len(tokens) - 2, -1, -1):
             tree = (nts[k], (tokens[k], tree))
         return Parse(logprob, tree)  # type: ignore[arg-type]
+
+    def _parse_regular(self, tokens: list[str]) -> Optional[Parse]:
+        """The automaton's best path as the tree of its leftmost derivation (explicit
+        stacks: a stream grammar nests one level per action)."""
+        best = self._engine().derivation(tokens)
+        if best is None:
+            return None
+        logprob, rule_ids = best
+        root: list[Any] = [self.start, []]
+        open_nodes = [root]  # nonterminals still to expand, the leftmost on top
+        for k in rule_ids:
+            rule = self.rules[k]
+            node = open_nodes.pop()
+            kids: list[Any] = [sym if term else [sym, []] for sym, term in rule.rhs]
+            node[1] = kids
+            open_nodes.extend(kid for kid in reversed(kids) if not isinstance(kid, str))
+        done: dict[int, Tree] = {}
+        stack: list[tuple[list[Any], bool]] = [(root, False)]
+        while stack:
+            node, ready = stack.pop()
+            if ready:
+                children = tuple(k if isinstance(k, str) else done.pop(id(k)) for k in node[1])
+                done[id(node)] = (node[0], children)
+            else:
+                stack.append((node, True))
+                stack.extend((k, False) for k in node[1] if not isinstance(k, str))
+        return Parse(logprob, done[id(root)])
 
     def _general(self) -> Any:
         """The compiled general engine (CKY best parse, inside and prefix probabilities)."""

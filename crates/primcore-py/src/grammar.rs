@@ -1,28 +1,40 @@
 //! Grammars compiled for parsing: right-linear automata and general PCFGs (CKY, inside).
 
 use crate::prelude::*;
+use primcore::PrimError;
 use pyo3::prelude::*;
 
-/// A right-linear grammar compiled to a weighted automaton (primcore::grammar).
-#[pyclass(module = "primitives._primcore", frozen)]
-pub(crate) struct RightLinearGrammar {
-    pub(crate) pcfg: primcore::grammar::Pcfg,
-    pub(crate) automaton: primcore::grammar::RightLinear,
-    /// terminal name -> id, built once
-    pub(crate) index: std::collections::HashMap<String, u32>,
+/// The weighted automaton of a right-linear grammar, or of a regular grammar of another
+/// shape compiled exactly (primcore::grammar::regular).
+enum Automaton {
+    RightLinear(primcore::grammar::RightLinear),
+    Regular(primcore::grammar::Regular),
 }
 
-impl RightLinearGrammar {
+/// A grammar compiled to a weighted automaton (primcore::grammar).
+#[pyclass(module = "primitives._primcore", frozen)]
+pub(crate) struct GrammarAutomaton {
+    pcfg: primcore::grammar::Pcfg,
+    automaton: Automaton,
+    /// terminal name -> id, built once
+    index: std::collections::HashMap<String, u32>,
+}
+
+/// Arcs the automaton of a regular grammar may have before its general parser is used.
+const MAX_ARCS: usize = 1 << 22;
+
+impl GrammarAutomaton {
     /// Token ids, or None when a token is not a terminal of the grammar.
-    pub(crate) fn ids(&self, tokens: &[String]) -> Option<Vec<u32>> {
+    fn ids(&self, tokens: &[String]) -> Option<Vec<u32>> {
         tokens.iter().map(|t| self.index.get(t).copied()).collect()
     }
 }
 
 #[pymethods]
-impl RightLinearGrammar {
-    /// Compiles rules `(lhs, [(symbol, is_terminal), ...], probability)`; returns None when
-    /// the grammar is not right-linear.
+impl GrammarAutomaton {
+    /// Compiles rules `(lhs, [(symbol, is_terminal), ...], probability)`: right-linear
+    /// grammars directly, other regular ones by primcore::grammar::regular; None when the
+    /// grammar is neither (or its automaton would exceed MAX_ARCS arcs).
     #[staticmethod]
     #[pyo3(signature = (rules, start))]
     pub(crate) fn compile(
@@ -32,32 +44,51 @@ impl RightLinearGrammar {
     ) -> PyResult<Option<Self>> {
         run(py, || {
             let pcfg = primcore::grammar::Pcfg::from_named(&rules, Some(&start))?;
+            let automaton = match primcore::grammar::RightLinear::new(&pcfg) {
+                Some(a) => Automaton::RightLinear(a),
+                None => match primcore::grammar::Regular::new(&pcfg, MAX_ARCS) {
+                    Ok(Some(a)) => Automaton::Regular(a),
+                    Ok(None) | Err(PrimError::ResourceLimit(_)) => return Ok(None),
+                    Err(e) => return Err(e),
+                },
+            };
             let index = pcfg
                 .terminals
                 .iter()
                 .enumerate()
                 .map(|(i, t)| (t.clone(), i as u32))
                 .collect();
-            Ok(
-                primcore::grammar::RightLinear::new(&pcfg).map(|automaton| Self {
-                    pcfg,
-                    automaton,
-                    index,
-                }),
-            )
+            Ok(Some(Self {
+                pcfg,
+                automaton,
+                index,
+            }))
         })
     }
 
-    /// Best derivation: (ln p, the nonterminal expanded at every token) or None.
+    /// Whether the grammar itself is right-linear (then `best` names its nonterminals).
+    #[getter]
+    fn right_linear(&self) -> bool {
+        matches!(self.automaton, Automaton::RightLinear(_))
+    }
+
+    /// Best derivation of a right-linear grammar: (ln p, the nonterminal expanded at every
+    /// token) or None.
     pub(crate) fn best(
         &self,
         py: Python<'_>,
         tokens: Vec<String>,
     ) -> PyResult<Option<(f64, Vec<String>)>> {
+        let Automaton::RightLinear(a) = &self.automaton else {
+            return Err(raise(
+                Class::Primitives,
+                "internal error in primitives: best() of a regular grammar's automaton; use derivation()".into(),
+            ));
+        };
         let Some(ids) = self.ids(&tokens) else {
             return Ok(None);
         };
-        let best = run(py, || self.automaton.best(&ids))?;
+        let best = run(py, || a.best(&ids))?;
         Ok(best.map(|b| {
             let names = b
                 .nonterminals
@@ -68,12 +99,34 @@ impl RightLinearGrammar {
         }))
     }
 
+    /// Best derivation of a regular grammar: (ln p, the indices of its rules in leftmost
+    /// derivation order) or None.
+    pub(crate) fn derivation(
+        &self,
+        py: Python<'_>,
+        tokens: Vec<String>,
+    ) -> PyResult<Option<(f64, Vec<u32>)>> {
+        let Automaton::Regular(a) = &self.automaton else {
+            return Err(raise(
+                Class::Primitives,
+                "internal error in primitives: derivation() of a right-linear automaton; use best()".into(),
+            ));
+        };
+        let Some(ids) = self.ids(&tokens) else {
+            return Ok(None);
+        };
+        Ok(run(py, || a.best(&ids))?.map(|d| (d.logprob, d.rules)))
+    }
+
     /// ln of the best derivation's probability (-inf when not in the language).
     pub(crate) fn best_logprob(&self, py: Python<'_>, tokens: Vec<String>) -> PyResult<f64> {
         let Some(ids) = self.ids(&tokens) else {
             return Ok(f64::NEG_INFINITY);
         };
-        run(py, || self.automaton.best_logprob(&ids))
+        run(py, || match &self.automaton {
+            Automaton::RightLinear(a) => a.best_logprob(&ids),
+            Automaton::Regular(a) => a.best_logprob(&ids),
+        })
     }
 
     /// ln of the total (inside) probability.
@@ -81,7 +134,10 @@ impl RightLinearGrammar {
         let Some(ids) = self.ids(&tokens) else {
             return Ok(f64::NEG_INFINITY);
         };
-        run(py, || self.automaton.inside(&ids))
+        run(py, || match &self.automaton {
+            Automaton::RightLinear(a) => a.inside(&ids),
+            Automaton::Regular(a) => a.inside(&ids),
+        })
     }
 
     /// Next-terminal distribution after `prefix` ("</s>" for the end).
@@ -93,7 +149,10 @@ impl RightLinearGrammar {
         let Some(ids) = self.ids(&prefix) else {
             return Ok(Vec::new());
         };
-        let out = run(py, || self.automaton.next_symbols(&ids))?;
+        let out = run(py, || match &self.automaton {
+            Automaton::RightLinear(a) => a.next_symbols(&ids),
+            Automaton::Regular(a) => a.next_symbols(&ids),
+        })?;
         Ok(out
             .into_iter()
             .map(|(t, p)| {

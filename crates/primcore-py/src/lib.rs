@@ -25,7 +25,7 @@ mod prelude {
 }
 
 use functions::*;
-use grammar::{PcfgParser, RightLinearGrammar};
+use grammar::{GrammarAutomaton, PcfgParser};
 use prelude::*;
 use pyo3::prelude::*;
 
@@ -50,7 +50,7 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ValidPathDecoder>()?;
     m.add_class::<StreamSpec>()?;
     m.add_class::<OnlineStream>()?;
-    m.add_class::<RightLinearGrammar>()?;
+    m.add_class::<GrammarAutomaton>()?;
     m.add_class::<PcfgParser>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())

@@ -23,6 +23,9 @@ pub struct RightLinear {
     start: u32,
     n_nonterminals: usize,
     n_terminals: usize,
+    /// ln of the probability that a derivation in each state ends (1 for a consistent
+    /// grammar; less where derivations can go on forever), for next-symbol distributions.
+    completion: Vec<f64>,
 }
 
 /// The best derivation of a token string.
@@ -44,6 +47,34 @@ fn logsumexp2(a: f64, b: f64) -> f64 {
     m + ((a - m).exp() + (b - m).exp()).ln()
 }
 
+/// ln of the probability that a derivation ends, per state: the least solution of
+/// c(a) = sum over arcs a -> b of p c(b) (c(end) = 1), by Gauss-Seidel sweeps from zero, which
+/// increase to it (one sweep per state on a path for acyclic automata, geometrically fast
+/// when every cycle can be left). Stops when no value moves by more than 1e-15, or after
+/// about 10^8 arc updates.
+fn completion(arcs: &[Vec<(u32, Option<u32>, f64)>]) -> Vec<f64> {
+    let n = arcs.len();
+    let mut c = vec![0.0f64; n]; // linear probabilities, in [0, 1]
+    let n_arcs: usize = arcs.iter().map(Vec::len).sum::<usize>().max(1);
+    let max_sweeps = (100_000_000 / n_arcs).clamp(2, 100_000);
+    for _ in 0..max_sweeps {
+        let mut moved = 0.0f64;
+        for a in (0..n).rev() {
+            let v: f64 = arcs[a]
+                .iter()
+                .map(|&(_, b, lp)| lp.exp() * b.map_or(1.0, |b| c[b as usize]))
+                .sum::<f64>()
+                .min(1.0);
+            moved = moved.max(v - c[a]);
+            c[a] = v;
+        }
+        if moved <= 1e-15 {
+            break;
+        }
+    }
+    c.into_iter().map(f64::ln).collect()
+}
+
 impl RightLinear {
     /// Compiles `g` if every rule is `A -> 'a' B` or `A -> 'a'`; `None` otherwise.
     pub fn new(g: &Pcfg) -> Option<Self> {
@@ -59,15 +90,26 @@ impl RightLinear {
                 arcs[*lhs as usize].push((arc.0, arc.1, *logp));
             }
         }
+        Some(Self::from_arcs(arcs, g.start, g.terminals.len()))
+    }
+
+    /// An automaton given by its arcs: per state, (terminal, next state or None for the end,
+    /// ln p). States are numbered from 0; `start` is the initial one.
+    pub(crate) fn from_arcs(
+        mut arcs: Vec<Vec<(u32, Option<u32>, f64)>>,
+        start: u32,
+        n_terminals: usize,
+    ) -> Self {
         for a in &mut arcs {
             a.sort_by_key(|x| x.0);
         }
-        Some(Self {
+        Self {
+            n_nonterminals: arcs.len(),
+            completion: completion(&arcs),
             arcs,
-            start: g.start,
-            n_nonterminals: n,
-            n_terminals: g.terminals.len(),
-        })
+            start,
+            n_terminals,
+        }
     }
 
     fn check_tokens(&self, tokens: &[u32]) -> Result<()> {
@@ -262,8 +304,9 @@ impl RightLinear {
         let (live, ended) = self.forward(prefix);
         let mut acc: Vec<f64> = vec![f64::NEG_INFINITY; self.n_terminals];
         for (a, m) in live {
-            for &(t, _, lp) in &self.arcs[a] {
-                acc[t as usize] = logsumexp2(acc[t as usize], m + lp);
+            for &(t, b, lp) in &self.arcs[a] {
+                let rest = b.map_or(0.0, |b| self.completion[b as usize]);
+                acc[t as usize] = logsumexp2(acc[t as usize], m + lp + rest);
             }
         }
         let end = if prefix.is_empty() {
@@ -307,6 +350,29 @@ mod tests {
             })
             .collect();
         Pcfg::from_named(&named, None).unwrap()
+    }
+
+    #[test]
+    fn next_symbols_count_only_derivations_that_end() {
+        // B never ends: after nothing, only 'a' can start a sentence
+        let gr = g(&[
+            ("S", &[("a", true), ("S", false)], 0.5),
+            ("S", &[("a", true)], 0.25),
+            ("S", &[("b", true), ("B", false)], 0.25),
+            ("B", &[("b", true), ("B", false)], 1.0),
+        ]);
+        let a = RightLinear::new(&gr).unwrap();
+        let next = a.next_symbols(&[]).unwrap();
+        assert_eq!(next.len(), 1);
+        assert_eq!(next[0].0, Some(0));
+        assert!((next[0].1 - 1.0).abs() < 1e-12);
+        // a grammar whose derivations never end has no next symbol at all
+        let never = g(&[("S", &[("a", true), ("S", false)], 1.0)]);
+        assert!(RightLinear::new(&never)
+            .unwrap()
+            .next_symbols(&[])
+            .unwrap()
+            .is_empty());
     }
 
     fn worked() -> Pcfg {

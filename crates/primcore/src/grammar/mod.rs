@@ -10,9 +10,11 @@ pub mod automaton;
 pub mod binarise;
 pub mod cky;
 pub mod inside;
+pub mod regular;
 pub mod text;
 
 pub use automaton::RightLinear;
+pub use regular::Regular;
 
 use crate::error::{PrimError, Result};
 use std::collections::BTreeMap;
