@@ -1,6 +1,9 @@
 """Command line: ``primitives demo`` runs the built-in studies end to end; ``fit``,
 ``predict``, ``segment``, ``stream`` and ``inspect`` work on your own recordings.
 
+Progress bars (tqdm) go to standard error while it is a terminal, never into a pipe or a
+file, and not with ``--quiet``.
+
 Exit codes: 0 done, 1 bad input or an unreadable file or model (one line on standard error),
 2 a wrong command line, 130 interrupted."""
 
@@ -89,12 +92,13 @@ def study_chess() -> list[str]:
     return lines
 
 
-def study_tabletop(out: str) -> list[str]:
+def study_tabletop(out: str, progress: bool = False) -> list[str]:
     """The main job: the tabletop study of Sec. 5.6 on the built-in simulator (quick form:
-    no parameter sweeps), with the report and figures written to ``out``."""
+    no parameter sweeps), with the report and figures written to ``out`` (a progress bar on
+    standard error when ``progress``)."""
     from .experiments import thesis
 
-    rep = thesis.run(out, quick=True)
+    rep = thesis.run(out, quick=True, progress=progress)
     with open(os.path.join(out, "report.md")) as f:
         text = f.read().split("## Figures")[0].rstrip()
     files = ", ".join(os.path.basename(p) for p in rep.figures)
@@ -111,9 +115,9 @@ def study_tabletop(out: str) -> list[str]:
 STUDIES = {"tabletop": study_tabletop, "two_curves": study_two_curves, "chess": study_chess}
 
 
-def demo(studies: Sequence[str], out: str) -> int:
+def demo(studies: Sequence[str], out: str, progress: bool = False) -> int:
     for name in studies:
-        lines = STUDIES[name](out) if name == "tabletop" else STUDIES[name]()
+        lines = study_tabletop(out, progress) if name == "tabletop" else STUDIES[name]()
         print("\n".join(lines))
         print()
     return 0
@@ -133,7 +137,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     )
     p_demo.add_argument("--out", default="primitives-demo", help="folder for report.md and the figures")
     p_demo.add_argument("-v", "--verbose", action="store_true", help="log progress")
-    p_demo.add_argument("-q", "--quiet", action="store_true", help=argparse.SUPPRESS)
+    p_demo.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
     p_fit = sub.add_parser("fit", help="learn a model from recordings (files or folders)")
     p_fit.add_argument("data", nargs="+", help="recordings: files, or folders of them")
@@ -203,7 +207,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     }
     try:
         if args.command == "demo":
-            return demo(list(STUDIES) if args.study == "all" else [args.study], args.out)
+            studies = list(STUDIES) if args.study == "all" else [args.study]
+            return demo(studies, args.out, progress=commands.show_progress(args))
         if getattr(args, "chunk", 1) < 1:
             parser.error("--chunk must be at least 1")
         return run[args.command](args)

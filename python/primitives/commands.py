@@ -1,4 +1,5 @@
-"""The workflow sub-commands of the command line: fit, predict, segment, stream, inspect.
+"""The workflow sub-commands of the command line: fit, predict, segment, stream, inspect,
+report.
 
 Each takes the parsed arguments and returns the exit code; bad input raises a
 :class:`~primitives.PrimitivesError` (or ``OSError``) that the command line prints as one
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import os
 import re
@@ -67,8 +69,46 @@ def files_of(paths: Sequence[str]) -> list[str]:
     return out
 
 
+def show_progress(args: argparse.Namespace) -> bool:
+    """Progress bars go to standard error when it is a terminal and ``--quiet`` is not
+    given (never into a pipe, a file or a log)."""
+    if getattr(args, "quiet", False):
+        return False
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):  # replaced or closed
+        return False
+
+
+def bar(args: argparse.Namespace, items: Sequence[Any], desc: str, unit: str) -> Any:
+    """``items`` wrapped in a tqdm bar on standard error when :func:`show_progress`, else
+    ``items`` themselves."""
+    if not show_progress(args) or len(items) < 2:
+        return items
+    from tqdm import tqdm
+
+    return tqdm(items, desc=desc, unit=unit, file=sys.stderr, leave=False, dynamic_ncols=True)
+
+
+#: recordings predicted per call when a progress bar is shown
+PREDICT_CHUNK = 32
+
+
+def predict_all(model: Any, data: Sequence[Any], args: argparse.Namespace) -> list[Any]:
+    """``model.predict(data, method=args.method)``, in chunks of :data:`PREDICT_CHUNK`
+    recordings under a progress bar when one is shown (each recording is predicted on its
+    own, so the labels are the same either way)."""
+    if not show_progress(args) or len(data) <= PREDICT_CHUNK:
+        return list(model.predict(list(data), method=args.method))
+    chunks = [list(data[i : i + PREDICT_CHUNK]) for i in range(0, len(data), PREDICT_CHUNK)]
+    out: list[Any] = []
+    for chunk in bar(args, chunks, "predicting", "chunk"):
+        out.extend(model.predict(chunk, method=args.method))
+    return out
+
+
 def read_all(files: Sequence[str], args: argparse.Namespace) -> list[Any]:
-    """Every file read with the reading options."""
+    """Every file read with the reading options (a progress bar on a terminal)."""
     opts: dict[str, Any] = {
         "columns": _names(args.columns),
         "markers": _names(args.markers),
@@ -77,7 +117,8 @@ def read_all(files: Sequence[str], args: argparse.Namespace) -> list[Any]:
         "key": args.key,
         "units": args.units,
     }
-    return [pio.read(f, **{k: v for k, v in opts.items() if v is not None}) for f in files]
+    given = {k: v for k, v in opts.items() if v is not None}
+    return [pio.read(f, **given) for f in bar(args, files, "reading", "file")]
 
 
 def label_of(path: str, rule: str) -> str:
@@ -127,7 +168,14 @@ def fit(args: argparse.Namespace) -> int:
         model: Any = ObjectContextLearner(rate=args.rate, nan_policy=args.nan_policy)
     else:
         model = PrimitiveLearner(nan_policy=args.nan_policy)
-    model.fit(data, y)
+    if show_progress(args):  # one call into the engine: the bar shows the time it takes
+        from tqdm import tqdm
+
+        with tqdm(total=1, desc=f"fitting {len(data)} recordings", file=sys.stderr, leave=False) as t:
+            model.fit(data, y)
+            t.update(1)
+    else:
+        model.fit(data, y)
     model.save(args.output)
     inner = model.object_learner_ if args.hand else model
     if not args.quiet:
@@ -168,7 +216,7 @@ def _emit(rows: list[dict[str, Any]], fmt: str, out: Any = None) -> None:
 def predict(args: argparse.Namespace) -> int:
     model = _load(args.model)
     files = files_of(args.data)
-    labels = model.predict(read_all(files, args), method=args.method)
+    labels = predict_all(model, read_all(files, args), args)
     _emit([{"file": f, "label": str(v)} for f, v in zip(files, labels)], args.format)
     return 0
 
@@ -277,22 +325,74 @@ def inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _report_figures(
+    model: Any,
+    files: Sequence[str],
+    data: Sequence[Any],
+    truth: Optional[Sequence[str]],
+    pred: Optional[Sequence[str]],
+    args: argparse.Namespace,
+) -> list[str]:
+    """The report's figures: the states, the primitive graph, the recordings coloured by
+    primitive, the segmentation of the first one, and the confusion matrix when the true
+    labels are known. Raises ``ImportError`` without a working matplotlib."""
+    from . import evaluate, plots
+
+    plots._plt()
+    inner = getattr(model, "object_learner_", model)
+    colours = plots.primitive_colours(model)
+    out: list[str] = []
+    where = functools.partial(os.path.join, args.out)
+    if inner.means_.shape[1] >= 2:
+        out.append(plots.states_figure(inner, where("states.png"), title="States and primitives"))
+    out.append(plots.graph_figure(inner.graph_, where("primitive_graph.png"), colours=colours))
+    if not data:
+        return out
+    dims = plots._points_of(data[0]).shape[1]
+    if dims >= 2:
+        out.append(
+            plots.trajectories_figure(
+                model,
+                data,
+                where("trajectories.png"),
+                method=args.method,
+                title=f"The first {min(len(data), 12)} recordings coloured by primitive",
+            )
+        )
+        first = data[0]
+        segs = model.segment(first, method=args.method)
+        out.append(
+            plots.segmentation_figure(
+                plots._points_of(first)[:, :2],
+                segs,
+                [],
+                where("segmentation.png"),
+                title=f"Primitives of {os.path.basename(files[0])}",
+                colours=colours,
+                axis_labels=("dimension 0", "dimension 1"),
+            )
+        )
+    if truth and pred is not None:
+        cm = evaluate.confusion_matrix(truth, pred)
+        out.append(plots.confusion_figure(cm, where("confusion.png"), title=f"{len(files)} recordings"))
+    return out
+
+
 def report(args: argparse.Namespace) -> int:
     """``report.md`` and figures for a model (and recordings, with their labels if named):
-    the model's summary, the predictions, the confusion matrix, the states, the primitive
-    graph and the segmentation of the first recording."""
+    the model's summary, the predictions and the confusion matrix, and the figures of
+    :func:`_report_figures`."""
     from . import evaluate
-    from .object_context import ObjectContextLearner
 
     model = _load(args.model)
-    inner = model.object_learner_ if isinstance(model, ObjectContextLearner) else model
     os.makedirs(args.out, exist_ok=True)
     md = ["# Model report", "", "```", *summary(model, os.path.basename(args.model), args.max), "```", ""]
     files, truth = recordings_and_labels(args) if args.data else ([], None)
     data = read_all(files, args) if files else []
     figures: list[str] = []
+    pred: list[str] = []
     if files:
-        pred = [str(v) for v in model.predict(data, method=args.method)]
+        pred = [str(v) for v in predict_all(model, data, args)]
         md += [
             "## Predictions",
             "",
@@ -311,29 +411,7 @@ def report(args: argparse.Namespace) -> int:
                 "",
             ]
     try:
-        from . import plots
-
-        if inner.means_.shape[1] >= 2:
-            figures.append(
-                plots.states_figure(
-                    inner, os.path.join(args.out, "states.png"), title="States and primitives"
-                )
-            )
-        figures.append(plots.graph_figure(inner.graph_, os.path.join(args.out, "primitive_graph.png")))
-        if data:
-            first = data[0]
-            x = np.c_[first.hand, first.obj] if hasattr(first, "hand") else np.asarray(first)
-            if x.shape[1] >= 2:
-                segs = model.segment(first, method=args.method)
-                figures.append(
-                    plots.segmentation_figure(
-                        x[:, :2],
-                        segs,
-                        [],
-                        os.path.join(args.out, "segmentation.png"),
-                        title=f"Primitives of {os.path.basename(files[0])}",
-                    )
-                )
+        figures += _report_figures(model, files, data, truth, pred if files else None, args)
     except ImportError as e:  # matplotlib missing or broken: the report without figures
         md += [f"(no figures: {e})", ""]
     if figures:

@@ -9,6 +9,7 @@ and the complex sequences for recognition, as in Sec. 5.6.1.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import time
@@ -347,13 +348,28 @@ def figures(rep: Report, model: ObjectContextLearner, split: Split, out: str) ->
         rep.notes.append(f"figures skipped: {e}")
         return
     ol = model.object_learner_
-    rep.figures.append(plots.states_figure(ol, os.path.join(out, "object_states.png")))
+    colours = plots.primitive_colours(model)
+    where = functools.partial(os.path.join, out)
+    mm = ("object x (mm)", "object y (mm)", "object z (mm)")
+    rep.figures.append(plots.states_figure(ol, where("object_states.png"), axis_labels=mm[:2]))
     rep.figures.append(
         plots.states_figure(
             ol,
-            os.path.join(out, "object_states_xz.png"),
+            where("object_states_xz.png"),
             dims=(0, 2),
             title="States in the object space, x-z (moves are lifted)",
+            axis_labels=(mm[0], mm[2]),
+        )
+    )
+    test, y = split.take(split.test)
+    one_each = [test[list(y).index(lab)] for lab in sorted(set(y))]
+    rep.figures.append(
+        plots.trajectories_figure(
+            model,
+            one_each,
+            where("hand_trajectories.png"),
+            title="One held-out demonstration of each action, hand coloured by primitive",
+            axis_labels=("x (mm)", "y (mm)", "z (mm)"),
         )
     )
     cx = split.complex_
@@ -365,12 +381,19 @@ def figures(rep: Report, model: ObjectContextLearner, split: Split, out: str) ->
             d.hand,
             ours,
             d.segments,
-            os.path.join(out, "segmentation.png"),
+            where("segmentation.png"),
             title=f"Hand trajectory of a '{d.label}' sequence, coloured by primitive",
             actions=acts,
+            colours=colours,
         )
     )
-    rep.figures.append(plots.graph_figure(ol.graph_, os.path.join(out, "primitive_graph.png")))
+    rep.figures.append(plots.graph_figure(ol.graph_, where("primitive_graph.png"), colours=colours))
+    cm = evaluate.confusion_matrix(y, model.predict(test), sorted(set(y)))
+    rep.figures.append(
+        plots.confusion_figure(
+            cm, where("confusion_exact.png"), title="Table 5.2: held-out simple actions, exact method"
+        )
+    )
 
 
 def _real(state: dict[str, Any], key: str) -> str:
