@@ -158,10 +158,63 @@ def test_report_with_predictions_confusion_matrix_and_figures(folder, model, tmp
     assert r.returncode == 0, r.stderr
     text = (out / "report.md").read_text()
     assert "Accuracy 1.000 over 8 recordings." in text and "| true \\ predicted |" in text
-    for png in ("states.png", "primitive_graph.png", "segmentation.png"):
+    for png in ("states.png", "primitive_graph.png", "trajectories.png", "segmentation.png", "confusion.png"):
         assert (out / png).stat().st_size > 1000 and f"({png})" in text
     r = cli(["report", str(model), "--out", str(tmp_path / "bare")], folder)
     assert r.returncode == 0 and "action classes: 2" in (tmp_path / "bare" / "report.md").read_text()
+
+
+def on_a_terminal(args, cwd):
+    """Runs the command line with standard error on a pseudo-terminal: (stdout, what the
+    terminal showed)."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # 24 x 100 characters
+    code = "import sys\nfrom primitives.cli import main\nsys.exit(main(sys.argv[1:]))\n"
+    with subprocess.Popen(
+        [sys.executable, "-c", code, *args], cwd=cwd, stdout=subprocess.PIPE, stderr=slave, text=True
+    ) as proc:
+        os.close(slave)
+        shown = b""
+        while True:
+            try:
+                chunk = os.read(master, 4096)
+            except OSError:  # the terminal closed with the process
+                break
+            if not chunk:
+                break
+            shown += chunk
+        out = proc.stdout.read()
+        assert proc.wait(timeout=600) == 0, shown
+    os.close(master)
+    return out, shown.decode(errors="replace")
+
+
+def test_progress_bars_on_a_terminal_only(folder, model, tmp_path):
+    import shutil
+
+    many = tmp_path / "many"
+    many.mkdir()
+    for k in range(5):  # 40 recordings: more than one chunk of predictions
+        for f in folder.glob("*.csv"):
+            shutil.copy(f, many / f"{f.stem}_{k}.csv")
+    args = ["predict", str(model), str(many), "--format", "csv"]
+    piped = cli(args, tmp_path)
+    assert piped.returncode == 0 and piped.stderr == ""  # no bar into a pipe
+    out, shown = on_a_terminal(args, tmp_path)
+    assert "reading:" in shown and "0/40" in shown and "predicting:" in shown and "0/2" in shown
+    assert out == piped.stdout  # the same labels, predicted in chunks under the bar
+    out, shown = on_a_terminal([*args, "--quiet"], tmp_path)
+    assert shown == "" and out == piped.stdout
+    out, shown = on_a_terminal(
+        ["fit", str(many), "-o", str(tmp_path / "m.prim"), "--labels", "stem"], tmp_path
+    )
+    assert "fitting 40 recordings" in shown and "40 recordings" in out
 
 
 def test_the_round_trip_on_real_bvh_and_on_c3d_files(tmp_path):

@@ -28,9 +28,10 @@ def count_boxes(img, fills, tol=1, min_area=60, min_side=4):
     """Connected regions whose colour is one of the node fills: one per node box drawn, as
     long as no two boxes touch (the holes of letters and the anti-aliased rows along a box's
     border are too small to count)."""
-    mask = np.zeros(img.shape[:2], bool)
-    for c in fills:
-        mask |= np.all(np.abs(img - rgb8(c)) <= tol, axis=-1)
+    code = (img[..., 0] << 16) | (img[..., 1] << 8) | img[..., 2]
+    near = np.array(np.meshgrid(*[np.arange(-tol, tol + 1)] * 3)).reshape(3, -1).T
+    wanted = np.array([rgb8(c) + d for c in fills for d in near])
+    mask = np.isin(code, (wanted[:, 0] << 16) | (wanted[:, 1] << 8) | wanted[:, 2])
     labels, n = ndimage.label(mask)
     sizes = ndimage.sum(mask, labels, range(1, n + 1))
     count = 0
