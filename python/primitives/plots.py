@@ -166,12 +166,12 @@ def trajectories_figure(
         ax.plot(*pts[:1].T, "o", color="k", ms=3)
     names = sorted(seen, key=lambda n: (n not in CONTEXT_COLOURS, _natural(n)))
     if len(names) <= 24:
-        ax.legend(
+        fig.legend(
             [seen[n] for n in names],
             names,
             fontsize=8,
-            loc="upper left",
-            bbox_to_anchor=(1.01, 1.0),
+            loc="upper right",
+            bbox_to_anchor=(0.99, 0.92),
             frameon=False,
             title="primitive",
             title_fontsize=8,
@@ -182,12 +182,16 @@ def trajectories_figure(
     if len(dims) == 3:
         ax.set_zlabel(labels[2])
         span = np.ptp(np.vstack([_points_of(x)[:, list(dims)] for x in seqs]), axis=0)
-        ax.set_box_aspect(tuple(float(v) for v in np.maximum(span, span.max() * 0.2)), zoom=1.15)
+        ax.set_box_aspect(tuple(float(v) for v in np.maximum(span, span.max() * 0.2)), zoom=1.0)
         ax.view_init(elev=30, azim=-60)
     else:
         ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(f"{title} (dots: first frames)", fontsize=11)
-    fig.subplots_adjust(left=0.1, right=0.82, bottom=0.1, top=0.92)
+    if len(dims) == 3:
+        fig.suptitle(f"{title} (dots: first frames)", fontsize=11, y=0.96)
+        fig.subplots_adjust(left=0.0, right=0.77, bottom=-0.02, top=1.04)
+    else:
+        ax.set_title(f"{title} (dots: first frames)", fontsize=11)
+        fig.subplots_adjust(left=0.1, right=0.84, bottom=0.1, top=0.92)
     return _save(fig, path, dpi)
 
 
