@@ -67,7 +67,9 @@ def main() -> None:
     X, labels = pm.datasets.chess_moves()
     chess = pm.PrimitiveLearner(grouping="equal").fit(X, labels)
     written.append(
-        plots.graph_figure(chess.graph_, where("chess_graph.png"), colours=plots.primitive_colours(chess))
+        plots.graph_figure(
+            chess.graph_, where("chess_graph.png"), colours=plots.primitive_colours(chess), dpi=80
+        )
     )
     for f in written:
         print(f"{os.path.normpath(f)}: {os.path.getsize(f) // 1024} KB")
