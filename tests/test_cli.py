@@ -44,6 +44,8 @@ def test_demo_writes_the_report_and_degrades_without_matplotlib(tmp_path, block)
         assert "figures skipped:" in report
     else:
         assert pngs == [
+            "confusion_exact.png",
+            "hand_trajectories.png",
             "object_states.png",
             "object_states_xz.png",
             "primitive_graph.png",
@@ -52,6 +54,10 @@ def test_demo_writes_the_report_and_degrades_without_matplotlib(tmp_path, block)
         for p in pngs:
             assert (out / p).stat().st_size > 1000
             assert f"]({p})" in report
+        from PIL import Image
+
+        with Image.open(out / "primitive_graph.png") as im:  # issue 12: at most 4,000 pixels
+            assert max(im.size) <= 4000
 
 
 def test_unwritable_output_folder_is_one_line(tmp_path):
