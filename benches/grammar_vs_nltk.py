@@ -1,7 +1,9 @@
 """Best-parse log-probabilities of the learned chess grammar: primitives' Rust right-linear
 engine against NLTK's ViterbiParser, in one process: every training path, then streams of
 1-12 actions under the stream grammar (S -> ACTION S | ACTION), then 10^3..10^6 primitives
-(ours only). Run: python benches/grammar_vs_nltk.py"""
+(ours only); then the same streams under the stream grammar as people write it in NLTK text
+(S -> ACT S | ACT, ACT -> A0 | A1 | ..., A0 -> 'p1' A0_1, ...: regular, not right-linear),
+which runs as a compiled automaton. Run: python benches/grammar_vs_nltk.py"""
 
 from __future__ import annotations
 
@@ -25,6 +27,20 @@ def per_call(fn, n: int = 2000) -> float:
             fn()
         best = min(best, (time.perf_counter() - t) / n)
     return best
+
+
+def nltk_style_stream_grammar(paths: list[tuple[str, ...]], p_continue: float = 0.5) -> pm.Grammar:
+    """The stream grammar of ``paths`` (equally likely actions) in the shape users write."""
+    w = pm.grammar.format_prob(1.0 / len(paths))
+    lines = [f"S -> ACT S [{p_continue}] | ACT [{1 - p_continue}]"]
+    lines.append("ACT -> " + " | ".join(f"A{i} [{w}]" for i in range(len(paths))))
+    for i, prims in enumerate(paths):
+        names = [f"A{i}"] + [f"A{i}_{k}" for k in range(1, len(prims))]
+        for k, prim in enumerate(prims):
+            rhs = f"'{prim}'" + (f" {names[k + 1]}" if k + 1 < len(prims) else "")
+            lines.append(f"{names[k]} -> {rhs} [1.0]")
+    # the equal weights are rounded to 10 digits: let the grammar normalise them
+    return pm.Grammar.from_string("\n".join(lines) + "\n")
 
 
 def main() -> int:
@@ -89,6 +105,34 @@ def main() -> int:
             tokens.extend(paths[int(rng.integers(0, len(paths)))])
         t = best_of(lambda: stream.logprob(tokens), repeat=1 if n >= 10**6 else 3)
         print(f"{len(tokens):8d} primitives: {t * 1e3:8.1f} ms ({len(tokens) / t / 1e6:.1f} M primitives/s)")
+    # the stream grammar as NLTK users write it: regular, compiled to an automaton
+    users = nltk_style_stream_grammar(paths)
+    assert users.is_regular and not users.is_right_linear
+    uparser = nltk.ViterbiParser(users.to_nltk())
+    for k in (1, 4, 12):
+        tokens = [t for i in rng.integers(0, len(paths), k) for t in paths[i]]
+        ours = users.logprob(tokens)
+        t_ours = per_call(lambda: users.logprob(tokens))
+        t_tree = per_call(lambda: users.parse(tokens), 200)
+        t0 = time.perf_counter()
+        tree = next(iter(uparser.parse(tokens)), None)
+        t_nltk = time.perf_counter() - t0
+        assert tree is not None and abs(math.log(tree.prob()) - ours) < 1e-9
+        print(
+            f"NLTK-style stream grammar, {k:2d} actions ({len(tokens):3d} primitives): ours "
+            f"{t_ours * 1e3:.3f} ms ({t_tree * 1e3:.3f} ms with the tree), NLTK {t_nltk * 1e3:.1f} ms, "
+            f"ratio {t_nltk / t_ours:.0f}x ({t_nltk / t_tree:.0f}x), identical log-probabilities"
+        )
+    for n in (10**3, 10**4, 10**5, 10**6):
+        tokens = []
+        while len(tokens) < n:
+            tokens.extend(paths[int(rng.integers(0, len(paths)))])
+        t = best_of(lambda: users.logprob(tokens), repeat=1 if n >= 10**6 else 3)
+        t_tree = best_of(lambda: users.parse(tokens), repeat=1)
+        print(
+            f"NLTK-style stream grammar, {len(tokens):8d} primitives: {t * 1e3:8.1f} ms "
+            f"({len(tokens) / t / 1e6:.1f} M primitives/s); best parse with its tree {t_tree:.2f} s"
+        )
     return 0
 
 
