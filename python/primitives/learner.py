@@ -190,8 +190,10 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         and merges all chains again in the canonical order, so the model equals one fit of
         all the data with ``detection="online"``, whatever the order and chunking; it costs
         one merge of all chains per call. "greedy" merges only the new chains into the
-        current model (the thesis's Sec. 5.6.3; constant memory), so which sequence came
-        first can decide some merges.
+        current model (the thesis's Sec. 5.6.3), so which sequence came first can decide
+        some merges. It keeps no chains, but every training sequence's state path, label,
+        start and score (for primitives, classes and the "unknown" thresholds): about 90
+        bytes per chess move pickled, so memory grows with the sequences seen.
     path_prior : {"grammar", "none"}
         How the grammar-constrained decoder chooses among valid primitive paths: by
         ln P(x | path) + ln P(path) with P(path) from ``grammar_`` (maximum a posteriori, so the
