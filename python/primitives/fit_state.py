@@ -234,9 +234,11 @@ def _rows(flat: Any, k: int) -> np.ndarray:
     return a.reshape(k, -1) if k else a.reshape(0, 0)
 
 
-def split_state(state: dict[str, Any]) -> tuple[dict[str, Any], tuple[SequenceStats, ...]]:
+def split_state(
+    state: dict[str, Any], canonical: bool = True
+) -> tuple[dict[str, Any], tuple[SequenceStats, ...]]:
     """A pooled learner's fit state as (covering, per-sequence statistics), both in the
-    data's units."""
+    data's units; the sequences in canonical order, or in training order."""
     c = float(state["scale"])
     seg, shp = state["segments"], state["shapes"]
     lens = [int(v) for v in seg["lens"]]
@@ -300,7 +302,7 @@ def split_state(state: dict[str, Any]) -> tuple[dict[str, Any], tuple[SequenceSt
             [float(v) * c for v in covering[k]] if isinstance(covering[k], list) else float(covering[k]) * c
         )
     covering["noise_floor"] = [float(v) * c for v in state["noise_floor"]]
-    return covering, _canonical(out)
+    return covering, (_canonical(out) if canonical else tuple(out))
 
 
 def data_scale(seqs: tuple[SequenceStats, ...]) -> float:
@@ -308,12 +310,18 @@ def data_scale(seqs: tuple[SequenceStats, ...]) -> float:
     standard deviation of all frames rounded to a power of two), from their segment
     statistics. Equal to the scale from the frames unless that standard deviation lies
     within rounding error of a power of two times sqrt(2)."""
-    n = np.concatenate([s.n for s in seqs])
-    means = np.concatenate([s.means for s in seqs])
-    d = means.shape[1]
-    var_within = (
-        np.concatenate([s.scatter for s in seqs]).reshape(-1, d, d)[:, np.arange(d), np.arange(d)].sum(0)
+    return scale_of_segments(
+        np.concatenate([s.n for s in seqs]),
+        np.concatenate([s.means for s in seqs]),
+        np.concatenate([s.scatter for s in seqs]),
     )
+
+
+def scale_of_segments(n: np.ndarray, means: np.ndarray, scatter: np.ndarray) -> float:
+    """:func:`data_scale` from segment statistics in the data's units: frame counts ``(S,)``,
+    means ``(S, d)`` and scatter matrices ``(S, d * d)``."""
+    d = means.shape[1]
+    var_within = scatter.reshape(-1, d, d)[:, np.arange(d), np.arange(d)].sum(0)
     peak = float(np.max(np.abs(means))) or 1.0
     mu = (n[:, None] * (means / peak)).sum(0) / n.sum()
     var = (var_within / peak**2 + (n[:, None] * (means / peak - mu) ** 2).sum(0)) / n.sum()

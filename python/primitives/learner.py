@@ -627,13 +627,14 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         and rebuild the model from all of them, so the result is the model ``fit`` gives on
         all the data so far, in any order and chunking, with the covering of the first call:
         everything the covering derives from the data is fixed by the first call's data and
-        then kept (the data scale, ``alpha``, ``noise`` and ``segment_frames`` left at None,
-        the granularity chosen by ``granularity="auto"``, the smoothing window and the arc
-        step). Pass ``alpha``, ``noise`` and ``segment_frames`` for a model that is bit for bit
-        the one fit of all the data gives whatever came first, provided the first call's data
-        gives the data scale (the power of two nearest the mean per-dimension standard
-        deviation) and the smoothing window (5 frames for a median length of 50 or more, fewer
-        for shorter sequences) of all the data, as chunks of one data set do. Without labels the types come
+        then kept (``alpha``, ``noise`` and ``segment_frames`` left at None, the granularity
+        chosen by ``granularity="auto"``, the smoothing window and the arc step); the data
+        scale is that of all the sequences so far, as in one fit (the statistics move to a
+        new scale exactly: it is a power of two). Pass ``alpha``, ``noise`` and
+        ``segment_frames`` for a model that is bit for bit the one fit of all the data gives
+        whatever came first, provided the first call's data gives the smoothing window (5
+        frames for a median length of 50 or more, fewer for shorter sequences) of all the
+        data. Without labels the types come
         from the thesis's model of all the data, rebuilt exactly from its stored chains.
 
         ``pooling="none"`` models: with ``incremental="exact"`` (default) the model is exactly
@@ -724,6 +725,22 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         state["max_train_frames"] = max([int(state["max_train_frames"])] + [len(x) for x in seqs])
         if labels is not None:
             state["train_labels"] = list(state["train_labels"]) + [str(v) for v in labels]
+        from .fit_state import join_state, scale_of_segments, split_state
+
+        # the data scale of all sequences so far, as one fit derives it: when the new ones
+        # change it, the statistics move to it (a power of two: exactly)
+        c = float(state["scale"])
+        seg = state["segments"]
+        total = int(np.sum(seg["lens"]))
+        scale = scale_of_segments(
+            np.asarray(seg["n"], dtype=np.float64),
+            np.asarray(seg["means"], dtype=np.float64).reshape(total, -1) * c,
+            np.asarray(seg["scatter"], dtype=np.float64).reshape(total, -1) * (c * c),
+        )
+        if scale != c:
+            covering, stats = split_state(state, canonical=False)
+            state = join_state(covering, stats)
+            seqs = [x * (c / scale) for x in seqs]
         self._build(state, seqs)
 
     def _discovered_types_incremental(

@@ -24,6 +24,7 @@ from .. import datasets, evaluate
 from .._types import Segment
 from ..learner import PrimitiveLearner
 from ..object_context import ObjectContextLearner
+from . import further_studies as further
 
 THESIS = {
     "exact": 138 / 165,
@@ -522,6 +523,14 @@ def run(out: str, quick: bool = False, progress: bool = True, random_state: int 
         steps.append(("merge variants", lambda: section_merge_variants(rep, state["split"])))
         steps.append(("order independence (5.6.3)", lambda: section_order(rep, state["split"])))
         steps.append(("alpha and theta sweeps (5.6.5)", lambda: section_sweeps(rep, state["split"])))
+        steps.append(
+            ("Table 4.1 (supervised baseline)", lambda: further.supervised_baseline(rep, state["split"]))
+        )
+        steps.append(
+            ("Fig. 5.18 (sequential)", lambda: further.sequential_learning(rep, state["split"], out))
+        )
+        steps.append(("Fig. 5.21 (alpha)", lambda: further.alpha_sweep(rep)))
+        steps.append(("Sec. 4.2.9 (LASA) and velocity features", lambda: further.gestures_and_features(rep)))
     steps.append(("figures", lambda: figures(rep, state["model"], state["split"], out)))
     it: Any = steps
     if progress:
@@ -555,6 +564,7 @@ def run(out: str, quick: bool = False, progress: bool = True, random_state: int 
                 ("mixed_exact", None),
                 ("mixed_approximate", None),
                 ("hand_only", None),
+                ("supervised_hmm", None),
             )
             if k in rep.summary
         )
