@@ -54,6 +54,19 @@ def _start_of(x: np.ndarray) -> list[float]:
     return [float(v) for v in np.mean(x[:START_FRAMES], axis=0)]
 
 
+def _significant(gain: int, discordant: int) -> bool:
+    """McNemar's one-sided 5 % test: does recognising ``gain`` more sequences, out of
+    ``discordant`` recognised by only one of two models, show the second is better?"""
+    return gain >= 1 and gain > 1.6448536269514722 * math.sqrt(discordant)
+
+
+def _can_win(errors: int) -> bool:
+    """Whether a model can pass :func:`_significant` against one that fails ``errors``
+    held-out sequences: at best it recognises all of them and loses none (gain = discordant
+    = errors), so fewer than 3 errors can never be beaten and the trial fits are skipped."""
+    return _significant(errors, errors)
+
+
 def _max_frames(state: dict[str, Any]) -> int:
     """The dwelling cap of arc-length covering: twice the frames per alpha (at most 2^40
     frames, more than any sequence, so that it fits the core's integer)."""
@@ -525,15 +538,30 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
             if c < 2:  # never held out
                 folds[[i for i, v in enumerate(labels) if v == lab]] = -1
         best: Optional[tuple[np.ndarray, float, dict[str, Any]]] = None
+        held_out = folds >= 0
         for factor in GRANULARITY_FACTORS:
+            if best is not None and not _can_win(int((held_out & ~best[0]).sum())):
+                break  # too few held-out errors left for a finer scale to pass the test
             st = self._candidate_state(seqs, state, factor)
             segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, st))
             correct = np.zeros(len(seqs), dtype=bool)
+            seen = np.zeros(len(seqs), dtype=bool)
+            hopeless = False
             for f in range(k):
                 tr = [i for i in range(len(seqs)) if folds[i] != f]
                 te = [i for i in range(len(seqs)) if folds[i] == f]
                 if not te:
                     continue
+                if best is not None:
+                    # the best this scale can still do: every remaining error of the best one
+                    # recognised, nothing more lost (the test's statistic grows with that)
+                    left = int((held_out & ~seen & ~best[0]).sum())
+                    wins = int((seen & correct & ~best[0]).sum())
+                    losses = int((seen & ~correct & best[0]).sum())
+                    if not _significant(wins + left - losses, wins + left + losses):
+                        hopeless = True
+                        break
+                seen[te] = True
                 trial = _clone(self)
                 trial.granularity = "derived"
                 lab_tr = [labels[i] for i in tr]
@@ -549,13 +577,16 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
                 pred = trial._predict_scaled([seqs[i] for i in te])
                 for p_, i in zip(pred, te):
                     correct[i] = p_ == labels[i]
+            if hopeless:
+                logger.info("granularity %g: cannot recognise significantly more; stopped", factor)
+                continue
             logger.info("granularity %g: %d held-out sequences recognised", factor, int(correct.sum()))
             if best is None:
                 best = (correct, factor, st)
                 continue
             gain = int(correct.sum()) - int(best[0].sum())
             discordant = int((correct != best[0]).sum())
-            if gain >= 1 and gain > 1.6448536269514722 * math.sqrt(discordant):
+            if _significant(gain, discordant):
                 best = (correct, factor, st)
         assert best is not None
         return best[2]
