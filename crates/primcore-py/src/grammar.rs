@@ -23,6 +23,11 @@ pub(crate) struct GrammarAutomaton {
 /// Arcs the automaton of a regular grammar may have before its general parser is used.
 const MAX_ARCS: usize = 1 << 22;
 
+/// A call the Python side never makes (it asks `right_linear` first).
+fn internal(what: &str) -> PyErr {
+    PyPrimError(PrimError::Internal(what.into())).into()
+}
+
 impl GrammarAutomaton {
     /// Token ids, or None when a token is not a terminal of the grammar.
     fn ids(&self, tokens: &[String]) -> Option<Vec<u32>> {
@@ -80,10 +85,7 @@ impl GrammarAutomaton {
         tokens: Vec<String>,
     ) -> PyResult<Option<(f64, Vec<String>)>> {
         let Automaton::RightLinear(a) = &self.automaton else {
-            return Err(raise(
-                Class::Primitives,
-                "internal error in primitives: best() of a regular grammar's automaton; use derivation()".into(),
-            ));
+            return Err(internal("best() of a regular grammar's automaton"));
         };
         let Some(ids) = self.ids(&tokens) else {
             return Ok(None);
@@ -107,9 +109,8 @@ impl GrammarAutomaton {
         tokens: Vec<String>,
     ) -> PyResult<Option<(f64, Vec<u32>)>> {
         let Automaton::Regular(a) = &self.automaton else {
-            return Err(raise(
-                Class::Primitives,
-                "internal error in primitives: derivation() of a right-linear automaton; use best()".into(),
+            return Err(internal(
+                "derivation() of a right-linear grammar's automaton",
             ));
         };
         let Some(ids) = self.ids(&tokens) else {

@@ -36,7 +36,8 @@ pub struct BestParse {
     pub nonterminals: Vec<u32>,
 }
 
-fn logsumexp2(a: f64, b: f64) -> f64 {
+/// ln(e^a + e^b), exact at -inf.
+pub(crate) fn logsumexp2(a: f64, b: f64) -> f64 {
     if a == f64::NEG_INFINITY {
         return b;
     }

@@ -17,6 +17,7 @@
 //! (`A -> A 'a'`) is regular but not accepted here; such grammars keep the general parser.
 //! The build is capped (`max_arcs`), since a finite automaton can still be large.
 
+use super::automaton::logsumexp2;
 use super::{Pcfg, RightLinear, Sym};
 use crate::error::{PrimError, Result};
 use std::collections::{BTreeMap, HashMap};
@@ -243,7 +244,7 @@ impl Regular {
                     Vec::new(),
                     f64::NEG_INFINITY,
                 ));
-                e.2 = logaddexp(e.2, p.logp);
+                e.2 = logsumexp2(e.2, p.logp);
                 if p.logp > e.0 {
                     // ties keep the first found: expansion order is rule order
                     e.0 = p.logp;
@@ -317,17 +318,6 @@ impl Regular {
     pub fn next_symbols(&self, prefix: &[u32]) -> Result<Vec<(Option<u32>, f64)>> {
         self.sum.next_symbols(prefix)
     }
-}
-
-fn logaddexp(a: f64, b: f64) -> f64 {
-    if a == f64::NEG_INFINITY {
-        return b;
-    }
-    if b == f64::NEG_INFINITY {
-        return a;
-    }
-    let m = a.max(b);
-    m + ((a - m).exp() + (b - m).exp()).ln()
 }
 
 #[cfg(test)]
