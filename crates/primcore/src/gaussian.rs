@@ -81,8 +81,10 @@ impl Gaussian {
 
     /// Maximum-likelihood mean and covariance of `rows` (row-major, `n x d`), widened by
     /// `extra_var` (added to the diagonal: the expected per-dimension noise variance) and
-    /// floored by `min_covar`. Cost O(n d^2).
-    pub fn from_points(rows: &[f64], d: usize, extra_var: &[f64], min_covar: f64) -> Result<Self> {
+    /// floored by `min_covar`. Cost O(n d^2). The tests' reference for the covering's
+    /// streaming moments.
+    #[cfg(test)]
+    pub(crate) fn from_points(rows: &[f64], d: usize, extra_var: &[f64], min_covar: f64) -> Result<Self> {
         let n = rows.len() / d.max(1);
         if n == 0 || rows.len() != n * d {
             return Err(PrimError::InvalidInput(

@@ -189,8 +189,10 @@ impl Model {
         normalise(&self.start)
     }
 
-    /// Log emission table, row-major `t x n_states`. O(t n d^2).
-    pub fn log_emissions(&self, data: &[f64], t: usize) -> Vec<f64> {
+    /// Log emission table, row-major `t x n_states`. O(t n d^2). The tests' reference for
+    /// the decoders' batched emissions.
+    #[cfg(test)]
+    pub(crate) fn log_emissions(&self, data: &[f64], t: usize) -> Vec<f64> {
         crate::emission::Emissions::new(self).table(data, t)
     }
 
