@@ -105,11 +105,15 @@ def sequential_learning(rep: Any, split: Any, out: Optional[str] = None) -> bool
             )
     ref = ObjectContextLearner(rate=RATE).set_params(**covering).fit([demos[i] for i in idx], y[idx])
     a, b = m.object_learner_, ref.object_learner_
+    # paths_ follow the training order: the steps gave the demonstrations action by action
+    given = [i for act in order for i in idx if y[i] == act]
+    where = {i: k for k, i in enumerate(idx)}
     same = (
         a.means_.shape == b.means_.shape
         and np.array_equal(a.means_, b.means_)
+        and np.array_equal(a.covars_, b.covars_)
         and a.primitives_ == b.primitives_
-        and a.paths_ == b.paths_
+        and all(a.paths_[k] == b.paths_[where[i]] for k, i in enumerate(given))
     )
     rep.summary["sequential_equals_fit"] = float(same)
     rep.figures.extend(figures)
