@@ -84,7 +84,12 @@ impl Gaussian {
     /// floored by `min_covar`. Cost O(n d^2). The tests' reference for the covering's
     /// streaming moments.
     #[cfg(test)]
-    pub(crate) fn from_points(rows: &[f64], d: usize, extra_var: &[f64], min_covar: f64) -> Result<Self> {
+    pub(crate) fn from_points(
+        rows: &[f64],
+        d: usize,
+        extra_var: &[f64],
+        min_covar: f64,
+    ) -> Result<Self> {
         let n = rows.len() / d.max(1);
         if n == 0 || rows.len() != n * d {
             return Err(PrimError::InvalidInput(
