@@ -148,11 +148,8 @@ class FitState:
             )
         if a.estimator != b.estimator:
             raise InvalidInputError(f"FitState.merge: states of a {a.estimator} and of a {b.estimator}")
-        differ = sorted(
-            k
-            for k in set(a.params) | set(b.params)
-            if k not in _PREDICTION_ONLY and _key(a.params.get(k)) != _key(b.params.get(k))
-        )
+        pa, pb = _fit_params(a.params), _fit_params(b.params)
+        differ = sorted(k for k in set(pa) | set(pb) if _key(pa.get(k)) != _key(pb.get(k)))
         if differ:
             raise InvalidInputError(f"FitState.merge: the estimators' parameters differ: {', '.join(differ)}")
         differ = sorted(
@@ -160,9 +157,8 @@ class FitState:
             for k in set(a.covering_state) | set(b.covering_state)
             if k != "noise_floor" and _key(a.covering_state.get(k)) != _key(b.covering_state.get(k))
         )
-        differ += sorted(
-            k for k in set(a.outer) | set(b.outer) if _key(a.outer.get(k)) != _key(b.outer.get(k))
-        )
+        oa, ob = _fit_params(a.outer), _fit_params(b.outer)
+        differ += sorted(k for k in set(oa) | set(ob) if _key(oa.get(k)) != _key(ob.get(k)))
         if differ:
             # what a learner's parameters set, against what only the data's lengths and
             # jitter decide (the smoothing window; the arc step once alpha is shared)
@@ -204,7 +200,20 @@ class FitState:
 
 
 # parameters that change only how a fitted model predicts, not what it learns
-_PREDICTION_ONLY = {"verbose", "beam", "path_prior"}
+_PREDICTION_ONLY = {"verbose", "beam", "path_prior", "n_jobs"}
+# where parameters of a nested learner sit: an ObjectContextLearner's template ``learner``
+# (in params) and its object-space learner's parameters (in outer)
+_NESTED = ("learner", "inner_params")
+
+
+def _fit_params(params: dict[str, Any]) -> dict[str, Any]:
+    """``params`` without the prediction-only settings, nested learners' included: what two
+    states that merge must agree on."""
+    return {
+        k: (_fit_params(v) if k in _NESTED and isinstance(v, dict) else v)
+        for k, v in params.items()
+        if k not in _PREDICTION_ONLY
+    }
 
 
 def _key(v: Any) -> Any:

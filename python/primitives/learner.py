@@ -26,8 +26,8 @@ import numpy as np
 import scipy.sparse
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from . import _extraction, _features, _pooled, _primcore
-from ._snapshot import Snapshotted, learns, reads
+from . import _extraction, _features, _parallel, _pooled, _primcore
+from ._snapshot import Snapshotted, _view, learns, reads
 from ._types import Segment
 from ._validation import as_labels, as_sequences, check_choice, check_positive, check_seed
 from .classes import group_paths, match_path
@@ -141,6 +141,20 @@ def _covering_args(covering: str, st: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def _predict_part(
+    seqs: list[np.ndarray], offset: int, model: PrimitiveLearner, method: str, strict: bool
+) -> np.ndarray:
+    """A worker's part of ``predict(n_jobs=...)``: sequences already in the model's units."""
+    return model._predict_scaled(seqs, method, strict)
+
+
+def _paths_part(
+    seqs: list[np.ndarray], offset: int, model: PrimitiveLearner, strict: bool
+) -> list[tuple[str, ...]]:
+    """A worker's part of ``transform(n_jobs=...)``."""
+    return model._paths(seqs, strict)
+
+
 class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
     """Learns action primitives from unlabelled trajectories (thesis Ch. 4).
 
@@ -244,6 +258,16 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         Seed of the sampled augmentation; results are deterministic for a given value.
     verbose : bool
         Progress bars (tqdm) on prediction over many sequences.
+    n_jobs : int or None
+        Worker processes (joblib) for :meth:`predict`, :meth:`transform` and :meth:`score`
+        over many sequences: the sequences are split into one contiguous chunk per worker,
+        each worker's native threads capped at its share of the cores, and the results are
+        those of one process, in input order. None (default): one process, whose native
+        threads already decode the sequences of a call in parallel (usually as fast: see
+        BENCHMARKS.md, "Scale"); -1: one worker per core (joblib's meaning, and the backend
+        of an enclosing ``joblib.parallel_config``). A prediction-only setting: it changes
+        neither the model nor the fit state (states of learners that differ only in it
+        merge).
 
     Fitted attributes (besides those of the contract: ``n_states_``, ``means_``, ...):
     ``types_`` is the type (thesis Sec. 4.2.2: the kind of sequence the model explains as
@@ -278,6 +302,7 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
+        n_jobs: Optional[int] = None,
     ):
         self.covering = covering
         self.alpha = alpha
@@ -301,6 +326,7 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose
+        self.n_jobs = n_jobs
 
     # ------------------------------------------------------------------ fitting
     def _check_params(self, d: int) -> Optional[list[float]]:
@@ -320,6 +346,7 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         check_positive("theta", self.theta)
         check_positive("segment_frames", self.segment_frames, integer=True)
         check_positive("beam", self.beam)
+        _parallel.check_n_jobs(self.n_jobs)
         if not (
             isinstance(self.n_augment, (int, np.integer))
             and not isinstance(self.n_augment, bool)
@@ -882,6 +909,16 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
     def _beam(self) -> float:
         return float("inf") if self.beam is None else float(self.beam)
 
+    def _workers(self, n: int) -> int:
+        """Worker processes for a call on ``n`` sequences (1: this process, as with the
+        default ``n_jobs=None``)."""
+        return 1 if self.n_jobs is None else min(_parallel.workers(self.n_jobs), n)
+
+    def _for_workers(self) -> PrimitiveLearner:
+        """This model as it is shipped to a worker process: it recognises in that process
+        (``n_jobs=None``) and draws no progress bars."""
+        return _view(self, dict(self.__dict__, n_jobs=None, verbose=False))
+
     def _decode_valid(self, seqs: list[np.ndarray]) -> list[tuple[int, float, np.ndarray]]:
         out: list[tuple[int, float, np.ndarray]] = []
         for chunk in self._batches(seqs):
@@ -959,7 +996,12 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
     def transform(self, X: Any, lengths: Any = None, *, strict: bool = False) -> list[tuple[str, ...]]:
         """The primitive path of every sequence: the most probable valid path (default) or,
         with ``strict=True``, the primitives of the unconstrained Viterbi path."""
-        return self._paths(self._inputs(X, lengths), strict)
+        seqs = self._inputs(X, lengths)
+        k = self._workers(len(seqs))
+        if k > 1:
+            parts = _parallel.run(_paths_part, seqs, k, self._for_workers(), strict, verbose=self.verbose)
+            return [p for part in parts for p in part]
+        return self._paths(seqs, strict)
 
     def _paths(self, seqs: list[np.ndarray], strict: bool) -> list[tuple[str, ...]]:
         """Primitive paths of sequences already in the model's (scaled) units."""
@@ -981,7 +1023,14 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         decoder, and pieces that one action explains about as well are joined (see
         ``_join_pieces``)."""
         self._check_method(method)
-        return self._predict_scaled(self._inputs(X, lengths), method, strict)
+        seqs = self._inputs(X, lengths)
+        k = self._workers(len(seqs))
+        if k > 1:
+            parts = _parallel.run(
+                _predict_part, seqs, k, self._for_workers(), method, strict, verbose=self.verbose
+            )
+            return np.concatenate(parts)
+        return self._predict_scaled(seqs, method, strict)
 
     def _predict_scaled(
         self, seqs: list[np.ndarray], method: str = "exact", strict: bool = False

@@ -23,7 +23,8 @@ from typing import Any, Optional
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from ._snapshot import Snapshotted, learns, reads
+from . import _parallel
+from ._snapshot import Snapshotted, _view, learns, reads
 from ._types import Demonstration, Segment
 from ._validation import as_labels, c_float64, check_choice, check_positive, interpolate_nan
 from .errors import InvalidInputError, NotFittedError
@@ -147,6 +148,20 @@ def _differs(a: Any, b: Any) -> bool:
     return not np.array_equal(np.asarray(a, dtype=object), np.asarray(b, dtype=object))
 
 
+def _predict_part(
+    demos: list[Any], offset: int, model: ObjectContextLearner, method: str, strict: bool
+) -> np.ndarray:
+    """A worker's part of ``predict(n_jobs=...)``: demonstrations ``offset..``."""
+    return model._predict(demos, method, strict, offset)
+
+
+def _transform_part(
+    demos: list[Any], offset: int, model: ObjectContextLearner, strict: bool
+) -> list[tuple[str, ...]]:
+    """A worker's part of ``transform(n_jobs=...)``."""
+    return model._transform(demos, strict, offset)
+
+
 class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
     """Primitives in the object space, inducing the hand segmentation (thesis Ch. 5).
 
@@ -174,6 +189,17 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         parameters are then reached as ``learner__alpha`` (``get_params(deep=True)``,
         ``set_params``, grid searches). None (default): the keyword form, a PrimitiveLearner
         of the other parameters below; give the options one way or the other, not both.
+    n_jobs : int or None
+        Worker processes (joblib) for :meth:`predict`, :meth:`transform` and :meth:`score`
+        over many demonstrations: each worker gates, repairs and recognises a contiguous
+        chunk of them, its native threads capped at its share of the cores; the results
+        (and errors, which name the demonstration's position in the whole input) are those
+        of one process. None (default): one process. The spike repair and gating run in
+        Python one demonstration at a time, so two workers are faster here than for a
+        :class:`PrimitiveLearner` (see BENCHMARKS.md, "Scale"). A prediction-only setting:
+        it changes neither the model nor the fit state. A template ``learner``'s own
+        ``n_jobs`` applies to the object-space learner only (its act parts, after the
+        gating in this process).
     The other parameters are those of :class:`PrimitiveLearner`, applied in the object space.
     """
 
@@ -207,6 +233,7 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
+        n_jobs: Optional[int] = None,
     ):
         self.learner = learner
         self.velocity_threshold = velocity_threshold
@@ -235,17 +262,24 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose
+        self.n_jobs = n_jobs
 
     # ------------------------------------------------------------------ gating
-    def _demos(self, demos: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+    @staticmethod
+    def _check_container(demos: Any) -> None:
         if isinstance(demos, (Demonstration, str, bytes)) or not isinstance(demos, (Sequence, np.ndarray)):
             raise InvalidInputError("demos: pass a list of (hand, obj) pairs or pm.Demonstration objects")
         if len(demos) == 0:
             raise InvalidInputError("demos: is empty")
+
+    def _demos(self, demos: Any, offset: int = 0) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The demonstrations validated (errors name demonstration ``offset + i``) and,
+        with ``outliers="repair"``, their spikes repaired."""
+        self._check_container(demos)
         nan_policy = self._option("nan_policy")
         check_choice("nan_policy", nan_policy, ("raise", "interpolate"))
         check_choice("outliers", self.outliers, ("repair", "keep"))
-        out = [_as_demo(d, i, nan_policy) for i, d in enumerate(demos)]
+        out = [_as_demo(d, offset + i, nan_policy) for i, d in enumerate(demos)]
         if self.outliers == "repair":
             fixed = []
             for hand, obj in out:
@@ -258,7 +292,8 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         for i, (_, obj) in enumerate(out):
             if obj.shape[1] != k:
                 raise InvalidInputError(
-                    f"demonstration {i}: obj has {obj.shape[1]} columns but demonstration 0 has {k}"
+                    f"demonstration {offset + i}: obj has {obj.shape[1]} columns but demonstration "
+                    f"{offset} has {k}"
                 )
         return out
 
@@ -272,14 +307,16 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         peaks = [object_speed(o[:, :3], self.rate).max() for _, o in demos]
         return float(max(8.0 * speed_noise * np.sqrt(3), 0.05 * np.median(peaks)))
 
-    def _gate(self, demos: list[tuple[np.ndarray, np.ndarray]], threshold: float) -> list[tuple[int, int]]:
+    def _gate(
+        self, demos: list[tuple[np.ndarray, np.ndarray]], threshold: float, offset: int = 0
+    ) -> list[tuple[int, int]]:
         gates = []
         for i, (_, obj) in enumerate(demos):
             speed = object_speed(obj[:, :3], self.rate)
             moving = np.flatnonzero(speed > threshold)
             if moving.size == 0:
                 raise InvalidInputError(
-                    f"demonstration {i}: the object never moves (peak speed {speed.max():.4g} "
+                    f"demonstration {offset + i}: the object never moves (peak speed {speed.max():.4g} "
                     f"<= velocity_threshold {threshold:.4g})"
                 )
             t1, t2 = int(moving[0]), int(moving[-1])
@@ -341,6 +378,7 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         check_positive("velocity_threshold", self.velocity_threshold)
         check_positive("rate", self.rate)
         check_positive("rest", self.rest, allow_none=False)
+        _parallel.check_n_jobs(self.n_jobs)
         ds = self._demos(demos)
         labels = as_labels(y, len(ds))
         thr = self.velocity_threshold if self.velocity_threshold is not None else self._derive_threshold(ds)
@@ -371,23 +409,51 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
             raise NotFittedError(f"this {type(self).__name__} is not fitted yet; call fit(demos) first")
 
     def _prepare(
-        self, demos: Any
+        self, demos: Any, offset: int = 0
     ) -> tuple[list[tuple[np.ndarray, np.ndarray]], list[tuple[int, int]], list[np.ndarray]]:
+        """Validated demonstrations, their gates and their act parts (errors name
+        demonstration ``offset + i``: a worker's chunk starts at ``offset``)."""
         self._check_fitted()
-        ds = self._demos(demos)
+        ds = self._demos(demos, offset)
         for i, (_, obj) in enumerate(ds):
             if obj.shape[1] != self.n_features_in_:
                 raise InvalidInputError(
-                    f"demonstration {i}: obj has {obj.shape[1]} columns but the model was fitted on "
+                    f"demonstration {offset + i}: obj has {obj.shape[1]} columns but the model was fitted on "
                     f"{self.n_features_in_}"
                 )
-        gates = self._gate(ds, self.velocity_threshold_)
+        gates = self._gate(ds, self.velocity_threshold_, offset)
         return ds, gates, self._act_parts(ds, gates)
+
+    def _workers(self, demos: Any) -> int:
+        """Worker processes for a call on ``demos`` (1: this process, as with the default
+        ``n_jobs=None``)."""
+        if self.n_jobs is None:
+            return 1
+        self._check_fitted()
+        self._check_container(demos)
+        return min(_parallel.workers(self.n_jobs), len(demos))
+
+    def _for_workers(self) -> ObjectContextLearner:
+        """This model as it is shipped to a worker process: it recognises in that process
+        (``n_jobs=None``, its object-space learner too) and draws no progress bars."""
+        attrs = dict(self.__dict__, n_jobs=None, verbose=False)
+        if "object_learner_" in attrs:
+            attrs["object_learner_"] = attrs["object_learner_"]._for_workers()
+        return _view(self, attrs)
 
     @reads
     def transform(self, demos: Any, *, strict: bool = False) -> list[tuple[str, ...]]:
         """Object-space primitive path of every demonstration."""
-        return self.object_learner_.transform(self._prepare(demos)[2], strict=strict)
+        k = self._workers(demos)
+        if k > 1:
+            parts = _parallel.run(
+                _transform_part, demos, k, self._for_workers(), strict, verbose=self.verbose
+            )
+            return [p for part in parts for p in part]
+        return self._transform(demos, strict)
+
+    def _transform(self, demos: Any, strict: bool, offset: int = 0) -> list[tuple[str, ...]]:
+        return self.object_learner_.transform(self._prepare(demos, offset)[2], strict=strict)
 
     def _moving_pieces(self, obj: np.ndarray, gate: tuple[int, int]) -> list[tuple[int, int]]:
         """The stretches of the gate ``(t1, t2)`` where the object moves, split where it rests
@@ -431,7 +497,17 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         """Action label of every demonstration; ``method="approximate"`` splits a sequence of
         several manipulations into actions (``"pr-pd"``): first where the object rests for
         ``rest`` seconds, then, inside each stretch of motion, by the approximate method."""
-        ds, gates, parts = self._prepare(demos)
+        k = self._workers(demos)
+        if k > 1:
+            check_choice("method", method, ("exact", "approximate"))
+            parts = _parallel.run(
+                _predict_part, demos, k, self._for_workers(), method, strict, verbose=self.verbose
+            )
+            return np.concatenate(parts)
+        return self._predict(demos, method, strict)
+
+    def _predict(self, demos: Any, method: str, strict: bool, offset: int = 0) -> np.ndarray:
+        ds, gates, parts = self._prepare(demos, offset)
         if method != "approximate":
             return self.object_learner_.predict(parts, method=method, strict=strict)
         labels = []
