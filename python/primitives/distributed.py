@@ -18,6 +18,12 @@ Recognition ships the model once (a dask delayed value / ``ray.put``), predicts 
 at a time and returns the labels in input order; a recording that fails becomes a
 :class:`RecordingError` in its place instead of failing the job. Each worker's native thread
 pool is capped (``threads``, default 1 per worker) so that workers do not fight over cores.
+
+Recorded streams (``stream_dask``, ``stream_ray``, and on one machine ``stream_joblib``):
+every item is one recording of several actions in a row, fed whole to its own
+``model.stream(**options)`` recogniser and closed, so its events (:class:`~primitives.Event`,
+in the recording's frames) are exactly those of recognising it alone; one list of events per
+item, in input order, a failed recording as a :class:`RecordingError`.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from typing import Any, Iterable, Optional, Sequence
 
 import numpy as np
 
+from ._parallel import cap_threads as _cap_threads
 from .errors import InvalidInputError, PrimitivesError
 
 
@@ -40,12 +47,6 @@ class RecordingError:
 
     def __str__(self) -> str:
         return f"error: {self.error}"
-
-
-def _cap_threads(threads: int) -> None:
-    # rayon reads this once, when the worker process first runs parallel work
-    os.environ.setdefault("RAYON_NUM_THREADS", str(int(threads)))
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 def _is_path(v: Any) -> bool:
@@ -179,6 +180,24 @@ def _merge_all(states: Iterable[Any]) -> Any:
     return [] if out is None else [out]
 
 
+def _message(e: BaseException) -> str:
+    return str(e) if isinstance(e, PrimitivesError) else f"{type(e).__name__}: {e}"
+
+
+def _in_process(model: Any) -> Any:
+    """The model as shipped to workers: recognising in the worker's own process (an
+    estimator's ``n_jobs`` would start processes inside every worker)."""
+    from .learner import PrimitiveLearner
+    from .object_context import ObjectContextLearner
+
+    if not isinstance(model, (PrimitiveLearner, ObjectContextLearner)):
+        raise InvalidInputError(
+            f"model: expected a fitted PrimitiveLearner or ObjectContextLearner, got {type(model).__name__}"
+        )
+    model._check_fitted()
+    return model._for_workers()
+
+
 def _predict_part(
     items: Iterable[Any], model: Any, read_options: dict[str, Any], method: str, threads: int
 ) -> list[Any]:
@@ -194,11 +213,7 @@ def _predict_part(
             out.append(None)
         except Exception as e:  # a bad item or file is reported, never the job's end
             recs.append(None)
-            out.append(
-                RecordingError(
-                    i, f"{type(e).__name__}: {e}" if not isinstance(e, PrimitivesError) else str(e)
-                )
-            )
+            out.append(RecordingError(i, _message(e)))
     ok = [i for i, v in enumerate(out) if v is None]
     try:
         labels = model.predict([recs[i] for i in ok], method=method) if ok else []
@@ -211,6 +226,54 @@ def _predict_part(
             except Exception as e:
                 out[i] = RecordingError(i, str(e))
     return out
+
+
+def _stream_one(model: Any, rec: Any, options: dict[str, Any]) -> list[Any]:
+    """The events of one recorded stream, recognised alone: pushed whole, then closed."""
+    from ._types import Demonstration
+    from .object_context import ObjectContextLearner
+
+    recogniser = model.stream(**options)
+    if isinstance(model, ObjectContextLearner):
+        if isinstance(rec, Demonstration):
+            hand, obj = rec.hand, rec.obj
+        elif isinstance(rec, (tuple, list)) and len(rec) == 2:
+            hand, obj = rec
+        else:
+            raise InvalidInputError(
+                "a stream of an ObjectContextLearner is a pm.Demonstration or a (hand, obj) pair"
+            )
+        return recogniser.push(hand, obj) + recogniser.close()
+    return recogniser.push(rec) + recogniser.close()
+
+
+def _stream_part(
+    items: Iterable[Any],
+    model: Any,
+    read_options: dict[str, Any],
+    options: dict[str, Any],
+    threads: Optional[int],
+) -> list[Any]:
+    """Events of every recording of one partition (a failed one as a RecordingError, index
+    within the partition). ``threads=None``: the process's thread pools are left alone."""
+    if threads is not None:
+        _cap_threads(threads)
+    out: list[Any] = []
+    for i, it in enumerate(items):
+        try:
+            out.append(_stream_one(model, _load(_split(it)[0], read_options), options))
+        except Exception as e:  # a bad item or file is reported, never the job's end
+            out.append(RecordingError(i, _message(e)))
+    return out
+
+
+def _stream_model(model: Any, options: Optional[dict[str, Any]]) -> tuple[Any, dict[str, Any]]:
+    """The model to ship and the recogniser options, checked once here (a bad option fails
+    the call, not every recording)."""
+    shipped = _in_process(model)
+    opts = dict(options or {})
+    shipped.stream(**opts)
+    return shipped, opts
 
 
 def _globalise(parts: Sequence[list[Any]]) -> list[Any]:
@@ -268,9 +331,33 @@ def predict_dask(
     :class:`RecordingError` in its place). The model is shipped once to each worker."""
     import dask
 
-    shipped = dask.delayed(model, traverse=False)
+    shipped = dask.delayed(_in_process(model), traverse=False)
     parts = [
         dask.delayed(_predict_part)(p, shipped, dict(read_options or {}), method, threads)
+        for p in bag.to_delayed()
+    ]
+    return _globalise(dask.compute(*parts))
+
+
+def stream_dask(
+    model: Any,
+    bag: Any,
+    *,
+    options: Optional[dict[str, Any]] = None,
+    read_options: Optional[dict[str, Any]] = None,
+    threads: int = 1,
+) -> list[Any]:
+    """The events of every recorded stream of a ``dask.bag`` (items as in the module doc:
+    ``(T, d)`` arrays, demonstrations or paths), each recognised alone by
+    ``model.stream(**options)``: one list of :class:`~primitives.Event` per item, in input
+    order (frames of that recording), a failed recording as a :class:`RecordingError`. The
+    model is shipped once to each worker."""
+    import dask
+
+    m, opts = _stream_model(model, options)
+    shipped = dask.delayed(m, traverse=False)
+    parts = [
+        dask.delayed(_stream_part)(p, shipped, dict(read_options or {}), opts, threads)
         for p in bag.to_delayed()
     ]
     return _globalise(dask.compute(*parts))
@@ -337,7 +424,7 @@ def predict_ray(
     import ray
 
     chunks = _ray_parts(items, parts)
-    ref = ray.put(model)
+    ref = ray.put(_in_process(model))
     task = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": str(threads)}})(
         _predict_part
     )
@@ -346,4 +433,65 @@ def predict_ray(
     )
 
 
-__all__ = ["RecordingError", "fit_dask", "predict_dask", "fit_ray", "predict_ray"]
+def stream_ray(
+    model: Any,
+    items: Sequence[Any],
+    *,
+    options: Optional[dict[str, Any]] = None,
+    parts: Optional[int] = None,
+    read_options: Optional[dict[str, Any]] = None,
+    threads: int = 1,
+) -> list[Any]:
+    """:func:`stream_dask` on Ray tasks: ``items`` split into ``parts`` (default: one per CPU
+    of the cluster), the model put once into the object store; one list of events per item,
+    in input order."""
+    import ray
+
+    chunks = _ray_parts(items, parts)
+    m, opts = _stream_model(model, options)
+    ref = ray.put(m)
+    task = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": str(threads)}})(_stream_part)
+    return _globalise(ray.get([task.remote(c, ref, dict(read_options or {}), opts, threads) for c in chunks]))
+
+
+# ---------------------------------------------------------------------------- joblib
+def _stream_chunk(
+    items: list[Any], offset: int, model: Any, read_options: dict[str, Any], options: dict[str, Any]
+) -> list[Any]:
+    # the thread cap is _parallel.run's (the worker's share of the cores)
+    return _stream_part(items, model, read_options, options, threads=None)
+
+
+def stream_joblib(
+    model: Any,
+    items: Sequence[Any],
+    *,
+    n_jobs: Optional[int] = -1,
+    options: Optional[dict[str, Any]] = None,
+    read_options: Optional[dict[str, Any]] = None,
+) -> list[Any]:
+    """:func:`stream_dask` on one machine: ``items`` split into one contiguous chunk per
+    joblib worker process (``n_jobs`` as in joblib, -1: one per core; None or 1: in this
+    process), each worker's native threads capped at its share of the cores; one list of
+    events per item, in input order."""
+    from . import _parallel
+
+    m, opts = _stream_model(model, options)
+    items = list(items)
+    k = min(_parallel.workers(n_jobs), len(items))
+    ro = dict(read_options or {})
+    if k <= 1:
+        return _stream_part(items, m, ro, opts, threads=None)
+    return _globalise(_parallel.run(_stream_chunk, items, k, m, ro, opts))
+
+
+__all__ = [
+    "RecordingError",
+    "fit_dask",
+    "predict_dask",
+    "stream_dask",
+    "fit_ray",
+    "predict_ray",
+    "stream_ray",
+    "stream_joblib",
+]
