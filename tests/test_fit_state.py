@@ -52,6 +52,20 @@ def test_the_state_pickles_small_and_holds_no_frames():
     back = pickle.loads(blob)
     assert model_arrays(pm.PrimitiveLearner.from_state(back)) == model_arrays(m)
     assert "sequences" in repr(s) and s.nbytes > 0
+    # pickled column-wise: every statistic comes back exactly, chains of unlabelled states too
+    for state in (s, pm.PrimitiveLearner(**COVER).fit(X).fit_state()):
+        back = pickle.loads(pickle.dumps(state))
+        assert (back.estimator, back.params, back.outer) == (state.estimator, state.params, state.outer)
+        assert [q.digest() for q in back.sequences] == [q.digest() for q in state.sequences]
+        for q, r in zip(back.sequences, state.sequences):
+            for f in ("n", "means", "scatter", "shape_n", "shape_means", "shape_scatter", "arcs", "start"):
+                assert (
+                    getattr(q, f).tobytes() == getattr(r, f).tobytes()
+                    and getattr(q, f).shape == getattr(r, f).shape
+                )
+            assert (q.chain is None) == (r.chain is None) == (state.sequences[0].label is not None)
+            if q.chain is not None:
+                assert all(q.chain[k].tobytes() == r.chain[k].tobytes() for k in r.chain)
 
 
 def test_states_that_cannot_merge_say_why():
@@ -99,3 +113,35 @@ def test_equal_numbers_and_prediction_settings_do_not_block_a_merge():
     b = pm.PrimitiveLearner(alpha=20.0, noise=3.0, segment_frames=10, verbose=True, beam=50.0)
     merged = a + b.fit(X[6:], y[6:]).fit_state()
     assert merged.n_sequences == len(X)
+
+
+def _same_state(a, b):
+    assert a.estimator == b.estimator and a.params == b.params and a.outer == b.outer
+    assert repr(sorted(a.covering_state.items())) == repr(sorted(b.covering_state.items()))
+    assert [s.digest() for s in a.sequences] == [s.digest() for s in b.sequences]
+
+
+def test_statistics_alone_are_the_fitted_models_state():
+    """What a map task returns (the covering and segment statistics, no model built) is the
+    state of the fitted model, for derived and given coverings, scalar signals (velocity
+    features) and object-context demonstrations; unlabelled data builds the model (its types
+    come from it)."""
+    X, y = pm.datasets.two_curves(n_per_curve=6, random_state=1)
+    for learner in (pm.PrimitiveLearner(), pm.PrimitiveLearner(**COVER)):
+        _same_state(
+            learner._statistics(X, y), pm.PrimitiveLearner(**learner.get_params()).fit(X, y).fit_state()
+        )
+        assert not hasattr(learner, "model_"), "the learner is not changed"
+    _same_state(pm.PrimitiveLearner(**COVER)._statistics(X), pm.PrimitiveLearner(**COVER).fit(X).fit_state())
+    scalar = [x[:, :1] for x in X]
+    _same_state(
+        pm.PrimitiveLearner()._statistics(scalar, y), pm.PrimitiveLearner().fit(scalar, y).fit_state()
+    )
+    data = pm.datasets.tabletop(simple={"pr": 4, "pf": 4}, complex={}, random_state=2)
+    demos, labels = list(data.X), list(data.y)
+    for ocl in (
+        pm.ObjectContextLearner(rate=100.0),
+        pm.ObjectContextLearner(learner=pm.PrimitiveLearner(alpha=30.0), rate=100.0),
+    ):
+        fitted = pm.ObjectContextLearner(**ocl.get_params(deep=False)).fit(demos, labels)
+        _same_state(ocl._statistics(demos, labels), fitted.fit_state())

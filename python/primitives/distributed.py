@@ -109,7 +109,8 @@ def _fit_part(
     recs, labels = _part_data(list(items), read_options)
     if not recs:
         return []
-    return [_estimator(kind, params).fit(recs, labels).fit_state()]
+    # the statistics only: the partition's own model would be thrown away
+    return [_estimator(kind, params)._statistics(recs, labels)]
 
 
 def _covering_of_part(

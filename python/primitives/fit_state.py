@@ -70,11 +70,17 @@ class SequenceStats:
     chain: Optional[dict[str, np.ndarray]] = None  # frames, starts, means, covs
 
     def digest(self) -> str:
+        """SHA-256 of the statistics and the label (the canonical order's key; computed once)."""
+        cached = self.__dict__.get("_digest")
+        if cached is not None:
+            return cached
         h = hashlib.sha256()
         for a in (self.n, self.means, self.scatter, self.shape_means, self.arcs, self.start):
             h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
         h.update(repr(self.label).encode())
-        return h.hexdigest()
+        out = h.hexdigest()
+        object.__setattr__(self, "_digest", out)  # a cache, not a field: equality ignores it
+        return out
 
     @property
     def frames(self) -> int:
@@ -135,6 +141,14 @@ class FitState:
 
     def __repr__(self) -> str:
         return f"FitState({self.estimator}, {self.n_sequences} sequences, {self.nbytes} bytes)"
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        # pickled column-wise: a few long arrays instead of eight small ones per sequence,
+        # which is what makes shipping the states of 10^5 sequences between workers cheap
+        return (
+            _unpickle,
+            (self.estimator, self.params, self.covering_state, _pack(self.sequences), self.outer),
+        )
 
     # ------------------------------------------------------------------ merging
     @staticmethod
@@ -232,6 +246,67 @@ def _key(v: Any) -> Any:
     if isinstance(v, (np.integer,)):
         return int(v)
     return v
+
+
+# the per-segment fields of SequenceStats (one row per covering segment), and a chain's
+_ROWS = ("n", "means", "scatter", "shape_n", "shape_means", "shape_scatter", "arcs")
+_CHAIN = ("frames", "starts", "means", "covs")
+
+
+def _pack(seqs: tuple[SequenceStats, ...]) -> dict[str, Any]:
+    """The sequences' statistics as concatenated columns (see ``FitState.__reduce__``)."""
+    out: dict[str, Any] = {
+        "lens": np.array([len(s.n) for s in seqs], dtype=np.int64),
+        "labels": [s.label for s in seqs],
+        "digests": [s.__dict__.get("_digest") for s in seqs],
+        "starts": [s.start for s in seqs],
+    }
+    for f in _ROWS:
+        out[f] = [getattr(s, f) for s in seqs]
+    if seqs:
+        out["starts"] = np.stack(out["starts"])
+        for f in _ROWS:
+            out[f] = np.concatenate(out[f])
+    chains = [s.chain for s in seqs]
+    if any(c is not None for c in chains):
+        out["chain_lens"] = np.array([-1 if c is None else len(c["frames"]) for c in chains], dtype=np.int64)
+        for f in _CHAIN:
+            parts = [c[f] for c in chains if c is not None]
+            out["chain_" + f] = np.concatenate(parts)
+    return out
+
+
+def _unpack(p: dict[str, Any]) -> tuple[SequenceStats, ...]:
+    lens = p["lens"]
+    if len(lens) == 0:
+        return ()
+    offs = np.concatenate([[0], np.cumsum(lens)])
+    clens = p.get("chain_lens")
+    coffs = None if clens is None else np.concatenate([[0], np.cumsum(np.maximum(clens, 0))])
+    out = []
+    for i in range(len(lens)):
+        a, b = offs[i], offs[i + 1]
+        chain = None
+        if clens is not None and clens[i] >= 0:
+            ca, cb = coffs[i], coffs[i + 1]
+            chain = {f: p["chain_" + f][ca:cb] for f in _CHAIN}
+        s = SequenceStats(
+            **{f: p[f][a:b] for f in _ROWS}, start=p["starts"][i], label=p["labels"][i], chain=chain
+        )
+        if p["digests"][i] is not None:
+            object.__setattr__(s, "_digest", p["digests"][i])
+        out.append(s)
+    return tuple(out)
+
+
+def _unpickle(
+    estimator: str,
+    params: dict[str, Any],
+    covering_state: dict[str, Any],
+    packed: dict[str, Any],
+    outer: dict[str, Any],
+) -> FitState:
+    return FitState(estimator, params, covering_state, _unpack(packed), outer)
 
 
 def _canonical(seqs: tuple[SequenceStats, ...] | list[SequenceStats]) -> tuple[SequenceStats, ...]:

@@ -391,6 +391,28 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         X : list of ``(T_i, d)`` arrays, or one ``(sum T_i, d)`` array with ``lengths``.
         y : optional labels, one per sequence; each class then predicts its majority label.
         """
+        seqs, labels, state = self._covering_state(X, y, lengths)
+        if self.pooling == "type":
+            self._fit_pooled(seqs, labels, state)
+        else:
+            self._fit_thesis(seqs, state)
+        logger.info(
+            "fitted %d sequences: %d states, %d primitives (%d shared), %d classes, theta=%.4g, alpha=%.4g",
+            len(seqs),
+            self.n_states_,
+            len(self.primitives_),
+            len(self.shared_primitives_),
+            len(self.action_classes_),
+            self.theta_,
+            self.alpha_,
+        )
+        return self
+
+    def _covering_state(
+        self, X: Any, y: Any, lengths: Any
+    ) -> tuple[list[np.ndarray], Optional[np.ndarray], dict[str, Any]]:
+        """What fit derives before it learns: the sequences in the core's units (features
+        added, divided by the data scale), the labels, and the fit state's covering part."""
         check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
         raw = as_sequences(X, lengths, nan_policy=self.nan_policy)
         labels = as_labels(y, len(raw))
@@ -435,21 +457,7 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
                 "train_labels": None if labels is None else [str(v) for v in labels],
             }
         )
-        if self.pooling == "type":
-            self._fit_pooled(seqs, labels, state)
-        else:
-            self._fit_thesis(seqs, state)
-        logger.info(
-            "fitted %d sequences: %d states, %d primitives (%d shared), %d classes, theta=%.4g, alpha=%.4g",
-            len(seqs),
-            self.n_states_,
-            len(self.primitives_),
-            len(self.shared_primitives_),
-            len(self.action_classes_),
-            self.theta_,
-            self.alpha_,
-        )
-        return self
+        return seqs, labels, state
 
     def _fit_thesis(self, seqs: list[np.ndarray], state: dict[str, Any]) -> None:
         """The thesis's procedure (``pooling="none"``): every chain merged on its own."""
@@ -479,13 +487,7 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         self, seqs: list[np.ndarray], labels: Optional[np.ndarray], state: dict[str, Any]
     ) -> None:
         """Type profiles (``pooling="type"``, see :mod:`primitives._pooled`)."""
-        if self.covering == "arclength":
-            # a segment ends after alpha of arc length or twice the typical frames per
-            # alpha, whichever comes first: dwelling and slow stretches get states too
-            state["max_frames"] = _max_frames(state)
-        state["granularity"] = 1.0
-        if labels is not None and self._selects_granularity():
-            state = self._select_granularity(seqs, [str(v) for v in labels], state)
+        state = self._pooled_covering(seqs, labels, state)
         if labels is not None:
             types, names = _pooled.label_types([str(v) for v in labels])
         else:
@@ -493,6 +495,36 @@ class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
         self._fit_segments(types, names, state, segments, shapes, arcs)
         _pooled.warn_lost(self)
+
+    def _pooled_covering(
+        self, seqs: list[np.ndarray], labels: Optional[np.ndarray], state: dict[str, Any]
+    ) -> dict[str, Any]:
+        """The covering state of a pooled fit: the segment cap and the granularity."""
+        if self.covering == "arclength":
+            # a segment ends after alpha of arc length or twice the typical frames per
+            # alpha, whichever comes first: dwelling and slow stretches get states too
+            state["max_frames"] = _max_frames(state)
+        state["granularity"] = 1.0
+        if labels is not None and self._selects_granularity():
+            state = self._select_granularity(seqs, [str(v) for v in labels], state)
+        return state
+
+    def _statistics(self, X: Any, y: Any = None) -> Any:
+        """``fit(X, y).fit_state()`` of a fresh learner of these parameters, without building
+        the model when it need not be built (labelled sequences, ``pooling="type"``): the
+        covering and segment statistics only, which is all a map task of
+        :mod:`primitives.distributed` returns. This learner is not changed."""
+        from .fit_state import FitState, split_state
+
+        if y is None or self.pooling != "type":  # the types come from the model itself
+            return type(self)(**self.get_params(deep=False)).fit(X, y).fit_state()
+        work = _view(self, dict(self.__dict__))
+        seqs, labels, state = work._covering_state(X, y, None)
+        state = work._pooled_covering(seqs, labels, state)
+        segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
+        state.update({"segments": dict(segments), "shapes": dict(shapes), "arcs": [float(v) for v in arcs]})
+        covering, stats = split_state(state)
+        return FitState("PrimitiveLearner", _plain_params(self), covering, stats)
 
     def _selects_granularity(self) -> bool:
         """Whether fit chooses the covering scale: ``granularity="auto"`` and the scale left

@@ -374,7 +374,11 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         """Learns the object-space primitives from demonstrations (hand, obj)."""
         return self._fit(demos, y)
 
-    def _fit(self, demos: Any, y: Any, detection: Optional[str] = None) -> ObjectContextLearner:
+    def _gated(
+        self, demos: Any, y: Any
+    ) -> tuple[list[tuple[np.ndarray, np.ndarray]], Optional[np.ndarray], float, list[tuple[int, int]]]:
+        """What fit derives before the object-space learner learns: the demonstrations, the
+        labels, the velocity threshold and the gates."""
         check_positive("velocity_threshold", self.velocity_threshold)
         check_positive("rate", self.rate)
         check_positive("rest", self.rest, allow_none=False)
@@ -382,7 +386,28 @@ class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
         ds = self._demos(demos)
         labels = as_labels(y, len(ds))
         thr = self.velocity_threshold if self.velocity_threshold is not None else self._derive_threshold(ds)
-        gates = self._gate(ds, thr)
+        return ds, labels, thr, self._gate(ds, thr)
+
+    def _statistics(self, demos: Any, y: Any = None) -> Any:
+        """``fit(demos, y).fit_state()`` of a fresh learner of these parameters, the
+        object-space model built only when it must be (see
+        :meth:`PrimitiveLearner._statistics`). This learner is not changed."""
+        from .fit_state import FitState
+        from .learner import _plain_params
+
+        ds, labels, thr, gates = self._gated(demos, y)
+        inner = self._learner()._statistics(self._act_parts(ds, gates), labels)
+        outer = {
+            "velocity_threshold": float(thr),
+            "n_features": int(ds[0][1].shape[1]),
+            "inner_params": inner.params,
+        }
+        return FitState(
+            "ObjectContextLearner", _plain_params(self), inner.covering_state, inner.sequences, outer
+        )
+
+    def _fit(self, demos: Any, y: Any, detection: Optional[str] = None) -> ObjectContextLearner:
+        ds, labels, thr, gates = self._gated(demos, y)
         learner = self._learner(detection)
         learner.fit(self._act_parts(ds, gates), labels)
         self.velocity_threshold_ = float(thr)
