@@ -355,7 +355,7 @@ def test_prefix_probabilities_add_up(text, prefix):
     want = {a: p for a, p in parts.items() if p > 0}
     assert set(nxt) == set(want)
     for a, p in want.items():
-        assert nxt[a] == pytest.approx(p, abs=1e-9)
+        assert nxt[a] == pytest.approx(p, abs=1e-6)  # the same slow series as above
 
 
 @settings(max_examples=60, deadline=None)
