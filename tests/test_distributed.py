@@ -30,7 +30,7 @@ def client():
     cluster.close()
 
 
-def test_dask_fit_and_predict(client, data, tmp_path):
+def test_dask_fit_and_predict(client, data, tmp_path, capsys):
     import dask.bag as db
 
     X, y = data
@@ -43,6 +43,7 @@ def test_dask_fit_and_predict(client, data, tmp_path):
     # a given covering is used as given
     given = pm.PrimitiveLearner(**first)
     assert model_arrays(pd.fit_dask(bag, given)) == model_arrays(one)
+    assert model_arrays(pd.fit_dask(bag, given, progress=True)) == model_arrays(one)
     assert given.get_params() == pm.PrimitiveLearner(**first).get_params(), "the template is not changed"
     # recognition in input order, a bad recording as an error row
     items = X[:5] + [np.full((10, 2), np.nan)] + X[5:]
@@ -50,6 +51,9 @@ def test_dask_fit_and_predict(client, data, tmp_path):
     serial = list(m.predict(X))
     assert isinstance(out[5], pd.RecordingError) and out[5].index == 5 and "NaN" in out[5].error
     assert out[:5] + out[6:] == serial
+    # the same with a progress bar of the partitions
+    assert pd.predict_dask(m, db.from_sequence(X, npartitions=3), progress=True) == serial
+    assert "predict_dask" in capsys.readouterr().err
     # files read on the workers
     paths = []
     for i, x in enumerate(X):
@@ -59,7 +63,7 @@ def test_dask_fit_and_predict(client, data, tmp_path):
     assert model_arrays(pd.fit_dask(db.from_sequence(paths, npartitions=4))) == model_arrays(m)
 
 
-def test_ray_fit_and_predict(data, chess_streams):
+def test_ray_fit_and_predict(data, chess_streams, capsys):
     ray = pytest.importorskip("ray", reason="the ray extra is part of the test extras")
     X, y = data
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
@@ -69,6 +73,8 @@ def test_ray_fit_and_predict(data, chess_streams):
         assert model_arrays(m) == model_arrays(pm.PrimitiveLearner(**first).fit(X, y))
         out = pd.predict_ray(m, X + ["/no/such/file.csv"], parts=3)
         assert out[:-1] == list(m.predict(X))
+        assert pd.predict_ray(m, X, parts=3, progress=True) == list(m.predict(X))
+        assert "predict_ray" in capsys.readouterr().err
         assert isinstance(out[-1], pd.RecordingError) and out[-1].index == len(X)
         # recorded streams: every one's events those of recognising it alone
         model, streams = chess_streams

@@ -18,6 +18,8 @@ Recognition ships the model once (a dask delayed value / ``ray.put``), predicts 
 at a time and returns the labels in input order; a recording that fails becomes a
 :class:`RecordingError` in its place instead of failing the job. Each worker's native thread
 pool is capped (``threads``, default 1 per worker) so that workers do not fight over cores.
+``progress=True`` shows a bar of the finished partitions (Dask) or tasks (Ray) on standard
+error.
 
 Recorded streams (``stream_dask``, ``stream_ray``, and on one machine ``stream_joblib``):
 every item is one recording of several actions in a row, fed whole to its own
@@ -287,9 +289,55 @@ def _globalise(parts: Sequence[list[Any]]) -> list[Any]:
     return out
 
 
+def _dask_compute(parts: list[Any], progress: bool, desc: str) -> list[Any]:
+    """``dask.compute(*parts)``; with ``progress``, a bar over the finished partitions on
+    standard error (through the distributed client's futures when one is active, else
+    dask's local progress bar)."""
+    import dask
+
+    if not progress:
+        return list(dask.compute(*parts))
+    try:
+        from distributed import as_completed, get_client
+
+        client = get_client()
+    except (ImportError, ValueError):  # no distributed client: the local schedulers
+        from dask.diagnostics import ProgressBar
+
+        with ProgressBar():
+            return list(dask.compute(*parts))
+    from tqdm.auto import tqdm
+
+    futures = client.compute(parts)
+    for _ in tqdm(as_completed(futures), total=len(futures), desc=desc, unit="partition"):
+        pass
+    return list(client.gather(futures))
+
+
+def _ray_get(refs: list[Any], progress: bool, desc: str) -> list[Any]:
+    """``ray.get(refs)`` in order; with ``progress``, a bar over the finished tasks on
+    standard error."""
+    import ray
+
+    if progress:
+        from tqdm.auto import tqdm
+
+        pending = list(refs)
+        with tqdm(total=len(refs), desc=desc, unit="task") as bar:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                bar.update(len(done))
+    return list(ray.get(refs))
+
+
 # ---------------------------------------------------------------------------- Dask
 def fit_dask(
-    bag: Any, learner: Any = None, *, read_options: Optional[dict[str, Any]] = None, threads: int = 1
+    bag: Any,
+    learner: Any = None,
+    *,
+    read_options: Optional[dict[str, Any]] = None,
+    threads: int = 1,
+    progress: bool = False,
 ) -> Any:
     """The learner fitted on a ``dask.bag`` of items (module doc), partition by partition on
     the workers. ``learner`` (default ``PrimitiveLearner()``) is a template: it is not
@@ -312,9 +360,11 @@ def fit_dask(
         if covering is None:
             raise InvalidInputError("fit_dask: the bag holds no recordings")
         params = _with_covering(template, oc, covering)
-    merged = (
-        bag.map_partitions(_fit_part, params, kind, ro, threads).reduction(_merge_all, _merge_all).compute()
-    )
+    merged = _dask_compute(
+        [bag.map_partitions(_fit_part, params, kind, ro, threads).reduction(_merge_all, _merge_all)],
+        progress,
+        "fit_dask",
+    )[0]
     if not merged:
         raise InvalidInputError("fit_dask: the bag holds no recordings")
     return type(template).from_state(merged[0])
@@ -327,6 +377,7 @@ def predict_dask(
     method: str = "exact",
     read_options: Optional[dict[str, Any]] = None,
     threads: int = 1,
+    progress: bool = False,
 ) -> list[Any]:
     """The label of every item of a ``dask.bag``, in input order (a failed recording: a
     :class:`RecordingError` in its place). The model is shipped once to each worker."""
@@ -337,7 +388,7 @@ def predict_dask(
         dask.delayed(_predict_part)(p, shipped, dict(read_options or {}), method, threads)
         for p in bag.to_delayed()
     ]
-    return _globalise(dask.compute(*parts))
+    return _globalise(_dask_compute(parts, progress, "predict_dask"))
 
 
 def stream_dask(
@@ -347,6 +398,7 @@ def stream_dask(
     options: Optional[dict[str, Any]] = None,
     read_options: Optional[dict[str, Any]] = None,
     threads: int = 1,
+    progress: bool = False,
 ) -> list[Any]:
     """The events of every recorded stream of a ``dask.bag`` (items as in the module doc:
     ``(T, d)`` arrays, demonstrations or paths), each recognised alone by
@@ -361,7 +413,7 @@ def stream_dask(
         dask.delayed(_stream_part)(p, shipped, dict(read_options or {}), opts, threads)
         for p in bag.to_delayed()
     ]
-    return _globalise(dask.compute(*parts))
+    return _globalise(_dask_compute(parts, progress, "stream_dask"))
 
 
 # ---------------------------------------------------------------------------- Ray
@@ -386,6 +438,7 @@ def fit_ray(
     parts: Optional[int] = None,
     read_options: Optional[dict[str, Any]] = None,
     threads: int = 1,
+    progress: bool = False,
 ) -> Any:
     """:func:`fit_dask` on Ray tasks: ``items`` (module doc) split into ``parts`` (default:
     one per CPU of the cluster), each fitted into a FitState by a task, merged on the
@@ -406,7 +459,7 @@ def fit_ray(
         )
         params = _with_covering(template, oc, covering)
     task = ray.remote(**opts)(_fit_part)
-    states = ray.get([task.remote(c, params, kind, ro, threads) for c in chunks])
+    states = _ray_get([task.remote(c, params, kind, ro, threads) for c in chunks], progress, "fit_ray")
     merged = _merge_all(states)
     if not merged:
         raise InvalidInputError("fit_ray: no recordings")
@@ -421,6 +474,7 @@ def predict_ray(
     parts: Optional[int] = None,
     read_options: Optional[dict[str, Any]] = None,
     threads: int = 1,
+    progress: bool = False,
 ) -> list[Any]:
     """:func:`predict_dask` on Ray tasks: the model put once into the object store, labels in
     input order."""
@@ -432,7 +486,11 @@ def predict_ray(
         _predict_part
     )
     return _globalise(
-        ray.get([task.remote(c, ref, dict(read_options or {}), method, threads) for c in chunks])
+        _ray_get(
+            [task.remote(c, ref, dict(read_options or {}), method, threads) for c in chunks],
+            progress,
+            "predict_ray",
+        )
     )
 
 
@@ -444,6 +502,7 @@ def stream_ray(
     parts: Optional[int] = None,
     read_options: Optional[dict[str, Any]] = None,
     threads: int = 1,
+    progress: bool = False,
 ) -> list[Any]:
     """:func:`stream_dask` on Ray tasks: ``items`` split into ``parts`` (default: one per CPU
     of the cluster), the model put once into the object store; one list of events per item,
@@ -454,7 +513,8 @@ def stream_ray(
     m, opts = _stream_model(model, options)
     ref = ray.put(m)
     task = ray.remote(num_cpus=1, runtime_env={"env_vars": {"RAYON_NUM_THREADS": str(threads)}})(_stream_part)
-    return _globalise(ray.get([task.remote(c, ref, dict(read_options or {}), opts, threads) for c in chunks]))
+    refs = [task.remote(c, ref, dict(read_options or {}), opts, threads) for c in chunks]
+    return _globalise(_ray_get(refs, progress, "stream_ray"))
 
 
 # ---------------------------------------------------------------------------- joblib
