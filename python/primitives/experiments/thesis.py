@@ -303,7 +303,8 @@ def section_order(rep: Report, split: Split) -> None:
         'from all of them; `pooling="none"` with `incremental="exact"` keeps each sequence\'s '
         "covering chain and merges all chains again in the canonical order; either way any "
         'chunking and order gives the model of one fit. `incremental="greedy"` is the thesis\'s '
-        "procedure (merge only the new chains, constant memory): which repetitions came first "
+        "procedure (merge only the new chains; no chains kept, but every sequence's path, label "
+        "and score, so not constant memory): which repetitions came first "
         "still decides some merges. Alpha, noise, segment_frames and the velocity threshold are "
         "fixed here; left at None they are derived from the first chunk (with its granularity).",
     )
