@@ -27,6 +27,7 @@ import scipy.sparse
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from . import _extraction, _features, _parallel, _pooled, _primcore
+from ._sklearn_tags import SequenceInputTags
 from ._snapshot import Snapshotted, _view, learns, reads
 from ._types import Segment
 from ._validation import as_labels, as_sequences, check_choice, check_positive, check_seed
@@ -168,7 +169,7 @@ def _paths_part(
     return model._paths(seqs, strict)
 
 
-class PrimitiveLearner(Snapshotted, ClassifierMixin, BaseEstimator):
+class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEstimator):
     """Learns action primitives from unlabelled trajectories (thesis Ch. 4).
 
     Parameters

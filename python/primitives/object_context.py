@@ -24,6 +24,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
 from . import _parallel
+from ._sklearn_tags import SequenceInputTags
 from ._snapshot import Snapshotted, _view, learns, reads
 from ._types import Demonstration, Segment
 from ._validation import as_labels, c_float64, check_choice, check_positive, interpolate_nan
@@ -162,7 +163,7 @@ def _transform_part(
     return model._transform(demos, strict, offset)
 
 
-class ObjectContextLearner(Snapshotted, ClassifierMixin, BaseEstimator):
+class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEstimator):
     """Primitives in the object space, inducing the hand segmentation (thesis Ch. 5).
 
     Parameters
