@@ -23,6 +23,19 @@ pub(crate) struct GrammarAutomaton {
 /// Arcs the automaton of a regular grammar may have before its general parser is used.
 const MAX_ARCS: usize = 1 << 22;
 
+/// A next-symbol distribution with terminal names ("</s>" for the end of the string).
+fn named_next(pcfg: &primcore::grammar::Pcfg, out: Vec<(Option<u32>, f64)>) -> Vec<(String, f64)> {
+    out.into_iter()
+        .map(|(t, p)| {
+            let name = t.map_or_else(
+                || "</s>".to_string(),
+                |t| pcfg.terminals[t as usize].clone(),
+            );
+            (name, p)
+        })
+        .collect()
+}
+
 /// A call the Python side never makes (it asks `right_linear` first).
 fn internal(what: &str) -> PyErr {
     PyPrimError(PrimError::Internal(what.into())).into()
@@ -154,18 +167,7 @@ impl GrammarAutomaton {
             Automaton::RightLinear(a) => a.next_symbols(&ids),
             Automaton::Regular(a) => a.next_symbols(&ids),
         })?;
-        Ok(out
-            .into_iter()
-            .map(|(t, p)| {
-                (
-                    t.map_or_else(
-                        || "</s>".to_string(),
-                        |t| self.pcfg.terminals[t as usize].clone(),
-                    ),
-                    p,
-                )
-            })
-            .collect())
+        Ok(named_next(&self.pcfg, out))
     }
 }
 
@@ -243,18 +245,7 @@ impl PcfgParser {
             return Ok(Vec::new());
         };
         let out = run_interruptible(py, |stop| self.inside.next_symbols(&ids, stop))?;
-        Ok(out
-            .into_iter()
-            .map(|(t, p)| {
-                (
-                    t.map_or_else(
-                        || "</s>".to_string(),
-                        |t| self.pcfg.terminals[t as usize].clone(),
-                    ),
-                    p,
-                )
-            })
-            .collect())
+        Ok(named_next(&self.pcfg, out))
     }
 
     /// Best parse: (ln p, tree as nested (label, children) tuples) or None.
