@@ -234,39 +234,12 @@ def child(engine: str, op: str, n: int, root: str) -> dict[str, Any]:
     return out
 
 
-def _file_parts(path: str) -> dict[str, Any]:
-    """A model file's JSON document (after the 52-byte header)."""
-    with open(path, "rb") as f:
-        return json.loads(f.read()[52:])
-
-
 def compare_fits(mine: str, one: str) -> str:
-    """How a map-reduce model file compares with the one fit's: "bytes" when the files are
-    identical; "model" when the fitted model (its HMM, parameters and every fitted quantity)
-    is identical and only the stored per-sequence statistics differ in order (a fit keeps
-    input order, a merged state the canonical order) or in the recorded noise floor (a
-    diagnostic: the median of the sequences' floors in one fit, the lowest of the parts'
-    medians after a merge); "DIFFERENT" otherwise."""
+    """ "bytes" when a map-reduce model file is the one fit's, byte for byte (a model file
+    stores the training sequences in canonical order, so it does not depend on how the
+    model was reduced), "DIFFERENT" otherwise."""
     with open(mine, "rb") as f, open(one, "rb") as g:
-        if f.read() == g.read():
-            return "bytes"
-    a, b = _file_parts(mine), _file_parts(one)
-    same = a["model"] == b["model"] and a["params"] == b["params"]
-    sa, sb = a["fit_state"], b["fit_state"]
-    per_seq = {"train_starts", "train_labels", "segments", "shapes", "arcs", "types", "train_state_paths"}
-    per_seq |= {k for k in sa if k.endswith("_scores")}
-    for k in set(sa) | set(sb):
-        if k in per_seq or k == "noise_floor":
-            continue
-        if json.dumps(sa.get(k)) != json.dumps(sb.get(k)):
-            same = False
-
-    # the per-sequence statistics: the same sequences, in another order
-    def rows(s: dict[str, Any]) -> list[str]:
-        return sorted(json.dumps([lab, st]) for lab, st in zip(s["train_labels"], s["train_starts"]))
-
-    same = same and rows(sa) == rows(sb) and sorted(sa["train_scores"]) == sorted(sb["train_scores"])
-    return "model" if same else "DIFFERENT"
+        return "bytes" if f.read() == g.read() else "DIFFERENT"
 
 
 # ---------------------------------------------------------------------------- driver
@@ -339,9 +312,7 @@ def main() -> int:
     for r in rows:
         result = "equal to serial" if r["same"] else "DIFFERENT"
         if r["op"] == "fit" and r["engine"] != engines[0]:
-            result += {"bytes": ", same file bytes", "model": ", same model (file order differs)"}.get(
-                r["file"], ""
-            )
+            result += ", same file bytes" if r["file"] == "bytes" else ", DIFFERENT file"
         worker = f"{r['worker_peak_mb']:.0f} MB" if r["worker_peak_mb"] else "-"
         print(
             f"| {r['op']} | {r['n']:,} | {r['engine']} | {r['time_s']:.2f} s | "

@@ -1,5 +1,5 @@
 """Fitting and recognising on a real 2-worker Dask LocalCluster and a local Ray: the model is
-the one fit gives with the same covering (bit for bit), predictions and the events of
+the one fit gives with the same covering (bit for bit: the same model file bytes), predictions and the events of
 recorded streams equal serial ones, in input order, a bad recording becomes an error row,
 and a worker killed while it works changes nothing."""
 
@@ -10,6 +10,7 @@ import primitives as pm
 import pytest
 from _helpers import model_arrays
 from primitives import distributed as pd
+from primitives.persistence import to_bytes
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +44,7 @@ def test_dask_fit_and_predict(client, data, tmp_path, capsys):
     # a given covering is used as given
     given = pm.PrimitiveLearner(**first)
     assert model_arrays(pd.fit_dask(bag, given)) == model_arrays(one)
+    assert to_bytes(pd.fit_dask(bag, given)) == to_bytes(one), "the same model file"
     assert model_arrays(pd.fit_dask(bag, given, progress=True)) == model_arrays(one)
     assert given.get_params() == pm.PrimitiveLearner(**first).get_params(), "the template is not changed"
     # recognition in input order, a bad recording as an error row
@@ -71,6 +73,8 @@ def test_ray_fit_and_predict(data, chess_streams, capsys):
         m = pd.fit_ray(list(zip(X, y)), parts=4)
         first = pm.PrimitiveLearner().fit(X[:4], y[:4]).fit_state().covering()
         assert model_arrays(m) == model_arrays(pm.PrimitiveLearner(**first).fit(X, y))
+        given = pd.fit_ray(list(zip(X, y)), pm.PrimitiveLearner(**first), parts=4)
+        assert to_bytes(given) == to_bytes(pm.PrimitiveLearner(**first).fit(X, y)), "the same model file"
         out = pd.predict_ray(m, X + ["/no/such/file.csv"], parts=3)
         assert out[:-1] == list(m.predict(X))
         assert pd.predict_ray(m, X, parts=3, progress=True) == list(m.predict(X))
@@ -214,6 +218,7 @@ def test_dask_task_retried_after_its_worker_dies(client, data, tmp_path):
     assert (tmp_path / "fit").exists(), "a worker was killed"
     one = pm.PrimitiveLearner(**first).fit(X, y)
     assert model_arrays(m) == model_arrays(one)
+    assert to_bytes(m) == to_bytes(one)
     # predict: the same with the model already shipped to the worker that dies
     bag = db.from_sequence(X, npartitions=4).map(_dies_once, str(tmp_path / "predict"))
     assert pd.predict_dask(m, bag) == list(one.predict(X))

@@ -8,6 +8,7 @@ import numpy as np
 import primitives as pm
 import pytest
 from _helpers import model_arrays
+from primitives import persistence
 
 COVER = dict(alpha=20.0, noise=3.0, segment_frames=10)
 
@@ -32,6 +33,8 @@ def test_any_reduction_tree_gives_the_model_of_one_fit(labelled):
         assert model_arrays(m) == model_arrays(one)
         assert list(m.predict(X)) == list(one.predict(X))
         assert sorted(m.paths_) == sorted(one.paths_)
+        # the same model file, byte for byte (issue 13's bar)
+        assert persistence.to_bytes(m) == persistence.to_bytes(one)
     # the merged state is the same value whatever the tree
     assert [s.digest() for s in trees[0].sequences] == [s.digest() for s in trees[1].sequences]
     # and a learner's own state rebuilds it
@@ -45,9 +48,9 @@ def test_the_state_pickles_small_and_holds_no_frames():
     blob = pickle.dumps(s)
     d = X[0].shape[1]
     segments = sum(len(q.n) for q in s.sequences)
-    # two sets of segment statistics and an arc length per segment, a start per sequence:
-    # what the state holds grows with the segments, never with the frames
-    assert s.nbytes == segments * (2 * (1 + d + d * d) + 1) * 8 + len(X) * d * 8
+    # two sets of segment statistics and an arc length per segment, a start and a noise
+    # floor per sequence: what the state holds grows with the segments, never with the frames
+    assert s.nbytes == segments * (2 * (1 + d + d * d) + 1) * 8 + len(X) * 2 * d * 8
     assert len(blob) < 1.5 * s.nbytes + 20_000
     back = pickle.loads(blob)
     assert model_arrays(pm.PrimitiveLearner.from_state(back)) == model_arrays(m)
@@ -105,6 +108,42 @@ def test_object_context_states_merge_to_one_fit():
     assert model_arrays(m.object_learner_) == model_arrays(one.object_learner_)
     assert list(m.predict(demos)) == list(one.predict(demos))
     assert m.velocity_threshold_ == one.velocity_threshold_
+    assert persistence.to_bytes(m) == persistence.to_bytes(one)
+
+
+@pytest.mark.parametrize("labelled", [True, False])
+def test_the_model_file_does_not_depend_on_the_order_of_the_data(labelled):
+    """Defaults everywhere: a fit of the same data in another order, and partial_fit in
+    chunks with the covering of one fit, write the same bytes; the sequences are stored in
+    canonical order, so a loaded model lists its training paths in that order."""
+    X, y = pm.datasets.two_curves(n_per_curve=6, random_state=1)
+    y = list(y) if labelled else None
+    one = pm.PrimitiveLearner().fit(X, y)
+    perm = np.random.default_rng(0).permutation(len(X))
+    shuffled = pm.PrimitiveLearner().fit([X[i] for i in perm], None if y is None else [y[i] for i in perm])
+    assert persistence.to_bytes(shuffled) == persistence.to_bytes(one)
+    chunked = pm.PrimitiveLearner(**one.fit_state().covering())
+    for a, b in ((0, 5), (5, 9), (9, 12)):
+        chunked.partial_fit(X[a:b], None if y is None else y[a:b])
+    assert persistence.to_bytes(chunked) == persistence.to_bytes(
+        pm.PrimitiveLearner(**one.fit_state().covering()).fit(X, y)
+    )
+    loaded = persistence.from_bytes(persistence.to_bytes(one))
+    assert sorted(map(tuple, loaded.paths_)) == sorted(map(tuple, one.paths_))
+    assert list(loaded.predict(X)) == list(one.predict(X))
+
+
+def test_a_merged_noise_floor_is_the_median_of_all_sequences():
+    X, y = pm.datasets.two_curves(n_per_curve=6, random_state=1)
+    cover = dict(alpha=20.0, noise=3.0, segment_frames=10)
+    one = pm.PrimitiveLearner(**cover).fit(X, y)
+    parts = [pm.PrimitiveLearner(**cover).fit(X[a:b], y[a:b]).fit_state() for a, b in ((0, 3), (3, 12))]
+    merged = sum(parts)
+    floors = np.array([s.floor for s in merged.sequences])
+    assert merged.covering_state["noise_floor"] == list(np.median(floors, axis=0))
+    assert merged.covering_state["noise_floor"] == one.fit_state().covering_state["noise_floor"]
+    # the core's own median, with an even number of sequences (12): the same bits
+    assert one.fit_state_["noise_floor"] == pm.PrimitiveLearner.from_state(merged).fit_state_["noise_floor"]
 
 
 def test_equal_numbers_and_prediction_settings_do_not_block_a_merge():

@@ -17,7 +17,11 @@ def test_round_trip(tmp_path, chess_model, chess):
     np.testing.assert_array_equal(back.means_, chess_model.means_)
     np.testing.assert_array_equal(back.covars_, chess_model.covars_)
     assert (back.transmat_ != chess_model.transmat_).nnz == 0
-    assert back.paths_ == chess_model.paths_
+    # the file keeps the training sequences in canonical order (the same bytes for the same
+    # data in any order): each sequence's path and type move together
+    assert sorted(zip(back.paths_, back.types_.tolist())) == sorted(
+        zip(chess_model.paths_, chess_model.types_.tolist())
+    )
     assert back.grammar_ == chess_model.grammar_
     assert list(back.predict(X[:20])) == list(chess_model.predict(X[:20]))
     assert persistence.to_bytes(back) == persistence.to_bytes(chess_model), "bit-identical"
@@ -249,6 +253,9 @@ def _set(key, value):
         (lambda fs: fs.__setitem__("state_floors", [float("inf")] * len(fs["state_floors"])), "floors"),
         (lambda fs: fs.pop("still_states"), "still_states"),
         (_set("max_train_frames", "a"), "max_train_frames"),
+        (lambda fs: fs.__setitem__("train_floors", fs["train_floors"][1:]), "noise floors"),
+        (lambda fs: fs.__setitem__("train_floors", [[-1.0, 0.0]] * len(fs["types"])), "noise floors"),
+        (_set("train_floors", "x"), "noise floors"),
     ],
 )
 def test_damaged_pooled_fit_state_is_refused(curves_model, damage, match):
@@ -259,6 +266,24 @@ def test_damaged_pooled_fit_state_is_refused(curves_model, damage, match):
     damage(doc["fit_state"])
     with pytest.raises(pm.ModelFormatError, match=match):
         persistence.from_bytes(_reblob(doc))
+
+
+def test_files_without_per_sequence_noise_floors_still_load_and_merge(curves_model, two_curves):
+    """Files written before the fit state kept each sequence's noise floor: they load, and
+    their state merges with the lower of the parts' floors as before."""
+    X, y = two_curves
+    doc = _doc(curves_model)
+    doc["fit_state"].pop("train_floors")
+    old = persistence.from_bytes(_reblob(doc))
+    assert list(old.predict(X)) == list(curves_model.predict(X))
+    state = old.fit_state()
+    assert all(s.floor is None for s in state.sequences)
+    merged = state + curves_model.fit_state()
+    assert merged.covering_state["noise_floor"] == list(
+        np.minimum(
+            state.covering_state["noise_floor"], curves_model.fit_state().covering_state["noise_floor"]
+        )
+    )
 
 
 def test_unlabelled_pooled_file_needs_its_thesis_chains(two_curves):

@@ -42,8 +42,9 @@ _I64Array = npt.NDArray[np.int64]
 def derive_defaults(
     xs: list[_F64Array], alpha: Optional[float] = None, noise: Optional[list[float]] = None
 ) -> dict[str, Any]:
-    """Parameters derived from the data: noise_floor, smooth_window, arc_step, alpha,
-    noise, segment_frames, arc_lengths."""
+    """Parameters derived from the data: noise_floor (the per-dimension median of
+    sequence_floors, each sequence's own), smooth_window, arc_step, alpha, noise,
+    segment_frames, arc_lengths."""
 
 def longest_common(strings: list[list[int]], owners: Optional[list[int]] = None) -> Optional[list[int]]:
     """Longest substring common to strings of at least two different owners."""

@@ -20,7 +20,7 @@ different data scales (a power of two) merge exactly, except where the covarianc
 noise is seeded by the scaled data).
 
 Size: per sequence ``(2 d^2 + 2 d + 3) x 8`` bytes per covering segment (two sets of
-statistics and the arc length) and ``8 d`` for its start, plus ``(d^2 + d + 2) x 8`` per
+statistics and the arc length) and ``16 d`` for its start and its noise floor, plus ``(d^2 + d + 2) x 8`` per
 chain state without labels; nothing grows with the frames.
 """
 
@@ -68,6 +68,9 @@ class SequenceStats:
     start: np.ndarray  # (d,) the mean of its first frames (data units)
     label: Optional[str]
     chain: Optional[dict[str, np.ndarray]] = None  # frames, starts, means, covs
+    # (d,) its own robust white-noise level (data units): what the median noise floor of a
+    # merged state is taken from; None in states of files written before it was kept
+    floor: Optional[np.ndarray] = None
 
     def digest(self) -> str:
         """SHA-256 of the statistics and the label (the canonical order's key; computed once)."""
@@ -77,6 +80,8 @@ class SequenceStats:
         h = hashlib.sha256()
         for a in (self.n, self.means, self.scatter, self.shape_means, self.arcs, self.start):
             h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+        if self.floor is not None:
+            h.update(np.ascontiguousarray(self.floor, dtype=np.float64).tobytes())
         h.update(repr(self.label).encode())
         out = h.hexdigest()
         object.__setattr__(self, "_digest", out)  # a cache, not a field: equality ignores it
@@ -98,6 +103,7 @@ class SequenceStats:
             self.arcs,
             self.start,
         ]
+        arrays += [] if self.floor is None else [self.floor]
         arrays += list((self.chain or {}).values())
         return int(sum(np.asarray(a).nbytes for a in arrays))
 
@@ -196,13 +202,20 @@ class FitState:
         ):
             raise InvalidInputError("FitState.merge: one state has labels and the other not")
         covering = dict(a.covering_state)
-        # the noise floor only informs the derivation of what was given: the lower of both
-        covering["noise_floor"] = [
-            float(min(u, v)) for u, v in zip(a.covering_state["noise_floor"], b.covering_state["noise_floor"])
-        ]
-        return FitState(
-            a.estimator, dict(a.params), covering, _canonical(a.sequences + b.sequences), dict(a.outer)
+        seqs = _canonical(a.sequences + b.sequences)
+        floors = _median_floor(seqs)
+        # the noise floor only informs the derivation of what was given: the median of all
+        # sequences' floors, as one fit takes it, or (states from older files, which keep
+        # no per-sequence floors) the lower of both
+        covering["noise_floor"] = (
+            floors
+            if floors is not None
+            else [
+                float(min(u, v))
+                for u, v in zip(a.covering_state["noise_floor"], b.covering_state["noise_floor"])
+            ]
         )
+        return FitState(a.estimator, dict(a.params), covering, seqs, dict(a.outer))
 
     def __add__(self, other: FitState) -> FitState:
         return FitState.merge(self, other)
@@ -261,6 +274,9 @@ def _pack(seqs: tuple[SequenceStats, ...]) -> dict[str, Any]:
         "digests": [s.__dict__.get("_digest") for s in seqs],
         "starts": [s.start for s in seqs],
     }
+    floors = [s.floor for s in seqs if s.floor is not None]
+    if seqs and len(floors) == len(seqs):
+        out["floors"] = np.stack(floors)
     for f in _ROWS:
         out[f] = [getattr(s, f) for s in seqs]
     if seqs:
@@ -290,8 +306,13 @@ def _unpack(p: dict[str, Any]) -> tuple[SequenceStats, ...]:
         if clens is not None and coffs is not None and clens[i] >= 0:
             ca, cb = coffs[i], coffs[i + 1]
             chain = {f: p["chain_" + f][ca:cb] for f in _CHAIN}
+        floors = p.get("floors")
         s = SequenceStats(
-            **{f: p[f][a:b] for f in _ROWS}, start=p["starts"][i], label=p["labels"][i], chain=chain
+            **{f: p[f][a:b] for f in _ROWS},
+            start=p["starts"][i],
+            label=p["labels"][i],
+            chain=chain,
+            floor=None if floors is None else floors[i],
         )
         if p["digests"][i] is not None:
             object.__setattr__(s, "_digest", p["digests"][i])
@@ -311,6 +332,19 @@ def _unpickle(
 
 def _canonical(seqs: tuple[SequenceStats, ...] | list[SequenceStats]) -> tuple[SequenceStats, ...]:
     return tuple(sorted(seqs, key=lambda s: s.digest()))
+
+
+def median_floor(floors: Any) -> list[float]:
+    """The per-dimension median of per-sequence noise floors ``(n, d)``: the rule of
+    ``primcore::defaults::derive`` (the middle value, or the mean of the two middle ones),
+    so a merged state's noise floor is the one fit's, bit for bit."""
+    return [float(v) for v in np.median(np.asarray(floors, dtype=np.float64), axis=0)]
+
+
+def _median_floor(seqs: tuple[SequenceStats, ...]) -> Optional[list[float]]:
+    if not seqs or any(s.floor is None for s in seqs):
+        return None
+    return median_floor([s.floor for s in seqs])
 
 
 def _rows(flat: Any, k: int) -> np.ndarray:
@@ -363,6 +397,8 @@ def split_state(
             }
             for i in range(len(clens))
         ]
+    floors = state.get("train_floors")
+    floor_rows = None if floors is None else np.asarray(floors, dtype=np.float64).reshape(len(lens), -1) * c
     out = []
     for i in range(len(lens)):
         a, b = offs[i], offs[i + 1]
@@ -378,6 +414,7 @@ def split_state(
                 start=np.asarray(state["train_starts"][i], dtype=np.float64) * c,
                 label=None if labels is None else str(labels[i]),
                 chain=chain_parts[i],
+                floor=None if floor_rows is None else floor_rows[i].copy(),
             )
         )
     covering = {k: state[k] for k in COVERING_KEYS if k in state}
@@ -441,6 +478,10 @@ def join_state(covering: dict[str, Any], seqs: tuple[SequenceStats, ...]) -> dic
     )
     state["arcs"] = [float(v) / c for s in seqs for v in s.arcs]
     state["train_starts"] = [[float(v) / c for v in s.start] for s in seqs]
+    floors = [s.floor for s in seqs if s.floor is not None]
+    if len(floors) == len(seqs):
+        state["train_floors"] = [[float(v) / c for v in f] for f in floors]
+        state["noise_floor"] = median_floor(state["train_floors"])
     state["max_train_frames"] = max(s.frames for s in seqs)
     labelled = seqs[0].label is not None
     state["train_labels"] = [str(s.label) for s in seqs] if labelled else None
@@ -457,3 +498,63 @@ def join_state(covering: dict[str, Any], seqs: tuple[SequenceStats, ...]) -> dic
             "covs": np.concatenate([ch["covs"].ravel() for ch in chains if ch is not None]) / (c * c),
         }
     return state
+
+
+# keys of a pooled fit state that hold one entry per training sequence, in training order
+_PER_SEQUENCE = (
+    "train_starts",
+    "train_labels",
+    "train_floors",
+    "types",
+    "train_state_paths",
+    "loo_scores",
+    "pooled_scores",
+    "trans_scores",
+    "train_scores",
+    "new_type",
+)
+
+
+def canonical_state(state: dict[str, Any]) -> dict[str, Any]:
+    """A pooled fit state with its training sequences in canonical order (sorted by the
+    digest of their statistics, as merged states keep them): what a model file stores, so
+    that the file is the same bytes whatever the order of the training data or the
+    reduction that built it. Every per-sequence entry moves with its sequence; states of
+    other kinds are returned as they are."""
+    if "segments" not in state or "type_paths" not in state:
+        return state
+    _, seqs = split_state(state, canonical=False)
+    order = sorted(range(len(seqs)), key=lambda i: seqs[i].digest())
+    if order == list(range(len(seqs))):
+        return state
+    out = dict(state)
+    for k in _PER_SEQUENCE:
+        if out.get(k) is not None:
+            v = list(out[k])
+            out[k] = [v[i] for i in order]
+
+    def rows(part: dict[str, Any], lens: list[int], fields: tuple[str, ...]) -> dict[str, Any]:
+        offs = np.concatenate([[0], np.cumsum(lens)]).astype(int)
+        new = dict(part)
+        new["lens"] = [lens[i] for i in order]
+        for f in fields:
+            flat = np.asarray(part[f])
+            width = flat.size // max(int(offs[-1]), 1)
+            flat = flat.reshape(int(offs[-1]), width) if offs[-1] else flat
+            new[f] = np.concatenate([flat[offs[i] : offs[i + 1]] for i in order]).ravel()
+        return new
+
+    lens = [int(v) for v in state["segments"]["lens"]]
+    out["segments"] = rows(state["segments"], lens, ("n", "means", "scatter"))
+    out["shapes"] = rows(state["shapes"], lens, ("n", "means", "scatter"))
+    arcs = np.asarray(state["arcs"], dtype=np.float64)
+    offs = np.concatenate([[0], np.cumsum(lens)]).astype(int)
+    out["arcs"] = [float(v) for i in order for v in arcs[offs[i] : offs[i + 1]]]
+    chains = state.get("thesis_chains")
+    if chains is not None:
+        out["thesis_chains"] = rows(
+            chains, [int(v) for v in chains["lens"]], ("frames", "starts", "means", "covs")
+        )
+        for f in ("frames", "starts"):
+            out["thesis_chains"][f] = [int(v) for v in out["thesis_chains"][f]]
+    return out

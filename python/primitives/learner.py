@@ -50,6 +50,19 @@ GRANULARITY_FOLDS = 5
 START_FRAMES = 5
 
 
+def _add_floors(state: dict[str, Any], seqs: list[np.ndarray]) -> None:
+    """Appends the noise floors of new (scaled) sequences to a fit state's and takes the
+    noise floor of all of them, as one fit of all the data does (a diagnostic once the
+    covering is fixed). States of older files keep no per-sequence floors: left alone."""
+    from .fit_state import median_floor
+
+    if "train_floors" not in state:
+        return
+    new = _primcore.derive_defaults(seqs)["sequence_floors"]
+    state["train_floors"] = list(state["train_floors"]) + [[float(v) for v in f] for f in new]
+    state["noise_floor"] = median_floor(state["train_floors"])
+
+
 def _start_of(x: np.ndarray) -> list[float]:
     """Where a sequence starts: the mean of its first START_FRAMES frames."""
     return [float(v) for v in np.mean(x[:START_FRAMES], axis=0)]
@@ -473,6 +486,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         state.update(
             {
                 "train_starts": [_start_of(x) for x in seqs],
+                "train_floors": [[float(v) for v in f] for f in dfl["sequence_floors"]],
                 "max_train_frames": max(len(x) for x in seqs),
                 "train_labels": None if labels is None else [str(v) for v in labels],
             }
@@ -789,6 +803,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             state["train_labels"] = list(st["train_labels"]) + [str(v) for v in labels]
         if "train_starts" in st:
             state["train_starts"] = list(st["train_starts"]) + [_start_of(x) for x in seqs]
+        _add_floors(state, seqs)
         state["max_train_frames"] = max([int(st.get("max_train_frames", 0))] + [len(x) for x in seqs])
         # The per-frame scores of earlier sequences were taken on the model of their time
         # (their frames are gone); they only set the "unknown" likelihood thresholds.
@@ -813,6 +828,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         state["shapes"] = _pooled.concat_segments(state["shapes"], shapes)
         state["arcs"] = list(state["arcs"]) + list(arcs)
         state["train_starts"] = list(state["train_starts"]) + [_start_of(x) for x in seqs]
+        _add_floors(state, seqs)
         state["max_train_frames"] = max([int(state["max_train_frames"])] + [len(x) for x in seqs])
         if labels is not None:
             state["train_labels"] = list(state["train_labels"]) + [str(v) for v in labels]

@@ -8,7 +8,11 @@ Layout (format version 2; version 1 differs only in the fit state, see FORMAT_VE
     32 bytes  SHA-256 of the payload
     payload   UTF-8 JSON: {"format", "version", "class", "params", "fit_state", "model"}
 
-JSON floats are written with ``repr`` and read back bit-identically. Loading checks the
+JSON floats are written with ``repr`` and read back bit-identically; keys are sorted, and a
+pooled model's training sequences are stored in canonical order (sorted by the digest of
+their statistics, :func:`primitives.fit_state.canonical_state`), so the file is the same
+bytes for the same data in any order and for a model built from merged fit states (a
+loaded model's per-sequence attributes, ``paths_`` and ``types_``, follow that order). Loading checks the
 magic, the version, the length, the checksum, then every array and probability (the Rust
 side rebuilds the model and rejects non-positive-definite covariances and invalid
 transitions). Nothing is ever unpickled.
@@ -56,6 +60,7 @@ def _jsonable(v: Any) -> Any:
 def _doc(learner: Any) -> dict:
     """The JSON document of a fitted PrimitiveLearner or ObjectContextLearner."""
     from .errors import NotFittedError
+    from .fit_state import canonical_state
     from .learner import _plain_params
     from .object_context import ObjectContextLearner
 
@@ -81,7 +86,9 @@ def _doc(learner: Any) -> dict:
         "version": FORMAT_VERSION,
         "class": type(learner).__name__,
         "params": _jsonable(learner.get_params(deep=False)),
-        "fit_state": _jsonable(learner.fit_state_),
+        # the training sequences in canonical order: the same bytes for the same data in
+        # any order, and for a model built from merged fit states
+        "fit_state": _jsonable(canonical_state(learner.fit_state_)),
         "shift_cols": learner._shift_cols,
         "model": _jsonable(learner.model_.to_parts()),
     }
@@ -90,7 +97,8 @@ def _doc(learner: Any) -> dict:
 def to_bytes(learner: Any) -> bytes:
     """The file contents of a fitted learner."""
     doc = _doc(learner)
-    payload = json.dumps(doc, separators=(",", ":"), allow_nan=True).encode("utf-8")
+    # keys sorted: the bytes follow the contents, not the order in which a model was built
+    payload = json.dumps(doc, separators=(",", ":"), allow_nan=True, sort_keys=True).encode("utf-8")
     header = _HEADER.pack(MAGIC, FORMAT_VERSION, len(payload), hashlib.sha256(payload).digest())
     return header + payload
 
@@ -375,6 +383,15 @@ def _check_pooled(state: dict, model: Any, n_seq: int) -> None:
     floors = np.asarray(state["state_floors"], dtype=np.float64)
     if floors.shape != (n,) or not np.isfinite(floors).all():
         raise ModelFormatError("state floors do not match the model's states")
+    if "train_floors" in state:  # files written before they were kept have none
+        try:
+            seq_floors = np.asarray(state["train_floors"], dtype=np.float64)
+        except (TypeError, ValueError):
+            seq_floors = np.empty(0)
+        if seq_floors.shape != (n_seq, model.dim) or not (
+            np.isfinite(seq_floors).all() and (seq_floors >= 0).all()
+        ):
+            raise ModelFormatError("stored noise floors do not match the training sequences")
     still = state["still_states"]
     if not (isinstance(still, list) and len(still) == n and all(isinstance(v, bool) for v in still)):
         raise ModelFormatError("rest flags do not match the model's states")

@@ -22,6 +22,7 @@ pub(crate) fn derive_defaults<'py>(
     })?;
     let out = PyDict::new(py);
     out.set_item("noise_floor", d.noise_floor)?;
+    out.set_item("sequence_floors", d.sequence_floors)?;
     out.set_item("smooth_window", d.smooth_window)?;
     out.set_item("arc_step", d.arc_step)?;
     out.set_item("alpha", d.alpha)?;

@@ -30,7 +30,11 @@ use crate::seq::Seq;
 /// Derived parameters; see the module documentation for each rule.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Defaults {
+    /// Per dimension, the median over the sequences of [`sequence_floors`](Self::sequence_floors).
     pub noise_floor: Vec<f64>,
+    /// Each sequence's own [`noise_floor`], in input order: what a merge of fit states needs to
+    /// take the median of all sequences exactly.
+    pub sequence_floors: Vec<Vec<f64>>,
     pub smooth_window: usize,
     pub arc_step: f64,
     pub alpha: f64,
@@ -177,6 +181,7 @@ pub fn derive(seqs: &[Seq<'_>], alpha: Option<f64>, noise: Option<&[f64]>) -> Re
     };
     Ok(Defaults {
         noise_floor,
+        sequence_floors: floors,
         smooth_window,
         arc_step,
         alpha,
@@ -219,6 +224,34 @@ mod tests {
         let db = derive(&[Seq::new(&b, 100, 2).unwrap()], None, None).unwrap();
         assert!((db.alpha / da.alpha - 1000.0).abs() < 1e-6);
         assert!((db.noise[1] / da.noise[1] - 1000.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_noise_floor_is_the_median_of_the_sequences_floors() {
+        let mut rng = SplitMix64::new(9);
+        let data: Vec<Vec<f64>> = [0.1, 0.4, 0.2, 0.3]
+            .iter()
+            .map(|s| {
+                (0..200)
+                    .flat_map(|i| [i as f64 * 0.05 + s * rng.normal(), s * rng.normal()])
+                    .collect()
+            })
+            .collect();
+        let seqs: Vec<Seq<'_>> = data.iter().map(|x| Seq::new(x, 200, 2).unwrap()).collect();
+        let d = derive(&seqs, None, None).unwrap();
+        assert_eq!(d.sequence_floors.len(), 4);
+        for (f, s) in d.sequence_floors.iter().zip(&seqs) {
+            assert_eq!(f, &noise_floor(*s), "in input order");
+        }
+        for k in 0..2 {
+            let mut v: Vec<f64> = d.sequence_floors.iter().map(|f| f[k]).collect();
+            v.sort_by(f64::total_cmp);
+            assert_eq!(
+                d.noise_floor[k],
+                0.5 * (v[1] + v[2]),
+                "even count: the mean of the middle two"
+            );
+        }
     }
 
     #[test]
