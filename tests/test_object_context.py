@@ -116,6 +116,22 @@ def test_partial_fit_learns_without_earlier_data(split):
     assert m.score(tdemos, ty) >= 0.85
 
 
+def test_chunked_partial_fit_writes_the_file_of_one_fit(split):
+    """Default detection, the covering given: chunks in another order end in the model file
+    one fit writes, and the inner learner keeps its parameters (the first call once set its
+    detection to "online")."""
+    from primitives.persistence import to_bytes
+
+    demos, y = split.take(split.train[::2])
+    cov = pm.ObjectContextLearner(rate=100.0).fit(demos, y).fit_state().covering()
+    one = pm.ObjectContextLearner(rate=100.0, **cov).fit(demos, y)
+    m = pm.ObjectContextLearner(rate=100.0, **cov)
+    for part in np.array_split(np.random.default_rng(3).permutation(len(demos)), 4):
+        m.partial_fit([demos[i] for i in part], y[part])
+    assert m.object_learner_.get_params() == one.object_learner_.get_params()
+    assert to_bytes(m) == to_bytes(one)
+
+
 def _same_model(a, b):
     a, b = a.object_learner_, b.object_learner_
     np.testing.assert_array_equal(a.means_, b.means_)
@@ -162,7 +178,7 @@ def test_chunked_partial_fit_equals_one_fit_in_any_order(split, model, pooling):
     assert sum(kept) < sum(len(d.hand) for d in demos) / 5
 
 
-def test_greedy_partial_fit_keeps_constant_memory(split):
+def test_greedy_partial_fit_keeps_no_covering_chains(split):
     demos, y = split.take(split.train[::4])
     m = pm.ObjectContextLearner(rate=100.0, incremental="greedy", pooling="none")
     for part in np.array_split(np.arange(len(demos)), 3):
@@ -300,7 +316,11 @@ def test_the_composed_form_equals_the_keyword_form(tmp_path):
         pm.ObjectContextLearner(learner=pm.PrimitiveLearner(), alpha=3.0).fit(demos, y)
     online = pm.ObjectContextLearner(learner=pm.PrimitiveLearner(pooling="none"), rate=100.0)
     online.partial_fit(demos[:6], y[:6])
-    assert online.object_learner_.detection == "online" and online.learner.detection == "batch"
+    # the first call starts the thesis's online detection, as PrimitiveLearner.partial_fit
+    # does, without changing any learner's parameters
+    assert online.object_learner_.detection == "batch" and online.learner.detection == "batch"
+    ref = pm.ObjectContextLearner(learner=pm.PrimitiveLearner(pooling="none", detection="online"), rate=100.0)
+    assert online.object_learner_.paths_ == ref.fit(demos[:6], y[:6]).object_learner_.paths_
 
 
 def _saved(model, folder):

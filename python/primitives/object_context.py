@@ -348,7 +348,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         """A PrimitiveLearner option as it applies: from ``learner`` when given."""
         return getattr(self.learner, name) if self.learner is not None else getattr(self, name)
 
-    def _learner(self, detection: Optional[str] = None) -> PrimitiveLearner:
+    def _learner(self) -> PrimitiveLearner:
         if self.learner is None:
             params = {k: getattr(self, k) for k in _LEARNER_PARAMS}
         else:
@@ -363,8 +363,6 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
                     + ", ".join(sorted(given))
                 )
             params = self.learner.get_params(deep=False)
-        if detection is not None:
-            params["detection"] = detection
         m = PrimitiveLearner(**params)
         m._shift_cols = [0, 1, 2]
         return m
@@ -407,10 +405,12 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
             "ObjectContextLearner", _plain_params(self), inner.covering_state, inner.sequences, outer
         )
 
-    def _fit(self, demos: Any, y: Any, detection: Optional[str] = None) -> ObjectContextLearner:
+    def _fit(self, demos: Any, y: Any, incremental: bool = False) -> ObjectContextLearner:
+        """``fit``, or the first ``partial_fit`` (the inner learner's own first call, which
+        starts the thesis's online detection without changing its parameters)."""
         ds, labels, thr, gates = self._gated(demos, y)
-        learner = self._learner(detection)
-        learner.fit(self._act_parts(ds, gates), labels)
+        learner = self._learner()
+        (learner.partial_fit if incremental else learner.fit)(self._act_parts(ds, gates), labels)
         self.velocity_threshold_ = float(thr)
         self.object_learner_ = learner
         self.n_features_in_ = ds[0][1].shape[1]
@@ -423,7 +423,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         """Adds demonstrations without the earlier ones (Sec. 5.6.3). The velocity threshold
         is derived on the first call (unless given) and then kept."""
         if not hasattr(self, "object_learner_"):
-            return self._fit(demos, y, detection="online")
+            return self._fit(demos, y, incremental=True)
         ds, gates, parts = self._prepare(demos)
         self.object_learner_.partial_fit(parts, as_labels(y, len(ds)))
         self.gates_ = list(self.gates_) + gates

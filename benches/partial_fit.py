@@ -1,0 +1,120 @@
+"""Incremental learning cost: ten ``partial_fit`` calls against one ``fit`` of the same data.
+
+    python benches/partial_fit.py [--max 4]
+
+For the built-in chess moves and the realistic tabletop simulator (simulated data; 1x, 2x, 4x
+the Table 5.1 counts of simple actions, object-context learner), the demonstrations in a
+shuffled order are given in ten equal chunks. Two settings:
+
+* defaults: one ``fit`` derives the covering and chooses the granularity from all the data; the
+  first ``partial_fit`` derives them from its chunk, later calls keep them. The models can
+  differ; the grouping of the training demonstrations into primitive paths is compared
+  with the adjusted Rand index.
+* covering given (``fit_state().covering()`` of the one fit): every call builds the model one
+  fit gives (checked: the same model file bytes at the end).
+
+Each row prints the one fit's time, the ten calls' total and the ratio, and the time of the
+first and the last call: a call rebuilds the pooled model from the statistics of every
+sequence so far (exactness), so its cost grows with the data seen, and ten calls cost about
+``sum_k k/10 = 5.5`` builds of all the data plus ten coverings of a tenth.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import primitives as pm  # noqa: E402
+from _common import machine  # noqa: E402
+from primitives._tabletop import SIMPLE_COUNTS  # noqa: E402
+from primitives.experiments.thesis import make_split  # noqa: E402
+from primitives.persistence import to_bytes  # noqa: E402
+from sklearn.metrics import adjusted_rand_score  # noqa: E402
+
+
+def _paths_by_demo(model: Any, order: np.ndarray) -> list[tuple[str, ...]]:
+    """The primitive path of each demonstration, in the order of the data set (``order`` is
+    the order the model saw them in)."""
+    inner = getattr(model, "object_learner_", model)
+    out: list[tuple[str, ...]] = [()] * len(order)
+    for k, i in enumerate(order):
+        out[int(i)] = tuple(inner.paths_[k])
+    return out
+
+
+def _ari(a: list[tuple[str, ...]], b: list[tuple[str, ...]]) -> float:
+    ids: dict[Any, int] = {}
+    return float(
+        adjusted_rand_score(
+            [ids.setdefault(("a", p), len(ids)) for p in a], [ids.setdefault(("b", p), len(ids)) for p in b]
+        )
+    )
+
+
+def run(title: str, make: Callable[..., Any], X: list[Any], y: list[str]) -> None:
+    rng = np.random.default_rng(0)
+    perm = rng.permutation(len(X))
+    chunks = np.array_split(perm, 10)
+    ident = np.arange(len(X))
+    t0 = time.perf_counter()
+    one = make().fit(X, y)
+    t_fit = time.perf_counter() - t0
+    cov = one.fit_state().covering()
+    for setting, kw in (("defaults", {}), ("covering given", cov)):
+        ref, t_ref = one, t_fit
+        if kw:
+            t0 = time.perf_counter()
+            ref = make(**kw).fit(X, y)
+            t_ref = time.perf_counter() - t0
+        inc = make(**kw)
+        calls = []
+        for c in chunks:
+            t0 = time.perf_counter()
+            inc.partial_fit([X[i] for i in c], [y[i] for i in c])
+            calls.append(time.perf_counter() - t0)
+        total = sum(calls)
+        same = (
+            f"same file bytes: {to_bytes(inc) == to_bytes(ref)}"
+            if kw
+            else f"ARI {_ari(_paths_by_demo(inc, perm), _paths_by_demo(ref, ident)):.3f}"
+        )
+        print(
+            f"| {title} | {len(X)} | {setting} | {t_ref:.2f} s | {total:.2f} s | {total / t_ref:.2f}x | "
+            f"{calls[0]:.3f} s / {calls[-1]:.3f} s | {same} |",
+            flush=True,
+        )
+
+
+def main(argv: Any = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--max", type=int, default=4, help="largest multiple of the Table 5.1 counts")
+    args = p.parse_args(argv)
+    print(f"ten partial_fit calls against one fit, {machine()}\n")
+    print("| data | demonstrations | setting | one fit | ten calls | ratio | first / last call | result |")
+    print("|---|---|---|---|---|---|---|---|")
+    X, y = pm.datasets.chess_moves()
+    run("chess moves", pm.PrimitiveLearner, list(X), [str(v) for v in y])
+    mult = 1
+    while mult <= args.max:
+        sp = make_split(
+            0, variant="realistic", rate=120.0, simple={k: v * mult for k, v in SIMPLE_COUNTS.items()}
+        )
+        demos, labels = sp.take(sp.train)
+        run(
+            f"tabletop realistic {mult}x (simulated)",
+            lambda **kw: pm.ObjectContextLearner(rate=120.0, **kw),
+            list(demos),
+            [str(v) for v in labels],
+        )
+        mult *= 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
