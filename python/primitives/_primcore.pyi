@@ -12,6 +12,7 @@ __all__ = [
     "extract_primitives",
     "extract_primitives_lcs",
     "smooth_window",
+    "tokenise",
     "fit_model",
     "refit_model",
     "check_chains",
@@ -51,6 +52,11 @@ def longest_common(strings: list[list[int]], owners: Optional[list[int]] = None)
 
 def extract_primitives(paths: list[list[int]]) -> tuple[list[list[int]], list[bool], list[list[int]]]:
     """(primitives as state lists, shared flags, primitive path of every input path)."""
+
+def tokenise(states: npt.NDArray[np.int64], places: list[tuple[int, int]]) -> list[tuple[int, int, int, int]]:
+    """Primitive tokens of a state path (primcore::tokens): (primitive id, -1 outside every
+    primitive; first frame; end frame; first state) per token. ``places`` gives each
+    state's (primitive id or 2**32 - 1, offset in the primitive)."""
 
 def smooth_window(t_med: int) -> int:
     """The smoothing window (frames) the defaults give a data set of median length t_med."""

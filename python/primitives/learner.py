@@ -50,6 +50,10 @@ GRANULARITY_FOLDS = 5
 START_FRAMES = 5
 
 
+# the core's primitive id of a state outside every primitive (primcore::tokens::NO_PRIMITIVE)
+_NO_PRIMITIVE = 2**32 - 1
+
+
 def _add_floors(state: dict[str, Any], seqs: list[np.ndarray]) -> None:
     """Appends the noise floors of new (scaled) sequences to a fit state's and takes the
     noise floor of all of them, as one fit of all the data does (a diagnostic once the
@@ -932,6 +936,8 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         else:
             self._restore_thesis(state)
             self.types_ = np.asarray([self._path_class.get(p, -1) for p in self.paths_], dtype=np.int64)
+        # each state's place in the primitives, for the core's tokeniser (primcore::tokens)
+        self._places = [self._state_prim.get(s, (_NO_PRIMITIVE, 0)) for s in range(self.n_states_)]
         # compiled once: decoding then has no per-call setup
         prior = None
         if self.path_prior == "grammar":
@@ -1036,17 +1042,12 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         state."""
         if self._extraction.method == "lcs":
             return self._tokens_lcs(states)
-        toks: list[tuple[str, int, int]] = []
-        prev: Optional[tuple[int, int]] = None
-        for f, s in enumerate(states.tolist()):
-            k, off = self._state_prim.get(int(s), (-1, 0))
-            if prev is not None and toks and k == prev[0] and off in (prev[1], prev[1] + 1):
-                name, a, _ = toks[-1]
-                toks[-1] = (name, a, f + 1)
-            else:
-                toks.append((self._names[k] if k >= 0 else f"s{s}", f, f + 1))
-            prev = (k, off)
-        return toks
+        return [
+            (self._names[k] if k >= 0 else f"s{first}", a, b)
+            for k, a, b, first in _primcore.tokenise(
+                np.ascontiguousarray(states, dtype=np.int64), self._places
+            )
+        ]
 
     def _tokens_lcs(self, states: np.ndarray) -> list[tuple[str, int, int]]:
         """:meth:`_tokens` for overlapping primitives: the runs of the path read by the

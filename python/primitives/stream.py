@@ -67,12 +67,10 @@ class StreamRecognizer:
         self.p_continue = float(p_continue)
         self.beam = beam
         self.max_lag = int(max_lag)
-        n = learner.model_.n_states
-        state_prim = [learner._state_prim.get(s, (2**32 - 1, 0)) for s in range(n)]
         self._spec = learner.model_.stream_spec(
             learner._valid_states,
             learner._prior,
-            state_prim,
+            learner._places,
             p_continue=self.p_continue,
             beam=math.inf if beam is None else float(beam),
             max_lag=self.max_lag,

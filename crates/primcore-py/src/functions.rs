@@ -1,7 +1,7 @@
 //! Free functions: derived defaults, LCS and primitive extraction, grammar text.
 
 use crate::prelude::*;
-use numpy::PyReadonlyArray2;
+use numpy::{PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -65,6 +65,42 @@ pub(crate) fn extract_primitives(
     run(py, || {
         let e = primcore::primitives::extract(&paths);
         Ok((e.primitives, e.shared, e.paths))
+    })
+}
+
+/// Primitive tokens of a state path (primcore::tokens::tokenise): (primitive id, -1 outside
+/// every primitive; first frame; end frame; first state) per token.
+#[pyfunction]
+pub(crate) fn tokenise(
+    py: Python<'_>,
+    states: PyReadonlyArray1<'_, i64>,
+    places: Vec<(u32, u32)>,
+) -> PyResult<Vec<(i64, usize, usize, u32)>> {
+    let raw = states.as_slice()?;
+    let path: Vec<u32> = raw.iter().filter_map(|&s| u32::try_from(s).ok()).collect();
+    if path.len() != raw.len() {
+        let f = raw
+            .iter()
+            .position(|&s| u32::try_from(s).is_err())
+            .unwrap_or(0);
+        return Err(raise(
+            Class::InvalidInput,
+            format!("state path: frame {f} has state {}, not a state id", raw[f]),
+        ));
+    }
+    run(py, || {
+        let toks = primcore::tokens::tokenise(&path, &places)?;
+        Ok(toks
+            .iter()
+            .map(|t| {
+                let prim = if t.prim == primcore::tokens::NO_PRIMITIVE {
+                    -1
+                } else {
+                    i64::from(t.prim)
+                };
+                (prim, t.start, t.stop, t.first_state)
+            })
+            .collect())
     })
 }
 

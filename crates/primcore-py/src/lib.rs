@@ -36,6 +36,7 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(extract_primitives, m)?)?;
     m.add_function(wrap_pyfunction!(extract_primitives_lcs, m)?)?;
     m.add_function(wrap_pyfunction!(smooth_window, m)?)?;
+    m.add_function(wrap_pyfunction!(tokenise, m)?)?;
     m.add_function(wrap_pyfunction!(fit_model, m)?)?;
     m.add_function(wrap_pyfunction!(refit_model, m)?)?;
     m.add_function(wrap_pyfunction!(check_chains, m)?)?;

@@ -33,6 +33,7 @@ pub mod rng;
 pub mod seq;
 pub mod serial;
 pub mod stream;
+pub mod tokens;
 pub mod types;
 pub mod viterbi;
 

@@ -21,8 +21,8 @@
 //! Frames with a NaN are missing observations (an occluded marker): every state explains
 //! them with density 1, so the path moves on by the transition model alone.
 //!
-//! Events: a primitive event per decided run of one primitive (the same tokenisation as the
-//! offline decoder), an action event per decided action with the index of its valid path.
+//! Events: a primitive event per decided run of one primitive ([`crate::tokens`], the rule of
+//! the offline segmentation, and a new token where an action restarts), an action event per decided action with the index of its valid path.
 //! Each event's log-probability is ln P(its frames, its states): emissions and transitions
 //! inside it, the start probability of an action's first frame, never p_continue or priors.
 
@@ -751,7 +751,7 @@ impl OnlineDecoder {
             let seen = u64::from(!x.iter().any(|v| v.is_nan()));
             let (pid, off) = spec.state_prim[trie.base[e]];
             let new_token = match self.open_prim {
-                Some((id, o, _, _)) => is_start || id != pid || !(off == o || off == o + 1),
+                Some((id, o, _, _)) => is_start || !crate::tokens::continues((id, o), (pid, off)),
                 None => true,
             };
             if new_token {
