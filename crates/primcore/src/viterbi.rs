@@ -707,19 +707,20 @@ fn decode_long_budget(
                     .map(|b| &mut b[(f - a) * n..(f - a + 1) * n]);
                 match bk {
                     Some(bk) => {
-                        for j in 0..n {
+                        for (j, (nx, bp)) in next.iter_mut().zip(bk.iter_mut()).enumerate() {
                             let (lo, hi) = (off[j], off[j + 1]);
                             let mut best = f64::NEG_INFINITY;
                             let mut arg = 0u16;
                             for (k, (&i, &lp)) in src[lo..hi].iter().zip(&wts[lo..hi]).enumerate() {
                                 let v = delta[i as usize] + lp;
-                                if v > best {
-                                    best = v;
-                                    arg = k as u16;
-                                }
+                                // a select, not a branch: which predecessor wins changes
+                                // unpredictably from frame to frame
+                                let better = v > best;
+                                best = if better { v } else { best };
+                                arg = if better { k as u16 } else { arg };
                             }
-                            next[j] = best + row[j];
-                            bk[j] = arg;
+                            *nx = best + row[j];
+                            *bp = arg;
                         }
                     }
                     None => {
