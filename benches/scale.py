@@ -1,4 +1,4 @@
-"""Scale study (issue 13): recognition and the map-reduce fit of 10^3, 10^4 and 10^5
+"""Scale study: recognition and the map-reduce fit of 10^3, 10^4 and 10^5
 recordings, in one process (serial), with joblib worker processes, on a 2-worker Dask
 LocalCluster and on a local Ray (num_cpus=2); time, and peak memory of the driver and of the
 largest worker process.

@@ -1,4 +1,4 @@
-"""Stream recogniser throughput, latency and memory (issue 5 bar: >= 1,000,000 frames/s per
+"""Stream recogniser throughput, latency and memory (target: >= 1,000,000 frames/s per
 core on a typical learned model, flat memory over 10^7 frames, events equal to the offline
 result). Streams are random sequences of held-out chess moves (2-D, 100 frames per square)
 pushed in chunks of 1,000 frames; the process's peak resident memory is read after each 10x
@@ -28,9 +28,7 @@ def main() -> int:
     print(machine())
     X, y = pm.datasets.chess_moves()
     model = pm.PrimitiveLearner(grouping="equal").fit(X, y)
-    print(
-        f"model: {model.n_states_} states, {len(model._valid_states)} valid paths, {model._decoder.n_nodes} decoding states"
-    )
+    print(f"model: {model.n_states_} states, {len(set(map(tuple, model.paths_)))} distinct primitive paths")
     rng = np.random.default_rng(0)
     pool = np.concatenate([X[i] for i in rng.integers(0, len(X), 3000)])  # ~460k frames
     # equality with the offline decoding on a 50,000-frame stream, for every beam measured

@@ -1,13 +1,12 @@
-"""Issue-3 speed bars on the built-in tabletop set (Table 5.1, 410 demonstrations, 100 Hz):
-fitting the full set, and recognising one demonstration (exact, approximate, and the exact
-decoder with a beam). Run: python benches/tabletop_speed.py"""
+"""Speed on the built-in tabletop set (Table 5.1, 410 demonstrations, 100 Hz; targets: fit
+well under 5 s, one demonstration under 1 ms): fitting the full set, and recognising one
+demonstration (exact, approximate, and exact with a beam). Run: python benches/tabletop_speed.py"""
 
 from __future__ import annotations
 
 import sys
 import time
 
-import numpy as np
 import primitives as pm
 from _common import best_of, machine
 from primitives.experiments import thesis
@@ -26,18 +25,19 @@ def main() -> int:
             m.predict([d], method)
         dt = (time.perf_counter() - t) / len(demos)
         print(f"recognise one demonstration, {method}: {dt * 1e3:.2f} ms (one call per demonstration)")
-    ol = m.object_learner_
-    X = ol._inputs(m._prepare(demos)[2])
-    ref = ol._decoder.decode(X)
-    for beam in (np.inf, 500.0, 200.0):
+    # the decoder's beam, set on the fitted model's learner (read at every call)
+    ref = [m.predict([d])[0] for d in demos]
+    for beam in (None, 500.0, 200.0):
+        m.object_learner_.set_params(beam=beam)
         t = time.perf_counter()
-        out = [ol._decoder.decode([x], beam)[0] for x in X]
-        dt = (time.perf_counter() - t) / len(X)
-        same = sum(a[0] == b[0] and abs(a[1] - b[1]) < 1e-9 for a, b in zip(ref, out))
+        out = [m.predict([d])[0] for d in demos]
+        dt = (time.perf_counter() - t) / len(demos)
+        same = sum(a == b for a, b in zip(ref, out))
         print(
-            f"grammar-constrained decoder, beam {beam:g} nats: {dt * 1e3:.3f} ms per demonstration, "
-            f"{same}/{len(X)} identical to exact"
+            f"exact, beam {'none' if beam is None else f'{beam:g} nats'}: {dt * 1e3:.3f} ms per demonstration, "
+            f"{same}/{len(demos)} labels as without a beam"
         )
+    m.object_learner_.set_params(beam=None)
     return 0
 
 

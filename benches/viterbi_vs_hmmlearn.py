@@ -1,4 +1,4 @@
-"""Viterbi decoding against hmmlearn (issue 5 bar: >= 100x on the same 200-state 6-D model,
+"""Viterbi decoding against hmmlearn (target: >= 150x on the same 200-state 6-D model,
 identical paths). Fits a left-right model on 6-D repetitions, builds the identical
 hmmlearn.GaussianHMM from our means_, covars_, transmat_ and startprob_, decodes the same
 long stream with both in one process, checks that the paths agree and prints the ratio; then
