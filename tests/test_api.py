@@ -1,4 +1,4 @@
-"""The public contract of PrimitiveLearner (DESIGN.md §3)."""
+"""The public contract of PrimitiveLearner (the public API)."""
 
 import pickle
 

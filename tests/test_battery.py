@@ -61,8 +61,12 @@ CASES = {
     "unknown merge rule": ("InvalidInputError", "pm.PrimitiveLearner(merge='average').fit(X)"),
     "bad nan_policy": ("InvalidInputError", "pm.PrimitiveLearner(nan_policy='drop').fit(X)"),
     "constant sequences": (
-        "InvalidInputError|ok",
-        "m = pm.PrimitiveLearner().fit([np.ones((30, 2)), np.ones((30, 2))]); finite(m.means_)",
+        "InvalidInputError",
+        "pm.PrimitiveLearner().fit([np.ones((30, 2)), np.ones((30, 2))])",
+    ),
+    "constant sequences with alpha given": (
+        "ok",
+        "m = pm.PrimitiveLearner(alpha=1.0).fit([np.ones((30, 2)), np.ones((30, 2))]); finite(m.means_)",
     ),
     "tiny values 1e-150": (
         "ok",
@@ -247,7 +251,3 @@ def test_case_in_its_own_process(name):
         _, cls, *msg = out.split(" ", 2)
         assert cls in allowed, f"{name}: expected {expected}, got {out}"
         assert msg and msg[0].strip(), f"{name}: {cls} without a message"
-
-
-def test_the_battery_has_several_dozen_cases():
-    assert len(CASES) >= 40

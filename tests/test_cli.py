@@ -56,7 +56,7 @@ def test_demo_writes_the_report_and_degrades_without_matplotlib(tmp_path, block)
             assert f"]({p})" in report
         from PIL import Image
 
-        with Image.open(out / "primitive_graph.png") as im:  # issue 12: at most 4,000 pixels
+        with Image.open(out / "primitive_graph.png") as im:  # at most 4,000 pixels
             assert max(im.size) <= 4000
 
 

@@ -1,5 +1,5 @@
 """The unconstrained decoder: equal to hmmlearn's Viterbi on the same model, batch equal to
-serial, beam equal to exact when wide, long sequences without T x N tables (issue 5)."""
+serial, beam equal to exact when wide, long sequences without T x N tables."""
 
 import warnings
 

@@ -33,7 +33,7 @@ def test_any_reduction_tree_gives_the_model_of_one_fit(labelled):
         assert model_arrays(m) == model_arrays(one)
         assert list(m.predict(X)) == list(one.predict(X))
         assert sorted(m.paths_) == sorted(one.paths_)
-        # the same model file, byte for byte (issue 13's bar)
+        # the same model file, byte for byte
         assert persistence.to_bytes(m) == persistence.to_bytes(one)
     # the merged state is the same value whatever the tree
     assert [s.digest() for s in trees[0].sequences] == [s.digest() for s in trees[1].sequences]

@@ -39,7 +39,8 @@ def test_table_4_1_supervised_baseline(split):
     rep = Report()
     acc = further.supervised_baseline(rep, split)
     assert acc is not None and 0.0 <= acc <= 1.0 and rep.summary["supervised_hmm"] == acc
-    assert "| pd |" in rep.sections[-1] or "pd" in rep.sections[-1]
+    # the confusion matrix has a row per true action, and the accuracy is the one reported
+    assert "\n| pd |" in rep.sections[-1] and f"**{acc:.3f}**" in rep.sections[-1]
 
 
 def test_sec_4_2_9_gestures_and_velocity_features():

@@ -1,4 +1,4 @@
-"""The action grammar (DESIGN.md §2.7) and its NLTK round trip."""
+"""The action grammar (thesis Sec. 4.2.5) and its NLTK round trip."""
 
 import math
 
@@ -312,7 +312,7 @@ def _all_derivations(g, tokens):
     st.lists(st.lists(st.sampled_from(_T), min_size=1, max_size=4), min_size=1, max_size=3),
 )
 def test_inside_equals_the_sum_over_all_derivations(text, probes):
-    """Issue 4: inside = brute-force sum on tiny grammars; where the best parse is unique,
+    """Inside = brute-force sum on tiny grammars; where the best parse is unique,
     our tree and NLTK's are that tree."""
     from hypothesis import assume
 

@@ -1,4 +1,4 @@
-"""Object context, recognition and the tabletop study (thesis Ch. 5, issue 3)."""
+"""Object context, recognition and the tabletop study (thesis Ch. 5)."""
 
 import math
 import pickle
@@ -57,8 +57,11 @@ def test_complex_sequences_split_into_actions(model, split):
     print(f"complex sequences (approximate): {acc:.3f}")
     assert acc >= 0.7
     assert any("-" in p for p in pred)
-    acts = model.recognise(demos[0])
-    assert [a.name for a in acts] == y[0].split("-") or len(acts) >= 2
+    # a sequence recognised right names its actions in order, one per part of its label
+    right = [i for i in range(len(demos)) if pred[i] == y[i]]
+    assert right
+    for i in right[:3]:
+        assert [a.name for a in model.recognise(demos[i])] == y[i].split("-")
 
 
 def test_hand_only_baseline_is_clearly_worse(model, split):
@@ -275,7 +278,7 @@ def test_random_demonstrations_give_a_result_or_a_clean_error(t_hand, t_obj, k, 
 
 
 def test_stream_grammar_parses_segmented_recordings(model, split):
-    """Issue 4: the segment tokens of several manipulations in a row parse as one stream."""
+    """The segment tokens of several manipulations in a row parse as one stream."""
     g = model.stream_grammar(0.5)
     tokens, ok = [], 0
     for i in split.test[:6]:

@@ -1,4 +1,4 @@
-"""The figures (issue 12, item 4): each writes a PNG of the documented size, draws what it
+"""The figures: each writes a PNG of the documented size, draws what it
 says it draws, and the primitive graph stays legible and within 4,000 pixels at any size."""
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Streaming recognition (issue 5): online events equal the offline decoding, bounded
+"""Streaming recognition: online events equal the offline decoding, bounded
 latency, missing frames, clear errors."""
 
 import functools
@@ -135,7 +135,7 @@ def test_object_context_stream_recognises_each_manipulation(split):
     events += rec.close()
     actions = [e for e in events if e.kind == "action"]
     assert [a.name for a in actions] == list(model.predict(demos))
-    assert list(y) == [a.name for a in actions] or np.mean([a.name for a in actions] == y) >= 0.8
+    assert np.mean(np.array([a.name for a in actions]) == np.asarray(y)) >= 0.8
     with pytest.raises(pm.InvalidInputError):
         model.stream().push(hand[:5], obj[:4])
 

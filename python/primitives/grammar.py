@@ -2,7 +2,7 @@
 
 :func:`action_grammar` builds the grammar of the learned action classes. Its nonterminals
 carry the primitive they emit and the set of classes still consistent with the prefix
-(DESIGN.md §2.7), so a path that is valid in the HMM but was never observed (Fig. 4.5's
+(thesis Sec. 4.2.5), so a path that is valid in the HMM but was never observed (Fig. 4.5's
 P1 P2 P5 P6) has no parse. The grammar is right-linear (``A -> 'p' B | 'p'``).
 
 :class:`Grammar` reads and writes NLTK's PCFG text (fixed-point probabilities, normalised
@@ -394,7 +394,7 @@ def action_grammar(
     primitive_order: Sequence[str],
     probabilities: str = "uniform",
 ) -> Grammar:
-    """The grammar of the action classes (DESIGN.md §2.7).
+    """The grammar of the action classes (thesis Sec. 4.2.5).
 
     ``classes`` lists ``(class index, [(member path, training count), ...])``; each member
     path is accepted. The nonterminal that emits primitive ``p`` with class set ``L`` is named

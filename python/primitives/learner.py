@@ -7,7 +7,7 @@ extract the primitives (shared and unique), group the primitive paths into actio
 
 predict (``method="exact"``): with ``strict=True`` the thesis's literal rule (Viterbi, the
 primitive path, then a known path or ``"unknown"``); by default the most probable *valid*
-path (Viterbi over the product of the HMM and the grammar's paths, DESIGN.md §2.10) with
+path (Viterbi over the product of the HMM and the grammar's paths, thesis Sec. 5.5) with
 ``"unknown"`` decided by likelihood: a sequence is unknown when its best valid path scores,
 per frame, below ``min(training scores of that class) - max(3 s, 2 d)`` nats, ``s`` the
 pooled within-class standard deviation of the training per-frame scores and ``d`` the

@@ -1,4 +1,4 @@
-"""Recognition of long and live streams (DESIGN.md §3: ``learner.stream(**options)``).
+"""Recognition of long and live streams (``learner.stream(**options)``).
 
 A :class:`StreamRecognizer` decodes a stream of several actions in a row with the
 grammar-constrained decoder of the fitted learner, looped (the stream grammar ``S -> ACTION S

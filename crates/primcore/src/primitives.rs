@@ -1,4 +1,4 @@
-//! Batch primitive extraction (thesis Sec. 4.2.4, Fig. 4.3; DESIGN.md §2.6).
+//! Batch primitive extraction (thesis Sec. 4.2.4, Fig. 4.3; docs/design.md §2).
 //!
 //! 1. Repeatedly take the longest state substring common to two or more distinct paths
 //!    ([`crate::lcs::longest_common`]), record it, and cut it out of every path piece.

@@ -1,5 +1,5 @@
 //! Online recognition of long and live streams: Viterbi over the looped trie of valid
-//! primitive paths (the stream grammar `S -> ACTION S | ACTION` of DESIGN.md §2.10, in HMM
+//! primitive paths (the stream grammar `S -> ACTION S | ACTION` (thesis Sec. 5.5), in HMM
 //! form), deciding frames as soon as every surviving hypothesis agrees on them.
 //!
 //! Decoding graph: the nodes of the [`crate::viterbi::PathDecoder`] trie; besides staying and

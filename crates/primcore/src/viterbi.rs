@@ -132,7 +132,7 @@ pub fn collapse(path: &[usize]) -> Vec<usize> {
 
 /// The product of an HMM with the automaton of a finite set of valid state paths: a trie
 /// over the paths whose nodes are decoding states emitting through their HMM state. Viterbi
-/// on it returns the most probable *valid* path (DESIGN.md §2.10).
+/// on it returns the most probable *valid* path (thesis Sec. 5.5; docs/design.md §2).
 #[derive(Debug, Clone)]
 pub struct PathTrie {
     /// HMM state of each node.
