@@ -32,7 +32,6 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import primitives as pm  # noqa: E402
 from _common import machine  # noqa: E402
-from primitives._tabletop import SIMPLE_COUNTS  # noqa: E402
 from primitives.experiments.thesis import make_split  # noqa: E402
 from primitives.persistence import to_bytes  # noqa: E402
 from sklearn.metrics import adjusted_rand_score  # noqa: E402
@@ -103,7 +102,10 @@ def main(argv: Any = None) -> int:
     mult = 1
     while mult <= args.max:
         sp = make_split(
-            0, variant="realistic", rate=120.0, simple={k: v * mult for k, v in SIMPLE_COUNTS.items()}
+            0,
+            variant="realistic",
+            rate=120.0,
+            simple={k: v * mult for k, v in pm.datasets.TABLE_5_1_SIMPLE.items()},
         )
         demos, labels = sp.take(sp.train)
         run(

@@ -20,7 +20,6 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import primitives as pm  # noqa: E402
 from _common import machine  # noqa: E402
-from primitives._tabletop import SIMPLE_COUNTS  # noqa: E402
 from primitives.experiments.thesis import make_split  # noqa: E402
 
 
@@ -36,7 +35,10 @@ def main(argv=None) -> int:
     mult = 1
     while mult <= args.max:
         sp = make_split(
-            0, variant=args.variant, rate=rate, simple={k: v * mult for k, v in SIMPLE_COUNTS.items()}
+            0,
+            variant=args.variant,
+            rate=rate,
+            simple={k: v * mult for k, v in pm.datasets.TABLE_5_1_SIMPLE.items()},
         )
         demos, y = sp.take(sp.train)
         td, ty = sp.take(sp.test)

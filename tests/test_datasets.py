@@ -75,3 +75,16 @@ def test_realistic_tabletop_spreads_directions_and_adds_spikes():
     assert max(np.linalg.norm(np.diff(d.hand, axis=0), axis=1).max() for d in clean.X) < 25.0
     with pytest.raises(pm.InvalidInputError, match="variant"):
         pm.datasets.tabletop(variant="noisy")
+
+
+def test_the_tabletop_defaults_are_the_table_5_1_counts():
+    from collections import Counter
+
+    data = pm.datasets.tabletop(complex={}, random_state=1)
+    assert dict(Counter(data.y)) == pm.datasets.TABLE_5_1_SIMPLE
+    # a copy: changing it changes no default
+    pm.datasets.TABLE_5_1_SIMPLE["pr"] = 1
+    try:
+        assert Counter(pm.datasets.tabletop(complex={}, random_state=1).y)["pr"] == 61
+    finally:
+        pm.datasets.TABLE_5_1_SIMPLE["pr"] = 61

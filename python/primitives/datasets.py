@@ -13,6 +13,7 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
+from ._tabletop import SIMPLE_COUNTS as _SIMPLE_COUNTS
 from .errors import InvalidInputError
 
 
@@ -328,7 +329,7 @@ def tabletop(
     :class:`~primitives.Demonstration` (hand ``(T, 3)`` and object ``(T, 3)`` or, with
     ``orientation=True``, ``(T, 4)`` with the yaw in radians; mm at ``rate`` Hz), ``y`` the
     labels (``"pr"`` push right, ``"ml"`` move left, ..., complex ``"pr-pd"``). Default counts
-    are those of Table 5.1. ``info`` gives the subject and whether the sequence is complex;
+    are those of Table 5.1 (:data:`TABLE_5_1_SIMPLE` for the simple actions). ``info`` gives the subject and whether the sequence is complex;
     each demonstration carries its ground-truth segments.
 
     ``variant="realistic"`` adds the variability of recordings of people (see
@@ -352,7 +353,11 @@ def tabletop(
     )
 
 
+# the numbers of simple demonstrations per action in Table 5.1 (the tabletop set's defaults)
+TABLE_5_1_SIMPLE: dict[str, int] = dict(_SIMPLE_COUNTS)
+
 __all__ = [
+    "TABLE_5_1_SIMPLE",
     "Dataset",
     "two_curves",
     "chess_moves",
