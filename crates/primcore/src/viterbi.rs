@@ -709,6 +709,16 @@ fn decode_long_budget(
                     Some(bk) => {
                         for (j, (nx, bp)) in next.iter_mut().zip(bk.iter_mut()).enumerate() {
                             let (lo, hi) = (off[j], off[j + 1]);
+                            if hi - lo == 2 {
+                                // the common case of a left-right chain (stay or advance),
+                                // straight-line; the same rule as the loop below
+                                let v0 = delta[src[lo] as usize] + wts[lo];
+                                let v1 = delta[src[lo + 1] as usize] + wts[lo + 1];
+                                let better = v1 > v0;
+                                *nx = if better { v1 } else { v0 } + row[j];
+                                *bp = u16::from(better);
+                                continue;
+                            }
                             let mut best = f64::NEG_INFINITY;
                             let mut arg = 0u16;
                             for (k, (&i, &lp)) in src[lo..hi].iter().zip(&wts[lo..hi]).enumerate() {
@@ -724,13 +734,19 @@ fn decode_long_budget(
                         }
                     }
                     None => {
-                        for j in 0..n {
+                        for (j, nx) in next.iter_mut().enumerate() {
                             let (lo, hi) = (off[j], off[j + 1]);
+                            if hi - lo == 2 {
+                                let v0 = delta[src[lo] as usize] + wts[lo];
+                                let v1 = delta[src[lo + 1] as usize] + wts[lo + 1];
+                                *nx = v0.max(v1) + row[j];
+                                continue;
+                            }
                             let mut best = f64::NEG_INFINITY;
                             for (&i, &lp) in src[lo..hi].iter().zip(&wts[lo..hi]) {
                                 best = best.max(delta[i as usize] + lp);
                             }
-                            next[j] = best + row[j];
+                            *nx = best + row[j];
                         }
                     }
                 }
