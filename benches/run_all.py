@@ -28,6 +28,7 @@ def scripts(quick: bool) -> list[tuple[str, list[str]]]:
     """(script, arguments) in the order BENCHMARKS.md presents them."""
     return [
         ("real_data.py", []),
+        ("other_sets.py", []),
         ("scale.py", ["--quick"] if quick else ["--sizes", "1000,10000,100000"]),
         ("partial_fit.py", ["--max", "4"]),
         ("fit_state.py", []),
