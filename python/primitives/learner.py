@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from . import _extraction, _features, _parallel, _pooled, _primcore
+from . import _behaviours, _extraction, _features, _parallel, _pooled, _primcore
 from ._sklearn_tags import SequenceInputTags
 from ._snapshot import Snapshotted, _view, learns, reads
 from ._types import Segment
@@ -245,6 +245,14 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         grammar's probabilities decide where the primitive detection is uncertain, Sec. 5.6.4;
         set ``probabilities="counts"`` for training frequencies), or by the likelihood alone.
         Reported log-probabilities are ln P(x, path) either way.
+    structure : {"auto", "actions", "behaviours"}
+        What a training sequence is (see :mod:`primitives._behaviours`). "actions": one
+        action each, the thesis's left-right model. "behaviours": a long recording in which
+        behaviours follow and repeat; every behaviour is one state and one primitive wherever
+        it occurs, the model loops, and ``segment`` cuts a recording into behaviour runs.
+        "auto" (default): with labels "actions"; without labels "behaviours" when the
+        typical recording returns to a behaviour it showed earlier for at least a quarter
+        of its frames, else "actions". ``pooling="type"`` only.
     granularity : {"auto", "derived"}
         The covering scale (``alpha``, or ``segment_frames`` for equal covering) when it is
         left at None. "auto" (default, with labels and ``pooling="type"``): the derived
@@ -329,6 +337,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         path_prior: str = "grammar",
         pooling: str = "type",
         granularity: str = "auto",
+        structure: str = "auto",
         primitives: str = "partition",
         features: str = "auto",
         velocity_scale: Any = None,
@@ -353,6 +362,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         self.path_prior = path_prior
         self.pooling = pooling
         self.granularity = granularity
+        self.structure = structure
         self.primitives = primitives
         self.features = features
         self.velocity_scale = velocity_scale
@@ -372,6 +382,9 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         check_choice("path_prior", self.path_prior, ("grammar", "none"))
         check_choice("pooling", self.pooling, ("type", "none"))
         check_choice("granularity", self.granularity, ("auto", "derived"))
+        check_choice("structure", self.structure, _behaviours.STRUCTURES)
+        if self.structure == "behaviours" and self.pooling != "type":
+            raise InvalidInputError('structure="behaviours" needs pooling="type" (the default)')
         check_choice("nan_policy", self.nan_policy, ("raise", "interpolate"))
         check_choice("primitives", self.primitives, _extraction.METHODS)
         check_choice("features", self.features, _features.CHOICES)
@@ -526,6 +539,13 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
     ) -> None:
         """Type profiles (``pooling="type"``, see :mod:`primitives._pooled`)."""
         state = self._pooled_covering(seqs, labels, state)
+        if labels is not None and self.structure == "behaviours":
+            raise InvalidInputError(
+                'structure="behaviours" learns without labels: a label names a whole sequence, '
+                "a behaviour model finds the behaviours inside the sequences; fit(X) without y"
+            )
+        if labels is None and self._fit_behaviours(seqs, state):
+            return
         if labels is not None:
             types, names = _pooled.label_types([str(v) for v in labels])
         else:
@@ -533,6 +553,27 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
         self._fit_segments(types, names, state, segments, shapes, arcs)
         _pooled.warn_lost(self)
+
+    def _fit_behaviours(self, seqs: list[np.ndarray], state: dict[str, Any]) -> bool:
+        """Fits a behaviour model (:mod:`primitives._behaviours`) when ``structure`` asks
+        for one or, under "auto", when the unlabelled sequences are recordings of recurring
+        behaviours; False (nothing fitted) otherwise."""
+        if self.structure == "actions":
+            return False
+        if self.structure == "auto":
+            fine = _behaviours.gate_covering(state)
+            segments, _, _ = _primcore.cover_segments(seqs, _covering_args(self.covering, fine))
+            chosen, share = _behaviours.recurring(
+                segments, _behaviours.lag_sums(seqs, segments), float(state["min_covar_abs"])
+            )
+            logger.info("median share of frames returning to a behaviour: %.3f", share)
+            if not chosen:
+                return False
+        segments, _, _ = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
+        model = _behaviours.fit(state, segments, _behaviours.lag_sums(seqs, segments))
+        _check_representable(model, state["scale"])
+        self._restore(state, model)
+        return True
 
     def _pooled_covering(
         self, seqs: list[np.ndarray], labels: Optional[np.ndarray], state: dict[str, Any]
@@ -929,7 +970,9 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             self._start_mean = np.array([math.fsum(c) / len(c) for c in starts.T])
         else:  # files of the first format release
             self._start_mean = np.asarray(state["start_mean"], dtype=float)
-        if "type_paths" in state:
+        if state.get("structure") == "behaviours":
+            _behaviours.restore(self, state)
+        elif "type_paths" in state:
             _pooled.restore(self, state)
             _pooled.transition_logs(self)
             self.types_ = np.asarray(state["types"], dtype=np.int64)
@@ -944,8 +987,13 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             prior = [self.grammar_.logprob(p) for p in self._valid_prims]
         self._prior = prior
         self._decoder = model.path_decoder(self._valid_states, prior)
-        if "train_scores" in state:
+        if "train_scores" in state and not self._is_behaviours():
             self._set_thresholds()
+
+    def _is_behaviours(self) -> bool:
+        """Whether this fitted model is a behaviour model (:mod:`primitives._behaviours`):
+        every path of it is valid, so it decodes without path constraints."""
+        return getattr(self, "fit_state_", {}).get("structure") == "behaviours"
 
     def _restore_thesis(self, state: dict) -> None:
         """Primitives, classes, valid paths and grammar of a per-demonstration model: the
@@ -1069,6 +1117,12 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         return toks
 
     def _check_method(self, method: str) -> None:
+        if method == "approximate" and self._is_behaviours():
+            raise InvalidInputError(
+                'method="approximate" splits a sequence into single actions; a behaviour model '
+                '(structure="behaviours") already decodes every sequence into behaviour runs: '
+                'use method="exact"'
+            )
         check_choice("method", method, _METHODS)
 
     def _class_label(self, c: Optional[int]) -> str:
@@ -1105,7 +1159,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
 
     def _paths(self, seqs: list[np.ndarray], strict: bool) -> list[tuple[str, ...]]:
         """Primitive paths of sequences already in the model's (scaled) units."""
-        if strict:
+        if strict or self._is_behaviours():
             return [tuple(t[0] for t in self._tokens(st)) for _, st in self._decode_free(seqs)]
         return [self._valid_prims[w] if w >= 0 else () for w, _, _ in self._decode_valid(seqs)]
 
@@ -1142,7 +1196,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
                 dtype=object,
             )
         out = []
-        if strict:
+        if strict or self._is_behaviours():
             for path in self._paths(seqs, strict=True):
                 # a sentence of the grammar is a known path; otherwise the literal rules
                 if path and self.grammar_.accepts(path) and path in self._path_class:
@@ -1289,7 +1343,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         seqs = self._inputs([x])
         if method == "approximate":
             return self._segment_approximate(seqs[0], strict)
-        if strict:
+        if strict or self._is_behaviours():
             states = self._decode_free(seqs)[0][1]
         else:
             w, _, states = self._decode_valid(seqs)[0]

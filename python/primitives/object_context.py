@@ -48,6 +48,7 @@ _LEARNER_PARAMS = (
     "path_prior",
     "pooling",
     "granularity",
+    "structure",
     "primitives",
     "features",
     "velocity_scale",
@@ -228,6 +229,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         path_prior: str = "grammar",
         pooling: str = "type",
         granularity: str = "auto",
+        structure: str = "auto",
         primitives: str = "partition",
         features: str = "auto",
         velocity_scale: Any = None,
@@ -257,6 +259,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         self.path_prior = path_prior
         self.pooling = pooling
         self.granularity = granularity
+        self.structure = structure
         self.primitives = primitives
         self.features = features
         self.velocity_scale = velocity_scale

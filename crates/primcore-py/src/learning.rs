@@ -245,3 +245,69 @@ pub(crate) fn check_chains(py: Python<'_>, chains: ChainArgs<'_>) -> PyResult<us
     let parts = chains.parts()?;
     run(py, || parts.to_chains().map(|c| c.len()))
 }
+
+/// Lag-1 sums of every sequence about its segment means (primcore::behaviours::lag_one):
+/// `counts[i]` are the frame counts of the segments of sequence i.
+#[pyfunction]
+pub(crate) fn lag_one_sums(
+    py: Python<'_>,
+    xs: Vec<PyReadonlyArray2<'_, f64>>,
+    counts: Vec<Vec<usize>>,
+) -> PyResult<Vec<(f64, f64)>> {
+    let raw = slices(&xs)?;
+    run_interruptible(py, |_| {
+        if counts.len() != raw.len() {
+            return Err(primcore::error::PrimError::InvalidInput(format!(
+                "{} sequences but segment counts for {}",
+                raw.len(),
+                counts.len()
+            )));
+        }
+        raw.iter()
+            .zip(&counts)
+            .map(|((rows, _, d), c)| primcore::behaviours::lag_one(rows, *d, c))
+            .collect()
+    })
+}
+
+/// The behaviour group of every stored segment, per sequence, the number of groups and
+/// every sequence's revisit fraction (primcore::behaviours::group, revisit_fractions).
+#[pyfunction]
+pub(crate) fn group_behaviours(
+    py: Python<'_>,
+    segments: SegmentArgs<'_>,
+    eff: f64,
+    floor: f64,
+) -> PyResult<(Vec<Vec<usize>>, usize, Vec<f64>)> {
+    let parts = segments.parts()?;
+    run_interruptible(py, |_| {
+        let segs = parts.to_segments()?;
+        let g = primcore::behaviours::group(&segs, eff, floor)?;
+        let frames: Vec<Vec<f64>> = segs.iter().map(|s| s.iter().map(|x| x.n).collect()).collect();
+        let revisits = primcore::behaviours::revisit_fractions(&g.labels, &frames);
+        Ok((g.labels, g.k, revisits))
+    })
+}
+
+/// The HMM of grouped segments and every sequence's emission log-likelihood per frame
+/// (primcore::behaviours::model).
+#[pyfunction]
+#[pyo3(signature = (segments, labels, k, *, prior, shrink, min_covar))]
+pub(crate) fn behaviour_model(
+    py: Python<'_>,
+    segments: SegmentArgs<'_>,
+    labels: Vec<Vec<usize>>,
+    k: usize,
+    prior: Vec<f64>,
+    shrink: f64,
+    min_covar: f64,
+) -> PyResult<(HmmModel, Vec<f64>)> {
+    let parts = segments.parts()?;
+    let d = parts.d;
+    let cfg = ProfileConfig::new(prior, shrink, min_covar, vec![1.0; d]);
+    let (model, scores) = run_interruptible(py, |_| {
+        let segs = parts.to_segments()?;
+        primcore::behaviours::model(&segs, &labels, k, &cfg)
+    })?;
+    Ok((HmmModel { inner: model }, scores))
+}

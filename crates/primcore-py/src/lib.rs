@@ -44,6 +44,9 @@ fn _primcore(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(repair_spikes, m)?)?;
     m.add_function(wrap_pyfunction!(check_segments, m)?)?;
     m.add_function(wrap_pyfunction!(fit_pooled, m)?)?;
+    m.add_function(wrap_pyfunction!(lag_one_sums, m)?)?;
+    m.add_function(wrap_pyfunction!(group_behaviours, m)?)?;
+    m.add_function(wrap_pyfunction!(behaviour_model, m)?)?;
     m.add_function(wrap_pyfunction!(parse_grammar_text, m)?)?;
     m.add_class::<HmmModel>()?;
     m.add_class::<FitResult>()?;

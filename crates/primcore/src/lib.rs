@@ -10,6 +10,7 @@
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used))]
 
 pub mod batch;
+pub mod behaviours;
 pub mod consolidate;
 pub mod covering;
 pub mod defaults;

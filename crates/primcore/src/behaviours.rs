@@ -1,0 +1,492 @@
+//! Recurring behaviours: the model of long recordings in which behaviours follow and repeat
+//! (walking, then standing, then walking again). The thesis's left-right chains stop at the
+//! end of each recording, so a behaviour repeated inside one would get a new copy of its
+//! states per repetition; here every covering segment of every recording is grouped by what
+//! its frames look like, wherever it occurs, and the model's states are the groups, with
+//! transitions counted along the recordings: a loop returns to the same states.
+//!
+//! Grouping: two segments belong to one behaviour when one Gaussian describes their frames
+//! about as well as two do: agglomerative clustering by the Bayesian information criterion,
+//! merging the pair whose merge costs the least log-likelihood while that loss is below the
+//! BIC saving of one Gaussian's parameters ([`cluster`]).
+//!
+//! Frames of a recording are not independent samples: each is close to the last. Their
+//! information is that of `n * eff` independent frames, with `eff = (1 - rho) / (1 + rho)`
+//! from the lag-1 autocorrelation `rho` of the frames about their segment means (the variance
+//! inflation of an AR(1) mean; [`lag_one`]). Both the log-likelihood loss and the penalty's
+//! sample size use it, so smooth trajectories (rho near 1) need much larger differences to
+//! stay apart than noisy sensor signals.
+//!
+//! Whether a data set is such recordings at all is measured by [`revisit_fraction`]: the
+//! share of a recording's frames that return to a group it showed earlier (docs/design.md,
+//! "Behaviours").
+//!
+//! Cost: clustering O(S^2 d^3) time for S segments (each merge re-scores the new cluster
+//! against all others; clusters whose best partner merged are re-scored in full), O(S d^2)
+//! memory; the model O(S d^2 + K d^3) for K groups.
+
+use crate::error::{PrimError, Result};
+use crate::hmm::{MergeRule, Model, State};
+use crate::profile::{canonical_chain_order, state_gaussian, ProfileConfig, SegStats};
+use nalgebra::DMatrix;
+use std::collections::BTreeMap;
+
+/// Lag-1 sums of one sequence about its segment means: `(sum_t <x_t - m, x_{t+1} - m>,
+/// sum_t |x_t - m|^2)` over consecutive frames within each segment, `m` the segment's mean.
+/// `rows` is the sequence (row-major, `d` columns) and `counts` the frame counts of its
+/// segments in order (they must add up to the sequence's frames).
+pub fn lag_one(rows: &[f64], d: usize, counts: &[usize]) -> Result<(f64, f64)> {
+    if d == 0 || rows.len() % d != 0 || counts.iter().sum::<usize>() * d != rows.len() {
+        return Err(PrimError::InvalidInput(format!(
+            "lag_one: segment frame counts add up to {} frames of {d} values, the sequence has {} values",
+            counts.iter().sum::<usize>(),
+            rows.len()
+        )));
+    }
+    let (mut num, mut den) = (0.0, 0.0);
+    let mut a = 0;
+    for &c in counts {
+        let seg = &rows[a * d..(a + c) * d];
+        let s = SegStats::from_rows(seg, d);
+        let centred: Vec<f64> = seg
+            .chunks_exact(d)
+            .flat_map(|r| r.iter().zip(&s.mean).map(|(v, m)| v - m))
+            .collect();
+        for (t, r) in centred.chunks_exact(d).enumerate() {
+            den += r.iter().map(|v| v * v).sum::<f64>();
+            if let Some(next) = centred.chunks_exact(d).nth(t + 1) {
+                num += r.iter().zip(next).map(|(u, v)| u * v).sum::<f64>();
+            }
+        }
+        a += c;
+    }
+    Ok((num, den))
+}
+
+/// The effective fraction of independent frames, `(1 - rho) / (1 + rho)` with `rho` the
+/// pooled lag-1 autocorrelation `num / den` clipped to [0, 0.999]: 1 for white noise, small
+/// for smooth motion. 1 when there is no variation at all.
+pub fn effective_fraction(num: f64, den: f64) -> f64 {
+    if den.is_nan() || den <= 0.0 || !num.is_finite() {
+        return 1.0;
+    }
+    let rho = (num / den).clamp(0.0, 0.999);
+    (1.0 - rho) / (1.0 + rho)
+}
+
+/// `n ln det(scatter / n + floor I)`: the part of a Gaussian's maximised log-likelihood (times
+/// -2) that depends on its frames.
+fn spread(s: &SegStats, floor: f64) -> f64 {
+    let d = s.dim();
+    let mut cov = DMatrix::from_row_slice(d, d, &s.scatter) / s.n;
+    for i in 0..d {
+        cov[(i, i)] += floor;
+    }
+    match cov.cholesky() {
+        Some(c) => s.n * 2.0 * c.l().diagonal().iter().map(|v| v.ln()).sum::<f64>(),
+        None => f64::INFINITY,
+    }
+}
+
+/// The cluster of every segment: segments grouped by BIC (module docs), numbered in the
+/// order of their lowest mean vector (lexicographic), so that the result depends on the set
+/// of segments, not on their order, as long as `segs` comes in a canonical order (the caller
+/// sorts). `eff` is the effective fraction of independent frames and `floor` the variance
+/// added to every covariance (the model's covariance floor).
+pub fn cluster(segs: &[SegStats], eff: f64, floor: f64) -> Result<Vec<usize>> {
+    let Some(first) = segs.first() else {
+        return Ok(Vec::new());
+    };
+    let d = first.dim();
+    if segs
+        .iter()
+        .any(|s| s.dim() != d || s.n.is_nan() || s.n <= 0.0)
+    {
+        return Err(PrimError::InvalidInput(
+            "behaviours: segments of different dimensions or without frames".into(),
+        ));
+    }
+    if !(eff > 0.0 && eff <= 1.0) {
+        return Err(PrimError::param("eff", format!("{eff}: must be in (0, 1]")));
+    }
+    if !(floor > 0.0 && floor.is_finite()) {
+        return Err(PrimError::param(
+            "floor",
+            format!("{floor}: must be positive and finite"),
+        ));
+    }
+    let frames: f64 = segs.iter().map(|s| s.n).sum();
+    let params = (d + d * (d + 1) / 2) as f64;
+    let saving = 0.5 * params * (frames * eff).max(2.0).ln();
+
+    let mut stats: Vec<Option<SegStats>> = segs.iter().cloned().map(Some).collect();
+    let mut own: Vec<f64> = segs.iter().map(|s| spread(s, floor)).collect();
+    let mut members: Vec<Vec<usize>> = (0..segs.len()).map(|i| vec![i]).collect();
+    let loss = |a: &SegStats, b: &SegStats, oa: f64, ob: f64| -> (f64, SegStats) {
+        let mut m = a.clone();
+        m.absorb(b);
+        (0.5 * eff * (spread(&m, floor) - oa - ob), m)
+    };
+    // best partner (loss, index) of every live cluster among the live clusters after it
+    // or before it; exact greedy order: ties by the lower pair of indices
+    let best_of = |i: usize, stats: &[Option<SegStats>], own: &[f64]| -> Option<(f64, usize)> {
+        let a = stats[i].as_ref()?;
+        let mut best: Option<(f64, usize)> = None;
+        for (j, b) in stats.iter().enumerate() {
+            if j == i {
+                continue;
+            }
+            if let Some(b) = b {
+                let (l, _) = loss(a, b, own[i], own[j]);
+                if best.is_none_or(|(bl, bj)| l < bl || (l == bl && j < bj)) {
+                    best = Some((l, j));
+                }
+            }
+        }
+        best
+    };
+    let mut best: Vec<Option<(f64, usize)>> =
+        (0..segs.len()).map(|i| best_of(i, &stats, &own)).collect();
+    loop {
+        // the cheapest merge of all: the cluster whose best partner is cheapest
+        let mut pick: Option<(f64, usize, usize)> = None;
+        for (i, b) in best.iter().enumerate() {
+            if let Some((l, j)) = *b {
+                let (lo, hi) = (i.min(j), i.max(j));
+                if pick.is_none_or(|(pl, pa, pb)| l < pl || (l == pl && (lo, hi) < (pa, pb))) {
+                    pick = Some((l, lo, hi));
+                }
+            }
+        }
+        let Some((l, a, b)) = pick else { break };
+        if l.is_nan() || l >= saving {
+            break;
+        }
+        // both live: `best` only ever names live clusters
+        let (Some(sa), Some(sb)) = (stats[a].take(), stats[b].take()) else {
+            break;
+        };
+        let (_, m) = loss(&sa, &sb, own[a], own[b]);
+        own[a] = spread(&m, floor);
+        stats[a] = Some(m.clone());
+        let moved = std::mem::take(&mut members[b]);
+        members[a].extend(moved);
+        best[b] = None;
+        // a changed: its own best, and every cluster that had a or b as best or would now
+        // rather merge with a
+        best[a] = best_of(a, &stats, &own);
+        for i in 0..stats.len() {
+            if i == a {
+                continue;
+            }
+            match (best[i], &stats[i]) {
+                (Some((_, j)), _) if j == a || j == b => best[i] = best_of(i, &stats, &own),
+                (_, Some(si)) => {
+                    let (li, _) = loss(si, &m, own[i], own[a]);
+                    if best[i].is_none_or(|(bl, bj)| li < bl || (li == bl && a < bj)) {
+                        best[i] = Some((li, a));
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    // canonical numbering: clusters by their mean vectors
+    let mut live: Vec<(Vec<f64>, usize)> = stats
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| s.as_ref().map(|s| (s.mean.clone(), i)))
+        .collect();
+    live.sort_by(|x, y| {
+        x.0.iter()
+            .zip(&y.0)
+            .map(|(u, v)| u.total_cmp(v))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+            .then(x.1.cmp(&y.1))
+    });
+    let mut label = vec![0; segs.len()];
+    for (k, (_, i)) in live.iter().enumerate() {
+        for &s in &members[*i] {
+            label[s] = k;
+        }
+    }
+    Ok(label)
+}
+
+/// The behaviours of a set of covered recordings.
+#[derive(Debug, Clone)]
+pub struct Behaviours {
+    /// The group of every segment, per recording in input order.
+    pub labels: Vec<Vec<usize>>,
+    /// The number of groups (the model's states).
+    pub k: usize,
+}
+
+/// Groups the segments of all recordings (`segs[i]`: recording i's segments in time order)
+/// into behaviours ([`cluster`] on the recordings in canonical order, so the groups depend
+/// on the set of recordings, not on their order).
+pub fn group(segs: &[Vec<SegStats>], eff: f64, floor: f64) -> Result<Behaviours> {
+    let refs: Vec<&[SegStats]> = segs.iter().map(|s| s.as_slice()).collect();
+    let order = canonical_chain_order(&refs);
+    let flat: Vec<SegStats> = order.iter().flat_map(|&i| segs[i].iter().cloned()).collect();
+    let flat_labels = cluster(&flat, eff, floor)?;
+    let mut labels = vec![Vec::new(); segs.len()];
+    let mut at = 0;
+    for &i in &order {
+        labels[i] = flat_labels[at..at + segs[i].len()].to_vec();
+        at += segs[i].len();
+    }
+    let k = flat_labels.iter().map(|&l| l + 1).max().unwrap_or(0);
+    Ok(Behaviours { labels, k })
+}
+
+/// Checks that `labels` gives every segment of `segs` a group below `k`, and every group a
+/// segment.
+fn check_labels(segs: &[Vec<SegStats>], labels: &[Vec<usize>], k: usize) -> Result<()> {
+    if labels.len() != segs.len()
+        || labels.iter().zip(segs).any(|(l, s)| l.len() != s.len())
+    {
+        return Err(PrimError::InvalidInput(
+            "behaviours: one group per segment of every recording is needed".into(),
+        ));
+    }
+    let mut used = vec![false; k];
+    for &l in labels.iter().flatten() {
+        match used.get_mut(l) {
+            Some(u) => *u = true,
+            None => {
+                return Err(PrimError::InvalidInput(format!(
+                    "behaviours: group {l} of a segment is not below the {k} groups"
+                )))
+            }
+        }
+    }
+    if let Some(g) = used.iter().position(|u| !u) {
+        return Err(PrimError::InvalidInput(format!(
+            "behaviours: group {g} has no segment"
+        )));
+    }
+    Ok(())
+}
+
+/// The HMM of grouped recordings: one state per group (the Gaussian of all its segments'
+/// frames, widened and floored as a profile state is), start and transition counts along
+/// every recording (a segment of n frames stays n times and moves once to the next
+/// segment's group, as [`Model`] counts a chain), so a behaviour that repeats returns to
+/// its state. Also every recording's emission log-likelihood per frame along its groups.
+pub fn model(
+    segs: &[Vec<SegStats>],
+    labels: &[Vec<usize>],
+    k: usize,
+    cfg: &ProfileConfig,
+) -> Result<(Model, Vec<f64>)> {
+    check_labels(segs, labels, k)?;
+    let d = segs.iter().flatten().next().map_or(0, |s| s.dim());
+    cfg.validate(d)?;
+    let mut pooled: Vec<Option<SegStats>> = vec![None; k];
+    // canonical order of absorption, so the sums do not depend on the recordings' order
+    let refs: Vec<&[SegStats]> = segs.iter().map(|s| s.as_slice()).collect();
+    let order = canonical_chain_order(&refs);
+    for &i in &order {
+        for (s, &l) in segs[i].iter().zip(&labels[i]) {
+            match &mut pooled[l] {
+                Some(p) => p.absorb(s),
+                slot => *slot = Some(s.clone()),
+            }
+        }
+    }
+    let mut m = Model::empty(d, MergeRule::Fusion, cfg.min_covar);
+    m.n_types = 1;
+    let mut gaussians = Vec::with_capacity(k);
+    for p in pooled.iter().flatten() {
+        let g = state_gaussian(p, cfg)?;
+        gaussians.push(g.clone());
+        m.push_state(State::new(g, 0));
+    }
+    let mut start: BTreeMap<usize, f64> = BTreeMap::new();
+    let mut scores = Vec::with_capacity(segs.len());
+    for (s, l) in segs.iter().zip(labels) {
+        if let Some(&first) = l.first() {
+            *start.entry(first).or_insert(0.0) += 1.0;
+        }
+        for (t, (seg, &g)) in s.iter().zip(l).enumerate() {
+            *m.trans[g].entry(g).or_insert(0.0) += seg.n;
+            if let Some(&next) = l.get(t + 1) {
+                *m.trans[g].entry(next).or_insert(0.0) += 1.0;
+            }
+        }
+        let frames: f64 = s.iter().map(|x| x.n).sum();
+        let ll: f64 = s.iter().zip(l).map(|(x, &g)| x.log_lik(&gaussians[g])).sum();
+        scores.push(ll / frames);
+    }
+    m.start = start;
+    Ok((m, scores))
+}
+
+/// The share of frames that return to a group seen earlier in the same recording (a run of
+/// segments of one group that is not the group's first run in the recording), per
+/// recording: `labels[i]` the groups of recording i's segments and `frames[i]` their frame
+/// counts.
+pub fn revisit_fractions(labels: &[Vec<usize>], frames: &[Vec<f64>]) -> Vec<f64> {
+    labels
+        .iter()
+        .zip(frames)
+        .map(|(l, n)| {
+            let mut seen = std::collections::BTreeSet::new();
+            let (mut back, mut total) = (0.0, 0.0);
+            let mut returning = false;
+            for (t, (&g, &c)) in l.iter().zip(n).enumerate() {
+                if t == 0 || l[t - 1] != g {
+                    returning = seen.contains(&g);
+                }
+                seen.insert(g);
+                if returning {
+                    back += c;
+                }
+                total += c;
+            }
+            if total > 0.0 {
+                back / total
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::SplitMix64 as Rng;
+
+    fn noisy(n: usize, mean: [f64; 2], sd: f64, rng: &mut Rng) -> Vec<f64> {
+        (0..n)
+            .flat_map(|_| [mean[0] + sd * rng.normal(), mean[1] + sd * rng.normal()])
+            .collect()
+    }
+
+    #[test]
+    fn recurring_behaviours_get_one_cluster_each() {
+        // A B A C B: five segments of 30 noisy frames about three means
+        let mut rng = Rng::new(3);
+        let means = [[0.0, 0.0], [5.0, 0.0], [0.0, 0.0], [0.0, 5.0], [5.0, 0.0]];
+        let segs: Vec<SegStats> = means
+            .iter()
+            .map(|m| SegStats::from_rows(&noisy(30, *m, 1.0, &mut rng), 2))
+            .collect();
+        let lab = cluster(&segs, 1.0, 1e-6).unwrap();
+        assert_eq!(lab[0], lab[2]);
+        assert_eq!(lab[1], lab[4]);
+        assert_ne!(lab[0], lab[1]);
+        assert_ne!(lab[0], lab[3]);
+        assert_ne!(lab[1], lab[3]);
+        // numbered by their means, lexicographically
+        let mean_of = |k: usize| {
+            let idx: Vec<usize> = (0..5).filter(|&i| lab[i] == k).collect();
+            SegStats::pool(idx.iter().map(|&i| &segs[i])).unwrap().mean
+        };
+        assert!(mean_of(0) < mean_of(1) && mean_of(1) < mean_of(2));
+    }
+
+    #[test]
+    fn pieces_of_one_behaviour_merge_and_order_does_not_matter() {
+        let mut rng = Rng::new(5);
+        let rows = noisy(200, [1.0, 2.0], 0.5, &mut rng);
+        let segs: Vec<SegStats> = rows.chunks(80).map(|r| SegStats::from_rows(r, 2)).collect();
+        assert_eq!(cluster(&segs, 1.0, 1e-6).unwrap(), vec![0; 5]);
+        assert!(cluster(&[], 1.0, 1e-6).unwrap().is_empty());
+    }
+
+    #[test]
+    fn correlated_frames_need_larger_differences() {
+        // two means 1 sd apart in 40-frame segments: apart when frames are independent,
+        // one cluster when they carry the information of a few frames each
+        let mut rng = Rng::new(9);
+        let segs: Vec<SegStats> = (0..6)
+            .map(|k| SegStats::from_rows(&noisy(40, [(k % 2) as f64, 0.0], 1.0, &mut rng), 2))
+            .collect();
+        let apart = cluster(&segs, 1.0, 1e-6).unwrap();
+        assert_eq!(apart, vec![0, 1, 0, 1, 0, 1]);
+        assert_eq!(cluster(&segs, 0.05, 1e-6).unwrap(), vec![0; 6]);
+    }
+
+    #[test]
+    fn lag_one_of_white_noise_and_of_a_ramp() {
+        let mut rng = Rng::new(1);
+        let white: Vec<f64> = (0..4000).map(|_| rng.normal()).collect();
+        let (n, d) = lag_one(&white, 1, &[2000, 2000]).unwrap();
+        assert!(effective_fraction(n, d) > 0.9);
+        let ramp: Vec<f64> = (0..400).map(|t| t as f64).collect();
+        let (n, d) = lag_one(&ramp, 1, &[400]).unwrap();
+        assert!(effective_fraction(n, d) < 0.01);
+        assert!(lag_one(&ramp, 1, &[399]).is_err());
+        assert_eq!(effective_fraction(0.0, 0.0), 1.0);
+    }
+
+    #[test]
+    fn bad_parameters_are_refused() {
+        let s = SegStats::from_rows(&[0.0, 1.0, 2.0], 1);
+        assert!(cluster(std::slice::from_ref(&s), 0.0, 1e-6).is_err());
+        assert!(cluster(&[s], 1.0, 0.0).is_err());
+    }
+
+    #[test]
+    fn revisits_count_frames_of_returning_runs() {
+        // A A B A C: the last A run (3 frames) returns; B and C are new
+        let f = revisit_fractions(&[vec![0, 0, 1, 0, 2]], &[vec![2.0, 2.0, 1.0, 3.0, 2.0]]);
+        assert!((f[0] - 0.3).abs() < 1e-12);
+        assert_eq!(revisit_fractions(&[vec![0, 1, 2]], &[vec![1.0; 3]]), vec![0.0]);
+        assert_eq!(revisit_fractions(&[vec![]], &[vec![]]), vec![0.0]);
+    }
+
+    fn cfg(d: usize) -> ProfileConfig {
+        ProfileConfig::new(vec![0.0; d], 0.0, 1e-6, vec![1.0; d])
+    }
+
+    #[test]
+    fn a_repeated_behaviour_is_a_loop_and_order_does_not_matter() {
+        let mut rng = Rng::new(11);
+        let mut rec = |means: &[[f64; 2]]| -> Vec<SegStats> {
+            means
+                .iter()
+                .map(|m| SegStats::from_rows(&noisy(30, *m, 0.5, &mut rng), 2))
+                .collect()
+        };
+        let a = [0.0, 0.0];
+        let b = [6.0, 0.0];
+        let segs = vec![rec(&[a, b, a, b]), rec(&[b, a])];
+        let g = group(&segs, 1.0, 1e-6).unwrap();
+        assert_eq!(g.k, 2);
+        assert_eq!(g.labels[0], vec![0, 1, 0, 1]);
+        assert_eq!(g.labels[1], vec![1, 0]);
+        let (m, scores) = model(&segs, &g.labels, g.k, &cfg(2)).unwrap();
+        assert_eq!(m.n_states(), 2);
+        // both ways between the two states: a loop
+        let rows = m.transition_rows();
+        assert!(rows[0].iter().any(|&(j, p)| j == 1 && p > 0.0));
+        assert!(rows[1].iter().any(|&(j, p)| j == 0 && p > 0.0));
+        for r in &rows {
+            assert!((r.iter().map(|e| e.1).sum::<f64>() - 1.0).abs() < 1e-15);
+        }
+        assert!(scores.iter().all(|v| v.is_finite()));
+        // the other order: the same groups, the same model
+        let swapped = vec![segs[1].clone(), segs[0].clone()];
+        let g2 = group(&swapped, 1.0, 1e-6).unwrap();
+        assert_eq!(g2.labels, vec![g.labels[1].clone(), g.labels[0].clone()]);
+        let (m2, _) = model(&swapped, &g2.labels, g2.k, &cfg(2)).unwrap();
+        for s in 0..2 {
+            assert_eq!(m.states[s].moments(), m2.states[s].moments());
+        }
+    }
+
+    #[test]
+    fn labels_must_cover_every_segment_and_group() {
+        let s = SegStats::from_rows(&[0.0, 1.0, 2.0, 1.0], 1);
+        let segs = vec![vec![s.clone(), s]];
+        assert!(model(&segs, &[vec![0]], 1, &cfg(1)).is_err());
+        assert!(model(&segs, &[vec![0, 2]], 2, &cfg(1)).is_err());
+        assert!(model(&segs, &[vec![0, 0]], 2, &cfg(1)).is_err());
+        assert!(model(&segs, &[vec![0, 1]], 2, &cfg(1)).is_ok());
+    }
+}

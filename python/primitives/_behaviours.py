@@ -1,0 +1,205 @@
+"""Behaviour models: long recordings in which behaviours follow and repeat.
+
+The thesis's model is made for recordings of one action each: every recording is a left-right
+chain, and its primitives are the parts its path shares with others. A long recording of an
+exercise routine (walk, stand, walk, run, ...) is not one action: a behaviour repeated inside
+it must return to the same states (a loop), and two recordings share behaviours in any order.
+Without labels, ``fit`` measures which kind of data it has and, for recordings of recurring
+behaviours, builds this model instead (``PrimitiveLearner(structure=...)``):
+
+* every covering segment of every recording is grouped with the segments its frames look
+  like, wherever they occur (BIC clustering with the frames' effective sample size,
+  :mod:`primcore::behaviours`); a group is one state and one primitive (a behaviour);
+* transitions and starts are counted along the recordings, so the model loops;
+* ``segment``, ``transform``, ``decode`` and ``predict`` decode without path constraints
+  (every path of the model is valid) and cut the path into behaviour runs.
+
+The criterion (``structure="auto"``, the default): the share of a recording's frames that
+return to a group it showed earlier (a run of segments of one group that is not that
+group's first run in the recording), its median over the recordings at least
+``REVISIT_SHARE``. Recordings of single actions return little (measured: at most 0.10 on
+LASA, chess, the tabletop hand and object tracks, GunPoint, PickupGestureWiimoteZ,
+JapaneseVowels and ArrowHead), recordings of routines and of cyclic behaviours much more
+(0.33 to 0.70 on BasicMotions and its routines). The groups of the decision come from a
+canonical sample of the recordings (at most ``GATE_SEGMENTS`` segments, fewer in high
+dimension), since grouping costs O(S^2 d^3), covered more finely than the model
+(:func:`gate_covering`).
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from . import _primcore
+from ._pooled import segment_args
+
+if TYPE_CHECKING:
+    from .learner import PrimitiveLearner
+
+# the median share of frames returning to a behaviour seen earlier in the same recording
+# from which recordings are modelled as recurring behaviours (module doc)
+REVISIT_SHARE = 0.25
+# the most segments grouped for the decision, and the budget of S^2 d^3 that bounds them in
+# high dimension
+GATE_SEGMENTS = 1000
+GATE_BUDGET = 5e8
+STRUCTURES = ("auto", "actions", "behaviours")
+
+
+def lag_sums(seqs: list[np.ndarray], segments: dict[str, Any]) -> list[list[float]]:
+    """Per sequence the lag-1 sums about its segment means (primcore::behaviours::lag_one)."""
+    n = np.asarray(segments["n"], dtype=float)
+    offs = np.r_[0, np.cumsum(segments["lens"])]
+    counts = [[int(v) for v in n[offs[i] : offs[i + 1]]] for i in range(len(seqs))]
+    return [[float(a), float(b)] for a, b in _primcore.lag_one_sums(seqs, counts)]
+
+
+def effective_fraction(sums: list[list[float]]) -> float:
+    """The share of independent frames, ``(1 - rho) / (1 + rho)`` with ``rho`` the pooled
+    lag-1 autocorrelation clipped to [0, 0.999]; exactly rounded sums, so the same in any
+    order of the sequences."""
+    num = math.fsum(s[0] for s in sums)
+    den = math.fsum(s[1] for s in sums)
+    if not (den > 0 and math.isfinite(num)):
+        return 1.0
+    rho = min(max(num / den, 0.0), 0.999)
+    return (1.0 - rho) / (1.0 + rho)
+
+
+def _canonical_order(segments: dict[str, Any]) -> list[int]:
+    """The sequences ordered by their statistics (a function of the data, not of its order)."""
+    d = int(segments["d"])
+    offs = np.r_[0, np.cumsum(segments["lens"])]
+    means = np.asarray(segments["means"], dtype=float).reshape(-1, d)
+    n = np.asarray(segments["n"], dtype=float)
+    keys = [
+        (int(offs[i + 1] - offs[i]), n[offs[i] : offs[i + 1]].tobytes(), means[offs[i] : offs[i + 1]].tobytes())
+        for i in range(len(offs) - 1)
+    ]
+    return sorted(range(len(keys)), key=lambda i: keys[i])
+
+
+def _gate_sample(segments: dict[str, Any]) -> list[int]:
+    """Sequences, evenly spread over the canonical order, whose segments fit the gate's cap."""
+    d = int(segments["d"])
+    cap = max(20, min(GATE_SEGMENTS, int(math.sqrt(GATE_BUDGET / d**3))))
+    lens = list(segments["lens"])
+    order = _canonical_order(segments)
+    if sum(lens) <= cap:
+        return order
+    mean_len = sum(lens) / len(lens)
+    k = max(1, min(len(order), int(cap // max(mean_len, 1.0))))
+    step = len(order) / k
+    return [order[int(j * step)] for j in range(k)]
+
+
+def gate_covering(state: dict[str, Any]) -> dict[str, Any]:
+    """The covering of the decision: segments of at most half the typical frames per alpha
+    (the model's own are up to twice that), so that a return to a behaviour is seen even
+    when its runs are a few of the model's segments long."""
+    out = dict(state)
+    if "max_frames" in state:
+        out["max_frames"] = max(3, int(state["segment_frames"]) // 2)
+    else:
+        out["segment_frames"] = max(2, int(state["segment_frames"]) // 4)
+    return out
+
+
+def recurring(segments: dict[str, Any], sums: list[list[float]], floor: float) -> tuple[bool, float]:
+    """Whether covered sequences are recordings of recurring behaviours (the module doc's
+    criterion), and the median revisit share it was decided by."""
+    from ._pooled import take_segments
+
+    idx = _gate_sample(segments)
+    sample = take_segments(segments, idx)
+    eff = effective_fraction([sums[i] for i in idx])
+    _, _, revisits = _primcore.group_behaviours(segment_args(sample), eff, floor)
+    share = float(np.median(revisits)) if revisits else 0.0
+    return share >= REVISIT_SHARE, share
+
+
+def fit(state: dict[str, Any], segments: dict[str, Any], sums: list[list[float]]) -> Any:
+    """Groups all stored segments into behaviours and builds their model; the state keeps
+    what rebuilds it (the segment statistics, the lag sums and the groups)."""
+    eff = effective_fraction(sums)
+    labels, k, _ = _primcore.group_behaviours(segment_args(segments), eff, float(state["min_covar_abs"]))
+    state.update(
+        structure="behaviours",
+        segments=dict(segments),
+        lag_sums=[list(s) for s in sums],
+        behaviour_labels=[[int(v) for v in lab] for lab in labels],
+        behaviour_count=int(k),
+        theta=0.0,  # no KL merge threshold: groups come from the BIC
+    )
+    return build(state)
+
+
+def build(state: dict[str, Any]) -> Any:
+    """The Rust model of a behaviour state; sets the training paths and scores it implies."""
+    labels = [[int(v) for v in lab] for lab in state["behaviour_labels"]]
+    # the maximum-likelihood Gaussian of every group, floored: a group pools the frames of
+    # many segments, so its covariance is well determined, and the widening by marker noise
+    # that a short segment's state gets (sigma_l) would blur behaviours that differ in spread
+    model, scores = _primcore.behaviour_model(
+        segment_args(state["segments"]),
+        labels,
+        int(state["behaviour_count"]),
+        prior=[0.0] * int(state["n_features"]),
+        shrink=0.0,
+        min_covar=float(state["min_covar_abs"]),
+    )
+    state["train_state_paths"] = [_runs(lab) for lab in labels]
+    state["train_scores"] = [float(v) for v in scores]
+    state["new_type"] = [True] * len(labels)
+    return model
+
+
+def _runs(labels: list[int]) -> list[int]:
+    return [v for i, v in enumerate(labels) if i == 0 or labels[i - 1] != v]
+
+
+def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
+    """Primitives (one per behaviour), classes, paths and grammar of a behaviour state (the
+    part of ``PrimitiveLearner._restore`` that differs from the action models)."""
+    from .classes import group_paths
+    from .grammar import action_grammar
+    from .graph import PrimitiveGraph
+
+    k = int(state["behaviour_count"])
+    names = [f"p{i + 1}" for i in range(k)]
+    learner._names = names
+    learner._extraction = SimpleNamespace(method="partition")
+    learner.primitives_ = {n: (i,) for i, n in enumerate(names)}
+    learner._state_prim = {i: (i, 0) for i in range(k)}
+    train = [tuple(int(s) for s in p) for p in state["train_state_paths"]]
+    learner.paths_ = [tuple(names[s] for s in p) for p in train]
+    # shared: behaviours seen in two or more distinct recordings' paths
+    seen: dict[str, set[tuple[str, ...]]] = {}
+    for p in learner.paths_:
+        for n in p:
+            seen.setdefault(n, set()).add(p)
+    learner.shared_primitives_ = {n for n, ps in seen.items() if len(ps) > 1}
+    learner.action_classes_, learner._path_class = group_paths(learner.paths_, learner.grouping, None)
+    valid: dict[tuple[str, ...], tuple[int, ...]] = {}
+    for sp, pp in zip(train, learner.paths_):
+        valid.setdefault(pp, sp)
+    learner._valid_prims = sorted(valid)
+    learner._valid_states = [list(valid[p]) for p in learner._valid_prims]
+    learner._valid_class = [learner._path_class[p] for p in learner._valid_prims]
+    learner.classes_ = np.asarray(sorted({c.label for c in learner.action_classes_}), dtype=object)
+    learner.graph_ = PrimitiveGraph(
+        ((c.label, p) for c in learner.action_classes_ for p in c.paths), learner.shared_primitives_
+    )
+    counts: dict[tuple[str, ...], int] = {}
+    for p in learner.paths_:
+        counts[p] = counts.get(p, 0) + 1
+    learner.grammar_ = action_grammar(
+        [(c.index, [(p, counts.get(p, 0)) for p in c.paths]) for c in learner.action_classes_],
+        names,
+        learner.probabilities,
+    )
+    learner.types_ = np.asarray([learner._path_class.get(p, -1) for p in learner.paths_], dtype=np.int64)
