@@ -133,7 +133,7 @@ def fit(state: dict[str, Any], segments: dict[str, Any], sums: list[list[float]]
         lag_sums=[list(s) for s in sums],
         behaviour_labels=[[int(v) for v in lab] for lab in labels],
         behaviour_count=int(k),
-        theta=0.0,  # no KL merge threshold: groups come from the BIC
+        theta=math.nan,  # no KL merge threshold: the groups come from the BIC
     )
     return build(state)
 
@@ -203,3 +203,30 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
         learner.probabilities,
     )
     learner.types_ = np.asarray([learner._path_class.get(p, -1) for p in learner.paths_], dtype=np.int64)
+
+
+def load(state: dict[str, Any], parts: dict[str, Any]) -> Any:
+    """The model of a behaviour state read from a model file: rebuilt from the stored
+    statistics and groups (the core checks them) and required to have the stored model's
+    states and transitions. Damaged contents raise ModelFormatError."""
+    from .errors import InvalidInputError, ModelFormatError
+
+    labels = state.get("behaviour_labels")
+    k = state.get("behaviour_count")
+    if not (
+        isinstance(k, int)
+        and isinstance(labels, list)
+        and all(isinstance(lab, list) and all(isinstance(v, int) and v >= 0 for v in lab) for lab in labels)
+        and isinstance(state.get("lag_sums"), list)
+        and len(state["lag_sums"]) == len(labels)
+    ):
+        raise ModelFormatError("the behaviour groups of the fit state are damaged")
+    try:
+        model = build(state)
+    except (InvalidInputError, TypeError, KeyError) as exc:
+        raise ModelFormatError(f"the behaviour model cannot be rebuilt: {exc}") from None
+    stored = sorted((int(i), int(j)) for i, j, _ in parts.get("trans", []))
+    rows, cols, _ = model.transitions()
+    if model.n_states != len(parts.get("state_labels", [])) or stored != sorted(zip(rows.tolist(), cols.tolist())):
+        raise ModelFormatError("the stored behaviour model does not match its groups")
+    return model

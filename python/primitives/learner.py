@@ -810,6 +810,9 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             if len(s) < 2:
                 raise InvalidInputError(f"sequence {i}: has {len(s)} frame(s); at least 2 are needed")
         state = dict(st)
+        if self._is_behaviours():
+            self._partial_fit_behaviours(seqs, state)
+            return self
         if "type_paths" in st:
             self._partial_fit_pooled(seqs, labels, state)
             return self
@@ -859,6 +862,22 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         self.fit_state_["train_scores"] = old_scores + [lp / len(s) for (_, lp, _), s in zip(new, seqs)]
         self._set_thresholds()
         return self
+
+    def _partial_fit_behaviours(self, seqs: list[np.ndarray], state: dict[str, Any]) -> None:
+        """Behaviour models: the new sequences covered as the first ones were, their segment
+        statistics and lag sums added to the stored ones, and the behaviours grouped again
+        from all of them: the model one fit of all the data gives with the covering and the
+        data scale of the first call (whatever the order and chunking of the later ones)."""
+        segments, _, _ = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
+        sums = _behaviours.lag_sums(seqs, segments)
+        state["train_starts"] = list(state["train_starts"]) + [_start_of(x) for x in seqs]
+        _add_floors(state, seqs)
+        state["max_train_frames"] = max([int(state["max_train_frames"])] + [len(x) for x in seqs])
+        model = _behaviours.fit(
+            state, _pooled.concat_segments(state["segments"], segments), list(state["lag_sums"]) + sums
+        )
+        _check_representable(model, state["scale"])
+        self._restore(state, model)
 
     def _partial_fit_pooled(
         self, seqs: list[np.ndarray], labels: Optional[np.ndarray], state: dict[str, Any]
@@ -1377,6 +1396,12 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         from .stream import StreamRecognizer
 
         self._check_fitted()
+        if self._is_behaviours():
+            raise InvalidInputError(
+                "streams recognise actions one after another; a behaviour model "
+                '(structure="behaviours") has no actions to recognise: cut a recording into its '
+                "behaviour runs with segment(x)"
+            )
         if self._extraction.method == "lcs":
             raise InvalidInputError(
                 'streams name primitives state by state, which needs primitives="partition" '
@@ -1394,6 +1419,11 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         from .fit_state import FitState, split_state
 
         self._check_fitted()
+        if self._is_behaviours():
+            raise InvalidInputError(
+                "fit states are kept by the pooled action models; a behaviour model "
+                '(structure="behaviours") grows with partial_fit instead'
+            )
         if "type_paths" not in self.fit_state_:
             raise InvalidInputError(
                 'fit states are kept by pooled models (pooling="type", the default); a '
@@ -1453,4 +1483,8 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         parts = state.pop("__model_parts__", None)
         self.__dict__.update(state)
         if parts is not None:
-            self._restore(self.fit_state_, _primcore.HmmModel.from_parts(**parts))
+            if self._is_behaviours():  # a looping model: built again from its groups
+                model = _behaviours.build(self.fit_state_)
+            else:
+                model = _primcore.HmmModel.from_parts(**parts)
+            self._restore(self.fit_state_, model)

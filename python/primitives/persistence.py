@@ -230,7 +230,7 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
         unknown = set(params) - set(learner.get_params(deep=False))
         if unknown:
             raise ModelFormatError(f"unknown parameters in model file: {sorted(unknown)}")
-        if "type_paths" not in state:
+        if "type_paths" not in state and state.get("structure") != "behaviours":
             # files of versions 1 and 2 (and pooling="none" models) are per-demonstration models
             params.setdefault("pooling", "none")
         learner.set_params(**params)
@@ -238,7 +238,14 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
             parts[key] = np.asarray(parts[key], dtype=np.float64).ravel()
         parts["trans"] = [(int(i), int(j), float(c)) for i, j, c in parts["trans"]]
         parts["start"] = [(int(i), float(c)) for i, c in parts["start"]]
-        model = _primcore.HmmModel.from_parts(**parts)
+        if state.get("structure") == "behaviours":
+            # a looping model (primitives._behaviours): built again from its stored groups,
+            # which the core checks, and compared with the stored one
+            from . import _behaviours
+
+            model = _behaviours.load(state, parts)
+        else:
+            model = _primcore.HmmModel.from_parts(**parts)
         n = model.n_states
         paths = state["train_state_paths"]
         if not all(isinstance(p, list) and all(isinstance(s, int) and 0 <= s < n for s in p) for p in paths):
@@ -255,7 +262,7 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
             raise ModelFormatError("training labels do not match the training paths")
         if "type_paths" in state:
             _check_pooled(state, model, len(paths))
-        elif learner.pooling == "type":
+        elif learner.pooling == "type" and state.get("structure") != "behaviours":
             raise ModelFormatError("a pooled model file without its types")
         chains = state.get("chains")
         if chains is not None:

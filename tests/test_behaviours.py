@@ -1,0 +1,169 @@
+"""Behaviour models (structure="behaviours"): long recordings in which behaviours repeat."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+import primitives as pm
+from primitives import persistence
+
+
+def routines(n=4, per=6, seed=0):
+    """Exercise routines from real recordings: BasicMotions test recordings (walking,
+    running, badminton, standing; 6-D accelerometer and gyroscope) put one after another."""
+    te = pm.datasets.archive("BasicMotions", "test")
+    rng = np.random.default_rng(seed)
+    xs, truths = [], []
+    for _ in range(n):
+        idx = rng.choice(len(te.X), size=per, replace=False)
+        xs.append(np.concatenate([te.X[i] for i in idx]))
+        truths.append(np.concatenate([[te.y[i]] * len(te.X[i]) for i in idx]))
+    return xs, truths
+
+
+def hamming(truth, pred):
+    """Per-frame error after the best one-to-one matching of predicted to true labels."""
+    t = {v: i for i, v in enumerate(sorted(set(truth)))}
+    p = {v: i for i, v in enumerate(sorted(set(pred)))}
+    c = np.zeros((len(p), len(t)))
+    for a, b in zip(pred, truth):
+        c[p[a], t[b]] += 1
+    r, k = linear_sum_assignment(-c)
+    return 1.0 - c[r, k].sum() / len(truth)
+
+
+def frame_names(segments, n):
+    out = np.full(n, "?", dtype=object)
+    for s in segments:
+        out[s.start : s.stop] = s.name
+    return out
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    xs, truths = routines()
+    return pm.PrimitiveLearner().fit(xs), xs, truths
+
+
+def test_routines_of_real_recordings_are_segmented_into_their_behaviours(fitted):
+    model, xs, truths = fitted
+    assert model.fit_state_["structure"] == "behaviours"
+    errors = [hamming(t, frame_names(model.segment(x), len(x))) for x, t in zip(xs, truths)]
+    constant = [hamming(t, np.zeros(len(t))) for t in truths]
+    # measured 0.231 (hmmlearn's EM given the true number of behaviours: 0.256;
+    # benches/real_data.py); one label for every frame scores 0.583
+    assert np.mean(errors) < 0.30
+    assert np.mean(errors) < np.mean(constant) - 0.25
+    # a behaviour is one primitive wherever it occurs: few names, and a repeated one
+    assert model.n_states_ <= 2 * len(set(np.concatenate(truths)))
+    assert any(len(set(p)) < len(p) for p in model.paths_)
+
+
+def test_a_repeated_behaviour_is_a_loop_in_the_model():
+    rng = np.random.default_rng(4)
+
+    def rec(order):
+        means = {"a": [0.0, 0.0], "b": [8.0, 3.0], "c": [-6.0, 5.0]}
+        return np.concatenate([rng.normal(means[k], 1.0, size=(200, 2)) for k in order])
+
+    xs = [rec("abab"), rec("bcb"), rec("acab"), rec("cbca")]
+    model = pm.PrimitiveLearner().fit(xs)
+    assert model.fit_state_["structure"] == "behaviours"
+    names = [s.name for s in model.segment(xs[0])]
+    assert len(names) == 4 and names[0] == names[2] and names[1] == names[3] and names[0] != names[1]
+    t = model.transmat_.toarray()
+    assert np.allclose(t.sum(axis=1), 1.0, atol=0, rtol=1e-15)
+    i, j = model.primitives_[names[0]][0], model.primitives_[names[1]][0]
+    assert t[i, j] > 0 and t[j, i] > 0  # there and back again
+    assert set(model.paths_[0]) == set(names)
+    # the same groups in any order of the recordings
+    other = pm.PrimitiveLearner().fit(xs[::-1])
+    assert other.paths_ == model.paths_[::-1]
+    np.testing.assert_array_equal(other.means_, model.means_)
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        lambda: list(pm.datasets.chess_moves().X),
+        lambda: list(pm.datasets.two_curves().X),
+        lambda: list(pm.datasets.archive("GunPoint", "train").X),
+    ],
+    ids=["chess", "two_curves", "GunPoint"],
+)
+def test_recordings_of_single_actions_keep_the_action_model(data):
+    model = pm.PrimitiveLearner().fit(data())
+    assert model.fit_state_.get("structure") != "behaviours"
+
+
+def test_structure_given_wins():
+    xs, _ = routines(n=2)
+    assert pm.PrimitiveLearner(structure="actions").fit(xs).fit_state_.get("structure") != "behaviours"
+    chess = list(pm.datasets.chess_moves().X)[:12]
+    forced = pm.PrimitiveLearner(structure="behaviours").fit(chess)
+    assert forced.fit_state_["structure"] == "behaviours"
+    assert len(forced.segment(chess[0])) >= 1
+
+
+def test_persistence_and_pickling_keep_the_segmentation(fitted, tmp_path):
+    model, xs, _ = fitted
+    path = tmp_path / "behaviours.prim"
+    model.save(path)
+    for other in (pm.load(path), pickle.loads(pickle.dumps(model))):
+        assert other.segment(xs[1]) == model.segment(xs[1])
+        assert other.paths_ == model.paths_
+    doc = persistence._doc(model)
+    doc["fit_state"]["behaviour_labels"][0][0] = 10**6
+    with pytest.raises(pm.ModelFormatError):
+        persistence._from_doc(doc)
+    doc = persistence._doc(model)
+    doc["fit_state"]["behaviour_labels"] = "damaged"
+    with pytest.raises(pm.ModelFormatError):
+        persistence._from_doc(doc)
+
+
+def test_partial_fit_does_not_depend_on_the_order_of_later_chunks():
+    xs, _ = routines(n=5, seed=1)
+    a = pm.PrimitiveLearner(structure="behaviours").partial_fit(xs[:2])
+    b = pickle.loads(pickle.dumps(a))
+    a.partial_fit(xs[2:4]).partial_fit(xs[4:])
+    b.partial_fit(xs[4:]).partial_fit(xs[2:4])
+    np.testing.assert_array_equal(a.means_, b.means_)
+    np.testing.assert_array_equal(a.transmat_.toarray(), b.transmat_.toarray())
+    assert a.segment(xs[0]) == b.segment(xs[0])
+    assert len(a.paths_) == 5
+
+
+def test_what_a_behaviour_model_refuses(fitted):
+    model, xs, _ = fitted
+    with pytest.raises(pm.InvalidInputError, match="approximate"):
+        model.predict(xs[:1], method="approximate")
+    with pytest.raises(pm.InvalidInputError, match="segment"):
+        model.stream()
+    with pytest.raises(pm.InvalidInputError, match="partial_fit"):
+        model.fit_state()
+    with pytest.raises(pm.InvalidInputError, match="without labels"):
+        pm.PrimitiveLearner(structure="behaviours").fit(xs, ["a"] * len(xs))
+    with pytest.raises(pm.InvalidInputError, match="pooling"):
+        pm.PrimitiveLearner(structure="behaviours", pooling="none").fit(xs)
+    with pytest.raises(pm.InvalidInputError, match="structure"):
+        pm.PrimitiveLearner(structure="loops").fit(xs)
+    # every recording still gets a path and a label (a known path's class, else unknown)
+    assert len(model.transform(xs)) == len(xs)
+    assert all(isinstance(v, str) for v in model.predict(xs))
+
+
+def test_partial_fit_gives_the_fit_of_all_data_under_the_same_covering():
+    xs, _ = routines(n=4, seed=2)
+    first = pm.PrimitiveLearner(structure="behaviours").fit(xs[:2])
+    given = {"alpha": float(first.alpha_), "segment_frames": int(first.fit_state_["segment_frames"])}
+    chunks = pm.PrimitiveLearner(structure="behaviours", **given).partial_fit(xs[:2]).partial_fit(xs[2:])
+    one = pm.PrimitiveLearner(structure="behaviours", **given).fit(xs)
+    assert chunks.scale_ == one.scale_
+    np.testing.assert_array_equal(chunks.means_, one.means_)
+    np.testing.assert_array_equal(chunks.covars_, one.covars_)
+    assert chunks.paths_ == one.paths_
