@@ -5,11 +5,10 @@ from __future__ import annotations
 import pickle
 
 import numpy as np
-import pytest
-from scipy.optimize import linear_sum_assignment
-
 import primitives as pm
+import pytest
 from primitives import persistence
+from scipy.optimize import linear_sum_assignment
 
 
 def routines(n=4, per=6, seed=0):

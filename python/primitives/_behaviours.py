@@ -17,10 +17,13 @@ behaviours, builds this model instead (``PrimitiveLearner(structure=...)``):
 The criterion (``structure="auto"``, the default): the share of a recording's frames that
 return to a group it showed earlier (a run of segments of one group that is not that
 group's first run in the recording), its median over the recordings at least
-``REVISIT_SHARE``. Recordings of single actions return little (measured: at most 0.10 on
-LASA, chess, the tabletop hand and object tracks, GunPoint, PickupGestureWiimoteZ,
-JapaneseVowels and ArrowHead), recordings of routines and of cyclic behaviours much more
-(0.33 to 0.70 on BasicMotions and its routines). The groups of the decision come from a
+``REVISIT_SHARE``, and two behaviours or more in the model (one would leave nothing to
+segment). Recordings of single actions return little (measured with the defaults: at most
+0.15 on chess, two curves, junction paths, LASA, the clean and realistic tabletop hand and
+object tracks, GunPoint, PickupGestureWiimoteZ, JapaneseVowels, ArrowHead and
+ItalyPowerDemand), recordings of routines and of cyclic behaviours much more (0.33 to 0.70
+on BasicMotions and routines made of its recordings; 0.30 on the OSULeaf outlines).
+The groups of the decision come from a
 canonical sample of the recordings (at most ``GATE_SEGMENTS`` segments, fewer in high
 dimension), since grouping costs O(S^2 d^3), covered more finely than the model
 (:func:`gate_covering`).
@@ -29,12 +32,11 @@ dimension), since grouping costs O(S^2 d^3), covered more finely than the model
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import _primcore
+from . import _extraction, _primcore
 from ._pooled import segment_args
 
 if TYPE_CHECKING:
@@ -77,7 +79,11 @@ def _canonical_order(segments: dict[str, Any]) -> list[int]:
     means = np.asarray(segments["means"], dtype=float).reshape(-1, d)
     n = np.asarray(segments["n"], dtype=float)
     keys = [
-        (int(offs[i + 1] - offs[i]), n[offs[i] : offs[i + 1]].tobytes(), means[offs[i] : offs[i + 1]].tobytes())
+        (
+            int(offs[i + 1] - offs[i]),
+            n[offs[i] : offs[i + 1]].tobytes(),
+            means[offs[i] : offs[i + 1]].tobytes(),
+        )
         for i in range(len(offs) - 1)
     ]
     return sorted(range(len(keys)), key=lambda i: keys[i])
@@ -172,7 +178,8 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
     k = int(state["behaviour_count"])
     names = [f"p{i + 1}" for i in range(k)]
     learner._names = names
-    learner._extraction = SimpleNamespace(method="partition")
+    # one state per primitive: the partition's reading (every state its own primitive)
+    learner._extraction = _extraction.extract([(i,) for i in range(k)], list(range(k)), "partition")
     learner.primitives_ = {n: (i,) for i, n in enumerate(names)}
     learner._state_prim = {i: (i, 0) for i in range(k)}
     train = [tuple(int(s) for s in p) for p in state["train_state_paths"]]
@@ -227,6 +234,8 @@ def load(state: dict[str, Any], parts: dict[str, Any]) -> Any:
         raise ModelFormatError(f"the behaviour model cannot be rebuilt: {exc}") from None
     stored = sorted((int(i), int(j)) for i, j, _ in parts.get("trans", []))
     rows, cols, _ = model.transitions()
-    if model.n_states != len(parts.get("state_labels", [])) or stored != sorted(zip(rows.tolist(), cols.tolist())):
+    if model.n_states != len(parts.get("state_labels", [])) or stored != sorted(
+        zip(rows.tolist(), cols.tolist())
+    ):
         raise ModelFormatError("the stored behaviour model does not match its groups")
     return model

@@ -20,6 +20,9 @@ __all__ = [
     "repair_spikes",
     "check_segments",
     "fit_pooled",
+    "lag_one_sums",
+    "group_behaviours",
+    "behaviour_model",
     "parse_grammar_text",
     "HmmModel",
     "FitResult",
@@ -115,6 +118,28 @@ def repair_spikes(x: _F64Array, window: int = 3) -> tuple[_F64Array, int]:
 def check_segments(segments: _SegmentArgs) -> int:
     """Validates stored segment statistics (ModelFormatError if damaged); returns the number
     of sequences."""
+
+def lag_one_sums(xs: list[_F64Array], counts: list[list[int]]) -> list[tuple[float, float]]:
+    """Per sequence the lag-1 sums (cross, square) of its frames about their segment means;
+    ``counts[i]`` are the frame counts of sequence i's segments."""
+
+def group_behaviours(
+    segments: _SegmentArgs, eff: float, floor: float
+) -> tuple[list[list[int]], int, list[float]]:
+    """The behaviour group of every segment per sequence, the number of groups, and every
+    sequence's share of frames returning to a group it showed earlier."""
+
+def behaviour_model(
+    segments: _SegmentArgs,
+    labels: list[list[int]],
+    k: int,
+    *,
+    prior: list[float],
+    shrink: float,
+    min_covar: float,
+) -> tuple[HmmModel, list[float]]:
+    """The looping HMM of grouped segments (one state per group) and every sequence's
+    emission log-likelihood per frame along its groups."""
 
 def fit_pooled(
     segments: _SegmentArgs,

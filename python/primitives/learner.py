@@ -252,7 +252,8 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         it occurs, the model loops, and ``segment`` cuts a recording into behaviour runs.
         "auto" (default): with labels "actions"; without labels "behaviours" when the
         typical recording returns to a behaviour it showed earlier for at least a quarter
-        of its frames, else "actions". ``pooling="type"`` only.
+        of its frames and the recordings hold two behaviours or more, else "actions".
+        ``pooling="type"`` only.
     granularity : {"auto", "derived"}
         The covering scale (``alpha``, or ``segment_frames`` for equal covering) when it is
         left at None. "auto" (default, with labels and ``pooling="type"``): the derived
@@ -570,9 +571,13 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             if not chosen:
                 return False
         segments, _, _ = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
-        model = _behaviours.fit(state, segments, _behaviours.lag_sums(seqs, segments))
-        _check_representable(model, state["scale"])
-        self._restore(state, model)
+        trial = dict(state)
+        model = _behaviours.fit(trial, segments, _behaviours.lag_sums(seqs, segments))
+        if self.structure == "auto" and int(trial["behaviour_count"]) < 2:
+            logger.info("one behaviour in all the recordings: nothing to segment, actions instead")
+            return False
+        _check_representable(model, trial["scale"])
+        self._restore(trial, model)
         return True
 
     def _pooled_covering(

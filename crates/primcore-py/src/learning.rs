@@ -283,7 +283,10 @@ pub(crate) fn group_behaviours(
     run_interruptible(py, |_| {
         let segs = parts.to_segments()?;
         let g = primcore::behaviours::group(&segs, eff, floor)?;
-        let frames: Vec<Vec<f64>> = segs.iter().map(|s| s.iter().map(|x| x.n).collect()).collect();
+        let frames: Vec<Vec<f64>> = segs
+            .iter()
+            .map(|s| s.iter().map(|x| x.n).collect())
+            .collect();
         let revisits = primcore::behaviours::revisit_fractions(&g.labels, &frames);
         Ok((g.labels, g.k, revisits))
     })

@@ -229,7 +229,10 @@ pub struct Behaviours {
 pub fn group(segs: &[Vec<SegStats>], eff: f64, floor: f64) -> Result<Behaviours> {
     let refs: Vec<&[SegStats]> = segs.iter().map(|s| s.as_slice()).collect();
     let order = canonical_chain_order(&refs);
-    let flat: Vec<SegStats> = order.iter().flat_map(|&i| segs[i].iter().cloned()).collect();
+    let flat: Vec<SegStats> = order
+        .iter()
+        .flat_map(|&i| segs[i].iter().cloned())
+        .collect();
     let flat_labels = cluster(&flat, eff, floor)?;
     let mut labels = vec![Vec::new(); segs.len()];
     let mut at = 0;
@@ -244,9 +247,7 @@ pub fn group(segs: &[Vec<SegStats>], eff: f64, floor: f64) -> Result<Behaviours>
 /// Checks that `labels` gives every segment of `segs` a group below `k`, and every group a
 /// segment.
 fn check_labels(segs: &[Vec<SegStats>], labels: &[Vec<usize>], k: usize) -> Result<()> {
-    if labels.len() != segs.len()
-        || labels.iter().zip(segs).any(|(l, s)| l.len() != s.len())
-    {
+    if labels.len() != segs.len() || labels.iter().zip(segs).any(|(l, s)| l.len() != s.len()) {
         return Err(PrimError::InvalidInput(
             "behaviours: one group per segment of every recording is needed".into(),
         ));
@@ -317,7 +318,11 @@ pub fn model(
             }
         }
         let frames: f64 = s.iter().map(|x| x.n).sum();
-        let ll: f64 = s.iter().zip(l).map(|(x, &g)| x.log_lik(&gaussians[g])).sum();
+        let ll: f64 = s
+            .iter()
+            .zip(l)
+            .map(|(x, &g)| x.log_lik(&gaussians[g]))
+            .sum();
         scores.push(ll / frames);
     }
     m.start = start;
@@ -436,7 +441,10 @@ mod tests {
         // A A B A C: the last A run (3 frames) returns; B and C are new
         let f = revisit_fractions(&[vec![0, 0, 1, 0, 2]], &[vec![2.0, 2.0, 1.0, 3.0, 2.0]]);
         assert!((f[0] - 0.3).abs() < 1e-12);
-        assert_eq!(revisit_fractions(&[vec![0, 1, 2]], &[vec![1.0; 3]]), vec![0.0]);
+        assert_eq!(
+            revisit_fractions(&[vec![0, 1, 2]], &[vec![1.0; 3]]),
+            vec![0.0]
+        );
         assert_eq!(revisit_fractions(&[vec![]], &[vec![]]), vec![0.0]);
     }
 
