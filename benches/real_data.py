@@ -196,6 +196,20 @@ def routines(n_routines=4, per=6, seed=0):
     return out
 
 
+def permuted_routines(n_routines=6, seed=0):
+    """Routines in which every activity comes once, each routine in its own order."""
+    te = pm.datasets.archive("BasicMotions", "test")
+    rng = np.random.default_rng(seed)
+    classes = sorted(set(te.y))
+    out = []
+    for r in range(n_routines):
+        idx = [int(rng.choice(np.flatnonzero(te.y == c))) for c in rng.permutation(classes)]
+        x = np.concatenate([te.X[i] for i in idx])
+        truth = np.concatenate([[te.y[i]] * len(te.X[i]) for i in idx]).astype(object)
+        out.append((f"routine {r + 1}", x, truth))
+    return out
+
+
 def study_segmentation(rows):
     print("\n## Unsupervised segmentation (Hamming distance after matching; lower is better)\n")
     print("| recordings | primitives (segment) | hmmlearn EM, true K | one label for every frame |")
@@ -203,6 +217,7 @@ def study_segmentation(rows):
     for title, recs in (
         ("CMU 131 start-walk/hop-stop", cmu_recordings()),
         ("BasicMotions routines", routines()),
+        ("BasicMotions routines, each activity once", permuted_routines()),
     ):
         Xs = [x for _, x, _ in recs]
         truths = [t for _, _, t in recs]

@@ -62,6 +62,25 @@ def test_routines_of_real_recordings_are_segmented_into_their_behaviours(fitted)
     assert any(len(set(p)) < len(p) for p in model.paths_)
 
 
+def test_behaviours_in_other_orders_are_found_without_repeats():
+    # every routine shows each of the four activities once, in its own order: nothing
+    # returns within a recording, but the recordings disagree on the order
+    te = pm.datasets.archive("BasicMotions", "test")
+    rng = np.random.default_rng(0)
+    classes = sorted(set(te.y))
+    xs, truths = [], []
+    for _ in range(6):
+        order = rng.permutation(classes)
+        idx = [int(rng.choice(np.flatnonzero(te.y == c))) for c in order]
+        xs.append(np.concatenate([te.X[i] for i in idx]))
+        truths.append(np.concatenate([[te.y[i]] * len(te.X[i]) for i in idx]))
+    model = pm.PrimitiveLearner().fit(xs)
+    assert model.fit_state_["structure"] == "behaviours"
+    errors = [hamming(t, frame_names(model.segment(x), len(x))) for x, t in zip(xs, truths)]
+    # measured 0.103; hmmlearn's EM given K = 4: 0.330; one label for every frame: 0.750
+    assert np.mean(errors) < 0.25
+
+
 def test_a_repeated_behaviour_is_a_loop_in_the_model():
     rng = np.random.default_rng(4)
 

@@ -14,17 +14,21 @@ behaviours, builds this model instead (``PrimitiveLearner(structure=...)``):
 * ``segment``, ``transform``, ``decode`` and ``predict`` decode without path constraints
   (every path of the model is valid) and cut the path into behaviour runs.
 
-The criterion (``structure="auto"``, the default): the share of a recording's frames that
-return to a group it showed earlier (a run of segments of one group that is not that
-group's first run in the recording), its median over the recordings at least
-``REVISIT_SHARE``, and two behaviours or more in the model (one would leave nothing to
-segment). Recordings of single actions return little (measured with the defaults: at most
-0.15 on chess, two curves, junction paths, LASA, the clean and realistic tabletop hand and
-object tracks, GunPoint, PickupGestureWiimoteZ, JapaneseVowels, ArrowHead and
-ItalyPowerDemand), recordings of routines and of cyclic behaviours much more (0.33 to 0.70
-on BasicMotions and routines made of its recordings; 0.30 on the OSULeaf outlines).
-The groups of the decision come from a
-canonical sample of the recordings (at most ``GATE_SEGMENTS`` segments, fewer in high
+The criterion (``structure="auto"``, the default), on groups of a sample of the recordings:
+either the share of a recording's frames that return to a group it showed earlier (a run of
+segments of one group that is not that group's first run in the recording) or its disorder
+(over the groups it shares with the recording most like it, in the order each shows them
+first, 1 - LCS / common: routines show the same behaviours in other orders), its median
+over the recordings at least ``REVISIT_SHARE`` or ``DISORDER``; and two behaviours or more
+in the model (one would leave nothing to segment). Measured with the defaults: recordings of
+single actions return little and keep one order (revisit share at most 0.15, median
+disorder 0 on chess, two curves, junction paths, LASA, the clean and realistic tabletop
+hand and object tracks, GunPoint, PickupGestureWiimoteZ, JapaneseVowels, ArrowHead and
+ItalyPowerDemand); routines made of BasicMotions recordings give 0.33 and 0.50 (four routines of six
+recordings, some behaviours repeating), 0.06 and 0.45 (six routines of each behaviour once,
+in random orders),
+and BasicMotions' own recordings 0.70 and 0 (cyclic motions); the OSULeaf outlines 0.30
+and 0.29. The groups of the decision come from a canonical sample of the recordings (at most ``GATE_SEGMENTS`` segments, fewer in high
 dimension), since grouping costs O(S^2 d^3), covered more finely than the model
 (:func:`gate_covering`).
 """
@@ -45,6 +49,9 @@ if TYPE_CHECKING:
 # the median share of frames returning to a behaviour seen earlier in the same recording
 # from which recordings are modelled as recurring behaviours (module doc)
 REVISIT_SHARE = 0.25
+# the median disorder (primcore::behaviours::disorders) from which recordings are modelled as
+# behaviours that follow in varying orders
+DISORDER = 0.25
 # the most segments grouped for the decision, and the budget of S^2 d^3 that bounds them in
 # high dimension
 GATE_SEGMENTS = 1000
@@ -115,24 +122,25 @@ def gate_covering(state: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def recurring(segments: dict[str, Any], sums: list[list[float]], floor: float) -> tuple[bool, float]:
+def recurring(segments: dict[str, Any], sums: list[list[float]], floor: float) -> tuple[bool, float, float]:
     """Whether covered sequences are recordings of recurring behaviours (the module doc's
-    criterion), and the median revisit share it was decided by."""
+    criterion), and the median revisit share and disorder it was decided by."""
     from ._pooled import take_segments
 
     idx = _gate_sample(segments)
     sample = take_segments(segments, idx)
     eff = effective_fraction([sums[i] for i in idx])
-    _, _, revisits = _primcore.group_behaviours(segment_args(sample), eff, floor)
+    _, _, revisits, disorders = _primcore.group_behaviours(segment_args(sample), eff, floor)
     share = float(np.median(revisits)) if revisits else 0.0
-    return share >= REVISIT_SHARE, share
+    disorder = float(np.median(disorders)) if disorders else 0.0
+    return share >= REVISIT_SHARE or disorder >= DISORDER, share, disorder
 
 
 def fit(state: dict[str, Any], segments: dict[str, Any], sums: list[list[float]]) -> Any:
     """Groups all stored segments into behaviours and builds their model; the state keeps
     what rebuilds it (the segment statistics, the lag sums and the groups)."""
     eff = effective_fraction(sums)
-    labels, k, _ = _primcore.group_behaviours(segment_args(segments), eff, float(state["min_covar_abs"]))
+    labels, k, _, _ = _primcore.group_behaviours(segment_args(segments), eff, float(state["min_covar_abs"]))
     state.update(
         structure="behaviours",
         segments=dict(segments),

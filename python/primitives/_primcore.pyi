@@ -125,9 +125,10 @@ def lag_one_sums(xs: list[_F64Array], counts: list[list[int]]) -> list[tuple[flo
 
 def group_behaviours(
     segments: _SegmentArgs, eff: float, floor: float
-) -> tuple[list[list[int]], int, list[float]]:
-    """The behaviour group of every segment per sequence, the number of groups, and every
-    sequence's share of frames returning to a group it showed earlier."""
+) -> tuple[list[list[int]], int, list[float], list[float]]:
+    """The behaviour group of every segment per sequence, the number of groups, every
+    sequence's share of frames returning to a group it showed earlier, and how far the order
+    of its groups disagrees with that of the sequence most like it."""
 
 def behaviour_model(
     segments: _SegmentArgs,

@@ -252,7 +252,9 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         it occurs, the model loops, and ``segment`` cuts a recording into behaviour runs.
         "auto" (default): with labels "actions"; without labels "behaviours" when the
         typical recording returns to a behaviour it showed earlier for at least a quarter
-        of its frames and the recordings hold two behaviours or more, else "actions".
+        of its frames, or shows the behaviours it shares with the recording most like it
+        in another order (a disorder of at least a quarter), and the recordings hold two
+        behaviours or more; else "actions".
         ``pooling="type"`` only.
     granularity : {"auto", "derived"}
         The covering scale (``alpha``, or ``segment_frames`` for equal covering) when it is
@@ -564,10 +566,10 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         if self.structure == "auto":
             fine = _behaviours.gate_covering(state)
             segments, _, _ = _primcore.cover_segments(seqs, _covering_args(self.covering, fine))
-            chosen, share = _behaviours.recurring(
+            chosen, share, disorder = _behaviours.recurring(
                 segments, _behaviours.lag_sums(seqs, segments), float(state["min_covar_abs"])
             )
-            logger.info("median share of frames returning to a behaviour: %.3f", share)
+            logger.info("behaviours: median revisit share %.3f, median disorder %.3f", share, disorder)
             if not chosen:
                 return False
         segments, _, _ = _primcore.cover_segments(seqs, _covering_args(self.covering, state))

@@ -270,15 +270,16 @@ pub(crate) fn lag_one_sums(
     })
 }
 
-/// The behaviour group of every stored segment, per sequence, the number of groups and
-/// every sequence's revisit fraction (primcore::behaviours::group, revisit_fractions).
+/// The behaviour group of every stored segment, per sequence, the number of groups, and
+/// every sequence's revisit fraction and disorder (primcore::behaviours::group,
+/// revisit_fractions, disorders).
 #[pyfunction]
 pub(crate) fn group_behaviours(
     py: Python<'_>,
     segments: SegmentArgs<'_>,
     eff: f64,
     floor: f64,
-) -> PyResult<(Vec<Vec<usize>>, usize, Vec<f64>)> {
+) -> PyResult<(Vec<Vec<usize>>, usize, Vec<f64>, Vec<f64>)> {
     let parts = segments.parts()?;
     run_interruptible(py, |_| {
         let segs = parts.to_segments()?;
@@ -288,7 +289,8 @@ pub(crate) fn group_behaviours(
             .map(|s| s.iter().map(|x| x.n).collect())
             .collect();
         let revisits = primcore::behaviours::revisit_fractions(&g.labels, &frames);
-        Ok((g.labels, g.k, revisits))
+        let disorders = primcore::behaviours::disorders(&g.labels, &frames);
+        Ok((g.labels, g.k, revisits, disorders))
     })
 }
 

@@ -17,9 +17,10 @@
 //! sample size use it, so smooth trajectories (rho near 1) need much larger differences to
 //! stay apart than noisy sensor signals.
 //!
-//! Whether a data set is such recordings at all is measured by [`revisit_fraction`]: the
-//! share of a recording's frames that return to a group it showed earlier (docs/design.md,
-//! "Behaviours").
+//! Whether a data set is such recordings at all is measured by [`revisit_fractions`] (the
+//! share of a recording's frames that return to a group it showed earlier) and
+//! [`disorders`] (how far the order of its groups disagrees with that of the recording most
+//! like it); docs/design.md, "Behaviours".
 //!
 //! Cost: clustering O(S^2 d^3) time for S segments (each merge re-scores the new cluster
 //! against all others; clusters whose best partner merged are re-scored in full), O(S d^2)
@@ -360,6 +361,82 @@ pub fn revisit_fractions(labels: &[Vec<usize>], frames: &[Vec<f64>]) -> Vec<f64>
         .collect()
 }
 
+/// The least share of a recording's frames a group needs to count among its behaviours in
+/// [`disorders`] (fewer frames: a passing transition, not a behaviour).
+pub const MIN_BEHAVIOUR_SHARE: f64 = 0.05;
+
+/// Per recording, how far its behaviours' order disagrees with that of the recording most
+/// like it: the recording (another one) with the largest Jaccard overlap of their
+/// behaviours (groups holding at least [`MIN_BEHAVIOUR_SHARE`] of the frames; ties: the
+/// first), and over the behaviours both show, in the order each shows them first,
+/// `1 - LCS / common`. 0 when they share fewer than three behaviours or there is no other
+/// recording. Recordings of one action show their parts in one order (0); routines show
+/// the same behaviours in other orders. O(R^2 G + R G^2) for R recordings of G groups.
+pub fn disorders(labels: &[Vec<usize>], frames: &[Vec<f64>]) -> Vec<f64> {
+    let orders: Vec<Vec<usize>> = labels
+        .iter()
+        .zip(frames)
+        .map(|(l, n)| {
+            let total: f64 = n.iter().sum();
+            let mut weight: BTreeMap<usize, f64> = BTreeMap::new();
+            for (&g, &c) in l.iter().zip(n) {
+                *weight.entry(g).or_insert(0.0) += c;
+            }
+            let mut order: Vec<usize> = Vec::new();
+            for &g in l {
+                if weight[&g] >= MIN_BEHAVIOUR_SHARE * total && !order.contains(&g) {
+                    order.push(g);
+                }
+            }
+            order
+        })
+        .collect();
+    let sets: Vec<std::collections::BTreeSet<usize>> =
+        orders.iter().map(|o| o.iter().copied().collect()).collect();
+    (0..orders.len())
+        .map(|i| {
+            let mut best: Option<(f64, usize)> = None;
+            for j in (0..orders.len()).filter(|&j| j != i) {
+                let inter = sets[i].intersection(&sets[j]).count() as f64;
+                let union = sets[i].union(&sets[j]).count().max(1) as f64;
+                let jac = inter / union;
+                if best.is_none_or(|(b, _)| jac > b) {
+                    best = Some((jac, j));
+                }
+            }
+            let Some((_, j)) = best else { return 0.0 };
+            let a: Vec<usize> = orders[i]
+                .iter()
+                .copied()
+                .filter(|g| sets[j].contains(g))
+                .collect();
+            let b: Vec<usize> = orders[j]
+                .iter()
+                .copied()
+                .filter(|g| sets[i].contains(g))
+                .collect();
+            if a.len() < 3 {
+                return 0.0;
+            }
+            1.0 - lcs_len(&a, &b) as f64 / a.len() as f64
+        })
+        .collect()
+}
+
+/// Length of the longest common subsequence (dynamic programming, O(|a| |b|)).
+fn lcs_len(a: &[usize], b: &[usize]) -> usize {
+    let mut row = vec![0usize; b.len() + 1];
+    for &x in a {
+        let mut diag = 0;
+        for (j, &y) in b.iter().enumerate() {
+            let up = row[j + 1];
+            row[j + 1] = if x == y { diag + 1 } else { up.max(row[j]) };
+            diag = up;
+        }
+    }
+    row[b.len()]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -496,5 +573,23 @@ mod tests {
         assert!(model(&segs, &[vec![0, 2]], 2, &cfg(1)).is_err());
         assert!(model(&segs, &[vec![0, 0]], 2, &cfg(1)).is_err());
         assert!(model(&segs, &[vec![0, 1]], 2, &cfg(1)).is_ok());
+    }
+
+    #[test]
+    fn disorder_is_zero_for_one_order_and_large_for_permutations() {
+        let ones = |l: &[usize]| vec![1.0; l.len()];
+        let same = vec![vec![0, 1, 2, 3], vec![0, 0, 1, 2, 3, 3]];
+        let frames: Vec<Vec<f64>> = same.iter().map(|l| ones(l)).collect();
+        assert_eq!(disorders(&same, &frames), vec![0.0, 0.0]);
+        // the same four behaviours in reverse: LCS 1 of 4
+        let perm = vec![vec![0, 1, 2, 3], vec![3, 2, 1, 0]];
+        let frames: Vec<Vec<f64>> = perm.iter().map(|l| ones(l)).collect();
+        assert_eq!(disorders(&perm, &frames), vec![0.75, 0.75]);
+        // a passing group (under 5 % of the frames) does not count; two in common is too few
+        let short = vec![vec![0, 9, 1], vec![1, 0]];
+        let frames = vec![vec![50.0, 1.0, 50.0], vec![10.0, 10.0]];
+        assert_eq!(disorders(&short, &frames), vec![0.0, 0.0]);
+        assert_eq!(disorders(&[vec![0, 1, 2]], &[vec![1.0; 3]]), vec![0.0]);
+        assert_eq!(lcs_len(&[1, 2, 3, 4], &[2, 4, 3]), 2);
     }
 }
