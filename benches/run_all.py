@@ -29,6 +29,7 @@ def scripts(quick: bool) -> list[tuple[str, list[str]]]:
     return [
         ("real_data.py", []),
         ("other_sets.py", []),
+        ("routines.py", []),
         ("scale.py", ["--quick"] if quick else ["--sizes", "1000,10000,100000"]),
         ("partial_fit.py", ["--max", "4"]),
         ("fit_state.py", []),
