@@ -185,3 +185,30 @@ def test_partial_fit_gives_the_fit_of_all_data_under_the_same_covering():
     np.testing.assert_array_equal(chunks.means_, one.means_)
     np.testing.assert_array_equal(chunks.covars_, one.covars_)
     assert chunks.paths_ == one.paths_
+
+
+def test_the_command_line_segments_routines(tmp_path):
+    import subprocess
+    import sys
+
+    xs, _ = routines()
+    files = []
+    for i, x in enumerate(xs):
+        files.append(str(tmp_path / f"routine_{i}.npy"))
+        np.save(files[-1], x)
+
+    def cli(*args):
+        code = "import sys\nfrom primitives.cli import main\nsys.exit(main(sys.argv[1:]))\n"
+        return subprocess.run(
+            [sys.executable, "-c", code, *args], cwd=tmp_path, capture_output=True, text=True, timeout=600
+        )
+
+    out = str(tmp_path / "m.prim")
+    assert cli("fit", *files, "-o", out).returncode == 0
+    r = cli("inspect", out)
+    assert r.returncode == 0 and "behaviour model" in r.stdout
+    r = cli("segment", out, files[0])
+    assert r.returncode == 0
+    assert pm.load(out).segment(xs[0]) == pm.PrimitiveLearner().fit(xs).segment(xs[0])
+    r = cli("stream", out, files[0])
+    assert r.returncode != 0 and "segment" in r.stderr and "Traceback" not in r.stderr

@@ -301,7 +301,8 @@ def summary(model: Any, name: str, most: int) -> list[str]:
 
     inner = model.object_learner_ if isinstance(model, ObjectContextLearner) else model
     lines = [
-        f"{name}: {type(model).__name__}, {inner.n_states_} states in {inner.means_.shape[1]} dimensions",
+        f"{name}: {type(model).__name__}, {inner.n_states_} states in {inner.means_.shape[1]} dimensions"
+        + (" (a behaviour model: every primitive a recurring behaviour)" if inner._is_behaviours() else ""),
         f"primitives: {len(inner.primitives_)} ({len(inner.shared_primitives_)} shared)",
     ]
     for prim, states in list(inner.primitives_.items())[:most]:
