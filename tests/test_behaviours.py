@@ -98,10 +98,13 @@ def test_a_repeated_behaviour_is_a_loop_in_the_model():
     i, j = model.primitives_[names[0]][0], model.primitives_[names[1]][0]
     assert t[i, j] > 0 and t[j, i] > 0  # there and back again
     assert set(model.paths_[0]) == set(names)
-    # the same groups in any order of the recordings
+    # the same groups in any order of the recordings, and the same model file bytes
     other = pm.PrimitiveLearner().fit(xs[::-1])
     assert other.paths_ == model.paths_[::-1]
     np.testing.assert_array_equal(other.means_, model.means_)
+    assert persistence.to_bytes(other) == persistence.to_bytes(model)
+    loaded = persistence.from_bytes(persistence.to_bytes(other))
+    assert loaded.segment(xs[2]) == model.segment(xs[2])
 
 
 @pytest.mark.parametrize(
@@ -133,7 +136,9 @@ def test_persistence_and_pickling_keep_the_segmentation(fitted, tmp_path):
     model.save(path)
     for other in (pm.load(path), pickle.loads(pickle.dumps(model))):
         assert other.segment(xs[1]) == model.segment(xs[1])
-        assert other.paths_ == model.paths_
+        assert sorted(other.paths_) == sorted(model.paths_)
+    # a pickle keeps the training order; a file the canonical one (as pooled models do)
+    assert pickle.loads(pickle.dumps(model)).paths_ == model.paths_
     doc = persistence._doc(model)
     doc["fit_state"]["behaviour_labels"][0][0] = 10**6
     with pytest.raises(pm.ModelFormatError):

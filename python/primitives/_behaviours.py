@@ -96,6 +96,39 @@ def _canonical_order(segments: dict[str, Any]) -> list[int]:
     return sorted(range(len(keys)), key=lambda i: keys[i])
 
 
+# keys of a behaviour state with one entry per training sequence, in training order
+_PER_SEQUENCE = (
+    "lag_sums",
+    "behaviour_labels",
+    "train_state_paths",
+    "train_scores",
+    "train_starts",
+    "train_floors",
+    "new_type",
+    "train_labels",
+)
+
+
+def canonical(state: dict[str, Any]) -> dict[str, Any]:
+    """A behaviour state with its training sequences in canonical order (by their segment
+    statistics): what a model file stores, so that the file is the same bytes whatever the
+    order of the training data (the groups are numbered by their means, so they do not
+    move)."""
+    from .fit_state import permute_rows
+
+    order = _canonical_order(state["segments"])
+    if order == list(range(len(order))):
+        return state
+    out = dict(state)
+    for k in _PER_SEQUENCE:
+        if out.get(k) is not None:
+            v = list(out[k])
+            out[k] = [v[i] for i in order]
+    lens = [int(v) for v in state["segments"]["lens"]]
+    out["segments"] = permute_rows(state["segments"], lens, ("n", "means", "scatter"), order)
+    return out
+
+
 def _gate_sample(segments: dict[str, Any]) -> list[int]:
     """Sequences, evenly spread over the canonical order, whose segments fit the gate's cap."""
     d = int(segments["d"])

@@ -515,12 +515,33 @@ _PER_SEQUENCE = (
 )
 
 
+def permute_rows(
+    part: dict[str, Any], lens: list[int], fields: tuple[str, ...], order: list[int]
+) -> dict[str, Any]:
+    """Stored per-segment arrays (``fields`` of ``part``, ``lens[i]`` rows for sequence i)
+    with the sequences in ``order``."""
+    offs = np.concatenate([[0], np.cumsum(lens)]).astype(int)
+    new = dict(part)
+    new["lens"] = [lens[i] for i in order]
+    for f in fields:
+        flat = np.asarray(part[f])
+        width = flat.size // max(int(offs[-1]), 1)
+        flat = flat.reshape(int(offs[-1]), width) if offs[-1] else flat
+        new[f] = np.concatenate([flat[offs[i] : offs[i + 1]] for i in order]).ravel()
+    return new
+
+
 def canonical_state(state: dict[str, Any]) -> dict[str, Any]:
     """A pooled fit state with its training sequences in canonical order (sorted by the
     digest of their statistics, as merged states keep them): what a model file stores, so
     that the file is the same bytes whatever the order of the training data or the
     reduction that built it. Every per-sequence entry moves with its sequence; states of
-    other kinds are returned as they are."""
+    other kinds are returned as they are; behaviour models order theirs as
+    :func:`primitives._behaviours.canonical` says."""
+    if state.get("structure") == "behaviours":
+        from ._behaviours import canonical
+
+        return canonical(state)
     if "segments" not in state or "type_paths" not in state:
         return state
     _, seqs = split_state(state, canonical=False)
@@ -534,15 +555,7 @@ def canonical_state(state: dict[str, Any]) -> dict[str, Any]:
             out[k] = [v[i] for i in order]
 
     def rows(part: dict[str, Any], lens: list[int], fields: tuple[str, ...]) -> dict[str, Any]:
-        offs = np.concatenate([[0], np.cumsum(lens)]).astype(int)
-        new = dict(part)
-        new["lens"] = [lens[i] for i in order]
-        for f in fields:
-            flat = np.asarray(part[f])
-            width = flat.size // max(int(offs[-1]), 1)
-            flat = flat.reshape(int(offs[-1]), width) if offs[-1] else flat
-            new[f] = np.concatenate([flat[offs[i] : offs[i + 1]] for i in order]).ravel()
-        return new
+        return permute_rows(part, lens, fields, order)
 
     lens = [int(v) for v in state["segments"]["lens"]]
     out["segments"] = rows(state["segments"], lens, ("n", "means", "scatter"))

@@ -270,6 +270,10 @@ pub(crate) fn lag_one_sums(
     })
 }
 
+/// What `group_behaviours` returns: per sequence the group of each segment, the number of
+/// groups, and per sequence the revisit fraction and the disorder.
+type Grouping = (Vec<Vec<usize>>, usize, Vec<f64>, Vec<f64>);
+
 /// The behaviour group of every stored segment, per sequence, the number of groups, and
 /// every sequence's revisit fraction and disorder (primcore::behaviours::group,
 /// revisit_fractions, disorders).
@@ -279,7 +283,7 @@ pub(crate) fn group_behaviours(
     segments: SegmentArgs<'_>,
     eff: f64,
     floor: f64,
-) -> PyResult<(Vec<Vec<usize>>, usize, Vec<f64>, Vec<f64>)> {
+) -> PyResult<Grouping> {
     let parts = segments.parts()?;
     run_interruptible(py, |_| {
         let segs = parts.to_segments()?;
