@@ -6,8 +6,9 @@
 //! into types when its demonstrations fall into two groups that are clearly apart: the
 //! 2-medoid partition under open-end DTW of the segment means
 //! ([`crate::profile::open_dtw`]) is kept when its mean silhouette is at least
-//! [`SILHOUETTE`] (Kaufman and Rousseeuw's "strong structure"), and each group is split
-//! again the same way. A continuum of variants (pushes fanning over 40 degrees) has no gap and
+//! [`SILHOUETTE`] (Kaufman and Rousseeuw's "strong structure"; a demonstration alone on its
+//! side counts 0, their convention, so it splits off only when the rest is tight), and each
+//! group is split again the same way. A continuum of variants (pushes fanning over 40 degrees) has no gap and
 //! stays one type; so do labels of fewer than [`MIN_SPLIT`] demonstrations.
 //!
 //! Everything runs in a canonical order of the chains, so the result does not depend on the
@@ -18,8 +19,11 @@
 use crate::interrupt::{check, Interrupt};
 use crate::profile::{canonical_chain_order, open_dtw, SegStats};
 
-/// Smallest number of demonstrations of a type that is tried for a split (two per side).
+/// Smallest number of demonstrations of a type that is tried for a split.
 pub const MIN_SPLIT: usize = 4;
+
+/// Fewest demonstrations on a side of a split.
+pub const MIN_SIDE: usize = 1;
 
 /// Mean silhouette a split must reach.
 pub const SILHOUETTE: f64 = 0.71;
@@ -37,7 +41,8 @@ fn dist(a: &[SegStats], b: &[SegStats], scale: &[f64]) -> f64 {
 
 /// The 2-medoid partition of a distance matrix (row-major n x n) seeded by the two members
 /// furthest apart around the medoid: the side of every member, the mean silhouette and the
-/// two medoids; None when a side would have fewer than two members.
+/// two medoids; None when a side would have fewer than [`MIN_SIDE`] members. A member alone
+/// on its side counts with silhouette 0.
 fn two_medoids(dm: &[f64], n: usize) -> Option<(Vec<bool>, f64, usize, usize)> {
     let total = |a: usize| dm[a * n..(a + 1) * n].iter().sum::<f64>();
     let med = (0..n).min_by(|&a, &b| total(a).total_cmp(&total(b)).then(a.cmp(&b)))?;
@@ -73,7 +78,7 @@ fn two_medoids(dm: &[f64], n: usize) -> Option<(Vec<bool>, f64, usize, usize)> {
         (ca, cb) = (na, nb);
     }
     let n_b = side.iter().filter(|&&s| s).count();
-    if n_b < 2 || n - n_b < 2 {
+    if n_b < MIN_SIDE || n - n_b < MIN_SIDE {
         return None;
     }
     let mut sil = 0.0;
@@ -84,9 +89,12 @@ fn two_medoids(dm: &[f64], n: usize) -> Option<(Vec<bool>, f64, usize, usize)> {
                 .fold((0.0, 0usize), |(s, c), j| (s + dm[i * n + j], c + 1));
             sum / cnt.max(1) as f64
         };
+        // a member alone on its side has silhouette 0 (Kaufman and Rousseeuw's convention),
+        // so a split that isolates one demonstration rests on how tight the rest is
+        let alone = side.iter().filter(|&&s| s == side[i]).count() == 1;
         let (a, b) = (mean_to(side[i]), mean_to(!side[i]));
         let m = a.max(b);
-        sil += if m > 0.0 { (b - a) / m } else { 0.0 };
+        sil += if m > 0.0 && !alone { (b - a) / m } else { 0.0 };
     }
     Some((side, sil / n as f64, ca, cb))
 }
@@ -236,6 +244,30 @@ mod tests {
         for i in 0..150 {
             assert_eq!(new[i] == new[0], i % 3 == 0, "sequence {i}");
         }
+    }
+
+    #[test]
+    fn one_demonstration_apart_splits_off_only_when_the_rest_is_tight() {
+        // four demonstrations right and one up: the lone one is its own type (LASA's
+        // multi-model shapes, where a sub-motion has one training demonstration)
+        let mut rng = SplitMix64::new(6);
+        let dirs = [(1.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 0.0), (1.0, 0.0)];
+        let chains: Vec<Vec<SegStats>> = dirs.iter().map(|&d| line(d, 5, 0.0, &mut rng)).collect();
+        let c: Vec<&[SegStats]> = chains.iter().map(|v| v.as_slice()).collect();
+        let (new, parents) = split_types(&c, &[0; 5], &[1.0, 1.0], &Never).unwrap();
+        assert_eq!(parents, vec![0, 0]);
+        assert!((0..5).all(|i| (new[i] == new[2]) == (i == 2)));
+        // a spread-out rest: the lone one's silhouette is 0 and the others' do not make up
+        // for it, so no split
+        let chains: Vec<Vec<SegStats>> = (0..5)
+            .map(|i| {
+                let dir = if i == 2 { (0.0, 1.0) } else { (1.0, 0.0) };
+                line(dir, 5, [-3.0, 3.0, 0.0, -1.0, 1.0][i], &mut rng)
+            })
+            .collect();
+        let c: Vec<&[SegStats]> = chains.iter().map(|v| v.as_slice()).collect();
+        let (new, _) = split_types(&c, &[0; 5], &[1.0, 1.0], &Never).unwrap();
+        assert_eq!(new, vec![0; 5]);
     }
 
     #[test]
