@@ -217,3 +217,18 @@ def test_the_command_line_segments_routines(tmp_path):
     assert pm.load(out).segment(xs[0]) == pm.PrimitiveLearner().fit(xs).segment(xs[0])
     r = cli("stream", out, files[0])
     assert r.returncode != 0 and "segment" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_many_recordings_are_grouped_on_a_sample_and_the_rest_joins():
+    from primitives import _behaviours
+
+    xs, _ = routines(n=170, seed=3)
+    model = pm.PrimitiveLearner(structure="behaviours").fit(xs)
+    st = model.fit_state_
+    segments = int(np.sum(st["segments"]["lens"]))
+    assert segments > _behaviours.segment_cap(int(st["n_features"]))
+    # every recording's segments have groups, and every group is used
+    labels = st["behaviour_labels"]
+    assert [len(v) for v in labels] == [int(v) for v in st["segments"]["lens"]]
+    assert sorted({v for lab in labels for v in lab}) == list(range(model.n_states_))
+    assert model.segment(xs[-1])

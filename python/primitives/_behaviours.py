@@ -23,14 +23,14 @@ over the recordings at least ``REVISIT_SHARE`` or ``DISORDER``; and two behaviou
 in the model (one would leave nothing to segment). Measured with the defaults: recordings of
 single actions return little and keep one order (revisit share at most 0.15, median
 disorder 0 on chess, two curves, junction paths, LASA, the clean and realistic tabletop
-hand and object tracks, GunPoint, PickupGestureWiimoteZ, JapaneseVowels, ArrowHead and
-ItalyPowerDemand); routines made of BasicMotions recordings give 0.33 and 0.50 (four routines of six
-recordings, some behaviours repeating), 0.06 and 0.45 (six routines of each behaviour once,
-in random orders),
-and BasicMotions' own recordings 0.70 and 0 (cyclic motions); the OSULeaf outlines 0.30
-and 0.29. The groups of the decision come from a canonical sample of the recordings (at most ``GATE_SEGMENTS`` segments, fewer in high
-dimension), since grouping costs O(S^2 d^3), covered more finely than the model
-(:func:`gate_covering`).
+hand and object tracks, and the train and test splits of GunPoint, PickupGestureWiimoteZ,
+JapaneseVowels, ArrowHead and ItalyPowerDemand); routines made of BasicMotions recordings
+give 0.33-0.41 and 0.25-0.45 (activities repeating), 0.06 and 0.45 (six routines of each
+activity once, in random orders), BasicMotions' own recordings 0.68 and 0.25-0.33 (cyclic
+motions), the OSULeaf outlines 0.27 and 0.29-0.33. The groups come from a canonical sample of the recordings (at most ``GROUP_SEGMENTS``
+segments, fewer in high dimension, since grouping costs O(S^2 d^3); the other recordings'
+segments join the group that explains them best), for the decision on a covering finer than
+the model's (:func:`gate_covering`).
 """
 
 from __future__ import annotations
@@ -52,10 +52,11 @@ REVISIT_SHARE = 0.25
 # the median disorder (primcore::behaviours::disorders) from which recordings are modelled as
 # behaviours that follow in varying orders
 DISORDER = 0.25
-# the most segments grouped for the decision, and the budget of S^2 d^3 that bounds them in
-# high dimension
-GATE_SEGMENTS = 1000
-GATE_BUDGET = 5e8
+# the most segments grouped exactly (the decision's and the model's; the other recordings'
+# segments join the groups found), and the budget of S^2 d^3 that bounds them in high
+# dimension
+GROUP_SEGMENTS = 1000
+GROUP_BUDGET = 5e8
 STRUCTURES = ("auto", "actions", "behaviours")
 
 
@@ -129,18 +130,11 @@ def canonical(state: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _gate_sample(segments: dict[str, Any]) -> list[int]:
-    """Sequences, evenly spread over the canonical order, whose segments fit the gate's cap."""
-    d = int(segments["d"])
-    cap = max(20, min(GATE_SEGMENTS, int(math.sqrt(GATE_BUDGET / d**3))))
-    lens = list(segments["lens"])
-    order = _canonical_order(segments)
-    if sum(lens) <= cap:
-        return order
-    mean_len = sum(lens) / len(lens)
-    k = max(1, min(len(order), int(cap // max(mean_len, 1.0))))
-    step = len(order) / k
-    return [order[int(j * step)] for j in range(k)]
+def segment_cap(d: int) -> int:
+    """The most segments grouped exactly (primcore::behaviours::group samples recordings up
+    to it and lets the others join the groups found): ``GROUP_SEGMENTS``, fewer in high
+    dimension (the grouping costs O(S^2 d^3))."""
+    return max(20, min(GROUP_SEGMENTS, int(math.sqrt(GROUP_BUDGET / d**3))))
 
 
 def gate_covering(state: dict[str, Any]) -> dict[str, Any]:
@@ -158,12 +152,9 @@ def gate_covering(state: dict[str, Any]) -> dict[str, Any]:
 def recurring(segments: dict[str, Any], sums: list[list[float]], floor: float) -> tuple[bool, float, float]:
     """Whether covered sequences are recordings of recurring behaviours (the module doc's
     criterion), and the median revisit share and disorder it was decided by."""
-    from ._pooled import take_segments
-
-    idx = _gate_sample(segments)
-    sample = take_segments(segments, idx)
-    eff = effective_fraction([sums[i] for i in idx])
-    _, _, revisits, disorders = _primcore.group_behaviours(segment_args(sample), eff, floor)
+    eff = effective_fraction(sums)
+    cap = segment_cap(int(segments["d"]))
+    _, _, revisits, disorders = _primcore.group_behaviours(segment_args(segments), eff, floor, cap)
     share = float(np.median(revisits)) if revisits else 0.0
     disorder = float(np.median(disorders)) if disorders else 0.0
     return share >= REVISIT_SHARE or disorder >= DISORDER, share, disorder
@@ -173,7 +164,10 @@ def fit(state: dict[str, Any], segments: dict[str, Any], sums: list[list[float]]
     """Groups all stored segments into behaviours and builds their model; the state keeps
     what rebuilds it (the segment statistics, the lag sums and the groups)."""
     eff = effective_fraction(sums)
-    labels, k, _, _ = _primcore.group_behaviours(segment_args(segments), eff, float(state["min_covar_abs"]))
+    cap = segment_cap(int(segments["d"]))
+    labels, k, _, _ = _primcore.group_behaviours(
+        segment_args(segments), eff, float(state["min_covar_abs"]), cap
+    )
     state.update(
         structure="behaviours",
         segments=dict(segments),

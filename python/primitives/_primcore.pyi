@@ -124,9 +124,11 @@ def lag_one_sums(xs: list[_F64Array], counts: list[list[int]]) -> list[tuple[flo
     ``counts[i]`` are the frame counts of sequence i's segments."""
 
 def group_behaviours(
-    segments: _SegmentArgs, eff: float, floor: float
+    segments: _SegmentArgs, eff: float, floor: float, cap: int
 ) -> tuple[list[list[int]], int, list[float], list[float]]:
-    """The behaviour group of every segment per sequence, the number of groups, every
+    """The behaviour group of every segment per sequence (at most ``cap`` segments grouped
+    exactly, the others joining the groups found), the number of groups, and for every
+    clustered sequence
     sequence's share of frames returning to a group it showed earlier, and how far the order
     of its groups disagrees with that of the sequence most like it."""
 

@@ -271,7 +271,7 @@ pub(crate) fn lag_one_sums(
 }
 
 /// What `group_behaviours` returns: per sequence the group of each segment, the number of
-/// groups, and per sequence the revisit fraction and the disorder.
+/// groups, and per clustered sequence the revisit fraction and the disorder.
 type Grouping = (Vec<Vec<usize>>, usize, Vec<f64>, Vec<f64>);
 
 /// The behaviour group of every stored segment, per sequence, the number of groups, and
@@ -283,17 +283,22 @@ pub(crate) fn group_behaviours(
     segments: SegmentArgs<'_>,
     eff: f64,
     floor: f64,
+    cap: usize,
 ) -> PyResult<Grouping> {
     let parts = segments.parts()?;
     run_interruptible(py, |_| {
         let segs = parts.to_segments()?;
-        let g = primcore::behaviours::group(&segs, eff, floor)?;
-        let frames: Vec<Vec<f64>> = segs
+        let g = primcore::behaviours::group(&segs, eff, floor, cap)?;
+        // the measures of the recordings that were clustered (the others' segments only
+        // joined the groups found, a coarser grouping)
+        let labels: Vec<Vec<usize>> = g.sampled.iter().map(|&i| g.labels[i].clone()).collect();
+        let frames: Vec<Vec<f64>> = g
+            .sampled
             .iter()
-            .map(|s| s.iter().map(|x| x.n).collect())
+            .map(|&i| segs[i].iter().map(|x| x.n).collect())
             .collect();
-        let revisits = primcore::behaviours::revisit_fractions(&g.labels, &frames);
-        let disorders = primcore::behaviours::disorders(&g.labels, &frames);
+        let revisits = primcore::behaviours::revisit_fractions(&labels, &frames);
+        let disorders = primcore::behaviours::disorders(&labels, &frames);
         Ok((g.labels, g.k, revisits, disorders))
     })
 }

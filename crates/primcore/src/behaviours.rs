@@ -220,29 +220,107 @@ pub fn cluster(segs: &[SegStats], eff: f64, floor: f64) -> Result<Vec<usize>> {
 pub struct Behaviours {
     /// The group of every segment, per recording in input order.
     pub labels: Vec<Vec<usize>>,
+    /// The recordings whose segments were clustered (the others joined the groups found),
+    /// in canonical order.
+    pub sampled: Vec<usize>,
     /// The number of groups (the model's states).
     pub k: usize,
 }
 
 /// Groups the segments of all recordings (`segs[i]`: recording i's segments in time order)
-/// into behaviours ([`cluster`] on the recordings in canonical order, so the groups depend
-/// on the set of recordings, not on their order).
-pub fn group(segs: &[Vec<SegStats>], eff: f64, floor: f64) -> Result<Behaviours> {
+/// into behaviours: [`cluster`] on the recordings in canonical order, so the groups depend
+/// on the set of recordings, not on their order. When there are more than `cap` segments,
+/// the clustering runs on recordings evenly spread over the canonical order whose segments
+/// fit in `cap` (at least one recording), and every other segment joins the group whose
+/// Gaussian gives its frames the highest likelihood (ties: the lower group): the cost stays
+/// O(cap^2 d^3 + S K d^2) for S segments and K groups.
+pub fn group(segs: &[Vec<SegStats>], eff: f64, floor: f64, cap: usize) -> Result<Behaviours> {
     let refs: Vec<&[SegStats]> = segs.iter().map(|s| s.as_slice()).collect();
     let order = canonical_chain_order(&refs);
-    let flat: Vec<SegStats> = order
+    let total: usize = segs.iter().map(|s| s.len()).sum();
+    let picked: Vec<usize> = if total <= cap.max(1) {
+        order.clone()
+    } else {
+        let mean_len = total as f64 / segs.len().max(1) as f64;
+        let k = ((cap as f64 / mean_len.max(1.0)) as usize).clamp(1, order.len());
+        let step = order.len() as f64 / k as f64;
+        (0..k).map(|j| order[(j as f64 * step) as usize]).collect()
+    };
+    let flat: Vec<SegStats> = picked
         .iter()
         .flat_map(|&i| segs[i].iter().cloned())
         .collect();
     let flat_labels = cluster(&flat, eff, floor)?;
-    let mut labels = vec![Vec::new(); segs.len()];
+    let k = flat_labels.iter().map(|&l| l + 1).max().unwrap_or(0);
+    let mut labels: Vec<Option<Vec<usize>>> = vec![None; segs.len()];
     let mut at = 0;
-    for &i in &order {
-        labels[i] = flat_labels[at..at + segs[i].len()].to_vec();
+    for &i in &picked {
+        labels[i] = Some(flat_labels[at..at + segs[i].len()].to_vec());
         at += segs[i].len();
     }
-    let k = flat_labels.iter().map(|&l| l + 1).max().unwrap_or(0);
-    Ok(Behaviours { labels, k })
+    if labels.iter().any(|l| l.is_none()) {
+        // the groups' Gaussians, pooled in canonical order
+        let mut pooled: Vec<Option<SegStats>> = vec![None; k];
+        for (s, &l) in flat.iter().zip(&flat_labels) {
+            match &mut pooled[l] {
+                Some(p) => p.absorb(s),
+                slot => *slot = Some(s.clone()),
+            }
+        }
+        let d = flat.first().map_or(1, |s| s.dim());
+        let cfg = ProfileConfig::new(vec![0.0; d], 0.0, floor, vec![1.0; d]);
+        let gaussians = pooled
+            .iter()
+            .flatten()
+            .map(|p| state_gaussian(p, &cfg))
+            .collect::<Result<Vec<_>>>()?;
+        for (i, slot) in labels.iter_mut().enumerate() {
+            if slot.is_none() {
+                *slot = Some(
+                    segs[i]
+                        .iter()
+                        .map(|s| {
+                            let mut best = (f64::NEG_INFINITY, 0);
+                            for (g, gauss) in gaussians.iter().enumerate() {
+                                let v = s.log_lik(gauss);
+                                if v > best.0 {
+                                    best = (v, g);
+                                }
+                            }
+                            best.1
+                        })
+                        .collect(),
+                );
+            }
+        }
+    }
+    let labels: Vec<Vec<usize>> = labels.into_iter().map(|l| l.unwrap_or_default()).collect();
+    // a group every segment left (its sample members only): numbered away by keeping the
+    // groups that remain, in their order
+    let mut used = vec![false; k];
+    for &l in labels.iter().flatten() {
+        used[l] = true;
+    }
+    let renumber: Vec<usize> = used
+        .iter()
+        .scan(0, |next, &u| {
+            let id = *next;
+            if u {
+                *next += 1;
+            }
+            Some(id)
+        })
+        .collect();
+    let k = used.iter().filter(|&&u| u).count();
+    let labels = labels
+        .into_iter()
+        .map(|l| l.into_iter().map(|g| renumber[g]).collect())
+        .collect();
+    Ok(Behaviours {
+        labels,
+        sampled: picked,
+        k,
+    })
 }
 
 /// Checks that `labels` gives every segment of `segs` a group below `k`, and every group a
@@ -541,7 +619,7 @@ mod tests {
         let a = [0.0, 0.0];
         let b = [6.0, 0.0];
         let segs = vec![rec(&[a, b, a, b]), rec(&[b, a])];
-        let g = group(&segs, 1.0, 1e-6).unwrap();
+        let g = group(&segs, 1.0, 1e-6, 1000).unwrap();
         assert_eq!(g.k, 2);
         assert_eq!(g.labels[0], vec![0, 1, 0, 1]);
         assert_eq!(g.labels[1], vec![1, 0]);
@@ -557,7 +635,7 @@ mod tests {
         assert!(scores.iter().all(|v| v.is_finite()));
         // the other order: the same groups, the same model
         let swapped = vec![segs[1].clone(), segs[0].clone()];
-        let g2 = group(&swapped, 1.0, 1e-6).unwrap();
+        let g2 = group(&swapped, 1.0, 1e-6, 1000).unwrap();
         assert_eq!(g2.labels, vec![g.labels[1].clone(), g.labels[0].clone()]);
         let (m2, _) = model(&swapped, &g2.labels, g2.k, &cfg(2)).unwrap();
         for s in 0..2 {
@@ -591,5 +669,28 @@ mod tests {
         assert_eq!(disorders(&short, &frames), vec![0.0, 0.0]);
         assert_eq!(disorders(&[vec![0, 1, 2]], &[vec![1.0; 3]]), vec![0.0]);
         assert_eq!(lcs_len(&[1, 2, 3, 4], &[2, 4, 3]), 2);
+    }
+
+    #[test]
+    fn beyond_the_cap_the_rest_joins_the_sampled_groups() {
+        let mut rng = Rng::new(21);
+        let a = [0.0, 0.0];
+        let b = [6.0, 0.0];
+        let segs: Vec<Vec<SegStats>> = (0..12)
+            .map(|r| {
+                let order = if r % 2 == 0 { [a, b, a] } else { [b, a, b] };
+                order
+                    .iter()
+                    .map(|m| SegStats::from_rows(&noisy(30, *m, 0.5, &mut rng), 2))
+                    .collect()
+            })
+            .collect();
+        let all = group(&segs, 1.0, 1e-6, 1000).unwrap();
+        let capped = group(&segs, 1.0, 1e-6, 7).unwrap();
+        assert_eq!(all.k, 2);
+        assert_eq!(capped.k, 2);
+        assert_eq!(capped.labels, all.labels);
+        assert_eq!(all.sampled.len(), 12);
+        assert!(capped.sampled.len() < 12 && !capped.sampled.is_empty());
     }
 }
