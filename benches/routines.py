@@ -1,7 +1,8 @@
 """Unsupervised segmentation of exercise routines of many shapes, beside hmmlearn's EM given
 the true number of activities: routines put together from BasicMotions test recordings
 (2 to 10 routines of 3 to 8 activities, 40 to 100 frames of each, activities repeating or
-each once in its own order; seeds 0 and 1), default parameters. Hamming distance per frame
+each once in its own order; seeds 0 and 1), and routines in which no recording repeats (all
+80 recordings, different sessions), default parameters. Hamming distance per frame
 after the best one-to-one matching of labels (lower is better).
 
     python benches/routines.py
@@ -85,7 +86,35 @@ def main() -> int:
                 flush=True,
             )
     print(f"\nprimitives at least as good as hmmlearn with the true K in {wins} of {2 * len(SHAPES)}")
+    distinct(te)
     return 0
+
+
+def distinct(te):
+    """Routines in which no recording repeats: all 80 BasicMotions recordings (train and
+    test, 4 activities, different sessions) shuffled and cut into routines of 3, 4 or 6."""
+    tr = pm.datasets.archive("BasicMotions", "train")
+    xs_all, ys_all = list(tr.X) + list(te.X), list(tr.y) + list(te.y)
+    print("\nevery recording once (80 recordings of 4 activities):\n")
+    print("| activities per routine | seed | routines | states | primitives | hmmlearn, true K |")
+    print("|---|---|---|---|---|---|")
+    for per in (6, 4, 3):
+        for seed in (0, 1):
+            perm = np.random.default_rng(seed).permutation(len(xs_all))
+            xs, truths = [], []
+            for r in range(len(xs_all) // per):
+                idx = perm[r * per : (r + 1) * per]
+                xs.append(np.concatenate([xs_all[i] for i in idx]))
+                truths.append(np.concatenate([[ys_all[i]] * len(xs_all[i]) for i in idx]).astype(object))
+            model = pm.PrimitiveLearner().fit(xs)
+            ours = np.mean(
+                [
+                    hamming_after_matching(t, frame_labels(model.segment(x), len(x)))
+                    for x, t in zip(xs, truths)
+                ]
+            )
+            hmm = np.mean([hamming_after_matching(t, p) for t, p in zip(truths, hmm_segment(xs, 4))])
+            print(f"| {per} | {seed} | {len(xs)} | {model.n_states_} | {ours:.3f} | {hmm:.3f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,11 @@ behaviours, builds this model instead (``PrimitiveLearner(structure=...)``):
 
 * every covering segment of every recording is grouped with the segments its frames look
   like, wherever they occur (BIC clustering with the frames' effective sample size,
-  :mod:`primcore::behaviours`); a group is one state and one primitive (a behaviour);
+  :mod:`primcore::behaviours`), and the groups are merged on, in the BIC's order, down to
+  the number that explains held-out recordings best (two halves of the recordings, each
+  scored under the other's groups): with many frames the BIC keeps apart what only one
+  session shows (a posture, a sensor offset), the other recordings do not bear it out; a
+  group is one state and one primitive (a behaviour);
 * transitions and starts are counted along the recordings, so the model loops;
 * ``segment``, ``transform``, ``decode`` and ``predict`` decode without path constraints
   (every path of the model is valid) and cut the path into behaviour runs.
@@ -58,6 +62,9 @@ DISORDER = 0.25
 GROUP_SEGMENTS = 1000
 GROUP_BUDGET = 5e8
 STRUCTURES = ("auto", "actions", "behaviours")
+# the number of behaviours of the model by held-out likelihood across recordings
+# (primcore::behaviours::group); the decision uses the BIC groups as they are
+HELD_OUT = True
 
 
 def lag_sums(seqs: list[np.ndarray], segments: dict[str, Any]) -> list[list[float]]:
@@ -154,7 +161,7 @@ def recurring(segments: dict[str, Any], sums: list[list[float]], floor: float) -
     criterion), and the median revisit share and disorder it was decided by."""
     eff = effective_fraction(sums)
     cap = segment_cap(int(segments["d"]))
-    _, _, revisits, disorders = _primcore.group_behaviours(segment_args(segments), eff, floor, cap)
+    _, _, revisits, disorders = _primcore.group_behaviours(segment_args(segments), eff, floor, cap, False)
     share = float(np.median(revisits)) if revisits else 0.0
     disorder = float(np.median(disorders)) if disorders else 0.0
     return share >= REVISIT_SHARE or disorder >= DISORDER, share, disorder
@@ -166,7 +173,7 @@ def fit(state: dict[str, Any], segments: dict[str, Any], sums: list[list[float]]
     eff = effective_fraction(sums)
     cap = segment_cap(int(segments["d"]))
     labels, k, _, _ = _primcore.group_behaviours(
-        segment_args(segments), eff, float(state["min_covar_abs"]), cap
+        segment_args(segments), eff, float(state["min_covar_abs"]), cap, HELD_OUT
     )
     state.update(
         structure="behaviours",

@@ -124,7 +124,7 @@ def lag_one_sums(xs: list[_F64Array], counts: list[list[int]]) -> list[tuple[flo
     ``counts[i]`` are the frame counts of sequence i's segments."""
 
 def group_behaviours(
-    segments: _SegmentArgs, eff: float, floor: float, cap: int
+    segments: _SegmentArgs, eff: float, floor: float, cap: int, held_out: bool
 ) -> tuple[list[list[int]], int, list[float], list[float]]:
     """The behaviour group of every segment per sequence (at most ``cap`` segments grouped
     exactly, the others joining the groups found), the number of groups, and for every

@@ -284,11 +284,12 @@ pub(crate) fn group_behaviours(
     eff: f64,
     floor: f64,
     cap: usize,
+    held_out: bool,
 ) -> PyResult<Grouping> {
     let parts = segments.parts()?;
     run_interruptible(py, |_| {
         let segs = parts.to_segments()?;
-        let g = primcore::behaviours::group(&segs, eff, floor, cap)?;
+        let g = primcore::behaviours::group(&segs, eff, floor, cap, held_out)?;
         // the measures of the recordings that were clustered (the others' segments only
         // joined the groups found, a coarser grouping)
         let labels: Vec<Vec<usize>> = g.sampled.iter().map(|&i| g.labels[i].clone()).collect();

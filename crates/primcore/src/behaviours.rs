@@ -8,7 +8,10 @@
 //! Grouping: two segments belong to one behaviour when one Gaussian describes their frames
 //! about as well as two do: agglomerative clustering by the Bayesian information criterion,
 //! merging the pair whose merge costs the least log-likelihood while that loss is below the
-//! BIC saving of one Gaussian's parameters ([`cluster`]).
+//! BIC saving of one Gaussian's parameters ([`cluster`]). With many frames the BIC keeps
+//! apart what only one session shows (a posture, a sensor offset); [`group`] therefore
+//! merges on, in the BIC's order, down to the number of groups that explains held-out
+//! recordings best (two halves of the recordings, each scored under the other's groups).
 //!
 //! Frames of a recording are not independent samples: each is close to the last. Their
 //! information is that of `n * eff` independent frames, with `eff = (1 - rho) / (1 + rho)`
@@ -215,6 +218,150 @@ pub fn cluster(segs: &[SegStats], eff: f64, floor: f64) -> Result<Vec<usize>> {
     Ok(label)
 }
 
+/// The groups' pooled statistics (`k` groups, every one with a segment).
+fn pooled_groups(segs: &[SegStats], labels: &[usize], k: usize) -> Vec<SegStats> {
+    let mut pooled: Vec<Option<SegStats>> = vec![None; k];
+    for (s, &l) in segs.iter().zip(labels) {
+        match &mut pooled[l] {
+            Some(p) => p.absorb(s),
+            slot => *slot = Some(s.clone()),
+        }
+    }
+    pooled.into_iter().flatten().collect()
+}
+
+/// The agglomeration continued past the BIC's stop: from the partition `labels` of `k`
+/// groups, the cheapest merge (the BIC loss of [`cluster`]; ties: the lower pair) again and
+/// again down to one group. `out[j]` is the partition of `k - j` groups (numbers need not
+/// be canonical). O(k^3 d^3).
+fn merge_down(segs: &[SegStats], labels: &[usize], k: usize, floor: f64) -> Vec<Vec<usize>> {
+    let mut out = vec![labels.to_vec()];
+    let mut cur = labels.to_vec();
+    let mut groups = pooled_groups(segs, &cur, k);
+    while groups.len() > 1 {
+        let own: Vec<f64> = groups.iter().map(|g| spread(g, floor)).collect();
+        let mut best: Option<(f64, usize, usize)> = None;
+        for a in 0..groups.len() {
+            for b in a + 1..groups.len() {
+                let mut m = groups[a].clone();
+                m.absorb(&groups[b]);
+                let l = spread(&m, floor) - own[a] - own[b];
+                if best.is_none_or(|(bl, _, _)| l < bl) {
+                    best = Some((l, a, b));
+                }
+            }
+        }
+        let Some((_, a, b)) = best else { break };
+        let gb = groups.remove(b);
+        groups[a].absorb(&gb);
+        for l in cur.iter_mut() {
+            if *l == b {
+                *l = a;
+            } else if *l > b {
+                *l -= 1;
+            }
+        }
+        out.push(cur.clone());
+    }
+    out
+}
+
+/// The held-out log-likelihood of `test` segments under the groups of `train` segments
+/// (each test segment in the group that explains it best), for every partition of
+/// [`merge_down`]: `out[j]` for the partition of `k - j` groups.
+fn held_out_scores(
+    train: &[SegStats],
+    partitions: &[Vec<usize>],
+    test: &[SegStats],
+    floor: f64,
+) -> Result<Vec<f64>> {
+    let d = train.first().map_or(1, |s| s.dim());
+    let cfg = ProfileConfig::new(vec![0.0; d], 0.0, floor, vec![1.0; d]);
+    partitions
+        .iter()
+        .map(|labels| {
+            let k = labels.iter().map(|&l| l + 1).max().unwrap_or(0);
+            let gaussians = pooled_groups(train, labels, k)
+                .iter()
+                .map(|p| state_gaussian(p, &cfg))
+                .collect::<Result<Vec<_>>>()?;
+            Ok(test
+                .iter()
+                .map(|s| {
+                    gaussians
+                        .iter()
+                        .map(|g| s.log_lik(g))
+                        .fold(f64::NEG_INFINITY, f64::max)
+                })
+                .sum())
+        })
+        .collect()
+}
+
+/// The number of behaviours that generalises across recordings: the recordings (in
+/// canonical order) split into two halves, alternately; each half grouped by BIC and merged
+/// on down ([`merge_down`]); the number of groups whose groups give the other half's
+/// segments the highest log-likelihood, both ways summed (ties: fewer groups). A group
+/// that only one session shows (a posture, a sensor offset) fits its own half and explains
+/// the other half worse than the behaviour it belongs to. None with fewer than two
+/// recordings.
+fn held_out_count(recordings: &[&[SegStats]], eff: f64, floor: f64) -> Result<Option<usize>> {
+    if recordings.len() < 2 {
+        return Ok(None);
+    }
+    let half = |parity: usize| -> Vec<SegStats> {
+        recordings
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % 2 == parity)
+            .flat_map(|(_, r)| r.iter().cloned())
+            .collect()
+    };
+    let (a, b) = (half(0), half(1));
+    let parts = |segs: &[SegStats]| -> Result<Vec<Vec<usize>>> {
+        let labels = cluster(segs, eff, floor)?;
+        let k = labels.iter().map(|&l| l + 1).max().unwrap_or(0);
+        Ok(merge_down(segs, &labels, k, floor))
+    };
+    let (pa, pb) = (parts(&a)?, parts(&b)?);
+    let (sa, sb) = (
+        held_out_scores(&a, &pa, &b, floor)?,
+        held_out_scores(&b, &pb, &a, floor)?,
+    );
+    // entry j of a partition list holds len - j groups
+    let score = |scores: &[f64], k: usize| scores[scores.len() - k];
+    let most = pa.len().min(pb.len());
+    let mut best: Option<(f64, usize)> = None;
+    for k in 1..=most {
+        let v = score(&sa, k) + score(&sb, k);
+        if best.is_none_or(|(bv, _)| v > bv) {
+            best = Some((v, k));
+        }
+    }
+    Ok(best.map(|(_, k)| k))
+}
+
+/// Group numbers in the order of the groups' mean vectors (lexicographic).
+fn renumber_by_means(segs: &[SegStats], labels: &[usize], k: usize) -> Vec<usize> {
+    let pooled = pooled_groups(segs, labels, k);
+    let mut order: Vec<usize> = (0..k).collect();
+    order.sort_by(|&a, &b| {
+        pooled[a]
+            .mean
+            .iter()
+            .zip(&pooled[b].mean)
+            .map(|(u, v)| u.total_cmp(v))
+            .find(|o| o.is_ne())
+            .unwrap_or(std::cmp::Ordering::Equal)
+            .then(a.cmp(&b))
+    });
+    let mut new = vec![0; k];
+    for (rank, &g) in order.iter().enumerate() {
+        new[g] = rank;
+    }
+    labels.iter().map(|&l| new[l]).collect()
+}
+
 /// The behaviours of a set of covered recordings.
 #[derive(Debug, Clone)]
 pub struct Behaviours {
@@ -233,8 +380,16 @@ pub struct Behaviours {
 /// the clustering runs on recordings evenly spread over the canonical order whose segments
 /// fit in `cap` (at least one recording), and every other segment joins the group whose
 /// Gaussian gives its frames the highest likelihood (ties: the lower group): the cost stays
-/// O(cap^2 d^3 + S K d^2) for S segments and K groups.
-pub fn group(segs: &[Vec<SegStats>], eff: f64, floor: f64, cap: usize) -> Result<Behaviours> {
+/// O(cap^2 d^3 + S K d^2) for S segments and K groups. With `held_out`, the groups are
+/// then merged on (`merge_down`) to the number `held_out_count` finds, when that is
+/// fewer.
+pub fn group(
+    segs: &[Vec<SegStats>],
+    eff: f64,
+    floor: f64,
+    cap: usize,
+    held_out: bool,
+) -> Result<Behaviours> {
     let refs: Vec<&[SegStats]> = segs.iter().map(|s| s.as_slice()).collect();
     let order = canonical_chain_order(&refs);
     let total: usize = segs.iter().map(|s| s.len()).sum();
@@ -250,8 +405,19 @@ pub fn group(segs: &[Vec<SegStats>], eff: f64, floor: f64, cap: usize) -> Result
         .iter()
         .flat_map(|&i| segs[i].iter().cloned())
         .collect();
-    let flat_labels = cluster(&flat, eff, floor)?;
-    let k = flat_labels.iter().map(|&l| l + 1).max().unwrap_or(0);
+    let mut flat_labels = cluster(&flat, eff, floor)?;
+    let mut k = flat_labels.iter().map(|&l| l + 1).max().unwrap_or(0);
+    if held_out {
+        // no more groups than the recordings bear out, merged in the BIC's order
+        let recs: Vec<&[SegStats]> = picked.iter().map(|&i| segs[i].as_slice()).collect();
+        if let Some(want) = held_out_count(&recs, eff, floor)? {
+            if want < k {
+                let down = merge_down(&flat, &flat_labels, k, floor);
+                flat_labels = renumber_by_means(&flat, &down[k - want], want);
+                k = want;
+            }
+        }
+    }
     let mut labels: Vec<Option<Vec<usize>>> = vec![None; segs.len()];
     let mut at = 0;
     for &i in &picked {
@@ -619,7 +785,7 @@ mod tests {
         let a = [0.0, 0.0];
         let b = [6.0, 0.0];
         let segs = vec![rec(&[a, b, a, b]), rec(&[b, a])];
-        let g = group(&segs, 1.0, 1e-6, 1000).unwrap();
+        let g = group(&segs, 1.0, 1e-6, 1000, false).unwrap();
         assert_eq!(g.k, 2);
         assert_eq!(g.labels[0], vec![0, 1, 0, 1]);
         assert_eq!(g.labels[1], vec![1, 0]);
@@ -635,7 +801,7 @@ mod tests {
         assert!(scores.iter().all(|v| v.is_finite()));
         // the other order: the same groups, the same model
         let swapped = vec![segs[1].clone(), segs[0].clone()];
-        let g2 = group(&swapped, 1.0, 1e-6, 1000).unwrap();
+        let g2 = group(&swapped, 1.0, 1e-6, 1000, false).unwrap();
         assert_eq!(g2.labels, vec![g.labels[1].clone(), g.labels[0].clone()]);
         let (m2, _) = model(&swapped, &g2.labels, g2.k, &cfg(2)).unwrap();
         for s in 0..2 {
@@ -685,12 +851,54 @@ mod tests {
                     .collect()
             })
             .collect();
-        let all = group(&segs, 1.0, 1e-6, 1000).unwrap();
-        let capped = group(&segs, 1.0, 1e-6, 7).unwrap();
+        let all = group(&segs, 1.0, 1e-6, 1000, false).unwrap();
+        let capped = group(&segs, 1.0, 1e-6, 7, false).unwrap();
         assert_eq!(all.k, 2);
         assert_eq!(capped.k, 2);
         assert_eq!(capped.labels, all.labels);
         assert_eq!(all.sampled.len(), 12);
         assert!(capped.sampled.len() < 12 && !capped.sampled.is_empty());
+    }
+
+    #[test]
+    fn held_out_likelihood_merges_what_only_one_session_shows() {
+        // three behaviours in six sessions; the third is held still in a posture whose
+        // offset differs from session to session by more than its spread, so with many
+        // frames the BIC keeps every session's posture apart; the other half of the
+        // recordings does not bear that out
+        let mut rng = Rng::new(8);
+        let segs: Vec<Vec<SegStats>> = (0..6)
+            .map(|r| {
+                let still = [-8.0, 0.5 * r as f64];
+                let mut out = Vec::new();
+                for (m, sd) in [
+                    ([0.0, 0.0], 1.0),
+                    (still, 0.3),
+                    ([8.0, 0.0], 1.0),
+                    (still, 0.3),
+                ] {
+                    for _ in 0..3 {
+                        out.push(SegStats::from_rows(&noisy(60, m, sd, &mut rng), 2));
+                    }
+                }
+                out
+            })
+            .collect();
+        let bic = group(&segs, 1.0, 1e-6, 1000, false).unwrap();
+        let held = group(&segs, 1.0, 1e-6, 1000, true).unwrap();
+        assert!(bic.k > 4, "the BIC splits the postures: {}", bic.k);
+        // the six offsets form a continuum (interleaved between the halves): at most two
+        // posture groups, never with the moving behaviours, which stay apart
+        assert!(
+            held.k < bic.k && held.k <= 4,
+            "{} groups of {}",
+            held.k,
+            bic.k
+        );
+        let still: std::collections::BTreeSet<usize> = held.labels.iter().map(|l| l[3]).collect();
+        let moving: std::collections::BTreeSet<usize> =
+            held.labels.iter().flat_map(|l| [l[0], l[6]]).collect();
+        assert!(still.len() <= 2 && moving.len() == 2 && still.is_disjoint(&moving));
+        assert!(held.labels.iter().all(|l| l[0] != l[6]));
     }
 }
