@@ -17,6 +17,7 @@ primitive boundaries in between segment the hand trajectory.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Sequence
 from typing import Any, Optional
 
@@ -31,30 +32,11 @@ from ._validation import as_labels, c_float64, check_choice, check_positive, int
 from .errors import InvalidInputError, NotFittedError
 from .learner import UNKNOWN, PrimitiveLearner
 
-_LEARNER_PARAMS = (
-    "covering",
-    "alpha",
-    "segment_frames",
-    "noise",
-    "n_augment",
-    "min_covar",
-    "theta",
-    "merge",
-    "grouping",
-    "probabilities",
-    "detection",
-    "beam",
-    "incremental",
-    "path_prior",
-    "pooling",
-    "granularity",
-    "structure",
-    "primitives",
-    "features",
-    "velocity_scale",
-    "nan_policy",
-    "random_state",
-    "verbose",
+# the PrimitiveLearner parameters the keyword form passes on to the object-space learner, in
+# its order: read from its signature, so that a new one cannot be forgotten here (n_jobs
+# belongs to this estimator's own prediction, see __init__)
+_LEARNER_PARAMS = tuple(
+    k for k in inspect.signature(PrimitiveLearner.__init__).parameters if k not in ("self", "n_jobs")
 )
 
 
