@@ -595,6 +595,10 @@ def graph_layout(
     if height > cap or not labels:
         ys = place(aligned=False)
         height = (max(ys.values(), default=0.0) + 1) * pitch_y + HEADER + 0.25
+    if back or any(a == b for a, b in graph.edges):
+        # cycle-closing edges loop below the boxes (graph_figure: a dip of 1.5 boxes plus a
+        # tenth of the distance, of which a Bezier curve reaches three quarters)
+        height = min(cap, height + 0.75 * (1.5 * box_h + 0.1 * width))
     scale = 1.0
     if not labels:  # squeeze the drawing into the cap
         scale = min(1.0, cap / width, cap / height)
