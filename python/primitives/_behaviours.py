@@ -122,16 +122,12 @@ def canonical(state: dict[str, Any]) -> dict[str, Any]:
     statistics): what a model file stores, so that the file is the same bytes whatever the
     order of the training data (the groups are numbered by their means, so they do not
     move)."""
-    from .fit_state import permute_rows
+    from .fit_state import permute_entries, permute_rows
 
     order = _canonical_order(state["segments"])
     if order == list(range(len(order))):
         return state
-    out = dict(state)
-    for k in _PER_SEQUENCE:
-        if out.get(k) is not None:
-            v = list(out[k])
-            out[k] = [v[i] for i in order]
+    out = permute_entries(state, _PER_SEQUENCE, order)
     lens = [int(v) for v in state["segments"]["lens"]]
     out["segments"] = permute_rows(state["segments"], lens, ("n", "means", "scatter"), order)
     return out
@@ -213,10 +209,6 @@ def _runs(labels: list[int]) -> list[int]:
 def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
     """Primitives (one per behaviour), classes, paths and grammar of a behaviour state (the
     part of ``PrimitiveLearner._restore`` that differs from the action models)."""
-    from .classes import group_paths
-    from .grammar import action_grammar
-    from .graph import PrimitiveGraph
-
     k = int(state["behaviour_count"])
     names = [f"p{i + 1}" for i in range(k)]
     learner._names = names
@@ -232,25 +224,7 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
         for n in p:
             seen.setdefault(n, set()).add(p)
     learner.shared_primitives_ = {n for n, ps in seen.items() if len(ps) > 1}
-    learner.action_classes_, learner._path_class = group_paths(learner.paths_, learner.grouping, None)
-    valid: dict[tuple[str, ...], tuple[int, ...]] = {}
-    for sp, pp in zip(train, learner.paths_):
-        valid.setdefault(pp, sp)
-    learner._valid_prims = sorted(valid)
-    learner._valid_states = [list(valid[p]) for p in learner._valid_prims]
-    learner._valid_class = [learner._path_class[p] for p in learner._valid_prims]
-    learner.classes_ = np.asarray(sorted({c.label for c in learner.action_classes_}), dtype=object)
-    learner.graph_ = PrimitiveGraph(
-        ((c.label, p) for c in learner.action_classes_ for p in c.paths), learner.shared_primitives_
-    )
-    counts: dict[tuple[str, ...], int] = {}
-    for p in learner.paths_:
-        counts[p] = counts.get(p, 0) + 1
-    learner.grammar_ = action_grammar(
-        [(c.index, [(p, counts.get(p, 0)) for p in c.paths]) for c in learner.action_classes_],
-        names,
-        learner.probabilities,
-    )
+    learner._classes_of_paths(train, None)
     learner.types_ = np.asarray([learner._path_class.get(p, -1) for p in learner.paths_], dtype=np.int64)
 
 

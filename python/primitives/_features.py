@@ -53,7 +53,11 @@ def derive_scale(seqs: Sequence[np.ndarray], window: int) -> list[float]:
     where either is zero)."""
     x = np.concatenate(seqs)
     v = np.concatenate([raw_velocity(s, window) for s in seqs])
-    sx, sv = x.std(axis=0), v.std(axis=0)
+    # both divided by the dimension's largest value first (the ratio does not change), so
+    # values near the float64 limit do not overflow the variance
+    peak = np.max(np.abs(x), axis=0)
+    peak[~(peak > 0) | ~np.isfinite(peak)] = 1.0
+    sx, sv = (x / peak).std(axis=0), (v / peak).std(axis=0)
     ok = (sx > 0) & (sv > 0) & np.isfinite(sx) & np.isfinite(sv)
     return [float(a / b) if good else 1.0 for a, b, good in zip(sx, sv, ok)]
 

@@ -515,6 +515,16 @@ _PER_SEQUENCE = (
 )
 
 
+def permute_entries(state: dict[str, Any], keys: tuple[str, ...], order: list[int]) -> dict[str, Any]:
+    """A copy of ``state`` whose per-sequence lists ``keys`` (those present) follow ``order``."""
+    out = dict(state)
+    for k in keys:
+        if out.get(k) is not None:
+            v = list(out[k])
+            out[k] = [v[i] for i in order]
+    return out
+
+
 def permute_rows(
     part: dict[str, Any], lens: list[int], fields: tuple[str, ...], order: list[int]
 ) -> dict[str, Any]:
@@ -548,11 +558,7 @@ def canonical_state(state: dict[str, Any]) -> dict[str, Any]:
     order = sorted(range(len(seqs)), key=lambda i: seqs[i].digest())
     if order == list(range(len(seqs))):
         return state
-    out = dict(state)
-    for k in _PER_SEQUENCE:
-        if out.get(k) is not None:
-            v = list(out[k])
-            out[k] = [v[i] for i in order]
+    out = permute_entries(state, _PER_SEQUENCE, order)
 
     def rows(part: dict[str, Any], lens: list[int], fields: tuple[str, ...]) -> dict[str, Any]:
         return permute_rows(part, lens, fields, order)

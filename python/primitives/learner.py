@@ -984,7 +984,9 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         self.theta_ = state["theta"]
         self.n_states_ = model.n_states
         self.means_ = model.means() * scale
-        self.covars_ = model.covars() * scale**2
+        # two factors: scale**2 alone overflows a Python float from 2**512 on, where the
+        # covariances times the scale twice still fit (_check_representable)
+        self.covars_ = model.covars() * scale * scale
         rows, cols, probs = model.transitions()
         self.transmat_ = scipy.sparse.csr_matrix(
             (probs, (rows, cols)), shape=(self.n_states_, self.n_states_)
@@ -1038,6 +1040,12 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         self._state_prim: dict[int, tuple[int, int]] = ext.state_prim
         self._names = names
         self.paths_ = list(ext.paths)
+        self._classes_of_paths(train, labels)
+
+    def _classes_of_paths(self, train: list[tuple[int, ...]], labels: Optional[list[str]]) -> None:
+        """Classes (Alg. 5.4.1/5.4.2), the decoder's valid paths, graph and grammar of the
+        training sequences' primitive paths ``paths_`` (their state paths ``train``)."""
+        names = self._names
         self.action_classes_, self._path_class = group_paths(self.paths_, self.grouping, labels)
         # the valid state paths of the constrained decoder, one per distinct primitive path
         valid: dict[tuple[str, ...], tuple[int, ...]] = {}
