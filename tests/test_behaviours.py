@@ -147,6 +147,10 @@ def test_persistence_and_pickling_keep_the_segmentation(fitted, tmp_path):
     doc["fit_state"]["behaviour_labels"] = "damaged"
     with pytest.raises(pm.ModelFormatError):
         persistence._from_doc(doc)
+    doc = persistence._doc(model)
+    doc["fit_state"]["lag_sums"][0] = ["x", 1.0]
+    with pytest.raises(pm.ModelFormatError):
+        persistence._from_doc(doc)
 
 
 def test_partial_fit_does_not_depend_on_the_order_of_later_chunks():

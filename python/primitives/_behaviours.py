@@ -242,6 +242,12 @@ def load(state: dict[str, Any], parts: dict[str, Any]) -> Any:
         and all(isinstance(lab, list) and all(isinstance(v, int) and v >= 0 for v in lab) for lab in labels)
         and isinstance(state.get("lag_sums"), list)
         and len(state["lag_sums"]) == len(labels)
+        and all(
+            isinstance(v, list)
+            and len(v) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+            for v in state["lag_sums"]
+        )
     ):
         raise ModelFormatError("the behaviour groups of the fit state are damaged")
     try:
