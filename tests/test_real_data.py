@@ -7,7 +7,9 @@ import pytest
 pytest.importorskip("aeon")
 
 
-@pytest.mark.parametrize("name, floor", [("BasicMotions", 0.95), ("PickupGestureWiimoteZ", 0.70)])
+@pytest.mark.parametrize(
+    "name, floor", [("BasicMotions", 0.95), ("PickupGestureWiimoteZ", 0.70), ("GunPoint", 0.93)]
+)
 def test_archive_recognition_floors(name, floor):
     tr, te = pm.datasets.archive(name), pm.datasets.archive(name, "test")
     m = pm.PrimitiveLearner().fit(tr.X, tr.y)

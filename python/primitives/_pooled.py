@@ -154,6 +154,8 @@ POOLED_KEYS = (
     "trans_scores",
     "granularity",
     "max_frames",
+    "recognition_of",
+    "recognition_paths",
 )
 
 
@@ -199,6 +201,14 @@ def store(
     state["train_scores"] = [float(a + b) for a, b in zip(res.train, res.trans)]
     state["state_floors"] = [float(v) for v in res.floors]
     state["theta"] = float(res.theta)
+    # where the model shares states between types, recognition decodes with every type's own
+    # states (primcore::pool::Recognition): the shared state of each, and the paths under them
+    if res.recognition is None:
+        state.pop("recognition_of", None)
+        state.pop("recognition_paths", None)
+    else:
+        state["recognition_of"] = [int(v) for v in res.recognition_of]
+        state["recognition_paths"] = [list(p) for p in res.recognition_paths]
     if state.get("train_labels") is None:
         absorb_lost_types(state)
 
@@ -314,6 +324,18 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
     learner._lost_types = [names_of_types[t] for t in sorted(set(types) - set(valid.values()))]
     learner._valid_states = [list(p) for p in sorted(valid)]
     learner._valid_class = [valid[p] for p in sorted(valid)]
+    # the same paths in the states recognition decodes with: each valid path as the
+    # demonstration of its type that took it went (the smallest such path: a rule of the data)
+    own_paths = state.get("recognition_paths")
+    if own_paths is None:
+        learner._decoder_paths = learner._valid_states
+    else:
+        own: dict[tuple[int, ...], tuple[int, ...]] = {}
+        for sp, t, op in zip(train, types, own_paths):
+            o = tuple(int(s) for s in op)
+            if valid[sp] == t and (sp not in own or o < own[sp]):
+                own[sp] = o
+        learner._decoder_paths = [list(own[sp]) for sp in sorted(valid)]
     learner._valid_prims = [prim_path(tuple(p)) for p in learner._valid_states]
     learner.classes_ = np.asarray(sorted({c.label for c in classes}), dtype=object)
     learner.graph_ = PrimitiveGraph(
@@ -381,39 +403,42 @@ def thresholds(learner: PrimitiveLearner) -> dict[int, float]:
     return thr
 
 
-def transition_logs(learner: PrimitiveLearner) -> None:
-    """Caches the log self-loop probability of every state and the log probability of every
-    other transition, for :func:`emission_score`."""
-    t = learner.transmat_.tocoo()
-    diag = np.full(learner.n_states_, -np.inf)
-    moves: dict[tuple[int, int], float] = {}
-    with np.errstate(divide="ignore"):
-        for i, j, p in zip(t.row.tolist(), t.col.tolist(), np.log(t.data).tolist()):
-            if i == j:
-                diag[i] = p
-            else:
-                moves[(i, j)] = p
-    learner._self_log = diag
-    learner._move_log = moves
-    with np.errstate(divide="ignore"):
-        learner._start_log = np.log(learner.startprob_)
+class TransitionLogs:
+    """The log self-loop probability of every state of a model, the log probability of every
+    other transition and of every start: what :func:`emission_score` takes off a decoder's
+    joint score."""
+
+    def __init__(self, model: Any) -> None:
+        rows, cols, probs = model.transitions()
+        diag = np.full(model.n_states, -np.inf)
+        moves: dict[tuple[int, int], float] = {}
+        with np.errstate(divide="ignore"):
+            logs = np.log(np.asarray(probs, dtype=float)).tolist()
+            for i, j, p in zip(np.asarray(rows).tolist(), np.asarray(cols).tolist(), logs):
+                if i == j:
+                    diag[i] = p
+                else:
+                    moves[(i, j)] = p
+            self.start = np.log(np.asarray(model.startprob(), dtype=float))
+        self.stay = diag
+        self.move = moves
 
 
-def emission_score(learner: PrimitiveLearner, lp: float, states: np.ndarray) -> float:
-    """Per-frame emission log-likelihood of a decoded sequence: its joint ln P(x, path)
-    without the start and transition terms (the scale of the leave-one-out scores). O(runs)
-    after the run-length encoding of the path."""
+def emission_score(logs: TransitionLogs, lp: float, states: np.ndarray) -> float:
+    """Per-frame emission log-likelihood of a decoded sequence (``states`` of the model
+    ``logs`` come from): its joint ln P(x, path) without the start and transition terms (the
+    scale of the leave-one-out scores). O(runs) after the run-length encoding of the path."""
     n = len(states)
     if n == 0 or not math.isfinite(lp):
         return -math.inf
     s = np.asarray(states, dtype=np.int64)
     change = np.flatnonzero(s[1:] != s[:-1])
-    trans = float(learner._start_log[s[0]])
+    trans = float(logs.start[s[0]])
     # frames that stay: every frame after the first of its run
-    stays = np.bincount(s[1:][s[1:] == s[:-1]], minlength=len(learner._self_log))
-    trans += float(np.dot(stays[stays > 0], learner._self_log[stays > 0]))
+    stays = np.bincount(s[1:][s[1:] == s[:-1]], minlength=len(logs.stay))
+    trans += float(np.dot(stays[stays > 0], logs.stay[stays > 0]))
     for k in change.tolist():
-        trans += learner._move_log.get((int(s[k]), int(s[k + 1])), -math.inf)
+        trans += logs.move.get((int(s[k]), int(s[k + 1])), -math.inf)
     return (lp - trans) / n
 
 

@@ -507,6 +507,7 @@ _PER_SEQUENCE = (
     "train_floors",
     "types",
     "train_state_paths",
+    "recognition_paths",
     "loo_scores",
     "pooled_scores",
     "trans_scores",

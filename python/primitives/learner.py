@@ -733,7 +733,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         _check_representable(res.model, state["scale"])
         _pooled.store(state, res, segments, shapes, arcs, types, names)
         state["new_type"] = [True] * len(types)
-        self._restore(state, res.model)
+        self._restore(state, res.model, res.recognition)
 
     def _discovered_types(self, seqs: list[np.ndarray], state: dict[str, Any]) -> tuple[list[int], list[str]]:
         """Types without labels: the action classes of the thesis's procedure (every
@@ -970,10 +970,18 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             thr[c] = float(v.min() - margin) if v.size else -math.inf
         self.score_threshold_ = thr
 
-    def _restore(self, state: dict, model: Any) -> None:
-        """Sets every fitted attribute from the plain fit state and the Rust model."""
+    def _restore(self, state: dict, model: Any, recognition: Any = None) -> None:
+        """Sets every fitted attribute from the plain fit state and the Rust model (and the
+        model recognition decodes with, where ``model`` shares states between types: see
+        ``primcore::pool::Recognition``)."""
+        if (recognition is None) != ("recognition_of" not in state):
+            raise InvalidInputError("the fit state and the models disagree on a recognition model: fit again")
         self.fit_state_ = state
         self.model_ = model
+        self._recognition = recognition
+        # the approximate method's decoder, compiled on first use
+        self._shared: Optional[tuple[Any, Any]] = None
+        self._shared_of = None if recognition is None else np.asarray(state["recognition_of"], dtype=np.int64)
         self._model_dim = int(state["n_features"])
         self.n_features_in_ = int(state.get("input_features", state["n_features"]))
         self._velocity = state.get("velocity")
@@ -1002,21 +1010,53 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             _behaviours.restore(self, state)
         elif "type_paths" in state:
             _pooled.restore(self, state)
-            _pooled.transition_logs(self)
+            self._decoder_logs = _pooled.TransitionLogs(self._decoder_model)
             self.types_ = np.asarray(state["types"], dtype=np.int64)
         else:
             self._restore_thesis(state)
             self.types_ = np.asarray([self._path_class.get(p, -1) for p in self.paths_], dtype=np.int64)
+        if recognition is None:
+            self._decoder_paths = self._valid_states
         # each state's place in the primitives, for the core's tokeniser (primcore::tokens)
         self._places = [self._state_prim.get(s, (_NO_PRIMITIVE, 0)) for s in range(self.n_states_)]
+        self._decoder_places = (
+            self._places if self._shared_of is None else [self._places[s] for s in self._shared_of.tolist()]
+        )
         # compiled once: decoding then has no per-call setup
         prior = None
         if self.path_prior == "grammar":
             prior = [self.grammar_.logprob(p) for p in self._valid_prims]
         self._prior = prior
-        self._decoder = model.path_decoder(self._valid_states, prior)
+        self._decoder = self._decoder_model.path_decoder(self._decoder_paths, prior)
         if "train_scores" in state and not self._is_behaviours():
             self._set_thresholds()
+
+    @property
+    def _decoder_model(self) -> Any:
+        """The model the grammar-constrained decoder and the stream decode with: the types'
+        own states where ``model_`` shares them, else ``model_``."""
+        return self.model_ if self._recognition is None else self._recognition
+
+    def _shared_decoding(self) -> tuple[Any, Any]:
+        """The grammar-constrained decoder over the states of ``model_`` itself, and its
+        transition logs: what the approximate method labels its pieces with. Its pieces are
+        parts of actions (the first squares of a longer push), which the shared states
+        generalise over (Fig. 4.12) and a type's own states, estimated on whole actions, do
+        not. The same as the exact decoder where nothing is shared; compiled once, on first use."""
+        if self._recognition is None:
+            return self._decoder, getattr(self, "_decoder_logs", None)
+        if self._shared is None:
+            self._shared = (
+                self.model_.path_decoder(self._valid_states, self._prior),
+                _pooled.TransitionLogs(self.model_),
+            )
+        return self._shared
+
+    def _model_states(self, states: np.ndarray) -> np.ndarray:
+        """A state path of the decoder as states of ``model_``."""
+        if self._shared_of is None or len(states) == 0:
+            return states
+        return self._shared_of[np.asarray(states, dtype=np.int64)]
 
     def _is_behaviours(self) -> bool:
         """Whether this fitted model is a behaviour model (:mod:`primitives._behaviours`):
@@ -1243,15 +1283,18 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             out.append(self._valid_label(w, lp, len(s), states))
         return np.asarray(out, dtype=object)
 
-    def _valid_label(self, w: int, lp: float, n_frames: int, states: Optional[np.ndarray] = None) -> str:
+    def _valid_label(
+        self, w: int, lp: float, n_frames: int, states: Optional[np.ndarray] = None, logs: Any = None
+    ) -> str:
         """Label of a grammar-constrained decoding result (path index, ln P, frames, and the
-        state per frame when known), with the likelihood rule for ``"unknown"``."""
+        decoder's state per frame when known, with the transition logs of the decoder's model
+        when it is not the exact decoder), with the likelihood rule for ``"unknown"``."""
         if w < 0:
             return UNKNOWN
         c = self._valid_class[w]
         if "type_paths" in self.fit_state_:
             if states is not None and len(states) == n_frames:
-                score = _pooled.emission_score(self, lp, states)
+                score = _pooled.emission_score(logs or self._decoder_logs, lp, states)
             else:  # a stream event: its joint score less the class's typical transition terms
                 score = lp / n_frames - self._trans_per_frame.get(c, 0.0)
         else:
@@ -1322,8 +1365,9 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
 
     def _decode_part(self, part: np.ndarray) -> tuple[str, float]:
         """(label, ln P) of one piece under the grammar-constrained decoder."""
-        w, lp, states = self._decoder.decode([part], self._beam())[0]
-        return self._valid_label(w, lp, len(part), states), lp
+        decoder, logs = self._shared_decoding()
+        w, lp, states = decoder.decode([part], self._beam())[0]
+        return self._valid_label(w, lp, len(part), states, logs), lp
 
     def _label_part(self, part: np.ndarray) -> str:
         return self._decode_part(part)[0]
@@ -1383,6 +1427,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             w, _, states = self._decode_valid(seqs)[0]
             if w < 0:
                 return []
+            states = self._model_states(states)
         return [Segment(n, a, b) for n, a, b in self._tokens(states)]
 
     def _segment_approximate(self, x: np.ndarray, strict: bool) -> list[Segment]:
@@ -1397,7 +1442,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             if strict:
                 states = self.model_.decode([part])[0][1]
             else:
-                w, _, states = self._decoder.decode([part], self._beam())[0]
+                w, _, states = self._shared_decoding()[0].decode([part], self._beam())[0]
                 if w < 0:
                     out.append(Segment(UNKNOWN, action.start, action.stop))
                     continue
@@ -1492,14 +1537,18 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             state.pop(k)
         if model is not None:
             state["__model_parts__"] = model.to_parts()
+        if getattr(self, "_recognition", None) is not None:
+            state["__recognition_parts__"] = self._recognition.to_parts()
         return state
 
     def __setstate__(self, state: dict) -> None:
         parts = state.pop("__model_parts__", None)
+        own = state.pop("__recognition_parts__", None)
         self.__dict__.update(state)
         if parts is not None:
             if self._is_behaviours():  # a looping model: built again from its groups
                 model = _behaviours.build(self.fit_state_)
             else:
                 model = _primcore.HmmModel.from_parts(**parts)
-            self._restore(self.fit_state_, model)
+            recognition = None if own is None else _primcore.HmmModel.from_parts(**own)
+            self._restore(self.fit_state_, model, recognition)

@@ -91,6 +91,11 @@ def _doc(learner: Any) -> dict:
         "fit_state": _jsonable(canonical_state(learner.fit_state_)),
         "shift_cols": learner._shift_cols,
         "model": _jsonable(learner.model_.to_parts()),
+        **(
+            {}
+            if getattr(learner, "_recognition", None) is None
+            else {"recognition": _jsonable(learner._recognition.to_parts())}
+        ),
     }
 
 
@@ -234,10 +239,7 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
             # files of versions 1 and 2 (and pooling="none" models) are per-demonstration models
             params.setdefault("pooling", "none")
         learner.set_params(**params)
-        for key in ("comp_weight", "comp_mean", "comp_cov"):
-            parts[key] = np.asarray(parts[key], dtype=np.float64).ravel()
-        parts["trans"] = [(int(i), int(j), float(c)) for i, j, c in parts["trans"]]
-        parts["start"] = [(int(i), float(c)) for i, c in parts["start"]]
+        parts = _model_parts(parts)
         if state.get("structure") == "behaviours":
             # a looping model (primitives._behaviours): built again from its stored groups,
             # which the core checks, and compared with the stored one
@@ -283,17 +285,64 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
                 raise ModelFormatError("stored first frames do not match the training paths")
         elif "start_mean" not in state:
             raise ModelFormatError("the fit state has neither first frames nor their mean")
+        recognition = _recognition(doc, state, model, len(paths))
         cols = doc.get("shift_cols")
         if cols is not None:
             if not (isinstance(cols, list) and all(isinstance(c, int) and 0 <= c < model.dim for c in cols)):
                 raise ModelFormatError("shift columns do not fit the model's dimension")
             learner._shift_cols = cols
-        learner._restore(state, model)
+        learner._restore(state, model, recognition)
     except ModelFormatError:
         raise
     except InvalidInputError as exc:
         raise ModelFormatError(f"model file has invalid contents: {exc}") from None
     return learner
+
+
+def _model_parts(parts: dict) -> dict:
+    """Stored model parts (read back from JSON) as ``HmmModel.from_parts`` takes them."""
+    parts = dict(parts)
+    for key in ("comp_weight", "comp_mean", "comp_cov"):
+        parts[key] = np.asarray(parts[key], dtype=np.float64).ravel()
+    parts["trans"] = [(int(i), int(j), float(c)) for i, j, c in parts["trans"]]
+    parts["start"] = [(int(i), float(c)) for i, c in parts["start"]]
+    return parts
+
+
+def _recognition(doc: dict, state: dict, model: Any, n_seqs: int) -> Any:
+    """The stored recognition model of a pooled model that shares states (every type's own
+    states, see ``primcore::pool::Recognition``), checked against the fit state; None when
+    the file has none (the model itself recognises)."""
+    from . import _primcore
+
+    has_parts, has_map = "recognition" in doc, "recognition_of" in state
+    if has_parts != has_map:
+        raise ModelFormatError("the recognition model and its map to the model's states do not go together")
+    if not has_parts:
+        return None
+    own = _primcore.HmmModel.from_parts(**_model_parts(dict(doc["recognition"])))
+    of, paths = state["recognition_of"], state.get("recognition_paths")
+    n = model.n_states
+    if own.dim != model.dim or not (
+        isinstance(of, list)
+        and len(of) == own.n_states
+        and all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s < n for s in of)
+    ):
+        raise ModelFormatError("the recognition model's states do not map onto the model's")
+    if not (
+        isinstance(paths, list)
+        and len(paths) == n_seqs
+        and all(
+            isinstance(p, list) and all(isinstance(s, int) and 0 <= s < own.n_states for s in p)
+            for p in paths
+        )
+    ):
+        raise ModelFormatError("the training paths of the recognition model are damaged")
+    for own_path, shared in zip(paths, state["train_state_paths"]):
+        mapped = [of[s] for s in own_path]
+        if [s for k, s in enumerate(mapped) if k == 0 or s != mapped[k - 1]] != list(shared):
+            raise ModelFormatError("the recognition model's training paths do not follow the model's")
+    return own
 
 
 def _positive_int(v: Any) -> bool:

@@ -67,10 +67,10 @@ class StreamRecognizer:
         self.p_continue = float(p_continue)
         self.beam = beam
         self.max_lag = int(max_lag)
-        self._spec = learner.model_.stream_spec(
-            learner._valid_states,
+        self._spec = learner._decoder_model.stream_spec(
+            learner._decoder_paths,
             learner._prior,
-            learner._places,
+            learner._decoder_places,
             p_continue=self.p_continue,
             beam=math.inf if beam is None else float(beam),
             max_lag=self.max_lag,

@@ -169,6 +169,12 @@ pub(crate) struct PooledResult {
     pub(crate) trans: Vec<f64>,
     pub(crate) floors: Vec<f64>,
     pub(crate) still: Vec<bool>,
+    /// The model recognition decodes with (every type's own states; primcore::pool::Recognition),
+    /// when `model` shares states between types; the shared state of each of its states and
+    /// the state path of every sequence under it (empty without one).
+    pub(crate) recognition: Option<Py<HmmModel>>,
+    pub(crate) recognition_of: Vec<usize>,
+    pub(crate) recognition_paths: Vec<Vec<usize>>,
 }
 
 /// The pooled model (primcore::pool::fit_pooled) of stored segment statistics and a type per
@@ -210,6 +216,7 @@ pub(crate) fn fit_pooled(
         let arcs = primcore::pool::split_by_lens(&arcs, &parts.lens)?;
         primcore::pool::fit_pooled(&segs, &shapes, &arcs, &types, &cfg, stop)
     })?;
+    let rec = pooled.recognition;
     Ok(PooledResult {
         model: Py::new(
             py,
@@ -227,6 +234,11 @@ pub(crate) fn fit_pooled(
         trans: pooled.trans,
         floors: pooled.floors,
         still: pooled.still,
+        recognition_of: rec.as_ref().map_or_else(Vec::new, |r| r.of.clone()),
+        recognition_paths: rec.as_ref().map_or_else(Vec::new, |r| r.paths.clone()),
+        recognition: rec
+            .map(|r| Py::new(py, HmmModel { inner: r.model }))
+            .transpose()?,
     })
 }
 

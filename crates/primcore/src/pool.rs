@@ -56,8 +56,8 @@ pub struct Pooled {
     /// Leave-one-out per-frame log-likelihood of every demonstration (NaN: its type has no
     /// other member to hold it out against).
     pub loo: Vec<f64>,
-    /// Per-frame log-likelihood of every demonstration under the final model along its
-    /// alignment.
+    /// Per-frame log-likelihood of every demonstration along its alignment, under the model
+    /// recognition decodes with (`recognition`'s when there is one, else `model`).
     pub train: Vec<f64>,
     /// Per-frame log-probability of the start and transitions along the same alignment.
     pub trans: Vec<f64>,
@@ -70,6 +70,26 @@ pub struct Pooled {
     /// median speed (arc length per frame) of the moving segments (the object or hand is
     /// still).
     pub still: Vec<bool>,
+    /// The model recognition decodes with, when `model` shares states between types (see
+    /// [`Recognition`]); `None`: `model` itself.
+    pub recognition: Option<Recognition>,
+}
+
+/// The model of the same profiles with every type's states its own: a state `model` shares
+/// between types is, for recognition, one state per type, estimated from that type's frames
+/// alone. Sharing says that two types pass through the same part of a motion (the shared
+/// primitives, Sec. 4.2.4); it does not say that they pass through it identically, and the
+/// small differences that the sharing test cannot tell apart on a few demonstrations add up,
+/// over the frames of a recording, to evidence for one type (measured: GunPoint 0.893 with
+/// the shared states' pooled Gaussians, 0.947 with the types' own; LASA 0.933 and 0.967).
+/// `train` and `trans` of [`Pooled`] are scores under this model then.
+#[derive(Debug, Clone)]
+pub struct Recognition {
+    pub model: Model,
+    /// The state of `model` (the shared model) every state of this one is part of.
+    pub of: Vec<usize>,
+    /// Collapsed state path of every demonstration under this model.
+    pub paths: Vec<Vec<usize>>,
 }
 
 /// Half the symmetric KL from each state of a chain to its nearest *distinct* neighbour in
@@ -321,187 +341,287 @@ pub fn fit_pooled(
             })
         })
         .collect::<Result<_>>()?;
-    let (mut model, ids) = if cfg.share {
-        share_states(&profiles, &shape_pools, &profile_chains, d, cfg, stop)?
-    } else {
+    let unshared = || {
         let mut model = Model::empty(d, cfg.rule, cfg.profile.min_covar);
-        let mut ids = Vec::with_capacity(profiles.len());
-        for (t, c) in profile_chains.iter().enumerate() {
-            ids.push(
+        let ids: Vec<Vec<usize>> = profile_chains
+            .iter()
+            .enumerate()
+            .map(|(t, c)| {
                 c.states
                     .iter()
                     .map(|g| model.push_state(State::new(g.clone(), t)))
-                    .collect(),
-            );
-        }
+                    .collect()
+            })
+            .collect();
         (model, ids)
     };
+    let fit = Fitted {
+        profiles: &profiles,
+        members: &members,
+        segs,
+        arcs,
+        typical,
+        n_types,
+        cfg,
+    };
+    let (model, ids) = if cfg.share {
+        share_states(&profiles, &shape_pools, &profile_chains, d, cfg, stop)?
+    } else {
+        unshared()
+    };
+    let shared = fit.assemble(model, &ids)?;
+    // recognition keeps every type's own states where the model shares them (see Recognition)
+    let mut recognition = None;
+    if cfg.share {
+        let (model, own_ids) = unshared();
+        let own = fit.assemble(model, &own_ids)?;
+        if own.model.n_states() > shared.model.n_states() {
+            let mut of = vec![usize::MAX; own.model.n_states()];
+            for (row, own_row) in ids.iter().zip(&own_ids) {
+                for (&s, &o) in row.iter().zip(own_row) {
+                    let o = own.new_of[o];
+                    if o != usize::MAX {
+                        of[o] = shared.new_of[s];
+                    }
+                }
+            }
+            if of.contains(&usize::MAX) {
+                return Err(PrimError::Internal(
+                    "a recognition state without a shared state".into(),
+                ));
+            }
+            recognition = Some((own, of));
+        }
+    }
     // the given threshold, or none: states were shared by the statistical test
     let theta = cfg.theta.unwrap_or(f64::NAN);
-
-    // 3. merged states from the pooled statistics; labels are the types through them
-    let n = model.n_states();
-    let mut pools: Vec<Option<SegStats>> = vec![None; n];
-    let mut through: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n];
-    let mut absorbed = vec![0usize; n];
-    for (t, p) in profiles.iter().enumerate() {
-        for (j, st) in p.stats.iter().enumerate() {
-            let s = ids[t][j];
-            match &mut pools[s] {
-                None => pools[s] = Some(st.clone()),
-                Some(acc) => acc.absorb(st),
-            }
-            through[s].insert(t);
-            absorbed[s] += 1;
-        }
-    }
-    for s in 0..n {
-        if let Some(p) = &pools[s] {
-            let g = state_gaussian(p, &cfg.profile)?;
-            model.states[s] = State {
-                components: vec![(1.0, g)],
-                n: absorbed[s],
-                labels: through[s].clone(),
-            };
-        }
-    }
-    model.n_types = n_types;
-    // transitions counted again from every demonstration's alignment
-    for row in &mut model.trans {
-        row.clear();
-    }
-    model.start = BTreeMap::new();
-    let mut state_paths: Vec<Vec<usize>> = vec![Vec::new(); segs.len()];
-    for (t, (p, m)) in profiles.iter().zip(&members).enumerate() {
-        for (a, &i) in p.assign.iter().zip(m) {
-            let mut prev: Option<usize> = None;
-            for (k, &j) in a.iter().enumerate() {
-                let s = ids[t][j];
-                *model.trans[s].entry(s).or_insert(0.0) += segs[i][k].n;
-                match prev {
-                    None => *model.start.entry(s).or_insert(0.0) += 1.0,
-                    Some(q) if q != s => *model.trans[q].entry(s).or_insert(0.0) += 1.0,
-                    _ => {}
-                }
-                if prev != Some(s) {
-                    state_paths[i].push(s);
-                }
-                prev = Some(s);
-            }
-        }
-    }
-    let used: BTreeSet<usize> = state_paths.iter().flatten().copied().collect();
-    let old = model.retain(&used);
-    let mut new_of = vec![usize::MAX; n];
-    for (k, &o) in old.iter().enumerate() {
-        new_of[o] = k;
-    }
-    let paths: Vec<Vec<usize>> = state_paths
-        .iter()
-        .map(|p| p.iter().map(|&s| new_of[s]).collect())
-        .collect();
-    let type_paths: Vec<Vec<usize>> = ids
-        .iter()
-        .map(|row| {
-            let mut out: Vec<usize> = Vec::new();
-            for &s in row {
-                let s = new_of[s];
-                if s != usize::MAX && out.last() != Some(&s) {
-                    out.push(s);
-                }
-            }
-            out
-        })
-        .collect();
-    // per-frame training scores along the alignment under the final states (emissions, and
-    // start and transitions: a state held for n frames stays n - 1 times and moves once),
-    // and the per-frame level of the segments in each state
-    let rows = model.transition_rows();
-    let log_p = |i: usize, j: usize| -> f64 {
-        rows[i]
-            .iter()
-            .find(|(k, _)| *k == j)
-            .map_or(f64::NEG_INFINITY, |(_, p)| p.ln())
+    let (train, trans) = match &recognition {
+        Some((own, _)) => (own.train.clone(), own.trans.clone()),
+        None => (shared.train.clone(), shared.trans.clone()),
     };
-    let start = model.start_probs();
-    let mut train = vec![f64::NAN; segs.len()];
-    let mut trans_score = vec![f64::NAN; segs.len()];
-    let mut levels: Vec<Vec<f64>> = vec![Vec::new(); model.n_states()];
-    for (t, (p, m)) in profiles.iter().zip(&members).enumerate() {
-        for (a, &i) in p.assign.iter().zip(m) {
-            let mut total = 0.0;
-            let mut frames = 0.0;
-            let mut trans = 0.0;
-            let mut prev: Option<usize> = None;
-            for (k, &j) in a.iter().enumerate() {
-                let s = new_of[ids[t][j]];
-                let ll = segs[i][k].log_lik(&model.states[s].components[0].1);
-                levels[s].push(ll / segs[i][k].n);
-                total += ll;
-                frames += segs[i][k].n;
-                trans += match prev {
-                    None => start
-                        .iter()
-                        .find(|(q, _)| *q == s)
-                        .map_or(f64::NEG_INFINITY, |(_, p)| p.ln()),
-                    Some(q) if q != s => log_p(q, s),
-                    Some(_) => log_p(s, s),
-                };
-                trans += (segs[i][k].n - 1.0) * log_p(s, s);
-                prev = Some(s);
-            }
-            train[i] = total / frames.max(1.0);
-            trans_score[i] = trans / frames.max(1.0);
-        }
-    }
-    // rests: states whose frames cover almost no arc length, per frame
-    let mut arc_sum = vec![0.0f64; model.n_states()];
-    let mut frame_sum = vec![0.0f64; model.n_states()];
-    for (t, (p, m)) in profiles.iter().zip(&members).enumerate() {
-        for (a, &i) in p.assign.iter().zip(m) {
-            for (k, &j) in a.iter().enumerate() {
-                let s = new_of[ids[t][j]];
-                arc_sum[s] += arcs[i][k];
-                frame_sum[s] += segs[i][k].n;
-            }
-        }
-    }
-    let still: Vec<bool> = arc_sum
-        .iter()
-        .zip(&frame_sum)
-        .map(|(a, n)| typical > 0.0 && a / n.max(1.0) < crate::profile::STILL_FRACTION * typical)
-        .collect();
-    // the spread of segment levels within states, pooled over all states
-    let (mut ss, mut dof) = (0.0f64, 0.0f64);
-    for v in &levels {
-        if v.len() > 1 {
-            let mean = v.iter().sum::<f64>() / v.len() as f64;
-            ss += v.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
-            dof += (v.len() - 1) as f64;
-        }
-    }
-    let spread = if dof > 0.0 { (ss / dof).sqrt() } else { 1.0 };
-    let floors = levels
-        .iter()
-        .map(|v| {
-            let mean = v.iter().sum::<f64>() / (v.len() as f64).max(1.0);
-            let lowest = v.iter().copied().fold(f64::INFINITY, f64::min);
-            lowest.min(mean - FLOOR_Z * spread)
-        })
-        .collect();
     Ok(Pooled {
-        model,
+        model: shared.model,
         types: types.to_vec(),
         parents,
         theta,
-        paths,
-        type_paths,
+        paths: shared.paths,
+        type_paths: shared.type_paths,
         loo,
         train,
-        trans: trans_score,
-        floors,
-        still,
+        trans,
+        floors: shared.floors,
+        still: shared.still,
+        recognition: recognition.map(|(own, of)| Recognition {
+            model: own.model,
+            of,
+            paths: own.paths,
+        }),
     })
+}
+
+/// What [`fit_pooled`] has learnt before it builds a model: the profiles, every type's
+/// members, and the data they were trained on.
+struct Fitted<'a> {
+    profiles: &'a [Profile],
+    members: &'a [Vec<usize>],
+    segs: &'a [Vec<SegStats>],
+    arcs: &'a [Vec<f64>],
+    typical: f64,
+    n_types: usize,
+    cfg: &'a PoolConfig,
+}
+
+/// One model built from the profiles and the state `ids[t][j]` each profile state j of type
+/// t became.
+struct Assembly {
+    model: Model,
+    paths: Vec<Vec<usize>>,
+    type_paths: Vec<Vec<usize>>,
+    train: Vec<f64>,
+    trans: Vec<f64>,
+    floors: Vec<f64>,
+    still: Vec<bool>,
+    /// The number after [`Model::retain`] of every state of `ids` (usize::MAX: unused).
+    new_of: Vec<usize>,
+}
+
+impl Fitted<'_> {
+    /// The states re-estimated from the pooled statistics of the profile states each
+    /// absorbed, the transitions counted again from every demonstration's alignment, the
+    /// unused states dropped, and the training scores along the alignments.
+    fn assemble(&self, mut model: Model, ids: &[Vec<usize>]) -> Result<Assembly> {
+        let Fitted {
+            profiles,
+            members,
+            segs,
+            arcs,
+            typical,
+            n_types,
+            cfg,
+        } = *self;
+        // 3. merged states from the pooled statistics; labels are the types through them
+        let n = model.n_states();
+        let mut pools: Vec<Option<SegStats>> = vec![None; n];
+        let mut through: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); n];
+        let mut absorbed = vec![0usize; n];
+        for (t, p) in profiles.iter().enumerate() {
+            for (j, st) in p.stats.iter().enumerate() {
+                let s = ids[t][j];
+                match &mut pools[s] {
+                    None => pools[s] = Some(st.clone()),
+                    Some(acc) => acc.absorb(st),
+                }
+                through[s].insert(t);
+                absorbed[s] += 1;
+            }
+        }
+        for s in 0..n {
+            if let Some(p) = &pools[s] {
+                let g = state_gaussian(p, &cfg.profile)?;
+                model.states[s] = State {
+                    components: vec![(1.0, g)],
+                    n: absorbed[s],
+                    labels: through[s].clone(),
+                };
+            }
+        }
+        model.n_types = n_types;
+        // transitions counted again from every demonstration's alignment
+        for row in &mut model.trans {
+            row.clear();
+        }
+        model.start = BTreeMap::new();
+        let mut state_paths: Vec<Vec<usize>> = vec![Vec::new(); segs.len()];
+        for (t, (p, m)) in profiles.iter().zip(members).enumerate() {
+            for (a, &i) in p.assign.iter().zip(m) {
+                let mut prev: Option<usize> = None;
+                for (k, &j) in a.iter().enumerate() {
+                    let s = ids[t][j];
+                    *model.trans[s].entry(s).or_insert(0.0) += segs[i][k].n;
+                    match prev {
+                        None => *model.start.entry(s).or_insert(0.0) += 1.0,
+                        Some(q) if q != s => *model.trans[q].entry(s).or_insert(0.0) += 1.0,
+                        _ => {}
+                    }
+                    if prev != Some(s) {
+                        state_paths[i].push(s);
+                    }
+                    prev = Some(s);
+                }
+            }
+        }
+        let used: BTreeSet<usize> = state_paths.iter().flatten().copied().collect();
+        let old = model.retain(&used);
+        let mut new_of = vec![usize::MAX; n];
+        for (k, &o) in old.iter().enumerate() {
+            new_of[o] = k;
+        }
+        let paths: Vec<Vec<usize>> = state_paths
+            .iter()
+            .map(|p| p.iter().map(|&s| new_of[s]).collect())
+            .collect();
+        let type_paths: Vec<Vec<usize>> = ids
+            .iter()
+            .map(|row| {
+                let mut out: Vec<usize> = Vec::new();
+                for &s in row {
+                    let s = new_of[s];
+                    if s != usize::MAX && out.last() != Some(&s) {
+                        out.push(s);
+                    }
+                }
+                out
+            })
+            .collect();
+        // per-frame training scores along the alignment under the final states (emissions, and
+        // start and transitions: a state held for n frames stays n - 1 times and moves once),
+        // and the per-frame level of the segments in each state
+        let rows = model.transition_rows();
+        let log_p = |i: usize, j: usize| -> f64 {
+            rows[i]
+                .iter()
+                .find(|(k, _)| *k == j)
+                .map_or(f64::NEG_INFINITY, |(_, p)| p.ln())
+        };
+        let start = model.start_probs();
+        let mut train = vec![f64::NAN; segs.len()];
+        let mut trans_score = vec![f64::NAN; segs.len()];
+        let mut levels: Vec<Vec<f64>> = vec![Vec::new(); model.n_states()];
+        for (t, (p, m)) in profiles.iter().zip(members).enumerate() {
+            for (a, &i) in p.assign.iter().zip(m) {
+                let mut total = 0.0;
+                let mut frames = 0.0;
+                let mut trans = 0.0;
+                let mut prev: Option<usize> = None;
+                for (k, &j) in a.iter().enumerate() {
+                    let s = new_of[ids[t][j]];
+                    let ll = segs[i][k].log_lik(&model.states[s].components[0].1);
+                    levels[s].push(ll / segs[i][k].n);
+                    total += ll;
+                    frames += segs[i][k].n;
+                    trans += match prev {
+                        None => start
+                            .iter()
+                            .find(|(q, _)| *q == s)
+                            .map_or(f64::NEG_INFINITY, |(_, p)| p.ln()),
+                        Some(q) if q != s => log_p(q, s),
+                        Some(_) => log_p(s, s),
+                    };
+                    trans += (segs[i][k].n - 1.0) * log_p(s, s);
+                    prev = Some(s);
+                }
+                train[i] = total / frames.max(1.0);
+                trans_score[i] = trans / frames.max(1.0);
+            }
+        }
+        // rests: states whose frames cover almost no arc length, per frame
+        let mut arc_sum = vec![0.0f64; model.n_states()];
+        let mut frame_sum = vec![0.0f64; model.n_states()];
+        for (t, (p, m)) in profiles.iter().zip(members).enumerate() {
+            for (a, &i) in p.assign.iter().zip(m) {
+                for (k, &j) in a.iter().enumerate() {
+                    let s = new_of[ids[t][j]];
+                    arc_sum[s] += arcs[i][k];
+                    frame_sum[s] += segs[i][k].n;
+                }
+            }
+        }
+        let still: Vec<bool> = arc_sum
+            .iter()
+            .zip(&frame_sum)
+            .map(|(a, n)| {
+                typical > 0.0 && a / n.max(1.0) < crate::profile::STILL_FRACTION * typical
+            })
+            .collect();
+        // the spread of segment levels within states, pooled over all states
+        let (mut ss, mut dof) = (0.0f64, 0.0f64);
+        for v in &levels {
+            if v.len() > 1 {
+                let mean = v.iter().sum::<f64>() / v.len() as f64;
+                ss += v.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
+                dof += (v.len() - 1) as f64;
+            }
+        }
+        let spread = if dof > 0.0 { (ss / dof).sqrt() } else { 1.0 };
+        let floors = levels
+            .iter()
+            .map(|v| {
+                let mean = v.iter().sum::<f64>() / (v.len() as f64).max(1.0);
+                let lowest = v.iter().copied().fold(f64::INFINITY, f64::min);
+                lowest.min(mean - FLOOR_Z * spread)
+            })
+            .collect();
+        Ok(Assembly {
+            model,
+            paths,
+            type_paths,
+            train,
+            trans: trans_score,
+            floors,
+            still,
+            new_of,
+        })
+    }
 }
 
 #[cfg(test)]
@@ -584,10 +704,76 @@ mod tests {
         }
         assert!(many.loo.iter().all(|v| v.is_finite()));
         let kept = fit_pooled(&segs, &segs, &arcs(&segs), &types, &cfg(false), &Never).unwrap();
+        assert!(kept.recognition.is_none());
         assert!(
             kept.model.n_states() > many.model.n_states()
                 || many.type_paths[0][0] != many.type_paths[1][0]
         );
+    }
+
+    /// Along x for two units, then on along x or turning up for three.
+    fn turn(up: bool, rng: &mut SplitMix64) -> Vec<SegStats> {
+        (0..5)
+            .map(|i| {
+                let rows: Vec<f64> = (0..10)
+                    .flat_map(|f| {
+                        let s = i as f64 + f as f64 / 10.0;
+                        let (x, y) = if up && s > 2.0 {
+                            (2.0, s - 2.0)
+                        } else {
+                            (s, 0.0)
+                        };
+                        [x + 0.05 * rng.normal(), y + 0.05 * rng.normal()]
+                    })
+                    .collect();
+                SegStats::from_rows(&rows, 2)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn recognition_keeps_each_types_own_states_where_the_model_shares_them() {
+        let mut rng = SplitMix64::new(7);
+        let mut segs = Vec::new();
+        let mut types = Vec::new();
+        for rep in 0..20 {
+            segs.push(turn(rep % 2 == 1, &mut rng));
+            types.push(rep % 2);
+        }
+        let many = fit_pooled(&segs, &segs, &arcs(&segs), &types, &cfg(true), &Never).unwrap();
+        assert_eq!(
+            many.type_paths[0][0], many.type_paths[1][0],
+            "{:?}",
+            many.type_paths
+        );
+        // recognition: every type its own states, each part of a shared state, and every
+        // demonstration's path under it the shared path once mapped and collapsed
+        let rec = many
+            .recognition
+            .as_ref()
+            .expect("the types share their first unit");
+        assert!(rec.model.n_states() > many.model.n_states());
+        assert_eq!(rec.of.len(), rec.model.n_states());
+        assert!(rec.of.iter().all(|&s| s < many.model.n_states()));
+        for (own, shared) in rec.paths.iter().zip(&many.paths) {
+            let mut mapped: Vec<usize> = own.iter().map(|&r| rec.of[r]).collect();
+            mapped.dedup();
+            assert_eq!(&mapped, shared);
+        }
+        for (own, &t) in rec.paths.iter().zip(&types) {
+            assert!(own
+                .iter()
+                .all(|&r| rec.model.states[r].labels == BTreeSet::from([t])));
+        }
+        for row in rec.model.transition_rows() {
+            let s: f64 = row.iter().map(|(_, p)| p).sum();
+            assert!((s - 1.0).abs() < 1e-12);
+        }
+        let own = fit_pooled(&segs, &segs, &arcs(&segs), &types, &cfg(false), &Never).unwrap();
+        assert!(own.recognition.is_none());
+        assert_eq!(own.model.n_states(), rec.model.n_states());
+        // the scores are those of the types' own states
+        assert_eq!(own.train, many.train);
     }
 
     #[test]
