@@ -144,3 +144,15 @@ def test_types_give_each_training_sequence_its_class(two_curves, pooling):
     assert labels == list(y)
     again = persistence.from_bytes(persistence.to_bytes(m))
     np.testing.assert_array_equal(again.types_, m.types_)
+
+
+def test_the_granularity_test_is_mcnemars_exact_test():
+    from primitives.learner import _can_win, _significant
+    from scipy.stats import binomtest
+
+    for n in range(1, 41):
+        for wins in range(n + 1):
+            p = binomtest(wins, n, 0.5, alternative="greater").pvalue
+            assert _significant(2 * wins - n, n) == (wins > n - wins and p < 0.05), (wins, n, p)
+    # all of four discordant sequences won has probability 1/16: no trial fit can win then
+    assert not _can_win(4) and _can_win(5)

@@ -73,15 +73,23 @@ def _start_of(x: np.ndarray) -> list[float]:
 
 
 def _significant(gain: int, discordant: int) -> bool:
-    """McNemar's one-sided 5 % test: does recognising ``gain`` more sequences, out of
-    ``discordant`` recognised by only one of two models, show the second is better?"""
-    return gain >= 1 and gain > 1.6448536269514722 * math.sqrt(discordant)
+    """McNemar's exact one-sided 5 % test: does recognising ``gain`` more sequences, out of
+    ``discordant`` recognised by only one of two models, show the second is better? Under
+    the null each discordant sequence goes either way with probability 1/2, so the second
+    model's wins are binomial (the normal approximation is far too eager at the few
+    discordant sequences a fit meets: it passes 3 of 3, whose probability is 1/8)."""
+    if gain < 1 or discordant < 1:
+        return False
+    wins = (gain + discordant) // 2
+    tail = sum(math.comb(discordant, k) for k in range(wins, discordant + 1))
+    return tail < 0.05 * 2**discordant
 
 
 def _can_win(errors: int) -> bool:
     """Whether a model can pass :func:`_significant` against one that fails ``errors``
     held-out sequences: at best it recognises all of them and loses none (gain = discordant
-    = errors), so fewer than 3 errors can never be beaten and the trial fits are skipped."""
+    = errors), so fewer than 5 errors can never be beaten (1/2^4 > 5 %) and the trial fits
+    are skipped."""
     return _significant(errors, errors)
 
 
@@ -652,7 +660,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         recognition of held-out training sequences: stratified folds (at most
         GRANULARITY_FOLDS), each fold recognised by the model fitted on the others; labels
         with one sequence stay in training in every fold. A finer scale replaces a coarser
-        one only when it recognises significantly more sequences (McNemar's test on the
+        one only when it recognises significantly more sequences (McNemar's exact test on the
         sequences the two recognise differently, one-sided 5 %), so that more data does not
         buy more states unless recognition needs them."""
         counts = {v: labels.count(v) for v in set(labels)}
