@@ -156,3 +156,18 @@ def test_the_granularity_test_is_mcnemars_exact_test():
             assert _significant(2 * wins - n, n) == (wins > n - wins and p < 0.05), (wins, n, p)
     # all of four discordant sequences won has probability 1/16: no trial fit can win then
     assert not _can_win(4) and _can_win(5)
+
+
+def test_the_granularity_sample_is_canonical_and_capped():
+    from primitives import _pooled
+
+    rng = np.random.default_rng(1)
+    seqs = [rng.normal(size=(20, 2)) for _ in range(30)]
+    labels = ["a"] * 18 + ["b"] * 12
+    folds = _pooled.canonical_folds(seqs, labels, 5, cap=10)
+    lab = np.asarray(labels)
+    assert ((folds >= 0) & (lab == "a")).sum() == 10 and ((folds >= 0) & (lab == "b")).sum() == 10
+    assert set(folds[folds >= 0].tolist()) == set(range(5)) and set(folds[folds < 0].tolist()) == {-2}
+    order = rng.permutation(30)
+    again = _pooled.canonical_folds([seqs[i] for i in order], [labels[i] for i in order], 5, cap=10)
+    assert (again == folds[order]).all(), "the sample depends on the data, not on its order"

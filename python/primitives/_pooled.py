@@ -113,9 +113,13 @@ def take_arcs(segments: dict[str, Any], arcs: list[float], idx: list[int]) -> li
     return [float(v) for i in idx for v in a[offs[i] : offs[i + 1]]]
 
 
-def canonical_folds(seqs: list[np.ndarray], labels: list[str], k: int) -> np.ndarray:
+def canonical_folds(
+    seqs: list[np.ndarray], labels: list[str], k: int, cap: Optional[int] = None
+) -> np.ndarray:
     """Stratified fold of every sequence, a function of the data alone (not of its order):
-    within each label, sequences sorted by a digest of their contents, dealt round-robin."""
+    within each label, sequences sorted by a digest of their contents, dealt round-robin.
+    With ``cap``, only the first ``cap`` sequences of each label in that order get a fold;
+    the others get -2 (left out)."""
     import hashlib
 
     digest = [hashlib.sha256(np.ascontiguousarray(x).tobytes()).hexdigest() for x in seqs]
@@ -123,7 +127,7 @@ def canonical_folds(seqs: list[np.ndarray], labels: list[str], k: int) -> np.nda
     for lab in sorted(set(labels)):
         idx = sorted((i for i, v in enumerate(labels) if v == lab), key=lambda i: digest[i])
         for r, i in enumerate(idx):
-            folds[i] = r % k
+            folds[i] = r % k if cap is None or r < cap else -2
     return folds
 
 

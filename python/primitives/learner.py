@@ -43,6 +43,10 @@ _METHODS = ("exact", "approximate")
 # granularity="auto": the covering scales tried (times the derived one) and the folds
 GRANULARITY_FACTORS = (1.0, 0.5, 0.25)
 GRANULARITY_FOLDS = 5
+# the cross-validation of the granularity runs on at most this many sequences of each label
+# (a canonical sample), so that its cost stops growing once a label has that many: the fit
+# cost is then linear in the data (the final fit), whatever the search tries
+GRANULARITY_SAMPLE = 60
 
 
 # frames averaged for where a sequence starts (as the approximate method measures it in
@@ -658,8 +662,9 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
     ) -> dict[str, Any]:
         """Chooses the covering scale (the derived one, half or a quarter of it) by the
         recognition of held-out training sequences: stratified folds (at most
-        GRANULARITY_FOLDS), each fold recognised by the model fitted on the others; labels
-        with one sequence stay in training in every fold. A finer scale replaces a coarser
+        GRANULARITY_FOLDS) of a canonical sample of at most GRANULARITY_SAMPLE sequences per
+        label, each fold recognised by the model fitted on the others; labels with one
+        sequence stay in training in every fold. A finer scale replaces a coarser
         one only when it recognises significantly more sequences (McNemar's exact test on the
         sequences the two recognise differently, one-sided 5 %), so that more data does not
         buy more states unless recognition needs them."""
@@ -667,7 +672,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         k = min(GRANULARITY_FOLDS, max(counts.values()))
         if len(counts) < 2 or k < 2:
             return state
-        folds = _pooled.canonical_folds(seqs, labels, k)
+        folds = _pooled.canonical_folds(seqs, labels, k, cap=GRANULARITY_SAMPLE)
         for lab, c in counts.items():
             if c < 2:  # never held out
                 folds[[i for i, v in enumerate(labels) if v == lab]] = -1
@@ -682,7 +687,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             seen = np.zeros(len(seqs), dtype=bool)
             hopeless = False
             for f in range(k):
-                tr = [i for i in range(len(seqs)) if folds[i] != f]
+                tr = [i for i in range(len(seqs)) if folds[i] != f and folds[i] != -2]
                 te = [i for i in range(len(seqs)) if folds[i] == f]
                 if not te:
                     continue
