@@ -992,8 +992,6 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         self.fit_state_ = state
         self.model_ = model
         self._recognition = recognition
-        # the approximate method's decoder, compiled on first use
-        self._shared: Optional[tuple[Any, Any]] = None
         self._shared_of = None if recognition is None else np.asarray(state["recognition_of"], dtype=np.int64)
         self._model_dim = int(state["n_features"])
         self.n_features_in_ = int(state.get("input_features", state["n_features"]))
@@ -1041,6 +1039,11 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             prior = [self.grammar_.logprob(p) for p in self._valid_prims]
         self._prior = prior
         self._decoder = self._decoder_model.path_decoder(self._decoder_paths, prior)
+        # the approximate method's decoder (see _shared_decoding); compiled here, not on first
+        # use, so that readers never write to the installed model (primitives._snapshot)
+        self._shared: Optional[tuple[Any, Any]] = None
+        if recognition is not None:
+            self._shared = (model.path_decoder(self._valid_states, prior), _pooled.TransitionLogs(model))
         if "train_scores" in state and not self._is_behaviours():
             self._set_thresholds()
 
@@ -1055,14 +1058,9 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         transition logs: what the approximate method labels its pieces with. Its pieces are
         parts of actions (the first squares of a longer push), which the shared states
         generalise over (Fig. 4.12) and a type's own states, estimated on whole actions, do
-        not. The same as the exact decoder where nothing is shared; compiled once, on first use."""
-        if self._recognition is None:
-            return self._decoder, getattr(self, "_decoder_logs", None)
+        not. The same as the exact decoder where nothing is shared."""
         if self._shared is None:
-            self._shared = (
-                self.model_.path_decoder(self._valid_states, self._prior),
-                _pooled.TransitionLogs(self.model_),
-            )
+            return self._decoder, getattr(self, "_decoder_logs", None)
         return self._shared
 
     def _model_states(self, states: np.ndarray) -> np.ndarray:
