@@ -47,12 +47,14 @@ def test_a_sharing_model_keeps_its_structure_and_reports_its_own_states(chess_mo
     assert np.mean(m.predict(X) == np.asarray(y)) >= 0.99
 
 
-def test_the_stream_decodes_as_predict_does(chess_model, chess):
+def test_the_stream_decodes_as_predict_and_segment_do(chess_model, chess):
     X, y = chess
-    for x, label in list(zip(X, y))[::24]:
+    for x, label in list(zip(X, y))[::8]:
         events = chess_model.stream().decode_offline(x)
         actions = [e.name for e in events if e.kind == "action"]
         assert actions == [chess_model.predict([x])[0]], (label, actions)
+        prims = [(e.name, e.start, e.stop) for e in events if e.kind == "primitive"]
+        assert prims == [(s.name, s.start, s.stop) for s in chess_model.segment(x)]
 
 
 def test_files_and_pickles_keep_the_recognition_model(chess_model, chess, tmp_path):
