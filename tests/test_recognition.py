@@ -102,3 +102,12 @@ def test_a_model_without_shared_states_has_no_second_model():
     assert "recognition" not in _doc(m)
     assert "recognition_of" not in m.fit_state_
     assert list(m.predict(right[:2] + far[:2])) == ["right", "right", "far", "far"]
+
+
+def test_inspect_names_the_recognition_states(chess_model):
+    from primitives.commands import summary
+
+    lines = summary(chess_model, "chess", 3)
+    own = len(chess_model.fit_state_["recognition_of"])
+    assert own > chess_model.n_states_
+    assert lines[1] == f"recognition: {own} states (a state shared between types is one state per type)"

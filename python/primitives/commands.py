@@ -305,6 +305,11 @@ def summary(model: Any, name: str, most: int) -> list[str]:
         + (" (a behaviour model: every primitive a recurring behaviour)" if inner._is_behaviours() else ""),
         f"primitives: {len(inner.primitives_)} ({len(inner.shared_primitives_)} shared)",
     ]
+    own = inner.fit_state_.get("recognition_of")
+    if own is not None:
+        lines.insert(
+            1, f"recognition: {len(own)} states (a state shared between types is one state per type)"
+        )
     for prim, states in list(inner.primitives_.items())[:most]:
         shared = " shared" if prim in inner.shared_primitives_ else ""
         lines.append(f"  {prim}: {len(states)} states{shared}")
