@@ -32,7 +32,6 @@
 use crate::error::{PrimError, Result};
 use crate::hmm::{MergeRule, Model, State};
 use crate::profile::{canonical_chain_order, state_gaussian, ProfileConfig, SegStats};
-use nalgebra::DMatrix;
 use std::collections::BTreeMap;
 
 /// Lag-1 sums of one sequence about its segment means: `(sum_t <x_t - m, x_{t+1} - m>,
@@ -82,14 +81,56 @@ pub fn effective_fraction(num: f64, den: f64) -> f64 {
 /// -2) that depends on its frames.
 fn spread(s: &SegStats, floor: f64) -> f64 {
     let d = s.dim();
-    let mut cov = DMatrix::from_row_slice(d, d, &s.scatter) / s.n;
+    let mut cov: Vec<f64> = s.scatter.iter().map(|v| v / s.n).collect();
     for i in 0..d {
-        cov[(i, i)] += floor;
+        cov[i * d + i] += floor;
     }
-    match cov.cholesky() {
-        Some(c) => s.n * 2.0 * c.l().diagonal().iter().map(|v| v.ln()).sum::<f64>(),
-        None => f64::INFINITY,
+    s.n * log_det(&mut cov, d)
+}
+
+/// [`spread`] of `a` and `b` pooled (the scatter of [`SegStats::absorb`]), without building
+/// the pooled statistics: the clustering scores every pair of clusters, and this is its
+/// inner loop. `buf` is scratch space of `d * d` values.
+fn pooled_spread(a: &SegStats, b: &SegStats, floor: f64, buf: &mut [f64]) -> f64 {
+    let d = a.dim();
+    let n = a.n + b.n;
+    let f = a.n * b.n / n;
+    for i in 0..d {
+        let di = b.mean[i] - a.mean[i];
+        for j in 0..d {
+            let dj = b.mean[j] - a.mean[j];
+            buf[i * d + j] = (a.scatter[i * d + j] + b.scatter[i * d + j] + f * di * dj) / n;
+        }
+        buf[i * d + i] += floor;
     }
+    n * log_det(buf, d)
+}
+
+/// `ln det` of the symmetric `d x d` matrix `m` (row-major, overwritten) by its Cholesky
+/// factor; infinite when it is not positive definite.
+fn log_det(m: &mut [f64], d: usize) -> f64 {
+    let mut sum = 0.0;
+    for j in 0..d {
+        let mut diag = m[j * d + j];
+        for k in 0..j {
+            diag -= m[j * d + k] * m[j * d + k];
+        }
+        // not positive (NaN included): not positive definite
+        if diag.is_nan() || diag <= 0.0 {
+            return f64::INFINITY;
+        }
+        let l = diag.sqrt();
+        m[j * d + j] = l;
+        sum += l.ln();
+        for i in j + 1..d {
+            let mut v = m[i * d + j];
+            for k in 0..j {
+                v -= m[i * d + k] * m[j * d + k];
+            }
+            m[i * d + j] = v / l;
+        }
+    }
+    2.0 * sum
 }
 
 /// The cluster of every segment: segments grouped by BIC (module docs), numbered in the
@@ -126,14 +167,17 @@ pub fn cluster(segs: &[SegStats], eff: f64, floor: f64) -> Result<Vec<usize>> {
     let mut stats: Vec<Option<SegStats>> = segs.iter().cloned().map(Some).collect();
     let mut own: Vec<f64> = segs.iter().map(|s| spread(s, floor)).collect();
     let mut members: Vec<Vec<usize>> = (0..segs.len()).map(|i| vec![i]).collect();
-    let loss = |a: &SegStats, b: &SegStats, oa: f64, ob: f64| -> (f64, SegStats) {
-        let mut m = a.clone();
-        m.absorb(b);
-        (0.5 * eff * (spread(&m, floor) - oa - ob), m)
+    let loss = |a: &SegStats, b: &SegStats, oa: f64, ob: f64, buf: &mut [f64]| -> f64 {
+        0.5 * eff * (pooled_spread(a, b, floor, buf) - oa - ob)
     };
+    let mut buf = vec![0.0; d * d];
     // best partner (loss, index) of every live cluster among the live clusters after it
     // or before it; exact greedy order: ties by the lower pair of indices
-    let best_of = |i: usize, stats: &[Option<SegStats>], own: &[f64]| -> Option<(f64, usize)> {
+    let best_of = |i: usize,
+                   stats: &[Option<SegStats>],
+                   own: &[f64],
+                   buf: &mut [f64]|
+     -> Option<(f64, usize)> {
         let a = stats[i].as_ref()?;
         let mut best: Option<(f64, usize)> = None;
         for (j, b) in stats.iter().enumerate() {
@@ -141,7 +185,7 @@ pub fn cluster(segs: &[SegStats], eff: f64, floor: f64) -> Result<Vec<usize>> {
                 continue;
             }
             if let Some(b) = b {
-                let (l, _) = loss(a, b, own[i], own[j]);
+                let l = loss(a, b, own[i], own[j], buf);
                 if best.is_none_or(|(bl, bj)| l < bl || (l == bl && j < bj)) {
                     best = Some((l, j));
                 }
@@ -149,8 +193,9 @@ pub fn cluster(segs: &[SegStats], eff: f64, floor: f64) -> Result<Vec<usize>> {
         }
         best
     };
-    let mut best: Vec<Option<(f64, usize)>> =
-        (0..segs.len()).map(|i| best_of(i, &stats, &own)).collect();
+    let mut best: Vec<Option<(f64, usize)>> = (0..segs.len())
+        .map(|i| best_of(i, &stats, &own, &mut buf))
+        .collect();
     loop {
         // the cheapest merge of all: the cluster whose best partner is cheapest
         let mut pick: Option<(f64, usize, usize)> = None;
@@ -170,7 +215,8 @@ pub fn cluster(segs: &[SegStats], eff: f64, floor: f64) -> Result<Vec<usize>> {
         let (Some(sa), Some(sb)) = (stats[a].take(), stats[b].take()) else {
             break;
         };
-        let (_, m) = loss(&sa, &sb, own[a], own[b]);
+        let mut m = sa;
+        m.absorb(&sb);
         own[a] = spread(&m, floor);
         stats[a] = Some(m.clone());
         let moved = std::mem::take(&mut members[b]);
@@ -178,15 +224,17 @@ pub fn cluster(segs: &[SegStats], eff: f64, floor: f64) -> Result<Vec<usize>> {
         best[b] = None;
         // a changed: its own best, and every cluster that had a or b as best or would now
         // rather merge with a
-        best[a] = best_of(a, &stats, &own);
+        best[a] = best_of(a, &stats, &own, &mut buf);
         for i in 0..stats.len() {
             if i == a {
                 continue;
             }
             match (best[i], &stats[i]) {
-                (Some((_, j)), _) if j == a || j == b => best[i] = best_of(i, &stats, &own),
+                (Some((_, j)), _) if j == a || j == b => {
+                    best[i] = best_of(i, &stats, &own, &mut buf)
+                }
                 (_, Some(si)) => {
-                    let (li, _) = loss(si, &m, own[i], own[a]);
+                    let li = loss(si, &m, own[i], own[a], &mut buf);
                     if best[i].is_none_or(|(bl, bj)| li < bl || (li == bl && a < bj)) {
                         best[i] = Some((li, a));
                     }
@@ -238,14 +286,13 @@ fn merge_down(segs: &[SegStats], labels: &[usize], k: usize, floor: f64) -> Vec<
     let mut out = vec![labels.to_vec()];
     let mut cur = labels.to_vec();
     let mut groups = pooled_groups(segs, &cur, k);
+    let mut buf = vec![0.0; segs.first().map_or(0, |s| s.dim().pow(2))];
     while groups.len() > 1 {
         let own: Vec<f64> = groups.iter().map(|g| spread(g, floor)).collect();
         let mut best: Option<(f64, usize, usize)> = None;
         for a in 0..groups.len() {
             for b in a + 1..groups.len() {
-                let mut m = groups[a].clone();
-                m.absorb(&groups[b]);
-                let l = spread(&m, floor) - own[a] - own[b];
+                let l = pooled_spread(&groups[a], &groups[b], floor, &mut buf) - own[a] - own[b];
                 if best.is_none_or(|(bl, _, _)| l < bl) {
                     best = Some((l, a, b));
                 }
@@ -735,6 +782,62 @@ mod tests {
         let apart = cluster(&segs, 1.0, 1e-6).unwrap();
         assert_eq!(apart, vec![0, 1, 0, 1, 0, 1]);
         assert_eq!(cluster(&segs, 0.05, 1e-6).unwrap(), vec![0; 6]);
+    }
+
+    #[test]
+    fn pooled_spread_is_the_spread_of_the_pooled_statistics() {
+        let mut rng = Rng::new(11);
+        for d in 1..5 {
+            let a = SegStats::from_rows(&noisy(30, [0.0, 1.0], 0.5, &mut rng)[..], 2);
+            let b = SegStats::from_rows(&noisy(20, [2.0, -1.0], 0.3, &mut rng)[..], 2);
+            let (a, b) = if d == 2 {
+                (a, b)
+            } else {
+                (widen(&a, d), widen(&b, d))
+            };
+            let mut m = a.clone();
+            m.absorb(&b);
+            let mut buf = vec![0.0; d * d];
+            let (want, got) = (spread(&m, 1e-6), pooled_spread(&a, &b, 1e-6, &mut buf));
+            assert!(
+                (want - got).abs() <= 1e-9 * want.abs().max(1.0),
+                "{want} {got}"
+            );
+            // log_det against nalgebra's Cholesky
+            let mut cov: Vec<f64> = m.scatter.iter().map(|v| v / m.n).collect();
+            for i in 0..d {
+                cov[i * d + i] += 1e-6;
+            }
+            let oracle = nalgebra::DMatrix::from_row_slice(d, d, &cov)
+                .cholesky()
+                .map(|c| 2.0 * c.l().diagonal().iter().map(|v| v.ln()).sum::<f64>())
+                .unwrap();
+            assert!((log_det(&mut cov, d) - oracle).abs() < 1e-10);
+        }
+        let mut singular = vec![1.0, 1.0, 1.0, 1.0];
+        assert_eq!(log_det(&mut singular, 2), f64::INFINITY);
+    }
+
+    /// `s` (2-D) in `d` dimensions: the first `d` of its coordinates and their copies.
+    fn widen(s: &SegStats, d: usize) -> SegStats {
+        let src = |i: usize| i % 2;
+        SegStats {
+            n: s.n,
+            mean: (0..d).map(|i| s.mean[src(i)] + i as f64).collect(),
+            scatter: (0..d * d)
+                .map(|k| {
+                    let (i, j) = (k / d, k % d);
+                    let v = s.scatter[src(i) * 2 + src(j)];
+                    if i == j {
+                        v
+                    } else if src(i) == src(j) {
+                        0.9 * v
+                    } else {
+                        v
+                    }
+                })
+                .collect(),
+        }
     }
 
     #[test]
