@@ -111,3 +111,11 @@ def test_inspect_names_the_recognition_states(chess_model):
     own = len(chess_model.fit_state_["recognition_of"])
     assert own > chess_model.n_states_
     assert lines[1] == f"recognition: {own} states (a state shared between types is one state per type)"
+
+
+def test_a_pickle_missing_its_recognition_model_is_refused(chess_model):
+    state = chess_model.__getstate__()
+    state.pop("__recognition_parts__")
+    clone = object.__new__(type(chess_model))
+    with pytest.raises(pm.ModelFormatError, match="recognition"):
+        clone.__setstate__(state)

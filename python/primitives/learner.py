@@ -32,7 +32,7 @@ from ._snapshot import Snapshotted, _view, learns, reads
 from ._types import Segment
 from ._validation import as_labels, as_sequences, check_choice, check_positive, check_seed
 from .classes import group_paths, match_path
-from .errors import InvalidInputError, NotFittedError
+from .errors import InvalidInputError, ModelFormatError, NotFittedError
 from .grammar import Grammar, action_grammar
 from .graph import PrimitiveGraph
 
@@ -988,7 +988,8 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         model recognition decodes with, where ``model`` shares states between types: see
         ``primcore::pool::Recognition``)."""
         if (recognition is None) != ("recognition_of" not in state):
-            raise InvalidInputError("the fit state and the models disagree on a recognition model: fit again")
+            # only a damaged file or pickle gets here: fit itself always brings both or neither
+            raise ModelFormatError("the fit state and the models disagree on a recognition model")
         self.fit_state_ = state
         self.model_ = model
         self._recognition = recognition
