@@ -1,4 +1,4 @@
-"""The issue-6 battery: bad input, damaged files and persistence faults, each case in its own
+"""The reliability battery: bad input, damaged files and persistence faults, each case in its own
 Python process. A case passes when the process exits normally (no crash, abort, panic or
 hang) and the outcome is the expected one: the named exception class with a message, or a
 finite result. Model files must never run code: the pickle case checks that its payload

@@ -148,7 +148,7 @@ def split():
 
 
 def test_object_stream_survives_occlusions_small_gaps_and_single_frames(split):
-    """Review findings: an occluded first frame or one at the trim point must not stop the
+    """An occluded first frame or one at the trim point must not stop the
     recogniser; a small gap must not recognise a manipulation twice; one-frame pushes cost
     O(1) each and give the same events as chunks."""
     from primitives.experiments import thesis
