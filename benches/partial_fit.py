@@ -115,7 +115,39 @@ def main(argv: Any = None) -> int:
             [str(v) for v in labels],
         )
         mult *= 2
+    four_chunks_on_recordings()
     return 0
+
+
+def four_chunks_on_recordings() -> None:
+    """The labelled real recordings aeon ships, in 4 shuffled chunks with default parameters:
+    how far the grouping of the training recordings into primitive paths is from one fit's
+    (the first call derives the covering and the granularity from its quarter)."""
+    import warnings
+
+    print("\n4 shuffled chunks, default parameters, real recordings (training splits):\n")
+    print("| data | recordings | ARI (seeds 0, 1) | granularity: one fit / first chunk | states: one fit / chunks |")
+    print("|---|---|---|---|---|")
+    for name in ("BasicMotions", "GunPoint", "PickupGestureWiimoteZ", "JapaneseVowels"):
+        tr = pm.datasets.archive(name, "train")
+        X, y = list(tr.X), [str(v) for v in tr.y]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            one = pm.PrimitiveLearner().fit(X, y)
+            aris, grans, states = [], [], []
+            for seed in (0, 1):
+                perm = np.random.default_rng(seed).permutation(len(X))
+                inc = pm.PrimitiveLearner()
+                for c in np.array_split(perm, 4):
+                    inc.partial_fit([X[i] for i in c], [y[i] for i in c])
+                aris.append(_ari(_paths_by_demo(inc, perm), _paths_by_demo(one, np.arange(len(X)))))
+                grans.append(inc.fit_state_["granularity"])
+                states.append(inc.n_states_)
+        print(
+            f"| {name} | {len(X)} | {aris[0]:.3f}, {aris[1]:.3f} | {one.fit_state_['granularity']:g} / "
+            f"{', '.join(f'{g:g}' for g in grans)} | {one.n_states_} / {', '.join(map(str, states))} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":
