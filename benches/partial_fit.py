@@ -126,7 +126,9 @@ def four_chunks_on_recordings() -> None:
     import warnings
 
     print("\n4 shuffled chunks, default parameters, real recordings (training splits):\n")
-    print("| data | recordings | ARI (seeds 0, 1) | granularity: one fit / first chunk | states: one fit / chunks |")
+    print(
+        "| data | recordings | ARI (seeds 0, 1) | granularity: one fit / first chunk | states: one fit / chunks |"
+    )
     print("|---|---|---|---|---|")
     for name in ("BasicMotions", "GunPoint", "PickupGestureWiimoteZ", "JapaneseVowels"):
         tr = pm.datasets.archive(name, "train")
