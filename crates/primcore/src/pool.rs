@@ -11,6 +11,8 @@
 //! 3. Each merged state is re-estimated from the pooled statistics of all the profile states
 //!    it absorbed, and the transitions are counted again from every demonstration's
 //!    alignment (frames stay in a state, one count per move), so rows sum to one exactly.
+//! 4. Where types share states, the same profiles are assembled a second time with every
+//!    type's states its own: the model recognition decodes with ([`Recognition`]).
 //!
 //! The model's size follows the number of types and the length of their motions, not the
 //! number of demonstrations. Inputs are segment statistics (never frames), so the same call
