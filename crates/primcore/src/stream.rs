@@ -959,6 +959,111 @@ mod tests {
         }
     }
 
+    /// An oracle written apart from the decoder: Viterbi over the looped trie with a full
+    /// table of scores and back-pointers (O(T n) memory), from the rules the module doc
+    /// states. A node stays (its self-loop) or is entered from its parent; a root is entered,
+    /// after the first frame, by a restart from the best accepting node (its score plus its
+    /// path's prior) with the probability of continuing; the stream ends in the best
+    /// accepting node. Ties: staying wins, and the first of equal accepting nodes. Returns
+    /// every action as (path, start, stop).
+    fn table_viterbi(sp: &StreamSpec, x: &[f64], t: usize) -> Vec<(u32, u64, u64)> {
+        let dec = &sp.decoder;
+        let (trie, w) = (&dec.trie, &dec.weights);
+        let n = trie.base.len();
+        let d = dec.emissions.dim();
+        let em = |e: usize, f: usize| dec.emissions.log_pdf(trie.base[e], &x[f * d..(f + 1) * d]);
+        let best_end = |delta: &[f64]| -> Option<(usize, f64)> {
+            let mut best: Option<(usize, f64)> = None;
+            for e in 0..n {
+                if let (Some(p), true) = (trie.ends[e], delta[e] > f64::NEG_INFINITY) {
+                    let key = delta[e] + sp.prior(p);
+                    if best.is_none_or(|b| key > b.1) {
+                        best = Some((e, key));
+                    }
+                }
+            }
+            best
+        };
+        let mut delta: Vec<Vec<f64>> = vec![vec![f64::NEG_INFINITY; n]; t];
+        // per frame and node: entered (from the parent or by a restart) rather than stayed
+        let mut entered = vec![vec![false; n]; t];
+        let mut restart_from: Vec<Option<usize>> = vec![None; t];
+        for e in 0..n {
+            if trie.parent[e].is_none() {
+                delta[0][e] = w.log_in[e] + em(e, 0);
+                entered[0][e] = true;
+            }
+        }
+        for f in 1..t {
+            let restart = best_end(&delta[f - 1]);
+            restart_from[f] = restart.map(|(e, _)| e);
+            let restart_score = restart.map_or(f64::NEG_INFINITY, |(_, k)| k + sp.log_continue);
+            for e in 0..n {
+                let stay = delta[f - 1][e] + w.log_self[e];
+                let from = match trie.parent[e] {
+                    None => restart_score + w.log_in[e],
+                    Some(p) => delta[f - 1][p] + w.log_in[e],
+                };
+                entered[f][e] = from > stay;
+                let v = stay.max(from);
+                delta[f][e] = if v > f64::NEG_INFINITY {
+                    v + em(e, f)
+                } else {
+                    v
+                };
+            }
+        }
+        // back from the best end: an action is named by the accepting node it ends in
+        let (mut e, _) = best_end(&delta[t - 1]).expect("a complete decoding");
+        let mut name = trie.ends[e].unwrap() as u32;
+        let mut stop = t as u64;
+        let mut actions = Vec::new();
+        for f in (1..t).rev() {
+            if !entered[f][e] {
+                continue;
+            }
+            match trie.parent[e] {
+                Some(p) => e = p,
+                None => {
+                    let from = restart_from[f].expect("a restart has a source");
+                    actions.push((name, f as u64, stop));
+                    (name, stop, e) = (trie.ends[from].unwrap() as u32, f as u64, from);
+                }
+            }
+        }
+        actions.push((name, 0, stop));
+        actions.reverse();
+        actions
+    }
+
+    #[test]
+    fn the_stream_equals_an_independent_table_viterbi() {
+        let (sp, data) = spec(f64::INFINITY, usize::MAX);
+        let mut rng = SplitMix64::new(17);
+        for case in 0..12 {
+            let order: Vec<usize> = (0..1 + case % 5)
+                .map(|_| (rng.next_u64() % 6) as usize)
+                .collect();
+            let x = stream_of(&data, &order);
+            let t = x.len() / 2;
+            // online, in chunks, with decisions forced by coalescence along the way
+            let mut on = OnlineDecoder::new(Arc::clone(&sp));
+            let mut got = Vec::new();
+            for a in (0..t).step_by(37) {
+                let b = (a + 37).min(t);
+                got.extend(on.push(&x[a * 2..b * 2], b - a).unwrap());
+            }
+            got.extend(on.close().unwrap());
+            let actions: Vec<(u32, u64, u64)> = got
+                .iter()
+                .filter(|e| e.kind == EventKind::Action)
+                .map(|e| (e.id, e.start, e.stop))
+                .collect();
+            assert_eq!(actions, table_viterbi(&sp, &x, t), "case {case}: {order:?}");
+            assert_eq!(actions.len(), order.len(), "case {case}");
+        }
+    }
+
     #[test]
     fn decisions_come_with_bounded_lag_and_memory() {
         let (sp, data) = spec(f64::INFINITY, 40);
