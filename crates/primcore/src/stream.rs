@@ -974,9 +974,9 @@ mod tests {
         let em = |e: usize, f: usize| dec.emissions.log_pdf(trie.base[e], &x[f * d..(f + 1) * d]);
         let best_end = |delta: &[f64]| -> Option<(usize, f64)> {
             let mut best: Option<(usize, f64)> = None;
-            for e in 0..n {
-                if let (Some(p), true) = (trie.ends[e], delta[e] > f64::NEG_INFINITY) {
-                    let key = delta[e] + sp.prior(p);
+            for (e, &v) in delta.iter().enumerate() {
+                if let (Some(p), true) = (trie.ends[e], v > f64::NEG_INFINITY) {
+                    let key = v + sp.prior(p);
                     if best.is_none_or(|b| key > b.1) {
                         best = Some((e, key));
                     }
