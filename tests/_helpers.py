@@ -1,6 +1,14 @@
 """Helpers shared by the test modules (imported as ``from _helpers import ...``)."""
 
+import hashlib
+import json
+import struct
+
 import numpy as np
+from primitives import persistence
+
+# a model file's header: magic, format version, payload length, payload SHA-256
+_HEADER = struct.Struct("<8sIQ32s")
 
 
 def model_arrays(m):
@@ -15,3 +23,15 @@ def model_arrays(m):
         m.primitives_,
         tuple(m.classes_),
     )
+
+
+def model_doc(model):
+    """The JSON document of a fitted model's file (what damage tests change)."""
+    return json.loads(persistence.to_bytes(model)[_HEADER.size :])
+
+
+def model_file(payload, version=persistence.FORMAT_VERSION):
+    """File bytes with a valid header around ``payload`` (a document, or its bytes)."""
+    if not isinstance(payload, bytes):
+        payload = json.dumps(payload).encode()
+    return _HEADER.pack(persistence.MAGIC, version, len(payload), hashlib.sha256(payload).digest()) + payload

@@ -2,15 +2,12 @@
 one process's, errors name the same recording, and the setting is a scikit-learn parameter
 that changes neither the model nor the fit state."""
 
-import hashlib
-import json
 import os
-import struct
 
 import numpy as np
 import primitives as pm
 import pytest
-from _helpers import model_arrays
+from _helpers import model_arrays, model_doc, model_file
 from primitives import persistence
 from sklearn.base import clone
 
@@ -107,17 +104,9 @@ def test_n_jobs_changes_no_fit_state_and_old_files_load(chess, tmp_path):
     m = pm.PrimitiveLearner(n_jobs=2, **cover).fit(X, y)
     m.save(tmp_path / "m.prim")
     assert pm.load(tmp_path / "m.prim").n_jobs == 2
-    doc = json.loads(persistence.to_bytes(m)[52:])
+    doc = model_doc(m)
     del doc["params"]["n_jobs"]
-    payload = json.dumps(doc).encode()
-    blob = struct.pack(
-        "<8sIQ32s",
-        persistence.MAGIC,
-        persistence.FORMAT_VERSION,
-        len(payload),
-        hashlib.sha256(payload).digest(),
-    )
-    old = persistence.from_bytes(blob + payload)
+    old = persistence.from_bytes(model_file(doc))
     assert old.n_jobs is None and list(old.predict(X)) == list(m.predict(X))
     fixtures = os.path.join(os.path.dirname(__file__), "fixtures")
     assert pm.load(os.path.join(fixtures, "tabletop_ocl_v3.prim")).n_jobs is None

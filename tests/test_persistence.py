@@ -5,6 +5,7 @@ import os
 import numpy as np
 import primitives as pm
 import pytest
+from _helpers import model_doc, model_file
 from primitives import persistence
 
 
@@ -46,20 +47,10 @@ def test_damaged_truncated_foreign_future(tmp_path, curves_model):
 
 
 def test_valid_checksum_but_invalid_contents(curves_model):
-    import hashlib
-    import json
-    import struct
-
-    data = persistence.to_bytes(curves_model)
-    doc = json.loads(data[52:])
+    doc = model_doc(curves_model)
     doc["model"]["comp_cov"][0] = -5.0  # not positive definite
-    payload = json.dumps(doc).encode()
-    blob = (
-        struct.pack("<8sIQ32s", persistence.MAGIC, 1, len(payload), hashlib.sha256(payload).digest())
-        + payload
-    )
     with pytest.raises(pm.ModelFormatError, match="positive definite"):
-        persistence.from_bytes(blob)
+        persistence.from_bytes(model_file(doc, version=1))
 
 
 def test_failed_save_keeps_the_old_file(tmp_path, curves_model, monkeypatch):
@@ -83,21 +74,7 @@ def test_unfitted_cannot_be_saved(tmp_path):
 
 
 def _reblob(doc):
-    import hashlib
-    import json
-    import struct
-
-    payload = json.dumps(doc).encode()
-    return (
-        struct.pack("<8sIQ32s", persistence.MAGIC, 1, len(payload), hashlib.sha256(payload).digest())
-        + payload
-    )
-
-
-def _doc(model):
-    import json
-
-    return json.loads(persistence.to_bytes(model)[52:])
+    return model_file(doc, version=1)
 
 
 @pytest.mark.parametrize(
@@ -115,26 +92,20 @@ def _doc(model):
     ],
 )
 def test_documents_with_valid_checksums_but_bad_contents(curves_model, damage):
-    doc = _doc(curves_model)
+    doc = model_doc(curves_model)
     damage(doc)
     with pytest.raises(pm.ModelFormatError):
         persistence.from_bytes(_reblob(doc))
 
 
 def test_deeply_nested_payload(curves_model):
-    import hashlib
     import json
-    import struct
 
-    doc = _doc(curves_model)
+    doc = model_doc(curves_model)
     doc["params"]["noise"] = "NEST"
     payload = json.dumps(doc).replace('"NEST"', "[" * 100_000 + "]" * 100_000).encode()
-    blob = (
-        struct.pack("<8sIQ32s", persistence.MAGIC, 1, len(payload), hashlib.sha256(payload).digest())
-        + payload
-    )
     with pytest.raises(pm.ModelFormatError):
-        persistence.from_bytes(blob)
+        persistence.from_bytes(model_file(payload, version=1))
 
 
 FIXTURES = os.path.join(os.path.dirname(__file__), "fixtures")
@@ -202,32 +173,17 @@ def test_saved_statistics_continue_exact_partial_fit(tmp_path, pooling):
     ],
 )
 def test_damaged_statistics_are_refused(two_curves, pooling, key, field, match):
-    import hashlib
-    import json
-    import struct
-
     X, y = two_curves
     model = pm.PrimitiveLearner(pooling=pooling).fit(X, y)
-    d = json.loads(persistence.to_bytes(model)[52:])
+    d = model_doc(model)
     if field == "lens":
         d["fit_state"][key]["lens"][0] += 1
     elif field == "means":
         d["fit_state"][key]["means"][0] = float("nan")
     else:
         d["fit_state"][key][field][0] = -1.0
-    payload = json.dumps(d).encode()
-    blob = (
-        struct.pack(
-            "<8sIQ32s",
-            persistence.MAGIC,
-            persistence.FORMAT_VERSION,
-            len(payload),
-            hashlib.sha256(payload).digest(),
-        )
-        + payload
-    )
     with pytest.raises(pm.ModelFormatError, match=match):
-        persistence.from_bytes(blob)
+        persistence.from_bytes(model_file(d))
 
 
 def _set(key, value):
@@ -261,7 +217,7 @@ def _set(key, value):
 def test_damaged_pooled_fit_state_is_refused(curves_model, damage, match):
     """Every quantity a pooled model reads back is checked, so a file edited by hand (with
     its checksum recomputed) fails on loading with a message, not later in predict."""
-    doc = _doc(curves_model)
+    doc = model_doc(curves_model)
     assert curves_model.pooling == "type"
     damage(doc["fit_state"])
     with pytest.raises(pm.ModelFormatError, match=match):
@@ -272,7 +228,7 @@ def test_files_without_per_sequence_noise_floors_still_load_and_merge(curves_mod
     """Files written before the fit state kept each sequence's noise floor: they load, and
     their state merges with the lower of the parts' floors as before."""
     X, y = two_curves
-    doc = _doc(curves_model)
+    doc = model_doc(curves_model)
     doc["fit_state"].pop("train_floors")
     old = persistence.from_bytes(_reblob(doc))
     assert list(old.predict(X)) == list(curves_model.predict(X))
@@ -288,7 +244,7 @@ def test_files_without_per_sequence_noise_floors_still_load_and_merge(curves_mod
 
 def test_unlabelled_pooled_file_needs_its_thesis_chains(two_curves):
     X, _ = two_curves
-    doc = _doc(pm.PrimitiveLearner().fit(X))
+    doc = model_doc(pm.PrimitiveLearner().fit(X))
     doc["fit_state"].pop("thesis_chains")
     with pytest.raises(pm.ModelFormatError, match="thesis chains"):
         persistence.from_bytes(_reblob(doc))

@@ -2,38 +2,20 @@
 own states (primcore::pool::Recognition) and reports the shared model's states and
 primitives: the structure is the shared model's, the evidence each type's own."""
 
-import hashlib
-import json
 import pickle
-import struct
 
 import numpy as np
 import primitives as pm
 import pytest
+from _helpers import model_doc, model_file
 from primitives import persistence
-
-
-def _blob(doc):
-    payload = json.dumps(doc).encode()
-    head = struct.pack(
-        "<8sIQ32s",
-        persistence.MAGIC,
-        persistence.FORMAT_VERSION,
-        len(payload),
-        hashlib.sha256(payload).digest(),
-    )
-    return head + payload
-
-
-def _doc(model):
-    return json.loads(persistence.to_bytes(model)[52:])
 
 
 def test_a_sharing_model_keeps_its_structure_and_reports_its_own_states(chess_model, chess):
     X, y = chess
     m = chess_model
     assert m.shared_primitives_, "chess moves share their first squares"
-    assert "recognition" in _doc(m), "a model that shares states stores the types' own ones"
+    assert "recognition" in model_doc(m), "a model that shares states stores the types' own ones"
     names = set(m.primitives_)
     for x in X[::16]:
         segs = m.segment(x)
@@ -86,10 +68,10 @@ def test_files_and_pickles_keep_the_recognition_model(chess_model, chess, tmp_pa
     ],
 )
 def test_a_damaged_recognition_model_is_refused(chess_model, damage, match):
-    doc = _doc(chess_model)
+    doc = model_doc(chess_model)
     damage(doc)
     with pytest.raises(pm.ModelFormatError, match=match):
-        persistence.from_bytes(_blob(doc))
+        persistence.from_bytes(model_file(doc))
 
 
 def test_a_model_without_shared_states_has_no_second_model():
@@ -99,7 +81,7 @@ def test_a_model_without_shared_states_has_no_second_model():
     far = [np.c_[0 * t, 50 + 10 * t] + 0.05 * rng.normal(size=(80, 2)) for _ in range(6)]
     m = pm.PrimitiveLearner().fit(right + far, ["right"] * 6 + ["far"] * 6)
     assert not m.shared_primitives_
-    assert "recognition" not in _doc(m)
+    assert "recognition" not in model_doc(m)
     assert "recognition_of" not in m.fit_state_
     assert list(m.predict(right[:2] + far[:2])) == ["right", "right", "far", "far"]
 
