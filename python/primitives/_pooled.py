@@ -330,10 +330,10 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
     learner._valid_class = [valid[p] for p in sorted(valid)]
     # the same paths in the states recognition decodes with: each valid path as the
     # demonstration of its type that took it went (the smallest such path: a rule of the data)
+    # (without a recognition model, PrimitiveLearner._restore decodes the valid paths as
+    # they are)
     own_paths = state.get("recognition_paths")
-    if own_paths is None:
-        learner._decoder_paths = learner._valid_states
-    else:
+    if own_paths is not None:
         own: dict[tuple[int, ...], tuple[int, ...]] = {}
         for sp, t, op in zip(train, types, own_paths):
             o = tuple(int(s) for s in op)
