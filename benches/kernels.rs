@@ -5,13 +5,13 @@
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use primcore::covering::{cover, CoverConfig, Covering};
+use primcore::decode::{Beam, PathDecoder};
 use primcore::emission::Emissions;
 use primcore::fit::{decode, fit, FitConfig};
 use primcore::hmm::MergeRule;
 use primcore::lcs::longest_common;
 use primcore::rng::SplitMix64;
 use primcore::seq::Seq;
-use primcore::viterbi::{Beam, PathDecoder};
 use std::hint::black_box;
 
 /// A smooth 3-D random walk of `t` frames with marker noise.

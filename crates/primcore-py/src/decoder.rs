@@ -2,12 +2,12 @@
 
 use crate::prelude::*;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2};
+use primcore::decode::{Beam, PathDecoder};
 use primcore::interrupt::Interrupt;
-use primcore::viterbi::{Beam, PathDecoder};
 use pyo3::prelude::*;
 
 /// The grammar-constrained decoder of a model and a set of valid state paths
-/// (primcore::viterbi::PathDecoder), compiled once and reused for every call.
+/// (primcore::decode::PathDecoder), compiled once and reused for every call.
 #[pyclass(module = "primitives._primcore", frozen)]
 pub(crate) struct ValidPathDecoder {
     pub(crate) inner: PathDecoder,

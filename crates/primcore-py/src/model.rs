@@ -4,10 +4,10 @@ use crate::prelude::*;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
 };
+use primcore::decode::{Beam, PathDecoder};
 use primcore::hmm::Model;
 use primcore::interrupt::Interrupt;
 use primcore::serial::ModelParts;
-use primcore::viterbi::{Beam, PathDecoder};
 use primcore::Result as CoreResult;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

@@ -11,12 +11,12 @@
 //! the earlier data.
 
 use crate::covering::{cover, Chain, CoverConfig};
+use crate::decode::{collapse, Decoded};
 use crate::error::{PrimError, Result};
 use crate::hmm::{MergeRule, Model};
 use crate::interrupt::{check, Interrupt, Never};
 use crate::merge::{default_theta, MergeOutcome};
 use crate::seq::Seq;
-use crate::viterbi::{collapse, Decoded};
 use std::collections::BTreeSet;
 
 /// Parameters of [`fit`].
@@ -50,17 +50,17 @@ pub fn decode(model: &Model, seq: Seq<'_>) -> Result<Decoded> {
     decode_with(model, seq, &Never)
 }
 
-/// [`decode`] with Ctrl-C checks: the long-sequence kernel ([`crate::viterbi::decode_long`]),
-/// which never allocates T x N tables.
+/// [`decode`] with Ctrl-C checks: the exact, checkpointed decoder
+/// ([`crate::decode::decode_model`]), which never allocates T x N tables.
 pub fn decode_with(model: &Model, seq: Seq<'_>, stop: &dyn Interrupt) -> Result<Decoded> {
-    decode_beam_with(model, seq, crate::viterbi::Beam::EXACT, stop)
+    decode_beam_with(model, seq, crate::decode::Beam::EXACT, stop)
 }
 
-/// [`decode_with`] with beam pruning via [`crate::viterbi::decode_beam`].
+/// [`decode_with`] within a beam ([`crate::decode::decode_model`]).
 pub fn decode_beam_with(
     model: &Model,
     seq: Seq<'_>,
-    beam: crate::viterbi::Beam,
+    beam: crate::decode::Beam,
     stop: &dyn Interrupt,
 ) -> Result<Decoded> {
     if seq.d != model.d {
@@ -69,20 +69,7 @@ pub fn decode_beam_with(
             seq.d, model.d
         )));
     }
-    let em = crate::emission::Emissions::new(model);
-    let preds = model.log_predecessors();
-    let start = model.log_start();
-    let decoded = if beam.nats().is_finite() {
-        let mut succ = vec![Vec::new(); preds.len()];
-        for (j, p) in preds.iter().enumerate() {
-            for &(i, lp) in p {
-                succ[i].push((j, lp));
-            }
-        }
-        crate::viterbi::decode_beam(&start, &succ, &em, seq.data, seq.t, beam.nats(), stop)?
-    } else {
-        crate::viterbi::decode_long(&start, &preds, &em, seq.data, seq.t, stop)?
-    };
+    let decoded = crate::decode::decode_model(model, seq.data, seq.t, beam, stop)?;
     decoded.ok_or_else(|| {
         PrimError::NoPath(
             "the sequence has zero probability under the model (no state path reaches its end)"

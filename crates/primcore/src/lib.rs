@@ -2,7 +2,7 @@
 //!
 //! One module per step of the thesis (Ch. 4 and 5):
 //! [`covering`] (Alg. 5.1.1), [`kl`] (Eq. 4.1–4.2), [`hmm`] (Sec. 4.2.1), [`merge`]
-//! (Sec. 4.2.2–4.2.3, Eq. 5.3–5.4), [`viterbi`] (Sec. 4.2.4, 5.5) over batched
+//! (Sec. 4.2.2–4.2.3, Eq. 5.3–5.4), [`decode`] (Sec. 4.2.4, 5.5) over batched
 //! [`emission`] densities, [`lcs`] and
 //! [`primitives`] (Sec. 4.2.4, Fig. 4.3), with [`defaults`] deriving unset parameters from
 //! the data and [`fit`] running the whole pipeline; [`profile`] pools the demonstrations of
@@ -13,6 +13,7 @@ pub mod batch;
 pub mod behaviours;
 pub mod consolidate;
 pub mod covering;
+pub mod decode;
 pub mod defaults;
 pub mod despike;
 pub mod emission;
@@ -36,6 +37,5 @@ pub mod serial;
 pub mod stream;
 pub mod tokens;
 pub mod types;
-pub mod viterbi;
 
 pub use error::{PrimError, Result};

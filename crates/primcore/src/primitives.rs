@@ -358,7 +358,7 @@ mod tests {
             raw in prop::collection::vec(prop::collection::vec(0usize..7, 1..8), 1..6),
             rot in 0usize..6,
         ) {
-            let paths: Vec<Vec<usize>> = raw.iter().map(|p| crate::viterbi::collapse(p)).collect();
+            let paths: Vec<Vec<usize>> = raw.iter().map(|p| crate::decode::collapse(p)).collect();
             let e = extract(&paths);
             for (i, p) in paths.iter().enumerate() {
                 let cat: Vec<usize> = e.paths[i].iter().flat_map(|&k| e.primitives[k].clone()).collect();

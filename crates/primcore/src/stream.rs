@@ -2,10 +2,12 @@
 //! primitive paths (the stream grammar `S -> ACTION S | ACTION` (thesis Sec. 5.5), in HMM
 //! form), deciding frames as soon as every surviving hypothesis agrees on them.
 //!
-//! Decoding graph: the nodes of the [`crate::viterbi::PathDecoder`] trie; besides staying and
-//! moving to a child, a root may be entered from the best accepting node of the previous
-//! frame (an action ended there and the next one starts), with weight
-//! ln p_continue + ln prior(path ended) + ln P(start at the root).
+//! Decoding graph ([`crate::decode`]): the nodes of the [`crate::decode::PathDecoder`] trie;
+//! besides staying and moving to a child, a root may be entered from a silent node that
+//! scores the best accepting node of the previous frame (an action ended there and the next
+//! one starts), with weight ln prior(path ended) + ln p_continue + ln P(start at the root).
+//! Each frame is one step of the decoders' relaxation kernel: dense when exact, over the
+//! live nodes with a beam.
 //!
 //! Decisions (path coalescence, as in Šrámek et al., "On-line Viterbi algorithm"): every
 //! node carries the node its best path occupied at a *mark* frame. When all surviving nodes
@@ -26,8 +28,10 @@
 //! Each event's log-probability is ln P(its frames, its states): emissions and transitions
 //! inside it, the start probability of an action's first frame, never p_continue or priors.
 
+use crate::decode::graph::Graph;
+use crate::decode::kernel::{pull, Frontier, Sink};
+use crate::decode::PathDecoder;
 use crate::error::{PrimError, Result};
-use crate::viterbi::PathDecoder;
 use std::collections::VecDeque;
 use std::sync::Arc;
 
@@ -65,11 +69,8 @@ pub struct StreamSpec {
     pub beam: f64,
     /// Largest number of undecided frames before a forced decision.
     pub max_lag: usize,
-    /// The hot loop's view of the trie: parent (`u32::MAX` for roots), the weight of
-    /// coming in (from the parent; -inf for roots, which enter by restart), emission column.
-    parent: Vec<u32>,
-    log_move: Vec<f64>,
-    col: Vec<u32>,
+    /// The looped trie: the decoder's trie with a restart node (see the module doc).
+    looped: Graph,
 }
 
 impl StreamSpec {
@@ -86,7 +87,7 @@ impl StreamSpec {
                 format!("must lie in (0, 1), got {p_continue}"),
             ));
         }
-        let beam = crate::viterbi::Beam::new(beam)?.nats();
+        let beam = crate::decode::Beam::new(beam)?.nats();
         if max_lag == 0 {
             return Err(PrimError::param("max_lag", "must be at least 1 frame"));
         }
@@ -95,38 +96,22 @@ impl StreamSpec {
                 "state_prim needs one entry per model state".into(),
             ));
         }
-        let trie = &decoder.trie;
-        let parent = trie
-            .parent
-            .iter()
-            .map(|p| p.map_or(u32::MAX, |p| p as u32))
-            .collect();
-        let log_move = (0..trie.base.len())
-            .map(|e| {
-                if trie.parent[e].is_some() {
-                    decoder.weights.log_in[e]
-                } else {
-                    f64::NEG_INFINITY
-                }
-            })
-            .collect();
-        let col = decoder.col.iter().map(|&c| c as u32).collect();
+        let looped = decoder.graph_of(Some(p_continue.ln()))?;
         Ok(Self {
             decoder,
             state_prim,
             log_continue: p_continue.ln(),
             beam,
             max_lag,
-            parent,
-            log_move,
-            col,
+            looped,
         })
     }
 
     fn n(&self) -> usize {
-        self.decoder.trie.base.len()
+        self.looped.n()
     }
 
+    #[cfg(test)]
     fn prior(&self, path: usize) -> f64 {
         self.decoder
             .prior
@@ -172,14 +157,14 @@ impl History {
 #[derive(Debug, Clone)]
 pub struct OnlineDecoder {
     spec: Arc<StreamSpec>,
+    /// Scores of the nodes, and at index n the restart node's.
     delta: Vec<f64>,
     next: Vec<f64>,
+    /// The node each hypothesis occupied at the mark (index n: the restart node's).
     anc: Vec<u32>,
     anc_next: Vec<u32>,
     /// Undecided frames `decided..now`.
     hist: History,
-    /// Accepting nodes (the only candidates of a restart).
-    accepting: Vec<usize>,
     since_check: usize,
     decided: u64,
     mark: u64,
@@ -194,10 +179,9 @@ pub struct OnlineDecoder {
     open_action_obs: u64,
     closed: bool,
     table: Vec<f64>,
-    /// Beam mode: the nodes with a finite score, and per-frame scratch.
+    /// Beam mode: the nodes with a finite score, and this frame's candidates.
     alive: Vec<usize>,
-    touched: Vec<usize>,
-    moved_now: Vec<bool>,
+    frontier: Frontier,
     /// Beam mode: this frame's density per HMM state, computed once for all its nodes.
     em_val: Vec<f64>,
     em_stamp: Vec<u64>,
@@ -209,20 +193,16 @@ pub struct OnlineDecoder {
 impl OnlineDecoder {
     pub fn new(spec: Arc<StreamSpec>) -> Self {
         let n = spec.n();
-        let accepting = (0..n)
-            .filter(|&e| spec.decoder.trie.ends[e].is_some())
-            .collect();
         Self {
-            delta: vec![f64::NEG_INFINITY; n],
-            next: vec![f64::NEG_INFINITY; n],
-            anc: vec![0; n],
-            anc_next: vec![0; n],
+            delta: vec![f64::NEG_INFINITY; n + 1],
+            next: vec![f64::NEG_INFINITY; n + 1],
+            anc: vec![0; n + 1],
+            anc_next: vec![0; n + 1],
             hist: History {
                 words: n.div_ceil(64),
                 d: spec.decoder.emissions.dim(),
                 ..Default::default()
             },
-            accepting,
             since_check: 0,
             decided: 0,
             mark: 0,
@@ -235,8 +215,7 @@ impl OnlineDecoder {
             closed: false,
             table: Vec::new(),
             alive: Vec::new(),
-            touched: Vec::new(),
-            moved_now: vec![false; n],
+            frontier: Frontier::new(n),
             em_val: vec![0.0; spec.decoder.emissions.n_states()],
             em_stamp: vec![u64::MAX; spec.decoder.emissions.n_states()],
             snap: Vec::new(),
@@ -266,27 +245,20 @@ impl OnlineDecoder {
             .log_pdf(self.spec.decoder.trie.base[node], x)
     }
 
-    /// The best accepting node by score + prior: (node, key).
-    fn best_end(&self, delta: &[f64]) -> Option<(usize, f64)> {
-        let trie = &self.spec.decoder.trie;
-        let mut best: Option<(usize, f64)> = None;
-        for &e in &self.accepting {
-            let v = delta[e];
-            if v == f64::NEG_INFINITY {
-                continue;
-            }
-            if let Some(p) = trie.ends[e] {
-                let key = v + self.spec.prior(p);
-                if best.is_none_or(|b| key > b.1) {
-                    best = Some((e, key));
-                }
-            }
-        }
-        best
+    /// The scores of the nodes (without the restart node's).
+    fn scores(&self) -> &[f64] {
+        &self.delta[..self.spec.n()]
     }
 
     /// Feeds `t` frames (`t x d`, row-major) and returns the events decided meanwhile.
     pub fn push(&mut self, data: &[f64], t: usize) -> Result<Vec<Event>> {
+        let mut events = Vec::new();
+        self.feed(data, t, Some(&mut events))?;
+        Ok(events)
+    }
+
+    /// Runs the frames, deciding what can be decided into `events` (none when `None`).
+    fn feed(&mut self, data: &[f64], t: usize, mut events: Option<&mut Vec<Event>>) -> Result<()> {
         if self.closed {
             return Err(PrimError::InvalidInput(
                 "the stream is closed; create a new recogniser to decode another stream".into(),
@@ -305,7 +277,6 @@ impl OnlineDecoder {
                     .into(),
             ));
         }
-        let mut events = Vec::new();
         let exact = self.spec.beam == f64::INFINITY;
         const CHUNK: usize = 256;
         let mut f0 = 0;
@@ -330,13 +301,13 @@ impl OnlineDecoder {
             for f in f0..f1 {
                 let x = &data[f * d..(f + 1) * d];
                 if exact {
-                    if !self.step(x, Some(f - f0)) {
+                    if !self.step(x, f - f0) {
                         // no state explains this frame at all (a glitch such as 1e200):
                         // take it back and treat it as missing, like an occluded one
                         self.undo_step();
                         let u = self.spec.decoder.used.len();
                         self.table[(f - f0) * u..(f - f0 + 1) * u].fill(0.0);
-                        self.step(&vec![f64::NAN; d], Some(f - f0));
+                        self.step(&vec![f64::NAN; d], f - f0);
                     }
                 } else {
                     self.snapshot();
@@ -346,99 +317,53 @@ impl OnlineDecoder {
                         self.step_sparse(&vec![f64::NAN; d]);
                     }
                 }
-                self.decide(&mut events, false)?;
+                if let Some(ev) = events.as_deref_mut() {
+                    self.decide(ev, false)?;
+                }
             }
             f0 = f1;
         }
-        Ok(events)
+        Ok(())
     }
 
-    /// One frame of the looped-trie Viterbi; `row`: the frame's row of the emission table.
-    /// Returns whether any node is still alive (some state explains the frame).
-    fn step(&mut self, x: &[f64], row: Option<usize>) -> bool {
+    /// One frame of the looped-trie Viterbi, dense: `row` is the frame's row of the
+    /// emission table, `x` its observation. Returns whether any node is still alive (some
+    /// state explains the frame).
+    fn step(&mut self, x: &[f64], row: usize) -> bool {
         let spec = Arc::clone(&self.spec);
-        let dec = &spec.decoder;
-        let trie = &dec.trie;
-        let w = &dec.weights;
-        let n = trie.base.len();
-        let words = self.hist.words;
-        let u = dec.used.len();
+        let g = &spec.looped;
+        let n = g.n();
+        let u = spec.decoder.used.len();
+        let row = &self.table[row * u..(row + 1) * u];
+        let base = self.hist.moved.len();
+        self.hist
+            .moved
+            .extend(std::iter::repeat_n(0u64, self.hist.words));
         let first = self.now == 0;
-        let restart = if first {
-            None
-        } else {
-            self.best_end(&self.delta)
-        };
-        let restart_score = restart.map_or(f64::NEG_INFINITY, |(_, k)| k + spec.log_continue);
-        let restart_anc = restart.map_or(0, |(r, _)| self.anc[r]);
-        let base_word = self.hist.moved.len();
-        self.hist.moved.extend(std::iter::repeat_n(0u64, words));
-        let mut best_cand = f64::NEG_INFINITY;
-        let mut best_after = f64::NEG_INFINITY;
+        let mut restart_from = u32::MAX;
+        let best;
         if first {
+            let mut b = f64::NEG_INFINITY;
             for e in 0..n {
-                let root = trie.parent[e].is_none();
-                let v = if root { w.log_in[e] } else { f64::NEG_INFINITY };
-                if root {
-                    self.hist.moved[base_word + e / 64] |= 1 << (e % 64);
+                if spec.decoder.trie.parent[e].is_none() {
+                    self.hist.moved[base + e / 64] |= 1 << (e % 64);
                 }
-                self.anc_next[e] = e as u32;
-                self.next[e] = match row {
-                    Some(r) if v > f64::NEG_INFINITY => v + self.table[r * u + dec.col[e]],
-                    _ => v,
-                };
-                best_cand = best_cand.max(v);
-                best_after = best_after.max(self.next[e]);
+                self.next[e] = g.start[e] + row[g.col[e] as usize];
+                b = b.max(self.next[e]);
             }
+            best = b;
         } else {
-            let row_slice: &[f64] = match row {
-                Some(r) => &self.table[r * u..(r + 1) * u],
-                None => &[],
+            let (score, from) = g.silent_score(&self.delta[..n]);
+            self.delta[n] = score;
+            self.anc[n] = self.anc.get(from as usize).copied().unwrap_or(0);
+            restart_from = from;
+            let mut sink = Ancestry {
+                moved: &mut self.hist.moved,
+                base,
+                anc: &self.anc,
+                anc_next: &mut self.anc_next,
             };
-            let (parent, log_move, col) = (&spec.parent, &spec.log_move, &spec.col);
-            let (delta, anc) = (&self.delta, &self.anc);
-            for k in 0..words {
-                let mut bits = 0u64;
-                let hi = ((k + 1) * 64).min(n);
-                for e in k * 64..hi {
-                    let stay = delta[e] + w.log_self[e];
-                    let p = parent[e];
-                    let (from, src) = if p == u32::MAX {
-                        (restart_score + w.log_in[e], restart_anc)
-                    } else {
-                        (delta[p as usize] + log_move[e], anc[p as usize])
-                    };
-                    // branch-free: the choice is data dependent and would mispredict
-                    let mv = from > stay;
-                    // constant shifts only: the bit of node e enters at the top
-                    bits = (bits >> 1) | ((mv as u64) << 63);
-                    let v = stay.max(from); // equal values on ties, and scores are never NaN
-                    let mask = 0u32.wrapping_sub(mv as u32);
-                    self.anc_next[e] = anc[e] ^ ((src ^ anc[e]) & mask);
-                    self.next[e] = match row_slice.get(col[e] as usize) {
-                        Some(b) if v > f64::NEG_INFINITY => v + b,
-                        _ => v,
-                    };
-                    best_cand = best_cand.max(v);
-                    best_after = best_after.max(self.next[e]);
-                }
-                // the last word may hold fewer than 64 nodes: move them down to bit 0
-                self.hist.moved[base_word + k] = bits >> (64 - (hi - k * 64));
-            }
-        }
-        if row.is_none() {
-            // beam: densities only for the nodes within `beam` of the best candidate
-            let cut = best_cand - spec.beam;
-            best_after = f64::NEG_INFINITY;
-            for e in 0..n {
-                let v = self.next[e];
-                if v == f64::NEG_INFINITY || v < cut {
-                    self.next[e] = f64::NEG_INFINITY;
-                } else {
-                    self.next[e] = v + self.emission(e, x);
-                    best_after = best_after.max(self.next[e]);
-                }
-            }
+            best = pull(g, &self.delta, row, &mut self.next, &mut sink);
         }
         std::mem::swap(&mut self.delta, &mut self.next);
         std::mem::swap(&mut self.anc, &mut self.anc_next);
@@ -449,12 +374,10 @@ impl OnlineDecoder {
             }
             self.mark = 0;
         }
-        self.hist
-            .restart_from
-            .push_back(restart.map_or(u32::MAX, |(r, _)| r as u32));
+        self.hist.restart_from.push_back(restart_from);
         self.hist.x.extend(x.iter().copied());
         self.now += 1;
-        best_after > f64::NEG_INFINITY
+        best > f64::NEG_INFINITY
     }
 
     /// Takes back the last dense [`Self::step`] (its scores are still in the swap buffers).
@@ -496,83 +419,55 @@ impl OnlineDecoder {
     }
 
     /// [`Self::step`] with a finite beam, touching only the live nodes, their children and
-    /// (after an action end) the roots: the same result as the dense step, at a cost
-    /// proportional to the beam's width instead of the trie's size.
+    /// (after an action end) the roots: candidates more than `beam` nats below the best are
+    /// dropped before their density is evaluated.
     fn step_sparse(&mut self, x: &[f64]) {
         let spec = Arc::clone(&self.spec);
-        let dec = &spec.decoder;
-        let trie = &dec.trie;
-        let w = &dec.weights;
-        let words = self.hist.words;
+        let g = &spec.looped;
+        let n = g.n();
         let first = self.now == 0;
-        let restart = if first {
-            None
-        } else {
-            self.best_end(&self.delta)
-        };
-        let restart_score = restart.map_or(f64::NEG_INFINITY, |(_, k)| k + spec.log_continue);
-        let restart_anc = restart.map_or(0, |(r, _)| self.anc[r]);
-        self.touched.clear();
-        // ties: staying wins, as in the dense step (`from > stay`)
-        let next = &mut self.next;
-        let touched = &mut self.touched;
-        let moved_now = &mut self.moved_now;
-        let anc_next = &mut self.anc_next;
-        let mut relax = |c: usize, v: f64, mv: bool, a: u32| {
-            if next[c] == f64::NEG_INFINITY {
-                if v == f64::NEG_INFINITY {
-                    return;
-                }
-                touched.push(c);
-            }
-            let better = if mv { v > next[c] } else { v >= next[c] };
-            if better {
-                next[c] = v;
-                moved_now[c] = mv;
-                anc_next[c] = a;
-            }
-        };
+        let mut restart_from = u32::MAX;
+        let fr = &mut self.frontier;
         if first {
-            for &r in &w.roots {
-                relax(r, w.log_in[r], true, r as u32);
+            for (e, &v) in g.start.iter().enumerate() {
+                // rank 1: entered (at the start), as a restart enters a root
+                fr.relax(e, v, 1, e as u32);
             }
         } else {
             for &a in &self.alive {
-                let da = self.delta[a];
-                relax(a, da + w.log_self[a], false, self.anc[a]);
-                for &(c, lp) in &w.children[a] {
-                    relax(c, da + lp, true, self.anc[a]);
-                }
+                fr.expand(g, a, self.delta[a]);
             }
-            if restart_score > f64::NEG_INFINITY {
-                for &r in &w.roots {
-                    relax(r, restart_score + w.log_in[r], true, restart_anc);
-                }
+            let (score, from) = g.silent_score(&self.delta[..n]);
+            if score > f64::NEG_INFINITY {
+                self.delta[n] = score;
+                self.anc[n] = self.anc[from as usize];
+                restart_from = from;
+                fr.expand(g, n, score);
             }
         }
-        let best = self
-            .touched
-            .iter()
-            .map(|&c| self.next[c])
-            .fold(f64::NEG_INFINITY, f64::max);
-        let cut = best - spec.beam;
+        let cut = fr.best() - spec.beam;
         for &a in &self.alive {
             self.delta[a] = f64::NEG_INFINITY;
         }
-        let base_word = self.hist.moved.len();
-        self.hist.moved.extend(std::iter::repeat_n(0u64, words));
+        // the sources' ancestors, before the loop below overwrites them
+        for &c in &fr.touched {
+            self.anc_next[c] = self.anc[fr.src[c] as usize];
+        }
+        let base = self.hist.moved.len();
+        self.hist
+            .moved
+            .extend(std::iter::repeat_n(0u64, self.hist.words));
         self.alive.clear();
-        for i in 0..self.touched.len() {
-            let c = self.touched[i];
-            let v = self.next[c];
-            self.next[c] = f64::NEG_INFINITY;
+        for i in 0..self.frontier.touched.len() {
+            let c = self.frontier.touched[i];
+            let v = self.frontier.next[c];
             if v < cut {
                 continue;
             }
-            if self.moved_now[c] {
-                self.hist.moved[base_word + c / 64] |= 1 << (c % 64);
+            if self.frontier.rank[c] != 0 {
+                self.hist.moved[base + c / 64] |= 1 << (c % 64);
             }
-            let b = trie.base[c];
+            let b = spec.decoder.trie.base[c];
             if self.em_stamp[b] != self.now {
                 self.em_stamp[b] = self.now;
                 self.em_val[b] = self.emission(c, x);
@@ -584,6 +479,7 @@ impl OnlineDecoder {
             self.anc[c] = self.anc_next[c];
             self.alive.push(c);
         }
+        self.frontier.clear();
         self.alive.sort_unstable();
         if first {
             for &a in &self.alive {
@@ -591,9 +487,7 @@ impl OnlineDecoder {
             }
             self.mark = 0;
         }
-        self.hist
-            .restart_from
-            .push_back(restart.map_or(u32::MAX, |(r, _)| r as u32));
+        self.hist.restart_from.push_back(restart_from);
         self.hist.x.extend(x.iter().copied());
         self.now += 1;
     }
@@ -601,8 +495,13 @@ impl OnlineDecoder {
     /// Decides what can be decided (or must be, past `max_lag`); `force_all` at close.
     fn decide(&mut self, events: &mut Vec<Event>, force_all: bool) -> Result<()> {
         if force_all {
-            let end = self.best_end(&self.delta).map(|(e, _)| e).or_else(|| {
-                self.delta
+            let scores = self.scores();
+            let end = self
+                .spec
+                .looped
+                .best_end(scores.iter().copied().enumerate());
+            let end = end.map(|(e, _)| e).or_else(|| {
+                scores
                     .iter()
                     .enumerate()
                     .filter(|(_, v)| **v > f64::NEG_INFINITY)
@@ -631,7 +530,7 @@ impl OnlineDecoder {
         let mut common: Option<u32> = None;
         let mut agree = true;
         let mut alive = false;
-        for (e, &v) in self.delta.iter().enumerate() {
+        for (e, &v) in self.scores().iter().enumerate() {
             if v == f64::NEG_INFINITY {
                 continue;
             }
@@ -656,14 +555,14 @@ impl OnlineDecoder {
             } else {
                 // forced: follow the best current node, drop the hypotheses that disagree
                 let (b, _) = self
-                    .delta
+                    .scores()
                     .iter()
                     .enumerate()
                     .max_by(|a, b| a.1.total_cmp(b.1))
                     .map(|(e, v)| (e, *v))
                     .unwrap_or((0, 0.0));
                 let a = self.anc[b];
-                for e in 0..self.delta.len() {
+                for e in 0..self.spec.n() {
                     if self.anc[e] != a {
                         self.delta[e] = f64::NEG_INFINITY;
                     }
@@ -837,29 +736,38 @@ impl OnlineDecoder {
     }
 }
 
-/// The offline reference: the same looped-trie Viterbi over the whole stream with every
-/// back-pointer kept, traced back once (what the online decoder equals when it never has to
-/// force a decision).
+/// The whole stream decoded at once: the same looped-trie Viterbi with every back-pointer
+/// kept until the end and traced back once (no decision before the last frame, so no
+/// forced one). The online decoder gives the same events whenever it never has to force a
+/// decision.
 pub fn decode_offline(spec: Arc<StreamSpec>, data: &[f64], t: usize) -> Result<Vec<Event>> {
     let unbounded = StreamSpec {
         max_lag: usize::MAX,
         ..(*spec).clone()
     };
     let mut dec = OnlineDecoder::new(Arc::new(unbounded));
-    let d = spec.decoder.emissions.dim();
-    // frames one at a time, but no decision before the end: coalescence never runs
-    let mut events = Vec::new();
-    for f in 0..t {
-        let x = &data[f * d..(f + 1) * d];
-        dec.step(x, None);
+    dec.feed(data, t, None)?;
+    dec.close()
+}
+
+/// Receives the choices of the dense step: the history bit of every node (entered rather
+/// than stayed) and the ancestor at the mark that its hypothesis inherits.
+struct Ancestry<'a> {
+    moved: &'a mut VecDeque<u64>,
+    base: usize,
+    anc: &'a [u32],
+    anc_next: &'a mut [u32],
+}
+
+impl Sink for Ancestry<'_> {
+    #[inline]
+    fn choose(&mut self, j: usize, _rank: u16, src: u32) {
+        self.anc_next[j] = self.anc[src as usize];
     }
-    dec.closed = true;
-    if t > 0 {
-        dec.decide(&mut events, true)?;
-        let stop = dec.now;
-        dec.close_action(stop, &mut events);
+    #[inline]
+    fn word(&mut self, k: usize, bits: u64) {
+        self.moved[self.base + k] = bits;
     }
-    Ok(events)
 }
 
 #[cfg(test)]

@@ -1,0 +1,118 @@
+//! Viterbi with beam pruning over a [`Graph`]: per frame only the nodes within `beam` nats
+//! of the best are kept, and densities are evaluated only for the successors of those,
+//! once per emission column and frame. Back-pointers are (node, predecessor) pairs of the
+//! kept nodes: memory O(T x kept), refused beyond [`BEAM_BACK_MAX`] entries (exact
+//! decoding checkpoints instead). Equals the exact decoder whenever the best path never
+//! falls out of the beam (an infinite beam: always).
+
+use super::graph::Graph;
+use super::kernel::{prune, Frontier};
+use super::Decoded;
+use crate::emission::Emissions;
+use crate::error::{PrimError, Result};
+use crate::interrupt::Interrupt;
+
+/// Most back-pointer entries (8 bytes each) kept before the decoder gives up.
+const BEAM_BACK_MAX: usize = 1 << 27;
+
+/// The best path of the `t x d` frames `data` through `g` within `beam` nats (node per
+/// frame, ln score without the end weight), or `None` when no kept path reaches the end.
+/// Node j emits `em`'s state `used[col[j]]`.
+pub(crate) fn decode(
+    g: &Graph,
+    em: &Emissions,
+    used: &[usize],
+    data: &[f64],
+    t: usize,
+    beam: f64,
+    stop: &dyn Interrupt,
+) -> Result<Option<Decoded>> {
+    let n = g.n();
+    if t == 0 || n == 0 {
+        return Ok(None);
+    }
+    if g.silent.is_some() {
+        return Err(PrimError::Internal(
+            "the offline decoder was given a graph with a silent node".into(),
+        ));
+    }
+    let d = em.dim();
+    // this frame's density per column, computed once for all its nodes
+    let mut em_val = vec![0.0f64; used.len()];
+    let mut em_stamp = vec![usize::MAX; used.len()];
+    let mut emission = |f: usize, j: usize| -> f64 {
+        let c = g.col[j] as usize;
+        if em_stamp[c] != f {
+            em_stamp[c] = f;
+            em_val[c] = em.log_pdf(used[c], &data[f * d..(f + 1) * d]);
+        }
+        em_val[c]
+    };
+    let mut delta = vec![f64::NEG_INFINITY; n];
+    let mut frontier = Frontier::new(n);
+    let mut alive: Vec<usize> = Vec::new();
+    let mut back: Vec<(u32, u32)> = Vec::new();
+    let mut back_start: Vec<usize> = Vec::with_capacity(t + 1);
+    for (j, &s0) in g.start.iter().enumerate() {
+        if s0 > f64::NEG_INFINITY {
+            delta[j] = s0 + emission(0, j);
+            alive.push(j);
+        }
+    }
+    prune(&mut alive, &mut delta, beam);
+    back_start.push(0);
+    back.extend(alive.iter().map(|&j| (j as u32, u32::MAX)));
+    for f in 1..t {
+        if f % 4096 == 0 {
+            crate::interrupt::check(stop)?;
+        }
+        for &i in &alive {
+            frontier.expand(g, i, delta[i]);
+        }
+        for &i in &alive {
+            delta[i] = f64::NEG_INFINITY;
+        }
+        alive.clear();
+        for k in 0..frontier.touched.len() {
+            let j = frontier.touched[k];
+            delta[j] = frontier.next[j] + emission(f, j);
+            if delta[j] > f64::NEG_INFINITY {
+                alive.push(j);
+            }
+        }
+        alive.sort_unstable();
+        prune(&mut alive, &mut delta, beam);
+        back_start.push(back.len());
+        back.extend(alive.iter().map(|&j| (j as u32, frontier.src[j])));
+        frontier.clear();
+        if back.len() > BEAM_BACK_MAX {
+            return Err(PrimError::ResourceLimit(format!(
+                "the beam keeps too many states over {t} frames for its back-pointers; \
+                 decode exactly (beam=None), which checkpoints, or narrow the beam"
+            )));
+        }
+        if alive.is_empty() {
+            return Ok(None);
+        }
+    }
+    back_start.push(back.len());
+    let Some((mut s, best)) = g.best_end(alive.iter().map(|&j| (j, delta[j]))) else {
+        return Ok(None);
+    };
+    let mut path = vec![0usize; t];
+    for f in (0..t).rev() {
+        path[f] = s;
+        if f == 0 {
+            break;
+        }
+        let row = &back[back_start[f]..back_start[f + 1]];
+        match row.binary_search_by_key(&(s as u32), |e| e.0) {
+            Ok(k) => s = row[k].1 as usize,
+            Err(_) => return Ok(None),
+        }
+    }
+    Ok(Some(Decoded {
+        logprob: best,
+        path,
+    }))
+}

@@ -1,0 +1,187 @@
+//! Exact Viterbi over a [`Graph`] of any length without T x N score tables: emissions are
+//! computed in blocks of frames ([`Emissions::fill_columns`]) and back-pointers are ranks
+//! in the predecessor lists (one bit per node when no node has more than two, else u16).
+//! When the back-pointers of the whole sequence would exceed the budget, the forward pass
+//! keeps only a checkpoint of the scores every K ~ sqrt(T) frames; the backtrace then
+//! recomputes one segment at a time (twice the forward work, memory O(sqrt(T) N) plus the
+//! path). The result is the same either way. Cost O(T (U d^2 + N + E)) for U columns.
+
+use super::graph::Graph;
+use super::kernel::{pull, Bits, NoBack, Ranks};
+use super::Decoded;
+use crate::emission::Emissions;
+use crate::error::{PrimError, Result};
+use crate::interrupt::Interrupt;
+
+/// Memory budget (bytes) of the back-pointers of one pass; longer sequences are decoded in
+/// checkpointed segments.
+pub(crate) const BACK_BUDGET: usize = 64 << 20;
+
+/// Frames per block of emissions.
+const BLOCK: usize = 128;
+
+/// Back-pointers of consecutive frames.
+enum Back {
+    Bits { words: usize, v: Vec<u64> },
+    Ranks(Vec<u16>),
+}
+
+impl Back {
+    fn new(g: &Graph) -> Self {
+        if g.max_in() <= 2 {
+            Back::Bits {
+                words: g.n().div_ceil(64),
+                v: Vec::new(),
+            }
+        } else {
+            Back::Ranks(Vec::new())
+        }
+    }
+
+    fn bytes_per_frame(&self, n: usize) -> usize {
+        match self {
+            Back::Bits { words, .. } => words * 8,
+            Back::Ranks(_) => n * 2,
+        }
+    }
+
+    fn resize(&mut self, frames: usize, n: usize) {
+        match self {
+            Back::Bits { words, v } => v.resize(frames * *words, 0),
+            Back::Ranks(v) => v.resize(frames * n, 0),
+        }
+    }
+
+    fn rank(&self, k: usize, j: usize, n: usize) -> u16 {
+        match self {
+            Back::Bits { words, v } => (v[k * words + j / 64] >> (j % 64) & 1) as u16,
+            Back::Ranks(v) => v[k * n + j],
+        }
+    }
+}
+
+/// The best path through `g` for the `t x d` frames `data`: node per frame and ln score
+/// (without the end weight), or `None` when every path has probability zero. Node j emits
+/// `em`'s state `used[col[j]]`.
+pub(crate) fn decode(
+    g: &Graph,
+    em: &Emissions,
+    used: &[usize],
+    data: &[f64],
+    t: usize,
+    stop: &dyn Interrupt,
+) -> Result<Option<Decoded>> {
+    decode_budget(g, em, used, data, t, stop, BACK_BUDGET)
+}
+
+pub(crate) fn decode_budget(
+    g: &Graph,
+    em: &Emissions,
+    used: &[usize],
+    data: &[f64],
+    t: usize,
+    stop: &dyn Interrupt,
+    budget: usize,
+) -> Result<Option<Decoded>> {
+    let n = g.n();
+    if t == 0 || n == 0 {
+        return Ok(None);
+    }
+    if g.silent.is_some() {
+        return Err(PrimError::Internal(
+            "the offline decoder was given a graph with a silent node".into(),
+        ));
+    }
+    let d = em.dim();
+    let u = used.len();
+    let mut back = Back::new(g);
+    let per_frame = back.bytes_per_frame(n).max(1);
+    let seg = if t.saturating_mul(per_frame) <= budget {
+        t
+    } else {
+        ((t as f64).sqrt().ceil() as usize).clamp(1, (budget / per_frame).max(1))
+    };
+    let mut table = vec![0.0f64; BLOCK * u];
+    let mut next = vec![f64::NEG_INFINITY; n];
+    // one forward sweep over frames a..b from `delta` (the scores at frame a - 1; ignored
+    // for a == 0), writing back-pointers for frames a..b when `keep`
+    let mut sweep = |a: usize, b: usize, delta: &mut Vec<f64>, back: Option<&mut Back>| {
+        let mut back = back;
+        let mut f0 = a;
+        while f0 < b {
+            crate::interrupt::check(stop)?;
+            let f1 = (f0 + BLOCK).min(b);
+            em.fill_columns(&data[f0 * d..f1 * d], f1 - f0, used, &mut table);
+            for f in f0..f1 {
+                let row = &table[(f - f0) * u..(f - f0 + 1) * u];
+                if f == 0 {
+                    for (j, v) in delta.iter_mut().enumerate() {
+                        *v = g.start[j] + row[g.col[j] as usize];
+                    }
+                    continue;
+                }
+                let k = f - a;
+                match back.as_deref_mut() {
+                    None => pull(g, delta, row, &mut next, &mut NoBack),
+                    Some(Back::Bits { words, v }) => {
+                        let w = *words;
+                        pull(
+                            g,
+                            delta,
+                            row,
+                            &mut next,
+                            &mut Bits(&mut v[k * w..(k + 1) * w]),
+                        )
+                    }
+                    Some(Back::Ranks(v)) => pull(
+                        g,
+                        delta,
+                        row,
+                        &mut next,
+                        &mut Ranks(&mut v[k * n..(k + 1) * n]),
+                    ),
+                };
+                std::mem::swap(delta, &mut next);
+            }
+            f0 = f1;
+        }
+        Ok::<(), PrimError>(())
+    };
+    let n_seg = t.div_ceil(seg);
+    let mut delta = vec![f64::NEG_INFINITY; n];
+    let mut checkpoints: Vec<Vec<f64>> = Vec::with_capacity(n_seg);
+    if n_seg == 1 {
+        back.resize(t, n);
+        sweep(0, t, &mut delta, Some(&mut back))?;
+    } else {
+        for s in 0..n_seg {
+            checkpoints.push(delta.clone());
+            sweep(s * seg, ((s + 1) * seg).min(t), &mut delta, None)?;
+        }
+    }
+    let Some((mut state, best)) = g.best_end(delta.iter().copied().enumerate()) else {
+        return Ok(None);
+    };
+    let mut path = vec![0usize; t];
+    for s in (0..n_seg).rev() {
+        let (a, b) = (s * seg, ((s + 1) * seg).min(t));
+        if n_seg > 1 {
+            let mut dl = checkpoints[s].clone();
+            back.resize(b - a, n);
+            sweep(a, b, &mut dl, Some(&mut back))?;
+        }
+        for f in (a..b).rev() {
+            path[f] = state;
+            if f > 0 {
+                match g.pred(state, back.rank(f - a, state, n)) {
+                    Some(i) => state = i,
+                    None => return Ok(None),
+                }
+            }
+        }
+    }
+    Ok(Some(Decoded {
+        logprob: best,
+        path,
+    }))
+}

@@ -1,0 +1,225 @@
+//! The decoding graph every decoder relaxes over: nodes that emit through a column of an
+//! emission table, predecessor lists in tie order, and at most one silent node.
+
+use crate::error::{PrimError, Result};
+
+/// A node without a column, scored after the emitting nodes of each frame as
+/// `max over preds (score[i] + w) + bias` and entered by its successors at the next frame.
+/// The looped trie of the stream uses one: an action ends in an accepting node, and the
+/// next one starts at a root.
+#[derive(Debug, Clone)]
+pub(crate) struct Silent {
+    /// (emitting node, ln weight) in tie order.
+    pub(crate) preds: Vec<(u32, f64)>,
+    /// Added after the maximum (kept apart so that the arithmetic is `(v + w) + bias`).
+    pub(crate) bias: f64,
+}
+
+/// A sparse decoding graph in compressed rows. Node `j` of `n` emits column `col[j]`; its
+/// candidates at frame f > 0 are `score[i] + lp` for its predecessors i in `preds(j)` order,
+/// where `i == n` names the silent node. Cost of one frame: O(n + E).
+#[derive(Debug, Clone)]
+pub(crate) struct Graph {
+    /// ln weight of occupying each node at frame 0 (-inf: cannot start there).
+    pub(crate) start: Vec<f64>,
+    /// ln weight of ending in each node (-inf: cannot end there; `None`: 0 for every node).
+    pub(crate) end: Option<Vec<f64>>,
+    pub(crate) col: Vec<u32>,
+    off: Vec<u32>,
+    src: Vec<u32>,
+    lp: Vec<f64>,
+    /// Successors of every source (the nodes, then the silent node): (node, ln weight, rank
+    /// of the edge in the node's predecessor list).
+    soff: Vec<u32>,
+    succ: Vec<(u32, f64, u16)>,
+    pub(crate) silent: Option<Silent>,
+    max_in: usize,
+}
+
+impl Graph {
+    /// Builds the graph. `preds[j]` lists (i, ln p_ij) in tie order (`i == preds.len()`
+    /// names `silent`); `col[j]` is node j's emission column.
+    pub(crate) fn new(
+        start: Vec<f64>,
+        preds: &[Vec<(usize, f64)>],
+        col: Vec<u32>,
+        end: Option<Vec<f64>>,
+        silent: Option<Silent>,
+    ) -> Result<Self> {
+        let n = preds.len();
+        let sources = n + usize::from(silent.is_some());
+        if start.len() != n || col.len() != n || end.as_ref().is_some_and(|e| e.len() != n) {
+            return Err(PrimError::Internal(format!(
+                "decoding graph of {n} nodes with {} starts, {} columns",
+                start.len(),
+                col.len()
+            )));
+        }
+        let max_in = preds.iter().map(Vec::len).max().unwrap_or(0);
+        if max_in > u16::MAX as usize {
+            return Err(PrimError::ResourceLimit(format!(
+                "a state has {max_in} predecessors; the decoder handles at most {}",
+                u16::MAX
+            )));
+        }
+        let mut off = Vec::with_capacity(n + 1);
+        let (mut src, mut lp) = (Vec::new(), Vec::new());
+        let mut out_deg = vec![0u32; sources];
+        off.push(0u32);
+        for p in preds {
+            for &(i, w) in p {
+                if i >= sources {
+                    return Err(PrimError::Internal(format!(
+                        "decoding graph edge from node {i} of {sources}"
+                    )));
+                }
+                src.push(i as u32);
+                lp.push(w);
+                out_deg[i] += 1;
+            }
+            off.push(src.len() as u32);
+        }
+        let mut soff = Vec::with_capacity(sources + 1);
+        soff.push(0u32);
+        for d in &out_deg {
+            soff.push(soff.last().copied().unwrap_or(0) + d);
+        }
+        let mut fill: Vec<u32> = soff[..sources].to_vec();
+        let mut succ = vec![(0u32, 0.0f64, 0u16); src.len()];
+        for (j, p) in preds.iter().enumerate() {
+            for (rank, &(i, w)) in p.iter().enumerate() {
+                succ[fill[i] as usize] = (j as u32, w, rank as u16);
+                fill[i] += 1;
+            }
+        }
+        Ok(Graph {
+            start,
+            end,
+            col,
+            off,
+            src,
+            lp,
+            soff,
+            succ,
+            silent,
+            max_in,
+        })
+    }
+
+    /// Number of emitting nodes.
+    pub(crate) fn n(&self) -> usize {
+        self.start.len()
+    }
+
+    /// Largest number of predecessors of a node (2 or fewer: one bit per back-pointer).
+    pub(crate) fn max_in(&self) -> usize {
+        self.max_in
+    }
+
+    /// The predecessor of `j` at `rank` in its list.
+    pub(crate) fn pred(&self, j: usize, rank: u16) -> Option<usize> {
+        let k = self.off[j] as usize + rank as usize;
+        (k < self.off[j + 1] as usize).then(|| self.src[k] as usize)
+    }
+
+    /// `j`'s predecessor list as (sources, ln weights).
+    #[inline]
+    pub(crate) fn preds(&self, j: usize) -> (&[u32], &[f64]) {
+        let (lo, hi) = (self.off[j] as usize, self.off[j + 1] as usize);
+        (&self.src[lo..hi], &self.lp[lo..hi])
+    }
+
+    /// Successors of source `i` (`i == n`: the silent node) as (node, ln weight, rank).
+    #[inline]
+    pub(crate) fn succ(&self, i: usize) -> &[(u32, f64, u16)] {
+        &self.succ[self.soff[i] as usize..self.soff[i + 1] as usize]
+    }
+
+    /// ln weight of ending in `j`.
+    #[inline]
+    pub(crate) fn end_weight(&self, j: usize) -> f64 {
+        self.end.as_ref().map_or(0.0, |e| e[j])
+    }
+
+    /// The node where the best path ends among `scores` (node, ln score), by score + end
+    /// weight, the earlier node on ties; its score without the end weight. `None` when no
+    /// node can end with a finite score.
+    pub(crate) fn best_end(
+        &self,
+        scores: impl Iterator<Item = (usize, f64)>,
+    ) -> Option<(usize, f64)> {
+        let mut best: Option<(usize, f64, f64)> = None;
+        for (j, v) in scores {
+            let key = v + self.end_weight(j);
+            if key == f64::NEG_INFINITY {
+                continue;
+            }
+            if best.is_none_or(|b| key > b.2) {
+                best = Some((j, v, key));
+            }
+        }
+        let (j, v, key) = best?;
+        (key.is_finite() && v.is_finite()).then_some((j, v))
+    }
+
+    /// Scores the silent node from this frame's scores: (score, the predecessor chosen, or
+    /// `u32::MAX` when none has a finite score).
+    pub(crate) fn silent_score(&self, score: &[f64]) -> (f64, u32) {
+        let Some(s) = &self.silent else {
+            return (f64::NEG_INFINITY, u32::MAX);
+        };
+        let mut best = f64::NEG_INFINITY;
+        let mut arg = u32::MAX;
+        for &(i, w) in &s.preds {
+            let v = score[i as usize] + w;
+            if v > best {
+                best = v;
+                arg = i;
+            }
+        }
+        (best + s.bias, arg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn successor_ranks_are_positions_in_the_predecessor_lists() {
+        // 0 -> 0, 0 -> 1, 1 -> 1, silent (2) -> 0
+        let preds = vec![vec![(0, -0.1), (2, -0.5)], vec![(1, -0.2), (0, -0.3)]];
+        let silent = Silent {
+            preds: vec![(1, 0.0)],
+            bias: -1.0,
+        };
+        let g = Graph::new(
+            vec![0.0, f64::NEG_INFINITY],
+            &preds,
+            vec![0, 1],
+            None,
+            Some(silent),
+        )
+        .unwrap();
+        assert_eq!(g.succ(0), &[(0, -0.1, 0), (1, -0.3, 1)]);
+        assert_eq!(g.succ(1), &[(1, -0.2, 0)]);
+        assert_eq!(g.succ(2), &[(0, -0.5, 1)]);
+        assert_eq!(g.pred(1, 1), Some(0));
+        assert_eq!(g.pred(1, 2), None);
+        assert_eq!(g.max_in(), 2);
+        assert_eq!(g.silent_score(&[0.0, -2.0]), (-3.0, 1));
+    }
+
+    #[test]
+    fn the_earliest_of_equal_ends_wins_and_end_weights_count() {
+        let preds = vec![vec![], vec![], vec![]];
+        let end = Some(vec![f64::NEG_INFINITY, -1.0, 0.0]);
+        let g = Graph::new(vec![0.0; 3], &preds, vec![0; 3], end, None).unwrap();
+        let scores = [5.0, -1.0, -2.0];
+        // node 0 cannot end; nodes 1 and 2 tie at -2 with their weights: the earlier wins
+        assert_eq!(
+            g.best_end(scores.iter().copied().enumerate()),
+            Some((1, -1.0))
+        );
+    }
+}

@@ -1,0 +1,179 @@
+//! The one relaxation of every decoder, in two forms over a [`Graph`]:
+//!
+//! - [`pull`]: every node takes the best of its candidates (dense; exact decoding);
+//! - [`Frontier`]: the live nodes push their candidates to their successors (sparse; beams).
+//!
+//! Both follow the tie rule of the module ([`super`]): among equal candidates the one
+//! earlier in the node's predecessor list wins.
+
+use super::graph::Graph;
+
+/// Receives the choices of one [`pull`] step.
+pub(crate) trait Sink {
+    /// Node `j` took its candidate of `rank` in its predecessor list, from source `src`.
+    #[inline]
+    fn choose(&mut self, _j: usize, _rank: u16, _src: u32) {}
+    /// Nodes `64 k .. 64 k + 64`: bit i is set when node `64 k + i` took a candidate other
+    /// than its first (the whole choice when no node has more than two).
+    #[inline]
+    fn word(&mut self, _k: usize, _bits: u64) {}
+}
+
+/// Keeps nothing (a forward pass that only needs the scores).
+pub(crate) struct NoBack;
+impl Sink for NoBack {}
+
+/// One rank per node (any in-degree).
+pub(crate) struct Ranks<'a>(pub(crate) &'a mut [u16]);
+impl Sink for Ranks<'_> {
+    #[inline]
+    fn choose(&mut self, j: usize, rank: u16, _src: u32) {
+        self.0[j] = rank;
+    }
+}
+
+/// One bit per node (in-degree at most two).
+pub(crate) struct Bits<'a>(pub(crate) &'a mut [u64]);
+impl Sink for Bits<'_> {
+    #[inline]
+    fn word(&mut self, k: usize, bits: u64) {
+        self.0[k] = bits;
+    }
+}
+
+/// One frame of the dense relaxation: `next[j]` = the best candidate of node j (its
+/// predecessors' `score` plus the edge weights) plus `row[col[j]]`. `score` holds the
+/// previous frame's scores (and at index n the silent node's, when the graph has one).
+/// Returns the best `next`. O(n + E).
+#[inline]
+pub(crate) fn pull<S: Sink>(
+    g: &Graph,
+    score: &[f64],
+    row: &[f64],
+    next: &mut [f64],
+    sink: &mut S,
+) -> f64 {
+    let n = g.n();
+    let mut best_next = f64::NEG_INFINITY;
+    for k in 0..n.div_ceil(64) {
+        let (a, b) = (k * 64, ((k + 1) * 64).min(n));
+        let mut bits = 0u64;
+        for j in a..b {
+            let (src, lp) = g.preds(j);
+            let (best, rank, from) = if let ([s0, s1], [w0, w1]) = (src, lp) {
+                // the common case (a chain: stay or advance; a trie node), straight-line
+                let v0 = score[*s0 as usize] + w0;
+                let v1 = score[*s1 as usize] + w1;
+                // a select, not a branch: which candidate wins is data dependent
+                let later = v1 > v0;
+                (
+                    if later { v1 } else { v0 },
+                    u16::from(later),
+                    if later { *s1 } else { *s0 },
+                )
+            } else {
+                let mut best = f64::NEG_INFINITY;
+                let mut rank = 0u16;
+                let mut from = j as u32;
+                for (r, (&i, &w)) in src.iter().zip(lp).enumerate() {
+                    let v = score[i as usize] + w;
+                    let better = v > best;
+                    best = if better { v } else { best };
+                    rank = if better { r as u16 } else { rank };
+                    from = if better { i } else { from };
+                }
+                (best, rank, from)
+            };
+            // constant shifts only: the bit of node j enters at the top
+            bits = (bits >> 1) | (u64::from(rank != 0) << 63);
+            sink.choose(j, rank, from);
+            let v = best + row[g.col[j] as usize];
+            next[j] = v;
+            best_next = best_next.max(v);
+        }
+        // the last word may hold fewer than 64 nodes: move them down to bit 0
+        sink.word(k, bits >> (64 - (b - a)));
+    }
+    best_next
+}
+
+/// The candidates pushed in one sparse frame: per node the best so far, its rank and
+/// source, and the nodes touched (untouched nodes hold -inf).
+#[derive(Debug, Clone)]
+pub(crate) struct Frontier {
+    pub(crate) next: Vec<f64>,
+    pub(crate) rank: Vec<u16>,
+    pub(crate) src: Vec<u32>,
+    pub(crate) touched: Vec<usize>,
+}
+
+impl Frontier {
+    pub(crate) fn new(n: usize) -> Self {
+        Frontier {
+            next: vec![f64::NEG_INFINITY; n],
+            rank: vec![u16::MAX; n],
+            src: vec![u32::MAX; n],
+            touched: Vec::new(),
+        }
+    }
+
+    /// Offers node `j` the candidate `v` of `rank` from `src` (the tie rule: on equal
+    /// scores the lower rank wins, whatever the order in which candidates arrive).
+    #[inline]
+    pub(crate) fn relax(&mut self, j: usize, v: f64, rank: u16, src: u32) {
+        if self.next[j] == f64::NEG_INFINITY {
+            if v == f64::NEG_INFINITY {
+                return;
+            }
+            self.touched.push(j);
+        }
+        if v > self.next[j] || (v == self.next[j] && rank < self.rank[j]) {
+            self.next[j] = v;
+            self.rank[j] = rank;
+            self.src[j] = src;
+        }
+    }
+
+    /// Pushes source `i` (score `v`; `i == n` is the silent node) to its successors.
+    #[inline]
+    pub(crate) fn expand(&mut self, g: &Graph, i: usize, v: f64) {
+        for &(j, w, rank) in g.succ(i) {
+            self.relax(j as usize, v + w, rank, i as u32);
+        }
+    }
+
+    /// The best candidate offered this frame.
+    pub(crate) fn best(&self) -> f64 {
+        self.touched
+            .iter()
+            .map(|&j| self.next[j])
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// Forgets this frame's candidates.
+    pub(crate) fn clear(&mut self) {
+        for &j in &self.touched {
+            self.next[j] = f64::NEG_INFINITY;
+            self.rank[j] = u16::MAX;
+        }
+        self.touched.clear();
+    }
+}
+
+/// Drops the live nodes more than `beam` nats below the best (and resets their scores).
+pub(crate) fn prune(alive: &mut Vec<usize>, score: &mut [f64], beam: f64) {
+    if !beam.is_finite() || alive.is_empty() {
+        return;
+    }
+    let best = alive
+        .iter()
+        .map(|&e| score[e])
+        .fold(f64::NEG_INFINITY, f64::max);
+    alive.retain(|&e| {
+        let keep = score[e] >= best - beam;
+        if !keep {
+            score[e] = f64::NEG_INFINITY;
+        }
+        keep
+    });
+}

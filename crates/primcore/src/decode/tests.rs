@@ -1,0 +1,350 @@
+use super::oracle::{brute_force, viterbi, Lattice};
+use super::*;
+use crate::fit::{fit, FitConfig};
+use crate::hmm::{MergeRule, State};
+use crate::interrupt::Never;
+use crate::seq::Seq;
+use proptest::prelude::*;
+
+proptest! {
+    /// The table Viterbi that the decoders are checked against finds the best path.
+    #[test]
+    fn the_oracle_equals_brute_force(
+        n in 1usize..4,
+        t in 1usize..6,
+        seed in prop::collection::vec(0.0f64..1.0, 64),
+        mask in prop::collection::vec(any::<bool>(), 16),
+    ) {
+        // random sparse model: some transitions removed, rows renormalised
+        let mut logp = vec![vec![f64::NEG_INFINITY; n]; n];
+        let mut k = 0;
+        for i in 0..n {
+            let mut row: Vec<f64> = (0..n).map(|j| {
+                k += 1;
+                if j == i || mask[(i * n + j) % 16] { seed[k % 64] + 0.05 } else { 0.0 }
+            }).collect();
+            let s: f64 = row.iter().sum();
+            for v in &mut row { *v /= s; }
+            for j in 0..n { if row[j] > 0.0 { logp[i][j] = row[j].ln(); } }
+        }
+        let start: Vec<f64> = (0..n).map(|i| if i == 0 || mask[i] { -(n as f64).ln() } else { f64::NEG_INFINITY }).collect();
+        let log_b: Vec<f64> = (0..t * n).map(|i| -5.0 * seed[(i * 7 + 3) % 64]).collect();
+        let preds: Vec<Vec<(usize, f64)>> = (0..n).map(|j| (0..n).filter(|&i| logp[i][j].is_finite()).map(|i| (i, logp[i][j])).collect()).collect();
+        let lat = Lattice { log_start: &start, preds: &preds, log_b: &log_b, n_base: n, map: None, accept: None };
+        let bf = brute_force(&start, &logp, &log_b, t);
+        match viterbi(&lat, t) {
+            Some(d) => {
+                prop_assert!((d.logprob - bf).abs() < 1e-9, "{} vs {}", d.logprob, bf);
+                // the returned path achieves the returned score
+                let mut v = start[d.path[0]] + log_b[d.path[0]];
+                for f in 1..t { v += logp[d.path[f-1]][d.path[f]] + log_b[f * n + d.path[f]]; }
+                prop_assert!((v - d.logprob).abs() < 1e-9);
+            }
+            None => prop_assert!(bf == f64::NEG_INFINITY),
+        }
+    }
+}
+
+/// A model fitted to four 2-D curves that fan out, and a noisy test sequence of `t` frames.
+fn fan_model(seed: u64, t: usize) -> (Model, Vec<Vec<f64>>, Vec<f64>) {
+    let mut rng = crate::rng::SplitMix64::new(seed);
+    let data: Vec<Vec<f64>> = (0..4)
+        .map(|k| {
+            (0..60)
+                .flat_map(|i| {
+                    let u = i as f64 / 60.0;
+                    [
+                        5.0 * u + 0.05 * rng.normal(),
+                        (k as f64 - 1.5) * u * u + 0.05 * rng.normal(),
+                    ]
+                })
+                .collect()
+        })
+        .collect();
+    let seqs: Vec<Seq> = data.iter().map(|x| Seq::new(x, 60, 2).unwrap()).collect();
+    let cfg = FitConfig {
+        cover: crate::covering::test_config(0.7, 0.2),
+        theta: None,
+        rule: MergeRule::Fusion,
+        online: false,
+    };
+    let model = fit(&seqs, &cfg).unwrap().model;
+    let x: Vec<f64> = (0..t)
+        .flat_map(|i| {
+            let u = (i % 80) as f64 / 80.0;
+            [5.0 * u + 0.3 * rng.normal(), u + 0.3 * rng.normal()]
+        })
+        .collect();
+    (model, data, x)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+    /// Exact decoding of the HMM equals the table Viterbi bit for bit, in one pass or
+    /// checkpointed.
+    #[test]
+    fn exact_decoding_equals_the_table_viterbi(seed in 0u64..500, t in 1usize..700) {
+        let (model, _, x) = fan_model(seed, t);
+        let preds = model.log_predecessors();
+        let start = model.log_start();
+        let log_b = model.log_emissions(&x, t);
+        let lat = Lattice { log_start: &start, preds: &preds, log_b: &log_b, n_base: model.n_states(), map: None, accept: None };
+        let want = viterbi(&lat, t);
+        let g = model_graph(&model).unwrap();
+        let em = crate::emission::Emissions::new(&model);
+        let used: Vec<usize> = (0..model.n_states()).collect();
+        for budget in [usize::MAX, 64, 1] {
+            let got = exact::decode_budget(&g, &em, &used, &x, t, &Never, budget).unwrap();
+            match (&want, &got) {
+                (None, None) => {}
+                (Some(a), Some(b)) => {
+                    prop_assert_eq!(a.logprob.to_bits(), b.logprob.to_bits());
+                    prop_assert_eq!(&a.path, &b.path);
+                }
+                _ => prop_assert!(false, "{:?} vs {:?}", want.is_some(), got.is_some()),
+            }
+        }
+    }
+}
+
+#[test]
+fn beam_decoding_with_a_wide_beam_equals_the_exact_one() {
+    let (model, data, _) = fan_model(9, 1);
+    for x in &data {
+        let exact = decode_model(&model, x, 60, Beam::EXACT, &Never).unwrap();
+        let wide = decode_model(&model, x, 60, Beam::new(1e6).unwrap(), &Never).unwrap();
+        let (a, b) = (exact.unwrap(), wide.unwrap());
+        assert_eq!(a.path, b.path);
+        assert!((a.logprob - b.logprob).abs() < 1e-9);
+    }
+}
+
+/// The reference of the path decoder, apart from the trie: every valid path decoded alone
+/// as a left-right chain by the table Viterbi; the best by ln P(x, path) + prior, the
+/// first path on ties. Returns (path index, decoded).
+fn best_valid_path(
+    model: &Model,
+    paths: &[Vec<usize>],
+    prior: Option<&[f64]>,
+    x: &[f64],
+    t: usize,
+) -> Option<(usize, Decoded)> {
+    let rows = model.transition_rows();
+    let lp = |i: usize, j: usize| {
+        rows[i]
+            .iter()
+            .find(|e| e.0 == j)
+            .map_or(f64::NEG_INFINITY, |e| e.1.ln())
+    };
+    let log_b = model.log_emissions(x, t);
+    let start = model.log_start();
+    let mut best: Option<(usize, Decoded, f64)> = None;
+    for (pi, p) in paths.iter().enumerate() {
+        if p.is_empty() {
+            continue;
+        }
+        let k = p.len();
+        let chain_start: Vec<f64> = (0..k)
+            .map(|i| {
+                if i == 0 {
+                    start[p[0]]
+                } else {
+                    f64::NEG_INFINITY
+                }
+            })
+            .collect();
+        let preds: Vec<Vec<(usize, f64)>> = (0..k)
+            .map(|i| {
+                let mut v = vec![(i, lp(p[i], p[i]))];
+                if i > 0 {
+                    v.push((i - 1, lp(p[i - 1], p[i])));
+                }
+                v
+            })
+            .collect();
+        let accept: Vec<bool> = (0..k).map(|i| i == k - 1).collect();
+        let lat = Lattice {
+            log_start: &chain_start,
+            preds: &preds,
+            log_b: &log_b,
+            n_base: model.n_states(),
+            map: Some(p),
+            accept: Some(&accept),
+        };
+        if let Some(mut d) = viterbi(&lat, t) {
+            let key = d.logprob + prior.map_or(0.0, |pr| pr[pi]);
+            if best.as_ref().is_none_or(|b| key > b.2) {
+                d.path = d.path.iter().map(|&i| p[i]).collect();
+                best = Some((pi, d, key));
+            }
+        }
+    }
+    best.map(|(pi, d, _)| (pi, d))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    /// The compiled path decoder (the trie, exact and with an unbounded beam) equals the
+    /// best valid path decoded path by path.
+    #[test]
+    fn the_path_decoder_returns_the_best_valid_path(seed in 0u64..1000, t in 2usize..80) {
+        let mut rng = crate::rng::SplitMix64::new(seed);
+        let ends = [(6.0, 2.0), (5.0, -3.0), (2.0, 5.0)];
+        let data: Vec<Vec<f64>> = (0..5)
+            .map(|k| {
+                let e = ends[k % 3];
+                let per = 30 + 3 * k;
+                (0..2 * per)
+                    .flat_map(|i| {
+                        let (a, b) = if i < per {
+                            (3.0 * i as f64 / per as f64, 0.0)
+                        } else {
+                            let u = (i - per) as f64 / per as f64;
+                            (3.0 + u * (e.0 - 3.0), u * e.1)
+                        };
+                        [a + 0.03 * rng.normal(), b + 0.03 * rng.normal()]
+                    })
+                    .collect()
+            })
+            .collect();
+        let seqs: Vec<Seq> = data.iter().map(|x| Seq::new(x, x.len() / 2, 2).unwrap()).collect();
+        let cfg = FitConfig {
+            cover: crate::covering::test_config(1.0, 0.2),
+            theta: None,
+            rule: MergeRule::Fusion,
+            online: false,
+        };
+        let f = fit(&seqs, &cfg).unwrap();
+        let target = ends[(seed % 3) as usize];
+        let x: Vec<f64> = (0..t).flat_map(|i| {
+            let u = i as f64 / t as f64;
+            [target.0 * u + 0.5 * rng.normal(), target.1 * u * u + 0.5 * rng.normal()]
+        }).collect();
+        let prior: Vec<f64> = (0..f.paths.len()).map(|i| -0.3 * (i % 3) as f64).collect();
+        for prior in [None, Some(prior)] {
+            let dec = match &prior {
+                None => PathDecoder::new(&f.model, &f.paths).unwrap(),
+                Some(p) => PathDecoder::with_prior(&f.model, &f.paths, p.clone()).unwrap(),
+            };
+            let want = best_valid_path(&f.model, &f.paths, prior.as_deref(), &x, t);
+            let sq = Seq::new(&x, t, 2).unwrap();
+            for beam in [f64::INFINITY, 1e300] {
+                let got = dec.decode(sq, Beam::new(beam).unwrap()).unwrap();
+                match (&want, got) {
+                    (None, None) => {}
+                    (Some((wa, da)), Some((wb, db))) => {
+                        prop_assert!((da.logprob - db.logprob).abs() <= 1e-9 * (1.0 + da.logprob.abs()));
+                        prop_assert_eq!(&da.path, &db.path);
+                        // equal state paths of two valid paths (one a repeat of the other)
+                        // give the first index
+                        prop_assert_eq!(f.paths[*wa].clone(), f.paths[wb].clone());
+                    }
+                    (a, b) => prop_assert!(false, "{:?} vs {:?}", a, b),
+                }
+            }
+        }
+    }
+}
+
+/// A hand-built 1-D model: states with the given means (unit variance), transition counts
+/// and start counts.
+fn hand_model(means: &[f64], trans: &[(usize, usize, f64)], start: &[(usize, f64)]) -> Model {
+    let mut m = Model::empty(1, MergeRule::Fusion, 1e-6);
+    for &mu in means {
+        let g = crate::gaussian::Gaussian::new(vec![mu], nalgebra::DMatrix::identity(1, 1), 1e-6)
+            .unwrap();
+        m.push_state(State::new(g, 0));
+    }
+    for &(i, j, c) in trans {
+        m.trans[i].insert(j, c);
+    }
+    for &(i, c) in start {
+        m.start.insert(i, c);
+    }
+    m.n_types = 1;
+    m
+}
+
+#[test]
+fn the_path_decoder_only_returns_valid_paths() {
+    // 0 -> 1 -> 2 and 0 -> 3; valid paths [0, 1] and [0, 3]; the data follow 0, 1, 2
+    let model = hand_model(
+        &[0.0, 10.0, 20.0, -10.0],
+        &[
+            (0, 0, 2.0),
+            (0, 1, 1.0),
+            (0, 3, 1.0),
+            (1, 1, 1.0),
+            (1, 2, 1.0),
+            (2, 2, 1.0),
+            (3, 3, 1.0),
+        ],
+        &[(0, 1.0)],
+    );
+    let x = [0.0, 10.0, 20.0];
+    let dec = PathDecoder::new(&model, &[vec![0, 1], vec![0, 3]]).unwrap();
+    for beam in [Beam::EXACT, Beam::new(50.0).unwrap()] {
+        let (which, d) = dec
+            .decode(Seq::new(&x, 3, 1).unwrap(), beam)
+            .unwrap()
+            .unwrap();
+        assert_eq!(which, 0);
+        assert_eq!(d.path, vec![0, 1, 1]);
+    }
+    // without the constraint the HMM goes on to state 2
+    let free = decode_model(&model, &x, 3, Beam::EXACT, &Never)
+        .unwrap()
+        .unwrap();
+    assert_eq!(free.path, vec![0, 1, 2]);
+}
+
+#[test]
+fn the_prior_decides_between_equally_likely_paths() {
+    // 0 -> 1 and 0 -> 2 with equal probabilities; states 1 and 2 emit identically
+    let model = hand_model(
+        &[0.0, 5.0, 5.0],
+        &[
+            (0, 0, 2.0),
+            (0, 1, 1.0),
+            (0, 2, 1.0),
+            (1, 1, 1.0),
+            (2, 2, 1.0),
+        ],
+        &[(0, 1.0)],
+    );
+    let x = [0.0, 0.0, 5.0, 5.0];
+    let paths = [vec![0, 1], vec![0, 2]];
+    let plain = PathDecoder::new(&model, &paths).unwrap();
+    let sq = Seq::new(&x, 4, 1).unwrap();
+    let (first, pd) = plain.decode(sq, Beam::EXACT).unwrap().unwrap();
+    assert_eq!(first, 0, "ties go to the earlier node");
+    for (prior, want) in [
+        ([0.9f64.ln(), 0.1f64.ln()], 0),
+        ([0.1f64.ln(), 0.9f64.ln()], 1),
+    ] {
+        let dec = PathDecoder::with_prior(&model, &paths, prior.to_vec()).unwrap();
+        for beam in [Beam::EXACT, Beam::new(30.0).unwrap()] {
+            let (which, d) = dec.decode(sq, beam).unwrap().unwrap();
+            assert_eq!(which, want);
+            // the returned score is the likelihood, without the prior
+            assert!((d.logprob - pd.logprob).abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn a_sequence_of_the_wrong_dimension_is_refused() {
+    let model = hand_model(&[0.0], &[(0, 0, 1.0)], &[(0, 1.0)]);
+    let dec = PathDecoder::new(&model, &[vec![0]]).unwrap();
+    let x = [0.0, 1.0];
+    let err = dec
+        .decode(Seq::new(&x, 1, 2).unwrap(), Beam::EXACT)
+        .unwrap_err();
+    assert!(err.to_string().contains("dimension"), "{err}");
+    assert!(PathDecoder::new(&model, &[vec![0, 3]]).is_err());
+}
+
+#[test]
+fn collapse_removes_repeats() {
+    assert_eq!(collapse(&[1, 1, 2, 2, 2, 3, 1]), vec![1, 2, 3, 1]);
+}
