@@ -69,7 +69,7 @@ pub fn decode_beam_with(
             seq.d, model.d
         )));
     }
-    let decoded = crate::decode::decode_model(model, seq.data, seq.t, beam, stop)?;
+    let decoded = crate::decode::decode_model(model, seq, beam, stop)?;
     decoded.ok_or_else(|| {
         PrimError::NoPath(
             "the sequence has zero probability under the model (no state path reaches its end)"

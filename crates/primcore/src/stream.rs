@@ -773,43 +773,14 @@ impl Sink for Ancestry<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fit::{fit, FitConfig};
-    use crate::hmm::MergeRule;
+    use crate::decode::oracle::{branching_demos, fit_2d};
     use crate::rng::SplitMix64;
-    use crate::seq::Seq;
     use proptest::prelude::*;
 
     fn model_and_paths() -> (crate::hmm::Model, Vec<Vec<usize>>, Vec<Vec<f64>>) {
         let mut rng = SplitMix64::new(5);
-        let ends = [(6.0, 2.0), (5.0, -3.0), (2.0, 5.0)];
-        let data: Vec<Vec<f64>> = (0..6)
-            .map(|k| {
-                let e = ends[k % 3];
-                let per = 30 + k;
-                (0..2 * per)
-                    .flat_map(|i| {
-                        let (a, b) = if i < per {
-                            (3.0 * i as f64 / per as f64, 0.0)
-                        } else {
-                            let u = (i - per) as f64 / per as f64;
-                            (3.0 + u * (e.0 - 3.0), u * e.1)
-                        };
-                        [a + 0.03 * rng.normal(), b + 0.03 * rng.normal()]
-                    })
-                    .collect()
-            })
-            .collect();
-        let seqs: Vec<Seq> = data
-            .iter()
-            .map(|x| Seq::new(x, x.len() / 2, 2).unwrap())
-            .collect();
-        let cfg = FitConfig {
-            cover: crate::covering::test_config(1.0, 0.2),
-            theta: None,
-            rule: MergeRule::Fusion,
-            online: false,
-        };
-        let f = fit(&seqs, &cfg).unwrap();
+        let data = branching_demos(&mut rng, 6, |k| 30 + k);
+        let f = fit_2d(&data, 1.0, 0.2);
         let mut paths = f.paths.clone();
         paths.sort();
         paths.dedup();

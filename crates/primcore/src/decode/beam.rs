@@ -7,35 +7,25 @@
 
 use super::graph::Graph;
 use super::kernel::{prune, Frontier};
-use super::Decoded;
-use crate::emission::Emissions;
+use super::{Columns, Decoded};
 use crate::error::{PrimError, Result};
 use crate::interrupt::Interrupt;
+use crate::seq::Seq;
 
 /// Most back-pointer entries (8 bytes each) kept before the decoder gives up.
 const BEAM_BACK_MAX: usize = 1 << 27;
 
-/// The best path of the `t x d` frames `data` through `g` within `beam` nats (node per
-/// frame, ln score without the end weight), or `None` when no kept path reaches the end.
-/// Node j emits `em`'s state `used[col[j]]`.
+/// The best path of `seq` through `g` within `beam` nats (node per frame, ln score
+/// without the end weight), or `None` when no kept path reaches the end.
 pub(crate) fn decode(
     g: &Graph,
-    em: &Emissions,
-    used: &[usize],
-    data: &[f64],
-    t: usize,
+    cols: Columns<'_>,
+    seq: Seq<'_>,
     beam: f64,
     stop: &dyn Interrupt,
 ) -> Result<Option<Decoded>> {
+    let (em, used, data, t) = (cols.em, cols.used, seq.data, seq.t);
     let n = g.n();
-    if t == 0 || n == 0 {
-        return Ok(None);
-    }
-    if g.silent.is_some() {
-        return Err(PrimError::Internal(
-            "the offline decoder was given a graph with a silent node".into(),
-        ));
-    }
     let d = em.dim();
     // this frame's density per column, computed once for all its nodes
     let mut em_val = vec![0.0f64; used.len()];

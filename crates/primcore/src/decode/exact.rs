@@ -8,10 +8,10 @@
 
 use super::graph::Graph;
 use super::kernel::{pull, Bits, NoBack, Ranks};
-use super::Decoded;
-use crate::emission::Emissions;
+use super::{Columns, Decoded};
 use crate::error::{PrimError, Result};
 use crate::interrupt::Interrupt;
+use crate::seq::Seq;
 
 /// Memory budget (bytes) of the back-pointers of one pass; longer sequences are decoded in
 /// checkpointed segments.
@@ -60,38 +60,18 @@ impl Back {
     }
 }
 
-/// The best path through `g` for the `t x d` frames `data`: node per frame and ln score
-/// (without the end weight), or `None` when every path has probability zero. Node j emits
-/// `em`'s state `used[col[j]]`.
+/// The best path of `seq` through `g`: node per frame and ln score (without the end
+/// weight), or `None` when every path has probability zero. Back-pointers beyond `budget`
+/// bytes (callers: [`BACK_BUDGET`]) are checkpointed.
 pub(crate) fn decode(
     g: &Graph,
-    em: &Emissions,
-    used: &[usize],
-    data: &[f64],
-    t: usize,
-    stop: &dyn Interrupt,
-) -> Result<Option<Decoded>> {
-    decode_budget(g, em, used, data, t, stop, BACK_BUDGET)
-}
-
-pub(crate) fn decode_budget(
-    g: &Graph,
-    em: &Emissions,
-    used: &[usize],
-    data: &[f64],
-    t: usize,
+    cols: Columns<'_>,
+    seq: Seq<'_>,
     stop: &dyn Interrupt,
     budget: usize,
 ) -> Result<Option<Decoded>> {
+    let (em, used, data, t) = (cols.em, cols.used, seq.data, seq.t);
     let n = g.n();
-    if t == 0 || n == 0 {
-        return Ok(None);
-    }
-    if g.silent.is_some() {
-        return Err(PrimError::Internal(
-            "the offline decoder was given a graph with a silent node".into(),
-        ));
-    }
     let d = em.dim();
     let u = used.len();
     let mut back = Back::new(g);

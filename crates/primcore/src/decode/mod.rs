@@ -68,6 +68,13 @@ pub struct Decoded {
     pub path: Vec<usize>,
 }
 
+/// The emission columns of a graph: node j emits `em`'s state `used[col[j]]`.
+#[derive(Clone, Copy)]
+pub(crate) struct Columns<'a> {
+    pub(crate) em: &'a crate::emission::Emissions,
+    pub(crate) used: &'a [usize],
+}
+
 /// Collapses immediate repeats: s1 s1 s2 s2 s2 s3 -> s1 s2 s3.
 pub fn collapse(path: &[usize]) -> Vec<usize> {
     let mut out: Vec<usize> = Vec::new();
@@ -91,23 +98,45 @@ pub(crate) fn model_graph(model: &Model) -> Result<graph::Graph> {
     )
 }
 
-/// Most probable state path of the `t x d` frames `data` under `model`, exactly
-/// ([`Beam::EXACT`]: checkpointed, O(T (N d^2 + E)) time, O(sqrt(T) N) memory on long
-/// sequences) or within a beam. `None` when no path has non-zero probability.
+/// Most probable state path of `seq` under `model`, exactly ([`Beam::EXACT`]:
+/// checkpointed, O(T (N d^2 + E)) time, O(sqrt(T) N) memory on long sequences) or within a
+/// beam. `None` when no path has non-zero probability.
 pub fn decode_model(
     model: &Model,
-    data: &[f64],
-    t: usize,
+    seq: crate::seq::Seq<'_>,
     beam: Beam,
     stop: &dyn Interrupt,
 ) -> Result<Option<Decoded>> {
     let g = model_graph(model)?;
     let em = crate::emission::Emissions::new(model);
     let used: Vec<usize> = (0..model.n_states()).collect();
+    let cols = Columns {
+        em: &em,
+        used: &used,
+    };
+    run(&g, cols, seq, beam, stop)
+}
+
+/// Decodes `seq` through `g` (a graph without a silent node), exactly or within `beam`.
+fn run(
+    g: &graph::Graph,
+    cols: Columns<'_>,
+    seq: crate::seq::Seq<'_>,
+    beam: Beam,
+    stop: &dyn Interrupt,
+) -> Result<Option<Decoded>> {
+    if g.silent.is_some() {
+        return Err(PrimError::Internal(
+            "an offline decoder was given a graph with a silent node".into(),
+        ));
+    }
+    if seq.t == 0 || g.n() == 0 {
+        return Ok(None);
+    }
     if beam.nats().is_finite() {
-        beam::decode(&g, &em, &used, data, t, beam.nats(), stop)
+        beam::decode(g, cols, seq, beam.nats(), stop)
     } else {
-        exact::decode(&g, &em, &used, data, t, stop)
+        exact::decode(g, cols, seq, stop, exact::BACK_BUDGET)
     }
 }
 

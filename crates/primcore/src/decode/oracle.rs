@@ -1,5 +1,5 @@
-//! Independent references for the decoders' tests: a table Viterbi that keeps every
-//! back-pointer, and enumeration of every path.
+//! Independent references for the decoders' tests (a table Viterbi that keeps every
+//! back-pointer, enumeration of every path) and the demonstrations they fit models to.
 
 /// The inputs of one Viterbi run.
 pub(crate) struct Lattice<'a> {
@@ -99,4 +99,49 @@ pub(crate) fn brute_force(start: &[f64], logp: &[Vec<f64>], log_b: &[f64], t: us
         best = best.max(v);
     }
     best
+}
+
+/// The ends the demonstrations of [`branching_demos`] turn to.
+pub(crate) const BRANCH_ENDS: [(f64, f64); 3] = [(6.0, 2.0), (5.0, -3.0), (2.0, 5.0)];
+
+/// `count` 2-D demonstrations (flat `2 per(k)` frames each) that go right for `per(k)`
+/// frames, then turn to end k mod 3 of [`BRANCH_ENDS`], with marker noise: fitted, their
+/// valid paths share a prefix.
+pub(crate) fn branching_demos(
+    rng: &mut crate::rng::SplitMix64,
+    count: usize,
+    per: impl Fn(usize) -> usize,
+) -> Vec<Vec<f64>> {
+    (0..count)
+        .map(|k| {
+            let e = BRANCH_ENDS[k % 3];
+            let per = per(k);
+            (0..2 * per)
+                .flat_map(|i| {
+                    let (a, b) = if i < per {
+                        (3.0 * i as f64 / per as f64, 0.0)
+                    } else {
+                        let u = (i - per) as f64 / per as f64;
+                        (3.0 + u * (e.0 - 3.0), u * e.1)
+                    };
+                    [a + 0.03 * rng.normal(), b + 0.03 * rng.normal()]
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The merged model of 2-D demonstrations at the test covering of `alpha` and `noise`.
+pub(crate) fn fit_2d(data: &[Vec<f64>], alpha: f64, noise: f64) -> crate::fit::Fitted {
+    let seqs: Vec<crate::seq::Seq> = data
+        .iter()
+        .map(|x| crate::seq::Seq::new(x, x.len() / 2, 2).expect("2-D frames"))
+        .collect();
+    let cfg = crate::fit::FitConfig {
+        cover: crate::covering::test_config(alpha, noise),
+        theta: None,
+        rule: crate::hmm::MergeRule::Fusion,
+        online: false,
+    };
+    crate::fit::fit(&seqs, &cfg).expect("a fit of the test demonstrations")
 }

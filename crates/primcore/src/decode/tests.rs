@@ -1,6 +1,5 @@
-use super::oracle::{brute_force, viterbi, Lattice};
+use super::oracle::{branching_demos, brute_force, fit_2d, viterbi, Lattice, BRANCH_ENDS};
 use super::*;
-use crate::fit::{fit, FitConfig};
 use crate::hmm::{MergeRule, State};
 use crate::interrupt::Never;
 use crate::seq::Seq;
@@ -61,14 +60,7 @@ fn fan_model(seed: u64, t: usize) -> (Model, Vec<Vec<f64>>, Vec<f64>) {
                 .collect()
         })
         .collect();
-    let seqs: Vec<Seq> = data.iter().map(|x| Seq::new(x, 60, 2).unwrap()).collect();
-    let cfg = FitConfig {
-        cover: crate::covering::test_config(0.7, 0.2),
-        theta: None,
-        rule: MergeRule::Fusion,
-        online: false,
-    };
-    let model = fit(&seqs, &cfg).unwrap().model;
+    let model = fit_2d(&data, 0.7, 0.2).model;
     let x: Vec<f64> = (0..t)
         .flat_map(|i| {
             let u = (i % 80) as f64 / 80.0;
@@ -94,7 +86,7 @@ proptest! {
         let em = crate::emission::Emissions::new(&model);
         let used: Vec<usize> = (0..model.n_states()).collect();
         for budget in [usize::MAX, 64, 1] {
-            let got = exact::decode_budget(&g, &em, &used, &x, t, &Never, budget).unwrap();
+            let got = exact::decode(&g, Columns { em: &em, used: &used }, Seq::new(&x, t, 2).unwrap(), &Never, budget).unwrap();
             match (&want, &got) {
                 (None, None) => {}
                 (Some(a), Some(b)) => {
@@ -111,8 +103,14 @@ proptest! {
 fn beam_decoding_with_a_wide_beam_equals_the_exact_one() {
     let (model, data, _) = fan_model(9, 1);
     for x in &data {
-        let exact = decode_model(&model, x, 60, Beam::EXACT, &Never).unwrap();
-        let wide = decode_model(&model, x, 60, Beam::new(1e6).unwrap(), &Never).unwrap();
+        let exact = decode_model(&model, Seq::new(x, 60, 2).unwrap(), Beam::EXACT, &Never).unwrap();
+        let wide = decode_model(
+            &model,
+            Seq::new(x, 60, 2).unwrap(),
+            Beam::new(1e6).unwrap(),
+            &Never,
+        )
+        .unwrap();
         let (a, b) = (exact.unwrap(), wide.unwrap());
         assert_eq!(a.path, b.path);
         assert!((a.logprob - b.logprob).abs() < 1e-9);
@@ -189,33 +187,9 @@ proptest! {
     #[test]
     fn the_path_decoder_returns_the_best_valid_path(seed in 0u64..1000, t in 2usize..80) {
         let mut rng = crate::rng::SplitMix64::new(seed);
-        let ends = [(6.0, 2.0), (5.0, -3.0), (2.0, 5.0)];
-        let data: Vec<Vec<f64>> = (0..5)
-            .map(|k| {
-                let e = ends[k % 3];
-                let per = 30 + 3 * k;
-                (0..2 * per)
-                    .flat_map(|i| {
-                        let (a, b) = if i < per {
-                            (3.0 * i as f64 / per as f64, 0.0)
-                        } else {
-                            let u = (i - per) as f64 / per as f64;
-                            (3.0 + u * (e.0 - 3.0), u * e.1)
-                        };
-                        [a + 0.03 * rng.normal(), b + 0.03 * rng.normal()]
-                    })
-                    .collect()
-            })
-            .collect();
-        let seqs: Vec<Seq> = data.iter().map(|x| Seq::new(x, x.len() / 2, 2).unwrap()).collect();
-        let cfg = FitConfig {
-            cover: crate::covering::test_config(1.0, 0.2),
-            theta: None,
-            rule: MergeRule::Fusion,
-            online: false,
-        };
-        let f = fit(&seqs, &cfg).unwrap();
-        let target = ends[(seed % 3) as usize];
+        let data = branching_demos(&mut rng, 5, |k| 30 + 3 * k);
+        let f = fit_2d(&data, 1.0, 0.2);
+        let target = BRANCH_ENDS[(seed % 3) as usize];
         let x: Vec<f64> = (0..t).flat_map(|i| {
             let u = i as f64 / t as f64;
             [target.0 * u + 0.5 * rng.normal(), target.1 * u * u + 0.5 * rng.normal()]
@@ -292,7 +266,7 @@ fn the_path_decoder_only_returns_valid_paths() {
         assert_eq!(d.path, vec![0, 1, 1]);
     }
     // without the constraint the HMM goes on to state 2
-    let free = decode_model(&model, &x, 3, Beam::EXACT, &Never)
+    let free = decode_model(&model, Seq::new(&x, 3, 1).unwrap(), Beam::EXACT, &Never)
         .unwrap()
         .unwrap();
     assert_eq!(free.path, vec![0, 1, 2]);

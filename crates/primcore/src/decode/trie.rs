@@ -3,7 +3,7 @@
 //! emitting through their HMM state. Decoding it returns the most probable *valid* path.
 
 use super::graph::{Graph, Silent};
-use super::{beam, exact, Beam, Decoded};
+use super::{Beam, Columns, Decoded};
 use crate::emission::Emissions;
 use crate::error::{PrimError, Result};
 use std::collections::{BTreeMap, BTreeSet};
@@ -189,13 +189,11 @@ impl PathDecoder {
                 self.dim()
             )));
         }
-        let never = crate::interrupt::Never;
-        let (g, em, used) = (&self.graph, &self.emissions, &self.used);
-        let found = if beam.nats().is_finite() {
-            beam::decode(g, em, used, seq.data, seq.t, beam.nats(), &never)?
-        } else {
-            exact::decode(g, em, used, seq.data, seq.t, &never)?
+        let cols = Columns {
+            em: &self.emissions,
+            used: &self.used,
         };
+        let found = super::run(&self.graph, cols, seq, beam, &crate::interrupt::Never)?;
         let Some(mut d) = found else { return Ok(None) };
         let Some(&end) = d.path.last() else {
             return Ok(None);
