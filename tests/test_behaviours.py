@@ -236,3 +236,19 @@ def test_many_recordings_are_grouped_on_a_sample_and_the_rest_joins():
     assert [len(v) for v in labels] == [int(v) for v in st["segments"]["lens"]]
     assert sorted({v for lab in labels for v in lab}) == list(range(model.n_states_))
     assert model.segment(xs[-1])
+
+
+def test_the_effective_fraction_of_independent_frames():
+    from primitives import _behaviours
+
+    white = np.random.default_rng(1).normal(size=(4000, 1))
+    ramp = np.arange(400, dtype=float)[:, None]
+    one_segment = {"n": [2000, 2000], "lens": [2]}
+    assert _behaviours.effective_fraction(_behaviours.lag_sums([white], one_segment)) > 0.9
+    smooth = _behaviours.lag_sums([ramp], {"n": [400], "lens": [1]})
+    assert _behaviours.effective_fraction(smooth) < 0.01
+    # no variation at all: every frame counts
+    assert _behaviours.effective_fraction([[0.0, 0.0]]) == 1.0
+    # the same in any order of the sequences
+    sums = [[0.3, 1.0], [1e-17, 2.0], [0.1, 0.5]]
+    assert _behaviours.effective_fraction(sums) == _behaviours.effective_fraction(sums[::-1])

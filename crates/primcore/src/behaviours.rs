@@ -66,17 +66,6 @@ pub fn lag_one(rows: &[f64], d: usize, counts: &[usize]) -> Result<(f64, f64)> {
     Ok((num, den))
 }
 
-/// The effective fraction of independent frames, `(1 - rho) / (1 + rho)` with `rho` the
-/// pooled lag-1 autocorrelation `num / den` clipped to [0, 0.999]: 1 for white noise, small
-/// for smooth motion. 1 when there is no variation at all.
-pub fn effective_fraction(num: f64, den: f64) -> f64 {
-    if den.is_nan() || den <= 0.0 || !num.is_finite() {
-        return 1.0;
-    }
-    let rho = (num / den).clamp(0.0, 0.999);
-    (1.0 - rho) / (1.0 + rho)
-}
-
 /// `n ln det(scatter / n + floor I)`: the part of a Gaussian's maximised log-likelihood (times
 /// -2) that depends on its frames.
 fn spread(s: &SegStats, floor: f64) -> f64 {
@@ -844,13 +833,13 @@ mod tests {
     fn lag_one_of_white_noise_and_of_a_ramp() {
         let mut rng = Rng::new(1);
         let white: Vec<f64> = (0..4000).map(|_| rng.normal()).collect();
+        // the lag-1 autocorrelation num / den: about 0 for white noise, about 1 for a ramp
         let (n, d) = lag_one(&white, 1, &[2000, 2000]).unwrap();
-        assert!(effective_fraction(n, d) > 0.9);
+        assert!((n / d).abs() < 0.05, "{}", n / d);
         let ramp: Vec<f64> = (0..400).map(|t| t as f64).collect();
         let (n, d) = lag_one(&ramp, 1, &[400]).unwrap();
-        assert!(effective_fraction(n, d) < 0.01);
+        assert!(n / d > 0.98, "{}", n / d);
         assert!(lag_one(&ramp, 1, &[399]).is_err());
-        assert_eq!(effective_fraction(0.0, 0.0), 1.0);
     }
 
     #[test]
