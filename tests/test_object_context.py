@@ -203,6 +203,23 @@ def test_every_learner_parameter_reaches_the_object_learner():
     assert inner["detection"] == "online" and inner["beam"] == 300.0 and inner["merge"] == "moment"
 
 
+def test_the_keyword_form_takes_exactly_the_learner_parameters_with_their_defaults():
+    import inspect
+
+    from primitives.learner import PrimitiveLearner
+
+    # one list of parameters, PrimitiveLearner's: the signature shows them with its defaults
+    sig = inspect.signature(pm.ObjectContextLearner)
+    for name, p in inspect.signature(PrimitiveLearner).parameters.items():
+        assert sig.parameters[name].default == p.default or name == "n_jobs", name
+    assert pm.ObjectContextLearner().get_params()["alpha"] is None
+    assert (
+        repr(pm.ObjectContextLearner(alpha=3.0, rate=100.0)) == "ObjectContextLearner(alpha=3.0, rate=100.0)"
+    )
+    with pytest.raises(TypeError, match="unexpected keyword arguments: alphaa"):
+        pm.ObjectContextLearner(alphaa=1.0)
+
+
 def test_online_primitive_detection(split):
     demos, y = split.take(split.train)
     m = pm.ObjectContextLearner(rate=100.0, detection="online").fit(demos, y)

@@ -33,11 +33,24 @@ from .errors import InvalidInputError, NotFittedError
 from .learner import UNKNOWN, PrimitiveLearner
 
 # the PrimitiveLearner parameters the keyword form passes on to the object-space learner, in
-# its order: read from its signature, so that a new one cannot be forgotten here (n_jobs
-# belongs to this estimator's own prediction, see __init__)
-_LEARNER_PARAMS = tuple(
-    k for k in inspect.signature(PrimitiveLearner.__init__).parameters if k not in ("self", "n_jobs")
-)
+# its order, and their defaults: read from its signature, so that a new one cannot be
+# forgotten here (n_jobs belongs to this estimator's own prediction, see __init__)
+_LEARNER_SIGNATURE = [
+    p
+    for p in inspect.signature(PrimitiveLearner.__init__).parameters.values()
+    if p.name not in ("self", "n_jobs")
+]
+_LEARNER_PARAMS = tuple(p.name for p in _LEARNER_SIGNATURE)
+_LEARNER_DEFAULTS = {p.name: p.default for p in _LEARNER_SIGNATURE}
+
+
+def _with_learner_parameters(init: Any) -> Any:
+    """Gives ``init``, whose ``**learner_params`` take PrimitiveLearner's options, the
+    signature of its own parameters followed by those options, so that scikit-learn's
+    ``get_params``, ``clone`` and ``repr`` (and ``help``) see every option by name."""
+    own = [p for p in inspect.signature(init).parameters.values() if p.kind != p.VAR_KEYWORD]
+    init.__signature__ = inspect.Signature(own + _LEARNER_SIGNATURE)
+    return init
 
 
 def _as_demo(d: Any, i: int, nan_policy: str = "raise") -> tuple[np.ndarray, np.ndarray]:
@@ -187,6 +200,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
     The other parameters are those of :class:`PrimitiveLearner`, applied in the object space.
     """
 
+    @_with_learner_parameters
     def __init__(
         self,
         *,
@@ -195,60 +209,20 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         rate: Optional[float] = None,
         outliers: str = "repair",
         rest: float = 0.5,
-        covering: str = "arclength",
-        alpha: Optional[float] = None,
-        segment_frames: Optional[int] = None,
-        noise: Any = None,
-        n_augment: int = 0,
-        min_covar: float = 1e-6,
-        theta: Optional[float] = None,
-        merge: str = "fusion",
-        grouping: str = "subset",
-        probabilities: str = "uniform",
-        detection: str = "batch",
-        beam: Optional[float] = None,
-        incremental: str = "exact",
-        path_prior: str = "grammar",
-        pooling: str = "type",
-        granularity: str = "auto",
-        structure: str = "auto",
-        primitives: str = "partition",
-        features: str = "auto",
-        velocity_scale: Any = None,
-        nan_policy: str = "raise",
-        random_state: Optional[int] = None,
-        verbose: bool = False,
         n_jobs: Optional[int] = None,
+        **learner_params: Any,
     ):
+        unknown = sorted(set(learner_params) - set(_LEARNER_PARAMS))
+        if unknown:
+            raise TypeError(f"ObjectContextLearner() got unexpected keyword arguments: {', '.join(unknown)}")
         self.learner = learner
         self.velocity_threshold = velocity_threshold
         self.rate = rate
         self.outliers = outliers
         self.rest = rest
-        self.covering = covering
-        self.alpha = alpha
-        self.segment_frames = segment_frames
-        self.noise = noise
-        self.n_augment = n_augment
-        self.min_covar = min_covar
-        self.theta = theta
-        self.merge = merge
-        self.grouping = grouping
-        self.probabilities = probabilities
-        self.detection = detection
-        self.beam = beam
-        self.incremental = incremental
-        self.path_prior = path_prior
-        self.pooling = pooling
-        self.granularity = granularity
-        self.structure = structure
-        self.primitives = primitives
-        self.features = features
-        self.velocity_scale = velocity_scale
-        self.nan_policy = nan_policy
-        self.random_state = random_state
-        self.verbose = verbose
         self.n_jobs = n_jobs
+        for name in _LEARNER_PARAMS:
+            setattr(self, name, learner_params.get(name, _LEARNER_DEFAULTS[name]))
 
     # ------------------------------------------------------------------ gating
     @staticmethod
@@ -447,7 +421,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
     def _for_workers(self) -> ObjectContextLearner:
         """This model as it is shipped to a worker process: it recognises in that process
         (``n_jobs=None``, its object-space learner too) and draws no progress bars."""
-        attrs = dict(self.__dict__, n_jobs=None, verbose=False)
+        attrs: dict[str, Any] = dict(self.__dict__, n_jobs=None, verbose=False)
         if "object_learner_" in attrs:
             attrs["object_learner_"] = attrs["object_learner_"]._for_workers()
         return _view(self, attrs)

@@ -195,8 +195,9 @@ def gestures_and_features(rep: Any, tabletop: Optional[dict[str, Any]] = None) -
         m = PrimitiveLearner(features=feats).fit(xtr, ytr)
         res[f"lasa_{feats}"] = acc = m.score(xte, yte)
         rows.append(f"| LASA, {len(set(ytr))} shapes (real) | {feats} | {m.n_states_} | {acc:.3f} |")
-    sim = datasets.tabletop(**dict(tabletop or {}, random_state=0))
-    held = datasets.tabletop(**dict(tabletop or {}, random_state=3))
+    options: dict[str, Any] = dict(tabletop or {})
+    sim = datasets.tabletop(**{**options, "random_state": 0})
+    held = datasets.tabletop(**{**options, "random_state": 3})
     simple = [i for i, inf in enumerate(held.info) if not inf["complex"]]
     for feats in ("positions", "velocity"):
         m = ObjectContextLearner(rate=RATE, learner=PrimitiveLearner(features=feats)).fit(sim.X, sim.y)
