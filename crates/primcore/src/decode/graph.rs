@@ -34,6 +34,46 @@ pub(crate) struct Graph {
     succ: Vec<(u32, f64, u16)>,
     pub(crate) silent: Option<Silent>,
     max_in: usize,
+    /// The same predecessors as pairs, when no node has more than two.
+    pub(crate) pairs: Option<Pairs>,
+}
+
+/// Predecessors of a graph whose nodes have at most two, as flat arrays the dense kernel
+/// reads without indirection: node j's candidates are `score[a[j]] + wa[j]` and then
+/// `score[b[j]] + wb[j]`. A missing one is node j itself with weight -inf, which never
+/// wins (the kernel's comparisons are strict), so the choices are those of the lists.
+#[derive(Debug, Clone)]
+pub(crate) struct Pairs {
+    pub(crate) a: Vec<u32>,
+    pub(crate) wa: Vec<f64>,
+    pub(crate) b: Vec<u32>,
+    pub(crate) wb: Vec<f64>,
+    /// Every node's first candidate is itself (a trie: staying comes first).
+    pub(crate) stay_first: bool,
+    /// Node j emits column j.
+    pub(crate) own_column: bool,
+}
+
+impl Pairs {
+    fn new(preds: &[Vec<(usize, f64)>], col: &[u32]) -> Self {
+        let pad = |j: usize, k: usize| {
+            preds[j]
+                .get(k)
+                .map_or((j as u32, f64::NEG_INFINITY), |&(i, w)| (i as u32, w))
+        };
+        let (a, wa): (Vec<u32>, Vec<f64>) = (0..preds.len()).map(|j| pad(j, 0)).unzip();
+        let (b, wb): (Vec<u32>, Vec<f64>) = (0..preds.len()).map(|j| pad(j, 1)).unzip();
+        let stay_first = a.iter().enumerate().all(|(j, &i)| i as usize == j);
+        let own_column = col.iter().enumerate().all(|(j, &c)| c as usize == j);
+        Pairs {
+            a,
+            wa,
+            b,
+            wb,
+            stay_first,
+            own_column,
+        }
+    }
 }
 
 impl Graph {
@@ -92,6 +132,7 @@ impl Graph {
                 fill[i] += 1;
             }
         }
+        let pairs = (max_in <= 2).then(|| Pairs::new(preds, &col));
         Ok(Graph {
             start,
             end,
@@ -103,6 +144,7 @@ impl Graph {
             succ,
             silent,
             max_in,
+            pairs,
         })
     }
 

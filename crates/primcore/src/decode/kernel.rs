@@ -53,6 +53,14 @@ pub(crate) fn pull<S: Sink>(
     next: &mut [f64],
     sink: &mut S,
 ) -> f64 {
+    if let Some(p) = &g.pairs {
+        return match (p.stay_first, p.own_column) {
+            (true, true) => pull_pairs::<S, true, true>(g, p, score, row, next, sink),
+            (true, false) => pull_pairs::<S, true, false>(g, p, score, row, next, sink),
+            (false, true) => pull_pairs::<S, false, true>(g, p, score, row, next, sink),
+            (false, false) => pull_pairs::<S, false, false>(g, p, score, row, next, sink),
+        };
+    }
     let n = g.n();
     let mut best_next = f64::NEG_INFINITY;
     for k in 0..n.div_ceil(64) {
@@ -93,6 +101,45 @@ pub(crate) fn pull<S: Sink>(
         }
         // the last word may hold fewer than 64 nodes: move them down to bit 0
         sink.word(k, bits >> (64 - (b - a)));
+    }
+    best_next
+}
+
+/// [`pull`] over a graph of at most two predecessors per node, from flat arrays (the hot
+/// loop of exact decoding on chains and tries). `STAY_FIRST`: every node's first candidate
+/// is itself, read from `score[j]` directly; `OWN_COLUMN`: node j emits `row[j]`.
+#[inline]
+fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(
+    g: &Graph,
+    p: &super::graph::Pairs,
+    score: &[f64],
+    row: &[f64],
+    next: &mut [f64],
+    sink: &mut S,
+) -> f64 {
+    let n = g.n();
+    let (a, wa, b, wb, col) = (&p.a[..n], &p.wa[..n], &p.b[..n], &p.wb[..n], &g.col[..n]);
+    let next = &mut next[..n];
+    let mut best_next = f64::NEG_INFINITY;
+    for k in 0..n.div_ceil(64) {
+        let (lo, hi) = (k * 64, ((k + 1) * 64).min(n));
+        let mut bits = 0u64;
+        for j in lo..hi {
+            let s0 = if STAY_FIRST { j } else { a[j] as usize };
+            let v0 = score[s0] + wa[j];
+            let s1 = b[j];
+            let v1 = score[s1 as usize] + wb[j];
+            // a select, not a branch: which candidate wins is data dependent
+            let later = v1 > v0;
+            let best = if later { v1 } else { v0 };
+            bits = (bits >> 1) | (u64::from(later) << 63);
+            sink.choose(j, u16::from(later), if later { s1 } else { s0 as u32 });
+            let v = best + row[if OWN_COLUMN { j } else { col[j] as usize }];
+            next[j] = v;
+            // not f64::max: scores are never NaN, and this is a plain select
+            best_next = if v > best_next { v } else { best_next };
+        }
+        sink.word(k, bits >> (64 - (hi - lo)));
     }
     best_next
 }

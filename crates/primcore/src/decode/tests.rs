@@ -322,3 +322,104 @@ fn a_sequence_of_the_wrong_dimension_is_refused() {
 fn collapse_removes_repeats() {
     assert_eq!(collapse(&[1, 1, 2, 2, 2, 3, 1]), vec![1, 2, 3, 1]);
 }
+
+/// Every layout of the dense kernel (any in-degree; pairs; pairs with the node itself
+/// first; each node its own column or not) against the table Viterbi and the path oracle.
+#[test]
+fn every_kernel_layout_equals_the_references() {
+    // three ways into state 3 (in-degree 4 with its self-loop: the general kernel)
+    let model = hand_model(
+        &[0.0, 4.0, 8.0, 12.0, 2.0],
+        &[
+            (0, 0, 2.0),
+            (0, 1, 1.0),
+            (0, 2, 1.0),
+            (0, 4, 1.0),
+            (1, 1, 2.0),
+            (1, 3, 1.0),
+            (2, 2, 2.0),
+            (2, 3, 1.0),
+            (4, 4, 2.0),
+            (4, 3, 1.0),
+            (3, 3, 1.0),
+        ],
+        &[(0, 1.0)],
+    );
+    let mut rng = crate::rng::SplitMix64::new(3);
+    let t = 40;
+    let x: Vec<f64> = (0..t)
+        .map(|i| 12.0 * i as f64 / t as f64 + 2.0 * rng.normal())
+        .collect();
+    let preds = model.log_predecessors();
+    assert!(preds.iter().any(|p| p.len() > 2));
+    let start = model.log_start();
+    let log_b = model.log_emissions(&x, t);
+    let lat = Lattice {
+        log_start: &start,
+        preds: &preds,
+        log_b: &log_b,
+        n_base: model.n_states(),
+        map: None,
+        accept: None,
+    };
+    let want = viterbi(&lat, t).unwrap();
+    let got = decode_model(&model, Seq::new(&x, t, 1).unwrap(), Beam::EXACT, &Never)
+        .unwrap()
+        .unwrap();
+    assert_eq!(got.path, want.path);
+    assert_eq!(got.logprob.to_bits(), want.logprob.to_bits());
+    // a left-right chain: pairs whose first candidate is the previous state
+    let chain = hand_model(
+        &[0.0, 6.0, 12.0],
+        &[
+            (0, 0, 3.0),
+            (0, 1, 1.0),
+            (1, 1, 3.0),
+            (1, 2, 1.0),
+            (2, 2, 1.0),
+        ],
+        &[(0, 1.0)],
+    );
+    let g = model_graph(&chain).unwrap();
+    assert!(g.pairs.as_ref().is_some_and(|p| !p.stay_first));
+    let (cp, cs, cb) = (
+        chain.log_predecessors(),
+        chain.log_start(),
+        chain.log_emissions(&x, t),
+    );
+    let lat = Lattice {
+        log_start: &cs,
+        preds: &cp,
+        log_b: &cb,
+        n_base: 3,
+        map: None,
+        accept: None,
+    };
+    let want = viterbi(&lat, t).unwrap();
+    let got = decode_model(&chain, Seq::new(&x, t, 1).unwrap(), Beam::EXACT, &Never)
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        (got.path, got.logprob.to_bits()),
+        (want.path, want.logprob.to_bits())
+    );
+    // tries: each node its own state, and state 3 in three nodes
+    for paths in [
+        vec![vec![0, 1, 3], vec![0, 4]],
+        vec![vec![0, 1, 3], vec![0, 2, 3], vec![0, 4, 3]],
+    ] {
+        let dec = PathDecoder::new(&model, &paths).unwrap();
+        let p = dec.graph.pairs.as_ref().unwrap();
+        assert!(p.stay_first);
+        assert_eq!(p.own_column, paths.len() == 2);
+        let (wa, da) = best_valid_path(&model, &paths, None, &x, t).unwrap();
+        for beam in [Beam::EXACT, Beam::new(1e300).unwrap()] {
+            let (wb, db) = dec
+                .decode(Seq::new(&x, t, 1).unwrap(), beam)
+                .unwrap()
+                .unwrap();
+            assert_eq!((wa, &da.path), (wb, &db.path));
+            assert!((da.logprob - db.logprob).abs() < 1e-9);
+        }
+    }
+}

@@ -116,13 +116,14 @@ impl PathDecoder {
     pub fn new(model: &crate::hmm::Model, paths: &[Vec<usize>]) -> Result<Self> {
         let trie = PathTrie::new(paths);
         let weights = TrieWeights::new(&trie, model)?;
-        let used: Vec<usize> = trie
-            .base
-            .iter()
-            .copied()
-            .collect::<BTreeSet<usize>>()
-            .into_iter()
-            .collect();
+        // the emission columns: the states the paths use, in node order when every node
+        // has a state of its own (so node j reads column j; the dense kernel's fast case)
+        let distinct: BTreeSet<usize> = trie.base.iter().copied().collect();
+        let used: Vec<usize> = if distinct.len() == trie.base.len() {
+            trie.base.clone()
+        } else {
+            distinct.into_iter().collect()
+        };
         let emissions = Emissions::new(model);
         let graph = trie_graph(&trie, &weights, &used, emissions.n_states(), None, None)?;
         Ok(PathDecoder {
