@@ -34,14 +34,15 @@ pub(crate) struct Graph {
     succ: Vec<(u32, f64, u16)>,
     pub(crate) silent: Option<Silent>,
     max_in: usize,
-    /// The same predecessors as pairs, when no node has more than two.
-    pub(crate) pairs: Option<Pairs>,
+    /// Every node's first two predecessors as flat pairs (the dense kernel's layout).
+    pub(crate) pairs: Pairs,
 }
 
-/// Predecessors of a graph whose nodes have at most two, as flat arrays the dense kernel
-/// reads without indirection: node j's candidates are `score[a[j]] + wa[j]` and then
-/// `score[b[j]] + wb[j]`. A missing one is node j itself with weight -inf, which never
-/// wins (the kernel's comparisons are strict), so the choices are those of the lists.
+/// The first two predecessors of every node as flat arrays the dense kernel reads without
+/// indirection: node j's candidates are `score[a[j]] + wa[j]` and then `score[b[j]] +
+/// wb[j]`. A missing one is node j itself with weight -inf, which never wins (the kernel's
+/// comparisons are strict), so the choices are those of the lists; the nodes with more
+/// predecessors are listed in `wide`.
 #[derive(Debug, Clone)]
 pub(crate) struct Pairs {
     pub(crate) a: Vec<u32>,
@@ -52,6 +53,8 @@ pub(crate) struct Pairs {
     pub(crate) stay_first: bool,
     /// Node j emits column j.
     pub(crate) own_column: bool,
+    /// The nodes with more than two predecessors.
+    pub(crate) wide: Vec<u32>,
 }
 
 impl Pairs {
@@ -65,6 +68,9 @@ impl Pairs {
         let (b, wb): (Vec<u32>, Vec<f64>) = (0..preds.len()).map(|j| pad(j, 1)).unzip();
         let stay_first = a.iter().enumerate().all(|(j, &i)| i as usize == j);
         let own_column = col.iter().enumerate().all(|(j, &c)| c as usize == j);
+        let wide = (0..preds.len() as u32)
+            .filter(|&j| preds[j as usize].len() > 2)
+            .collect();
         Pairs {
             a,
             wa,
@@ -72,6 +78,7 @@ impl Pairs {
             wb,
             stay_first,
             own_column,
+            wide,
         }
     }
 }
@@ -132,7 +139,7 @@ impl Graph {
                 fill[i] += 1;
             }
         }
-        let pairs = (max_in <= 2).then(|| Pairs::new(preds, &col));
+        let pairs = Pairs::new(preds, &col);
         Ok(Graph {
             start,
             end,

@@ -53,60 +53,40 @@ pub(crate) fn pull<S: Sink>(
     next: &mut [f64],
     sink: &mut S,
 ) -> f64 {
-    if let Some(p) = &g.pairs {
-        return match (p.stay_first, p.own_column) {
-            (true, true) => pull_pairs::<S, true, true>(g, p, score, row, next, sink),
-            (true, false) => pull_pairs::<S, true, false>(g, p, score, row, next, sink),
-            (false, true) => pull_pairs::<S, false, true>(g, p, score, row, next, sink),
-            (false, false) => pull_pairs::<S, false, false>(g, p, score, row, next, sink),
-        };
-    }
-    let n = g.n();
-    let mut best_next = f64::NEG_INFINITY;
-    for k in 0..n.div_ceil(64) {
-        let (a, b) = (k * 64, ((k + 1) * 64).min(n));
-        let mut bits = 0u64;
-        for j in a..b {
-            let (src, lp) = g.preds(j);
-            let (best, rank, from) = if let ([s0, s1], [w0, w1]) = (src, lp) {
-                // the common case (a chain: stay or advance; a trie node), straight-line
-                let v0 = score[*s0 as usize] + w0;
-                let v1 = score[*s1 as usize] + w1;
-                // a select, not a branch: which candidate wins is data dependent
-                let later = v1 > v0;
-                (
-                    if later { v1 } else { v0 },
-                    u16::from(later),
-                    if later { *s1 } else { *s0 },
-                )
-            } else {
-                let mut best = f64::NEG_INFINITY;
-                let mut rank = 0u16;
-                let mut from = j as u32;
-                for (r, (&i, &w)) in src.iter().zip(lp).enumerate() {
-                    let v = score[i as usize] + w;
-                    let better = v > best;
-                    best = if better { v } else { best };
-                    rank = if better { r as u16 } else { rank };
-                    from = if better { i } else { from };
-                }
-                (best, rank, from)
-            };
-            // constant shifts only: the bit of node j enters at the top
-            bits = (bits >> 1) | (u64::from(rank != 0) << 63);
-            sink.choose(j, rank, from);
-            let v = best + row[g.col[j] as usize];
-            next[j] = v;
-            best_next = best_next.max(v);
+    let p = &g.pairs;
+    let mut best_next = match (p.stay_first, p.own_column) {
+        (true, true) => pull_pairs::<S, true, true>(g, p, score, row, next, sink),
+        (true, false) => pull_pairs::<S, true, false>(g, p, score, row, next, sink),
+        (false, true) => pull_pairs::<S, false, true>(g, p, score, row, next, sink),
+        (false, false) => pull_pairs::<S, false, false>(g, p, score, row, next, sink),
+    };
+    // nodes with more than two predecessors: the pair loop saw their first two; decide them
+    // again over the whole list (a superset of candidates: `best_next` stays an upper
+    // bound reached). Graphs with such nodes keep ranks, never bits, so `word` was unused.
+    for &j in &p.wide {
+        let j = j as usize;
+        let (src, lp) = g.preds(j);
+        let mut best = f64::NEG_INFINITY;
+        let mut rank = 0u16;
+        let mut from = j as u32;
+        for (r, (&i, &w)) in src.iter().zip(lp).enumerate() {
+            let v = score[i as usize] + w;
+            if v > best {
+                best = v;
+                rank = r as u16;
+                from = i;
+            }
         }
-        // the last word may hold fewer than 64 nodes: move them down to bit 0
-        sink.word(k, bits >> (64 - (b - a)));
+        sink.choose(j, rank, from);
+        let v = best + row[g.col[j] as usize];
+        next[j] = v;
+        best_next = if v > best_next { v } else { best_next };
     }
     best_next
 }
 
-/// [`pull`] over a graph of at most two predecessors per node, from flat arrays (the hot
-/// loop of exact decoding on chains and tries). `STAY_FIRST`: every node's first candidate
+/// The pair loop of [`pull`]: every node's first two candidates, from flat arrays (all of
+/// them on chains and tries, the hot loop of exact decoding). `STAY_FIRST`: every node's first candidate
 /// is itself, read from `score[j]` directly; `OWN_COLUMN`: node j emits `row[j]`.
 #[inline]
 fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(

@@ -352,6 +352,7 @@ fn every_kernel_layout_equals_the_references() {
         .collect();
     let preds = model.log_predecessors();
     assert!(preds.iter().any(|p| p.len() > 2));
+    assert_eq!(model_graph(&model).unwrap().pairs.wide, vec![3]);
     let start = model.log_start();
     let log_b = model.log_emissions(&x, t);
     let lat = Lattice {
@@ -381,7 +382,7 @@ fn every_kernel_layout_equals_the_references() {
         &[(0, 1.0)],
     );
     let g = model_graph(&chain).unwrap();
-    assert!(g.pairs.as_ref().is_some_and(|p| !p.stay_first));
+    assert!(!g.pairs.stay_first && g.pairs.wide.is_empty());
     let (cp, cs, cb) = (
         chain.log_predecessors(),
         chain.log_start(),
@@ -409,7 +410,7 @@ fn every_kernel_layout_equals_the_references() {
         vec![vec![0, 1, 3], vec![0, 2, 3], vec![0, 4, 3]],
     ] {
         let dec = PathDecoder::new(&model, &paths).unwrap();
-        let p = dec.graph.pairs.as_ref().unwrap();
+        let p = &dec.graph.pairs;
         assert!(p.stay_first);
         assert_eq!(p.own_column, paths.len() == 2);
         let (wa, da) = best_valid_path(&model, &paths, None, &x, t).unwrap();
