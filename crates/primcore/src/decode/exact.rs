@@ -28,7 +28,8 @@ enum Back {
 
 impl Back {
     fn new(g: &Graph) -> Self {
-        if g.max_in() <= 2 {
+        // at most two predecessors per node: which one is a bit
+        if g.pairs.wide.is_empty() {
             Back::Bits {
                 words: g.n().div_ceil(64),
                 v: Vec::new(),

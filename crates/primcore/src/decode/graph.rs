@@ -33,7 +33,6 @@ pub(crate) struct Graph {
     soff: Vec<u32>,
     succ: Vec<(u32, f64, u16)>,
     pub(crate) silent: Option<Silent>,
-    max_in: usize,
     /// Every node's first two predecessors as flat pairs (the dense kernel's layout).
     pub(crate) pairs: Pairs,
 }
@@ -150,7 +149,6 @@ impl Graph {
             soff,
             succ,
             silent,
-            max_in,
             pairs,
         })
     }
@@ -158,11 +156,6 @@ impl Graph {
     /// Number of emitting nodes.
     pub(crate) fn n(&self) -> usize {
         self.start.len()
-    }
-
-    /// Largest number of predecessors of a node (2 or fewer: one bit per back-pointer).
-    pub(crate) fn max_in(&self) -> usize {
-        self.max_in
     }
 
     /// The predecessor of `j` at `rank` in its list.
@@ -255,7 +248,7 @@ mod tests {
         assert_eq!(g.succ(2), &[(0, -0.5, 1)]);
         assert_eq!(g.pred(1, 1), Some(0));
         assert_eq!(g.pred(1, 2), None);
-        assert_eq!(g.max_in(), 2);
+        assert!(g.pairs.wide.is_empty(), "two predecessors at most");
         assert_eq!(g.silent_score(&[0.0, -2.0]), (-3.0, 1));
     }
 

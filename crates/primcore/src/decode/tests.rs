@@ -44,6 +44,21 @@ proptest! {
     }
 }
 
+/// The table Viterbi of `model` over the `t` frames `x`: the reference of HMM decoding.
+fn model_oracle(model: &Model, x: &[f64], t: usize) -> Option<Decoded> {
+    let (preds, start) = (model.log_predecessors(), model.log_start());
+    let log_b = model.log_emissions(x, t);
+    let lat = Lattice {
+        log_start: &start,
+        preds: &preds,
+        log_b: &log_b,
+        n_base: model.n_states(),
+        map: None,
+        accept: None,
+    };
+    viterbi(&lat, t)
+}
+
 /// A model fitted to four 2-D curves that fan out, and a noisy test sequence of `t` frames.
 fn fan_model(seed: u64, t: usize) -> (Model, Vec<Vec<f64>>, Vec<f64>) {
     let mut rng = crate::rng::SplitMix64::new(seed);
@@ -77,11 +92,7 @@ proptest! {
     #[test]
     fn exact_decoding_equals_the_table_viterbi(seed in 0u64..500, t in 1usize..700) {
         let (model, _, x) = fan_model(seed, t);
-        let preds = model.log_predecessors();
-        let start = model.log_start();
-        let log_b = model.log_emissions(&x, t);
-        let lat = Lattice { log_start: &start, preds: &preds, log_b: &log_b, n_base: model.n_states(), map: None, accept: None };
-        let want = viterbi(&lat, t);
+        let want = model_oracle(&model, &x, t);
         let g = model_graph(&model).unwrap();
         let em = crate::emission::Emissions::new(&model);
         let used: Vec<usize> = (0..model.n_states()).collect();
@@ -350,20 +361,9 @@ fn every_kernel_layout_equals_the_references() {
     let x: Vec<f64> = (0..t)
         .map(|i| 12.0 * i as f64 / t as f64 + 2.0 * rng.normal())
         .collect();
-    let preds = model.log_predecessors();
-    assert!(preds.iter().any(|p| p.len() > 2));
+    assert!(model.log_predecessors().iter().any(|p| p.len() > 2));
     assert_eq!(model_graph(&model).unwrap().pairs.wide, vec![3]);
-    let start = model.log_start();
-    let log_b = model.log_emissions(&x, t);
-    let lat = Lattice {
-        log_start: &start,
-        preds: &preds,
-        log_b: &log_b,
-        n_base: model.n_states(),
-        map: None,
-        accept: None,
-    };
-    let want = viterbi(&lat, t).unwrap();
+    let want = model_oracle(&model, &x, t).unwrap();
     let got = decode_model(&model, Seq::new(&x, t, 1).unwrap(), Beam::EXACT, &Never)
         .unwrap()
         .unwrap();
@@ -383,20 +383,7 @@ fn every_kernel_layout_equals_the_references() {
     );
     let g = model_graph(&chain).unwrap();
     assert!(!g.pairs.stay_first && g.pairs.wide.is_empty());
-    let (cp, cs, cb) = (
-        chain.log_predecessors(),
-        chain.log_start(),
-        chain.log_emissions(&x, t),
-    );
-    let lat = Lattice {
-        log_start: &cs,
-        preds: &cp,
-        log_b: &cb,
-        n_base: 3,
-        map: None,
-        accept: None,
-    };
-    let want = viterbi(&lat, t).unwrap();
+    let want = model_oracle(&chain, &x, t).unwrap();
     let got = decode_model(&chain, Seq::new(&x, t, 1).unwrap(), Beam::EXACT, &Never)
         .unwrap()
         .unwrap();
