@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 from _common import best_of, machine
-from primitives import _primcore
+from primitives import longest_common
 
 
 def dp_lcs(a: list[int], b: list[int]) -> list[int]:
@@ -34,8 +34,8 @@ def main() -> int:
         a = rng.integers(0, 50, n).tolist()
         b = rng.integers(0, 50, n).tolist()
         b[n // 3 : n // 3 + 25] = a[n // 2 : n // 2 + 25]
-        ours = _primcore.longest_common([a, b])
-        t_ours = best_of(lambda: _primcore.longest_common([a, b]))
+        ours = longest_common([a, b])
+        t_ours = best_of(lambda: longest_common([a, b]))
         if n <= 3000:
             ref = dp_lcs(a, b)
             assert len(ref) == len(ours), (len(ref), len(ours))

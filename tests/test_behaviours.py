@@ -50,7 +50,7 @@ def fitted():
 
 def test_routines_of_real_recordings_are_segmented_into_their_behaviours(fitted):
     model, xs, truths = fitted
-    assert model.fit_state_["structure"] == "behaviours"
+    assert model.structure_ == "behaviours"
     errors = [hamming(t, frame_names(model.segment(x), len(x))) for x, t in zip(xs, truths)]
     constant = [hamming(t, np.zeros(len(t))) for t in truths]
     # measured 0.094 (hmmlearn's EM given the true number of behaviours: 0.256;
@@ -75,7 +75,7 @@ def test_behaviours_in_other_orders_are_found_without_repeats():
         xs.append(np.concatenate([te.X[i] for i in idx]))
         truths.append(np.concatenate([[te.y[i]] * len(te.X[i]) for i in idx]))
     model = pm.PrimitiveLearner().fit(xs)
-    assert model.fit_state_["structure"] == "behaviours"
+    assert model.structure_ == "behaviours"
     errors = [hamming(t, frame_names(model.segment(x), len(x))) for x, t in zip(xs, truths)]
     # measured 0.270; hmmlearn's EM given K = 4: 0.330; one label for every frame: 0.750
     assert np.mean(errors) < 0.32
@@ -90,7 +90,7 @@ def test_a_repeated_behaviour_is_a_loop_in_the_model():
 
     xs = [rec("abab"), rec("bcb"), rec("acab"), rec("cbca")]
     model = pm.PrimitiveLearner().fit(xs)
-    assert model.fit_state_["structure"] == "behaviours"
+    assert model.structure_ == "behaviours"
     names = [s.name for s in model.segment(xs[0])]
     assert len(names) == 4 and names[0] == names[2] and names[1] == names[3] and names[0] != names[1]
     t = model.transmat_.toarray()

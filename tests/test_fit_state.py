@@ -168,13 +168,13 @@ def test_statistics_alone_are_the_fitted_models_state():
     X, y = pm.datasets.two_curves(n_per_curve=6, random_state=1)
     for learner in (pm.PrimitiveLearner(), pm.PrimitiveLearner(**COVER)):
         _same_state(
-            learner._statistics(X, y), pm.PrimitiveLearner(**learner.get_params()).fit(X, y).fit_state()
+            learner.fit_state_of(X, y), pm.PrimitiveLearner(**learner.get_params()).fit(X, y).fit_state()
         )
         assert not hasattr(learner, "model_"), "the learner is not changed"
-    _same_state(pm.PrimitiveLearner(**COVER)._statistics(X), pm.PrimitiveLearner(**COVER).fit(X).fit_state())
+    _same_state(pm.PrimitiveLearner(**COVER).fit_state_of(X), pm.PrimitiveLearner(**COVER).fit(X).fit_state())
     scalar = [x[:, :1] for x in X]
     _same_state(
-        pm.PrimitiveLearner()._statistics(scalar, y), pm.PrimitiveLearner().fit(scalar, y).fit_state()
+        pm.PrimitiveLearner().fit_state_of(scalar, y), pm.PrimitiveLearner().fit(scalar, y).fit_state()
     )
     data = pm.datasets.tabletop(simple={"pr": 4, "pf": 4}, complex={}, random_state=2)
     demos, labels = list(data.X), list(data.y)
@@ -183,4 +183,4 @@ def test_statistics_alone_are_the_fitted_models_state():
         pm.ObjectContextLearner(learner=pm.PrimitiveLearner(alpha=30.0), rate=100.0),
     ):
         fitted = pm.ObjectContextLearner(**ocl.get_params(deep=False)).fit(demos, labels)
-        _same_state(ocl._statistics(demos, labels), fitted.fit_state())
+        _same_state(ocl.fit_state_of(demos, labels), fitted.fit_state())

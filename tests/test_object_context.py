@@ -195,8 +195,10 @@ def test_greedy_partial_fit_keeps_no_covering_chains(split):
 def test_every_learner_parameter_reaches_the_object_learner():
     from primitives.learner import PrimitiveLearner
 
-    shared = set(PrimitiveLearner().get_params())
+    # all but shift_columns: the object-space learner translates the object's position
+    shared = set(PrimitiveLearner().get_params()) - {"shift_columns"}
     assert shared <= set(pm.ObjectContextLearner().get_params())
+    assert "shift_columns" not in pm.ObjectContextLearner().get_params()
     demos = [_demo(), _demo()]
     m = pm.ObjectContextLearner(rate=100.0, detection="online", beam=300.0, merge="moment").fit(demos)
     inner = m.object_learner_.get_params()
@@ -211,7 +213,8 @@ def test_the_keyword_form_takes_exactly_the_learner_parameters_with_their_defaul
     # one list of parameters, PrimitiveLearner's: the signature shows them with its defaults
     sig = inspect.signature(pm.ObjectContextLearner)
     for name, p in inspect.signature(PrimitiveLearner).parameters.items():
-        assert sig.parameters[name].default == p.default or name == "n_jobs", name
+        if name != "shift_columns":  # the object's position, not an option (see _OBJECT_POSITION)
+            assert sig.parameters[name].default == p.default or name == "n_jobs", name
     assert pm.ObjectContextLearner().get_params()["alpha"] is None
     assert (
         repr(pm.ObjectContextLearner(alpha=3.0, rate=100.0)) == "ObjectContextLearner(alpha=3.0, rate=100.0)"

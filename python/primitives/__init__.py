@@ -8,6 +8,7 @@ recognise actions in new recordings. The numeric engine is written in Rust (prim
 from __future__ import annotations
 
 from . import datasets, evaluate, io
+from ._extraction import longest_common
 from ._types import Demonstration, Event, Segment
 from .errors import (
     InvalidInputError,
@@ -17,13 +18,13 @@ from .errors import (
     PrimitivesError,
     ResourceLimitError,
 )
-from .fit_state import FitState
+from .fit_state import FitState, ModelParts
 from .grammar import Grammar, Parse
 from .graph import PrimitiveGraph
 from .learner import PrimitiveLearner
 from .object_context import ObjectContextLearner
 from .persistence import load
-from .stream import ObjectStreamRecognizer, StreamRecognizer
+from .stream import ObjectStreamRecognizer, StreamModel, StreamRecognizer
 
 __version__ = "0.1.0"
 
@@ -39,6 +40,8 @@ __all__ = [
     "Event",
     "Demonstration",
     "FitState",
+    "ModelParts",
+    "StreamModel",
     "PrimitivesError",
     "InvalidInputError",
     "NoPathError",
@@ -49,4 +52,5 @@ __all__ = [
     "evaluate",
     "io",
     "load",
+    "longest_common",
 ]

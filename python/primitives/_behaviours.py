@@ -46,9 +46,12 @@ import numpy as np
 
 from . import _extraction, _primcore
 from ._pooled import segment_args
+from ._reading import Reading, grouped_reading
+from .errors import InvalidInputError, ModelFormatError
+from .fit_state import permute_entries, permute_rows
 
 if TYPE_CHECKING:
-    from .learner import PrimitiveLearner
+    pass
 
 # the median share of frames returning to a behaviour seen earlier in the same recording
 # from which recordings are modelled as recurring behaviours (module doc)
@@ -122,8 +125,6 @@ def canonical(state: dict[str, Any]) -> dict[str, Any]:
     statistics): what a model file stores, so that the file is the same bytes whatever the
     order of the training data (the groups are numbered by their means, so they do not
     move)."""
-    from .fit_state import permute_entries, permute_rows
-
     order = _canonical_order(state["segments"])
     if order == list(range(len(order))):
         return state
@@ -206,33 +207,32 @@ def _runs(labels: list[int]) -> list[int]:
     return [v for i, v in enumerate(labels) if i == 0 or labels[i - 1] != v]
 
 
-def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
-    """Primitives (one per behaviour), classes, paths and grammar of a behaviour state (the
-    part of ``PrimitiveLearner._restore`` that differs from the action models)."""
+def reading(state: dict[str, Any], grouping: str, probabilities: str) -> Reading:
+    """Primitives (one per behaviour), classes, paths and grammar of a behaviour state
+    (what differs from the action models, see primitives._reading)."""
     k = int(state["behaviour_count"])
     names = [f"p{i + 1}" for i in range(k)]
-    learner._names = names
     # one state per primitive: the partition's reading (every state its own primitive)
-    learner._extraction = _extraction.extract([(i,) for i in range(k)], list(range(k)), "partition")
-    learner.primitives_ = {n: (i,) for i, n in enumerate(names)}
-    learner._state_prim = {i: (i, 0) for i in range(k)}
+    ext = _extraction.extract([(i,) for i in range(k)], list(range(k)), "partition")
     train = [tuple(int(s) for s in p) for p in state["train_state_paths"]]
-    learner.paths_ = [tuple(names[s] for s in p) for p in train]
+    paths = [tuple(names[s] for s in p) for p in train]
     # shared: behaviours seen in two or more distinct recordings' paths
     seen: dict[str, set[tuple[str, ...]]] = {}
-    for p in learner.paths_:
+    for p in paths:
         for n in p:
             seen.setdefault(n, set()).add(p)
-    learner.shared_primitives_ = {n for n, ps in seen.items() if len(ps) > 1}
-    learner._classes_of_paths(train, None)
-    learner.types_ = np.asarray([learner._path_class.get(p, -1) for p in learner.paths_], dtype=np.int64)
+    shared = {n for n, ps in seen.items() if len(ps) > 1}
+    primitives: dict[str, tuple[int, ...]] = {n: (i,) for i, n in enumerate(names)}
+    state_prim = {i: (i, 0) for i in range(k)}
+    return grouped_reading(
+        ext, names, state_prim, primitives, shared, train, paths, None, grouping, probabilities
+    )
 
 
 def load(state: dict[str, Any], parts: dict[str, Any]) -> Any:
     """The model of a behaviour state read from a model file: rebuilt from the stored
     statistics and groups (the core checks them) and required to have the stored model's
     states and transitions. Damaged contents raise ModelFormatError."""
-    from .errors import InvalidInputError, ModelFormatError
 
     labels = state.get("behaviour_labels")
     k = state.get("behaviour_count")

@@ -18,8 +18,29 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 from . import _primcore
+from .errors import InvalidInputError
 
 METHODS = ("partition", "lcs")
+
+
+def longest_common(
+    paths: Sequence[Sequence[int]], owners: Optional[Sequence[int]] = None
+) -> Optional[list[int]]:
+    """The longest substring common to paths of two different owners (thesis Alg. 4.2.1,
+    the step primitive extraction repeats), or None when no state is common to two owners.
+
+    ``paths`` are sequences of state ids (non-negative integers); ``owners`` gives each
+    path's owner (an action type), and substrings within one owner's paths do not count
+    (default: every path its own owner). A generalised suffix automaton: O(total length),
+    where the dynamic programme of Alg. 4.2.1 costs O(n m) per pair (see BENCHMARKS.md)."""
+    if owners is not None and len(owners) != len(paths):
+        raise InvalidInputError(f"owners: one per path ({len(paths)}), got {len(owners)}")
+    try:  # the core converts (and checks) every id: u32 states, usize owners
+        return _primcore.longest_common(list(paths), None if owners is None else list(owners))  # type: ignore[arg-type]
+    except (TypeError, OverflowError):
+        raise InvalidInputError(
+            "paths must be sequences of state ids (integers in [0, 2^32)) and owners non-negative integers"
+        ) from None
 
 
 @dataclass

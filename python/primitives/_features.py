@@ -18,6 +18,8 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from . import _primcore
+
 CHOICES = ("auto", "positions", "velocity")
 
 
@@ -30,8 +32,6 @@ def wanted(features: str, d: int) -> bool:
 def window_of(lengths: Sequence[int]) -> int:
     """The covering's smoothing window of sequences of these lengths
     (``primcore::defaults::smooth_window`` of the median length)."""
-    from . import _primcore
-
     return int(_primcore.smooth_window(sorted(int(v) for v in lengths)[len(lengths) // 2]))
 
 
@@ -98,3 +98,22 @@ class Online:
         out[ok, : x.shape[1]] = x
         out[ok, x.shape[1] :] = v * self.scale
         return out
+
+
+def speed_window(rate: Optional[float]) -> int:
+    """Frames (odd) the object's speed is smoothed over: 0.1 s at ``rate`` Hz, 9 without."""
+    w = 9 if rate is None else max(3, int(round(0.1 * rate)))
+    return w + 1 - w % 2
+
+
+def object_speed(pos: np.ndarray, rate: Optional[float]) -> np.ndarray:
+    """Object speed per frame (units/s with ``rate`` in Hz, else units/frame), smoothed over
+    0.1 s (9 frames without a rate), central differences."""
+    w = speed_window(rate)
+    k = np.ones(w) / w
+    pad = np.pad(pos, ((w // 2, w // 2), (0, 0)), mode="edge")
+    sm = np.stack([np.convolve(pad[:, j], k, mode="valid") for j in range(pos.shape[1])], axis=1)
+    h = max(1, w // 2)
+    padded = np.pad(sm, ((h, h), (0, 0)), mode="edge")
+    v = (padded[2 * h :] - padded[: -2 * h]) / (2 * h)
+    return np.linalg.norm(v, axis=1) * (rate if rate else 1.0)

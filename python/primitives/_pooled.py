@@ -22,7 +22,10 @@ from typing import TYPE_CHECKING, Any, Optional
 
 import numpy as np
 
-from . import _primcore
+from . import _extraction, _primcore
+from ._reading import Reading, grammar_of
+from .classes import ActionClass
+from .graph import PrimitiveGraph
 
 logger = logging.getLogger("primitives")
 
@@ -163,10 +166,10 @@ POOLED_KEYS = (
 )
 
 
-def class_types(learner: Any) -> tuple[list[int], list[str]]:
-    """The action class of every training sequence of a fitted thesis model as a type, in
+def class_types(reading: Reading) -> tuple[list[int], list[str]]:
+    """The action class of every training sequence of a thesis model's reading as a type, in
     class order, named c1, c2, ..."""
-    of = [learner._path_class.get(p, -1) for p in learner.paths_]
+    of = [reading.path_class.get(p, -1) for p in reading.paths]
     used = sorted(set(of))
     index = {c: i for i, c in enumerate(used)}
     return [index[c] for c in of], [f"c{i + 1}" for i in range(len(used))]
@@ -234,12 +237,9 @@ def absorb_lost_types(state: dict[str, Any]) -> None:
     state["type_names"] = [f"c{i + 1}" for i in range(len(keep))]
 
 
-def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
-    """Primitives, classes, valid paths and grammar of a pooled fit state (the part of
-    ``PrimitiveLearner._restore`` that differs from the thesis's per-demonstration model)."""
-    from .classes import ActionClass
-    from .grammar import action_grammar
-    from .graph import PrimitiveGraph
+def reading(state: dict[str, Any], primitives: str, probabilities: str) -> Reading:
+    """Primitives, classes, valid paths and grammar of a pooled fit state (what differs from
+    the thesis's per-demonstration model, see primitives._reading)."""
 
     type_paths = [tuple(int(s) for s in p) for p in state["type_paths"]]
     train = [tuple(int(s) for s in p) for p in state["train_state_paths"]]
@@ -257,33 +257,25 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
 
     # primitives from the types' whole paths: one path per type, so no primitive is cut
     # where some demonstration happened to stop; "shared" across the types' labels
-    from . import _extraction
-
     label_index = {v: i for i, v in enumerate(sorted(set(names_of_types)))}
     owner: dict[tuple[int, ...], int] = {}
     for t, tp in enumerate(type_paths):
         m = motion(tp)
         owner[m] = min(owner.get(m, len(label_index)), label_index[names_of_types[t]])
     distinct = sorted(owner)
-    ext = _extraction.extract(
-        distinct, [owner[p] for p in distinct], getattr(learner, "primitives", "partition")
-    )
+    ext = _extraction.extract(distinct, [owner[p] for p in distinct], primitives)
     names = ext.names
-    learner._extraction = ext
-    learner.primitives_ = dict(zip(names, ext.states))
-    learner.shared_primitives_ = set(ext.shared)
-    learner._state_prim = dict(ext.state_prim)
+    state_prim = dict(ext.state_prim)
     # a trailing rest state belongs to the last primitive of its type's motion
     for tp in type_paths:
         m = motion(tp)
-        k, off = learner._state_prim[m[-1]]
+        k, off = state_prim[m[-1]]
         if ext.method == "lcs":  # the motion's own last primitive
             k = names.index(ext.paths[distinct.index(m)][-1])
             off = len(ext.states[k]) - 1
         for j, s in enumerate(tp[len(m) :]):
-            learner._state_prim.setdefault(s, (k, off + 1 + j))
+            state_prim.setdefault(s, (k, off + 1 + j))
             ext.tails.setdefault(k, set()).add(s)
-    learner._names = names
 
     def prim_path(states: tuple[int, ...]) -> tuple[str, ...]:
         if ext.method == "lcs":
@@ -298,40 +290,38 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
         out: list[str] = []
         prev: Optional[tuple[int, int]] = None
         for s in states:
-            k, off = learner._state_prim.get(s, (-1, 0))
+            k, off = state_prim.get(s, (-1, 0))
             if not (prev is not None and k == prev[0] and off == prev[1] + 1) or k < 0:
                 out.append(names[k] if k >= 0 else f"s{s}")
             prev = (k, off)
         return tuple(out)
 
-    learner.paths_ = [prim_path(p) for p in train]
+    paths = [prim_path(p) for p in train]
     labelled = state["train_labels"] is not None
     classes = []
     for t, tp in enumerate(type_paths):
         member_paths = sorted(
-            {learner.paths_[i] for i in range(len(train)) if types[i] == t}, key=lambda p: (-len(p), p)
+            {paths[i] for i in range(len(train)) if types[i] == t}, key=lambda p: (-len(p), p)
         )
         full = prim_path(tp)
-        paths = [full] + [p for p in member_paths if p != full]
-        c = ActionClass(index=t, paths=paths, n_train=sum(1 for v in types if v == t))
+        class_paths = [full] + [p for p in member_paths if p != full]
+        c = ActionClass(index=t, paths=class_paths, n_train=sum(1 for v in types if v == t))
         c.label = names_of_types[t] if labelled else f"c{t + 1}"
         c.label_counts = {c.label: c.n_train} if labelled else {}
         classes.append(c)
-    learner.action_classes_ = classes
     # a path several types share (their profiles merged completely) belongs to the type with
     # the most demonstrations on it, ties to the first type: a rule of the data, not of its
     # order
-    learner._path_class = _majority(zip(learner.paths_, types))
+    path_class = _majority(zip(paths, types))
     # the decoder's valid state paths: every distinct prefix a training demonstration took
     valid = _majority(zip(train, types))
     # types whose every path another type claims: fit warns about them once (warn_lost)
-    learner._lost_types = [names_of_types[t] for t in sorted(set(types) - set(valid.values()))]
-    learner._valid_states = [list(p) for p in sorted(valid)]
-    learner._valid_class = [valid[p] for p in sorted(valid)]
+    lost = [names_of_types[t] for t in sorted(set(types) - set(valid.values()))]
+    valid_states = [list(p) for p in sorted(valid)]
     # the same paths in the states recognition decodes with: each valid path as the
     # demonstration of its type that took it went (the smallest such path: a rule of the data)
-    # (without a recognition model, PrimitiveLearner._restore decodes the valid paths as
-    # they are)
+    # (without a recognition model, the valid paths are decoded as they are)
+    decoder_paths = None
     own_paths = state.get("recognition_paths")
     if own_paths is not None:
         own: dict[tuple[int, ...], tuple[int, ...]] = {}
@@ -339,19 +329,24 @@ def restore(learner: PrimitiveLearner, state: dict[str, Any]) -> None:
             o = tuple(int(s) for s in op)
             if valid[sp] == t and (sp not in own or o < own[sp]):
                 own[sp] = o
-        learner._decoder_paths = [list(own[sp]) for sp in sorted(valid)]
-    learner._valid_prims = [prim_path(tuple(p)) for p in learner._valid_states]
-    learner.classes_ = np.asarray(sorted({c.label for c in classes}), dtype=object)
-    learner.graph_ = PrimitiveGraph(
-        ((c.label, p) for c in classes for p in c.paths), learner.shared_primitives_
-    )
-    counts: dict[tuple[str, ...], int] = {}
-    for p in learner.paths_:
-        counts[p] = counts.get(p, 0) + 1
-    learner.grammar_ = action_grammar(
-        [(c.index, [(p, counts.get(p, 0)) for p in c.paths]) for c in classes],
-        names,
-        learner.probabilities,
+        decoder_paths = [list(own[sp]) for sp in sorted(valid)]
+    shared = set(ext.shared)
+    return Reading(
+        extraction=ext,
+        names=names,
+        state_prim=state_prim,
+        primitives=dict(zip(names, ext.states)),
+        shared=shared,
+        paths=paths,
+        classes=classes,
+        path_class=path_class,
+        valid_states=valid_states,
+        valid_class=[valid[p] for p in sorted(valid)],
+        valid_prims=[prim_path(tuple(p)) for p in valid_states],
+        graph=PrimitiveGraph(((c.label, p) for c in classes for p in c.paths), shared),
+        grammar=grammar_of(classes, paths, names, probabilities),
+        decoder_paths=decoder_paths,
+        lost_types=lost,
     )
 
 
@@ -446,10 +441,9 @@ def emission_score(logs: TransitionLogs, lp: float, states: np.ndarray) -> float
     return (lp - trans) / n
 
 
-def warn_lost(learner: PrimitiveLearner) -> None:
+def warn_lost(lost: list[str]) -> None:
     """Warns (once per fit or partial_fit, not per trial fit of the granularity folds) about
-    types that cannot be recognised because other types claim all their paths."""
-    lost = getattr(learner, "_lost_types", [])
+    ``lost``, the types that cannot be recognised because other types claim all their paths."""
     if lost:
         warnings.warn(
             f"types {', '.join(repr(t) for t in lost)} share every path with other types (the "

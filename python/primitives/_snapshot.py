@@ -56,10 +56,11 @@ def _learning_lock(est: Any) -> threading.RLock:
     return lock
 
 
-def _view(est: Any, attrs: dict[str, Any]) -> Any:
-    view = object.__new__(type(est))
-    view.__dict__ = attrs
-    return view
+def view(est: Any, attrs: dict[str, Any]) -> Any:
+    """An estimator of ``est``'s class whose attribute dictionary is ``attrs`` (no copy)."""
+    out = object.__new__(type(est))
+    out.__dict__ = attrs
+    return out
 
 
 def _working_copy(est: Any) -> Any:
@@ -67,8 +68,8 @@ def _working_copy(est: Any) -> Any:
     attrs = dict(est.__dict__)
     for key, value in attrs.items():
         if key.endswith("_") and isinstance(value, Snapshotted):
-            attrs[key] = _view(value, dict(value.__dict__))
-    return _view(est, attrs)
+            attrs[key] = view(value, dict(value.__dict__))
+    return view(est, attrs)
 
 
 def learns(method: F) -> F:
@@ -90,6 +91,6 @@ def reads(method: F) -> F:
 
     @functools.wraps(method)
     def run(self: Any, *args: Any, **kwargs: Any) -> Any:
-        return method(_view(self, self.__dict__), *args, **kwargs)
+        return method(view(self, self.__dict__), *args, **kwargs)
 
     return run  # type: ignore[return-value]

@@ -21,8 +21,12 @@ from typing import Any, Optional
 
 import numpy as np
 
+from . import evaluate, plots
 from . import io as pio
 from .errors import InvalidInputError
+from .learner import PrimitiveLearner
+from .object_context import ObjectContextLearner
+from .persistence import load
 
 EXTENSIONS = (".bvh", ".c3d", ".trc", ".csv", ".tsv", ".tab", ".txt", ".npy", ".npz", ".h5", ".hdf5")
 
@@ -159,9 +163,6 @@ def recordings_and_labels(args: argparse.Namespace) -> tuple[list[str], Optional
 
 
 def fit(args: argparse.Namespace) -> int:
-    from .learner import PrimitiveLearner
-    from .object_context import ObjectContextLearner
-
     files, y = recordings_and_labels(args)
     data = read_all(files, args)
     if args.hand:
@@ -188,8 +189,6 @@ def fit(args: argparse.Namespace) -> int:
 
 
 def _load(path: str) -> Any:
-    from .persistence import load
-
     return load(path)
 
 
@@ -252,8 +251,6 @@ def _frames_of_text(lines: Iterable[str]) -> Iterable[np.ndarray]:
 
 
 def stream(args: argparse.Namespace) -> int:
-    from .object_context import ObjectContextLearner
-
     model = _load(args.model)
     rec = model.stream()
     hand_dim = 3 if isinstance(model, ObjectContextLearner) else 0
@@ -297,12 +294,14 @@ def stream(args: argparse.Namespace) -> int:
 def summary(model: Any, name: str, most: int) -> list[str]:
     """What ``inspect`` prints: states, primitives, classes and the grammar, at most ``most``
     of each."""
-    from .object_context import ObjectContextLearner
-
     inner = model.object_learner_ if isinstance(model, ObjectContextLearner) else model
     lines = [
         f"{name}: {type(model).__name__}, {inner.n_states_} states in {inner.means_.shape[1]} dimensions"
-        + (" (a behaviour model: every primitive a recurring behaviour)" if inner._is_behaviours() else ""),
+        + (
+            " (a behaviour model: every primitive a recurring behaviour)"
+            if inner.structure_ == "behaviours"
+            else ""
+        ),
         f"primitives: {len(inner.primitives_)} ({len(inner.shared_primitives_)} shared)",
     ]
     own = inner.fit_state_.get("recognition_of")
@@ -342,9 +341,7 @@ def _report_figures(
     """The report's figures: the states, the primitive graph, the recordings coloured by
     primitive, the segmentation of the first one, and the confusion matrix when the true
     labels are known. Raises ``ImportError`` without a working matplotlib."""
-    from . import evaluate, plots
-
-    plots._plt()
+    plots.pyplot()
     inner = getattr(model, "object_learner_", model)
     colours = plots.primitive_colours(model)
     out: list[str] = []
@@ -354,7 +351,7 @@ def _report_figures(
     out.append(plots.graph_figure(inner.graph_, where("primitive_graph.png"), colours=colours))
     if not data:
         return out
-    dims = plots._points_of(data[0]).shape[1]
+    dims = plots.points_of(data[0]).shape[1]
     if dims >= 2:
         out.append(
             plots.trajectories_figure(
@@ -369,7 +366,7 @@ def _report_figures(
         segs = model.segment(first, method=args.method)
         out.append(
             plots.segmentation_figure(
-                plots._points_of(first)[:, :2],
+                plots.points_of(first)[:, :2],
                 segs,
                 [],
                 where("segmentation.png"),
@@ -388,8 +385,6 @@ def report(args: argparse.Namespace) -> int:
     """``report.md`` and figures for a model (and recordings, with their labels if named):
     the model's summary, the predictions and the confusion matrix, and the figures of
     :func:`_report_figures`."""
-    from . import evaluate
-
     model = _load(args.model)
     os.makedirs(args.out, exist_ok=True)
     md = ["# Model report", "", "```", *summary(model, os.path.basename(args.model), args.max), "```", ""]

@@ -36,8 +36,13 @@ from typing import Any, Iterable, Optional, Sequence
 
 import numpy as np
 
+from . import _parallel
 from ._parallel import cap_threads as _cap_threads
+from ._types import Demonstration
 from .errors import InvalidInputError, PrimitivesError
+from .fit_state import FitState, plain_params
+from .learner import PrimitiveLearner
+from .object_context import ObjectContextLearner
 
 
 @dataclass(frozen=True)
@@ -57,8 +62,6 @@ def _is_path(v: Any) -> bool:
 
 def _split(item: Any) -> tuple[Any, Optional[str]]:
     """(recording, label or None) of one item."""
-    from ._types import Demonstration
-
     if isinstance(item, Demonstration):
         return item, item.label
     if isinstance(item, tuple) and len(item) == 2 and isinstance(item[1], (str, np.str_)):
@@ -75,9 +78,6 @@ def _load(rec: Any, read_options: dict[str, Any]) -> Any:
 
 
 def _learner_kind(learner: Any) -> tuple[Any, bool]:
-    from .learner import PrimitiveLearner
-    from .object_context import ObjectContextLearner
-
     if learner is None:
         return PrimitiveLearner(), False
     if isinstance(learner, ObjectContextLearner):
@@ -112,7 +112,7 @@ def _fit_part(
     if not recs:
         return []
     # the statistics only: the partition's own model would be thrown away
-    return [_estimator(kind, params)._statistics(recs, labels)]
+    return [_estimator(kind, params).fit_state_of(recs, labels)]
 
 
 def _covering_of_part(
@@ -132,18 +132,13 @@ def _covering_or_none(
 
 
 def _estimator(kind: str, params: dict[str, Any]) -> Any:
-    from .learner import PrimitiveLearner
-    from .object_context import ObjectContextLearner
-
     if kind == "ObjectContextLearner":
         return ObjectContextLearner.from_plain_params(params)
     return PrimitiveLearner(**params)
 
 
 def _params(learner: Any) -> dict[str, Any]:
-    from .learner import _plain_params
-
-    return _plain_params(learner)
+    return plain_params(learner)
 
 
 def _with_covering(learner: Any, object_context: bool, covering: dict[str, Any]) -> dict[str, Any]:
@@ -174,8 +169,6 @@ def _needs_covering(learner: Any, object_context: bool) -> bool:
 
 
 def _merge_all(states: Iterable[Any]) -> Any:
-    from .fit_state import FitState
-
     out = None
     for s in states:
         for t in s if isinstance(s, list) else [s]:
@@ -190,15 +183,11 @@ def _message(e: BaseException) -> str:
 def _in_process(model: Any) -> Any:
     """The model as shipped to workers: recognising in the worker's own process (an
     estimator's ``n_jobs`` would start processes inside every worker)."""
-    from .learner import PrimitiveLearner
-    from .object_context import ObjectContextLearner
-
     if not isinstance(model, (PrimitiveLearner, ObjectContextLearner)):
         raise InvalidInputError(
             f"model: expected a fitted PrimitiveLearner or ObjectContextLearner, got {type(model).__name__}"
         )
-    model._check_fitted()
-    return model._for_workers()
+    return model.single_process()
 
 
 def _predict_part(
@@ -233,9 +222,6 @@ def _predict_part(
 
 def _stream_one(model: Any, rec: Any, options: dict[str, Any]) -> list[Any]:
     """The events of one recorded stream, recognised alone: pushed whole, then closed."""
-    from ._types import Demonstration
-    from .object_context import ObjectContextLearner
-
     recogniser = model.stream(**options)
     if isinstance(model, ObjectContextLearner):
         if isinstance(rec, Demonstration):
@@ -537,8 +523,6 @@ def stream_joblib(
     joblib worker process (``n_jobs`` as in joblib, -1: one per core; None or 1: in this
     process), each worker's native threads capped at its share of the cores; one list of
     events per item, in input order."""
-    from . import _parallel
-
     m, opts = _stream_model(model, options)
     items = list(items)
     k = min(_parallel.workers(n_jobs), len(items))

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 import numpy as np
+from sklearn.base import BaseEstimator
 
 from .errors import InvalidInputError
 
@@ -227,10 +228,52 @@ class FitState:
 
 
 # parameters that change only how a fitted model predicts, not what it learns
-_PREDICTION_ONLY = {"verbose", "beam", "path_prior", "n_jobs"}
+_PREDICTION_ONLY = {"verbose", "beam", "path_prior", "n_jobs", "shift_columns"}
 # where parameters of a nested learner sit: an ObjectContextLearner's template ``learner``
 # (in params) and its object-space learner's parameters (in outer)
 _NESTED = ("learner", "inner_params")
+
+
+@dataclass(frozen=True)
+class ModelParts:
+    """A fitted ``PrimitiveLearner`` as parts (``learner.to_parts()``, rebuilt by
+    ``PrimitiveLearner.from_parts``): what a model file stores, and all a fitted model is
+    built from. Unlike a :class:`FitState`, it holds the fitted core models, so nothing is
+    fitted again."""
+
+    params: dict[str, Any]  # get_params(deep=False)
+    fit_state: dict[str, Any]  # the plain fit state (fit_state_), JSON-like values
+    model: Any  # the merged HMM (primcore HmmModel)
+    # the model recognition decodes with where ``model`` shares states between types (every
+    # type's own states, primcore::pool::Recognition); None: ``model`` itself
+    recognition: Any = None
+
+
+def plain_params(learner: Any) -> dict[str, Any]:
+    """get_params(deep=False) as plain values: arrays as lists, and a template estimator
+    (ObjectContextLearner's ``learner``) as its own plain parameters, so that fit states,
+    model files and tasks compare, store and ship parameters, never objects. The inverse is
+    ``ObjectContextLearner.from_plain_params``."""
+    out: dict[str, Any] = {}
+    for k, v in learner.get_params(deep=False).items():
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        elif isinstance(v, BaseEstimator):
+            v = plain_params(v)
+        out[k] = v
+    return out
+
+
+def chain_args(chains: dict[str, Any]) -> dict[str, Any]:
+    """Stored covering chains (fit state, possibly read back from JSON) as primcore takes them."""
+    return {
+        "d": int(chains["d"]),
+        "lens": [int(v) for v in chains["lens"]],
+        "frames": [int(v) for v in chains["frames"]],
+        "starts": [int(v) for v in chains["starts"]],
+        "means": np.ascontiguousarray(chains["means"], dtype=np.float64).ravel(),
+        "covs": np.ascontiguousarray(chains["covs"], dtype=np.float64).ravel(),
+    }
 
 
 def _fit_params(params: dict[str, Any]) -> dict[str, Any]:
@@ -547,12 +590,8 @@ def canonical_state(state: dict[str, Any]) -> dict[str, Any]:
     digest of their statistics, as merged states keep them): what a model file stores, so
     that the file is the same bytes whatever the order of the training data or the
     reduction that built it. Every per-sequence entry moves with its sequence; states of
-    other kinds are returned as they are; behaviour models order theirs as
-    :func:`primitives._behaviours.canonical` says."""
-    if state.get("structure") == "behaviours":
-        from ._behaviours import canonical
-
-        return canonical(state)
+    other kinds are returned as they are (behaviour models order theirs as
+    :func:`primitives._behaviours.canonical` says)."""
     if "segments" not in state or "type_paths" not in state:
         return state
     _, seqs = split_state(state, canonical=False)

@@ -20,6 +20,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, Optional, Union
 
+from . import _primcore
 from .errors import InvalidInputError
 
 Symbol = tuple[str, bool]  # (name, is_terminal)
@@ -129,8 +130,6 @@ class Grammar:
         """The compiled weighted automaton (primcore::grammar), or None when the grammar is
         not regular by primcore::grammar::regular's criterion."""
         if self._automaton is None:
-            from . import _primcore
-
             compiled = _primcore.GrammarAutomaton.compile(
                 [(r.lhs, [(sym, term) for sym, term in r.rhs], r.prob) for r in self.rules], self.start
             )
@@ -210,8 +209,6 @@ class Grammar:
         """Reads NLTK PCFG text (in Rust: ``primcore::grammar::text``). Bad syntax or
         probabilities that do not sum to 1 per left-hand side raise
         :class:`InvalidInputError` naming the line."""
-        from . import _primcore
-
         if not isinstance(text, str):
             raise InvalidInputError("grammar text must be a str")
         rules, start = _primcore.parse_grammar_text(text)
@@ -358,8 +355,6 @@ class Grammar:
     def _general(self) -> Any:
         """The compiled general engine (CKY best parse, inside and prefix probabilities)."""
         if self._cky is None:
-            from . import _primcore
-
             self._cky = _primcore.PcfgParser.compile(
                 [(r.lhs, [(sym, term) for sym, term in r.rhs], r.prob) for r in self.rules], self.start
             )

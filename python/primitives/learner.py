@@ -24,17 +24,28 @@ from typing import Any, Optional
 
 import numpy as np
 import scipy.sparse
-from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.base import BaseEstimator, ClassifierMixin, clone
 
-from . import _behaviours, _extraction, _features, _parallel, _pooled, _primcore
+from . import _behaviours, _extraction, _features, _parallel, _pooled, _primcore, persistence
+from ._reading import Reading, thesis_reading
 from ._sklearn_tags import SequenceInputTags
-from ._snapshot import Snapshotted, _view, learns, reads
+from ._snapshot import Snapshotted, learns, reads, view
 from ._types import Segment
 from ._validation import as_labels, as_sequences, check_choice, check_positive, check_seed
-from .classes import group_paths, match_path
+from .classes import match_path
 from .errors import InvalidInputError, ModelFormatError, NotFittedError
-from .grammar import Grammar, action_grammar
-from .graph import PrimitiveGraph
+from .fit_state import (
+    FitState,
+    ModelParts,
+    chain_args,
+    join_state,
+    median_floor,
+    plain_params,
+    scale_of_segments,
+    split_state,
+)
+from .grammar import Grammar
+from .stream import StreamModel, StreamRecognizer
 
 logger = logging.getLogger("primitives")
 
@@ -62,7 +73,6 @@ def _add_floors(state: dict[str, Any], seqs: list[np.ndarray]) -> None:
     """Appends the noise floors of new (scaled) sequences to a fit state's and takes the
     noise floor of all of them, as one fit of all the data does (a diagnostic once the
     covering is fixed). States of older files keep no per-sequence floors: left alone."""
-    from .fit_state import median_floor
 
     if "train_floors" not in state:
         return
@@ -103,14 +113,6 @@ def _max_frames(state: dict[str, Any]) -> int:
     return int(min(2 * int(state["segment_frames"]), 2**40))
 
 
-def _clone(learner: Any) -> Any:
-    from sklearn.base import clone
-
-    out = clone(learner)
-    out._shift_cols = learner._shift_cols
-    return out
-
-
 def _data_scale(seqs: list[np.ndarray]) -> float:
     """Mean per-dimension standard deviation of all frames rounded to a power of two (1 for
     constant data), computed without overflow for values up to the float64 limit. A power of
@@ -136,33 +138,6 @@ def _check_representable(model: Any, scale: float) -> None:
             "the data's variances exceed the float64 range in its own units; "
             "divide the data by a constant (e.g. 1e100) before fitting"
         )
-
-
-def _plain_params(learner: Any) -> dict[str, Any]:
-    """get_params(deep=False) as plain values: arrays as lists, and a template estimator
-    (ObjectContextLearner's ``learner``) as its own plain parameters, so that fit states,
-    model files and tasks compare, store and ship parameters, never objects. The inverse is
-    ``ObjectContextLearner.from_plain_params``."""
-    out: dict[str, Any] = {}
-    for k, v in learner.get_params(deep=False).items():
-        if isinstance(v, np.ndarray):
-            v = v.tolist()
-        elif isinstance(v, BaseEstimator):
-            v = _plain_params(v)
-        out[k] = v
-    return out
-
-
-def _chain_args(chains: dict[str, Any]) -> dict[str, Any]:
-    """Stored covering chains (fit state, possibly read back from JSON) as primcore takes them."""
-    return {
-        "d": int(chains["d"]),
-        "lens": [int(v) for v in chains["lens"]],
-        "frames": [int(v) for v in chains["frames"]],
-        "starts": [int(v) for v in chains["starts"]],
-        "means": np.ascontiguousarray(chains["means"], dtype=np.float64).ravel(),
-        "covs": np.ascontiguousarray(chains["covs"], dtype=np.float64).ravel(),
-    }
 
 
 def _thesis_cover(covering: str, st: dict[str, Any]) -> dict[str, Any]:
@@ -198,6 +173,7 @@ def _paths_part(
     return model._paths(seqs, strict)
 
 
+@persistence.register
 class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEstimator):
     """Learns action primitives from unlabelled trajectories (thesis Ch. 4).
 
@@ -293,6 +269,13 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
     velocity_scale : float, list of floats or None
         The factor of the velocity features (per input dimension). None: the training
         signal's standard deviation over that of its velocity, fixed by the first fit.
+    shift_columns : list of int or None
+        The modelled columns that are positions: where ``method="approximate"`` starts a new
+        action, it translates them so that the action starts at the training sequences'
+        mean start (Sec. 5.5.1). None: every column. Columns that are not positions
+        (orientations, forces, an object's size) should be left out.
+        :class:`ObjectContextLearner` gives its object-space learner ``[0, 1, 2]``, the
+        object's position.
     primitives : {"partition", "lcs"}
         How primitives are cut from the paths (see :mod:`primitives._extraction`).
         "partition" (default): every state in exactly one primitive, the paths cut at every
@@ -331,6 +314,8 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
     (-1 for a sequence no class holds). Pooled models: its label's type, or, where a label
     holds clearly separate motions, the part it falls in; without labels, the action class
     the thesis's procedure finds. ``pooling="none"``: the class of its primitive path.
+    ``structure_`` is what the model is: ``"actions"`` (every sequence one action) or
+    ``"behaviours"`` (every sequence a run of recurring behaviours, see ``structure``).
     """
 
     def __init__(
@@ -356,6 +341,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         primitives: str = "partition",
         features: str = "auto",
         velocity_scale: Any = None,
+        shift_columns: Optional[list[int]] = None,
         nan_policy: str = "raise",
         random_state: Optional[int] = None,
         verbose: bool = False,
@@ -381,6 +367,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         self.primitives = primitives
         self.features = features
         self.velocity_scale = velocity_scale
+        self.shift_columns = shift_columns
         self.nan_policy = nan_policy
         self.random_state = random_state
         self.verbose = verbose
@@ -425,6 +412,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
                 f"invalid parameter `min_covar`: must be finite and >= 0, got {self.min_covar!r}"
             )
         check_seed(self.random_state)
+        self._shift_columns(d)
         if self.noise is None:
             return None
         arr = np.atleast_1d(np.asarray(self.noise, dtype=float))
@@ -433,6 +421,21 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
                 f"invalid parameter `noise`: a non-negative number or {d} of them (one per dimension), got {self.noise!r}"
             )
         return [float(v) for v in np.broadcast_to(arr, (d,))]
+
+    def _shift_columns(self, d: int) -> list[int]:
+        """The columns the approximate method translates (``shift_columns``; None: all ``d``)."""
+        cols = self.shift_columns
+        if cols is None:
+            return list(range(d))
+        ok = isinstance(cols, (list, tuple)) and len(cols) > 0
+        ok = ok and all(
+            isinstance(c, (int, np.integer)) and not isinstance(c, bool) and 0 <= c < d for c in cols
+        )
+        if not ok or len(set(cols)) != len(cols):
+            raise InvalidInputError(
+                f"invalid parameter `shift_columns`: distinct column indices in [0, {d}) or None, got {cols!r}"
+            )
+        return [int(c) for c in cols]
 
     def _velocity_scale(self, d: int) -> Optional[list[float]]:
         """The given velocity_scale, one per input dimension (None: derive it)."""
@@ -567,7 +570,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             types, names = self._discovered_types(seqs, state)
         segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
         self._fit_segments(types, names, state, segments, shapes, arcs)
-        _pooled.warn_lost(self)
+        _pooled.warn_lost(self._lost_types)
 
     def _fit_behaviours(self, seqs: list[np.ndarray], state: dict[str, Any]) -> bool:
         """Fits a behaviour model (:mod:`primitives._behaviours`) when ``structure`` asks
@@ -607,22 +610,21 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             state = self._select_granularity(seqs, [str(v) for v in labels], state)
         return state
 
-    def _statistics(self, X: Any, y: Any = None) -> Any:
-        """``fit(X, y).fit_state()`` of a fresh learner of these parameters, without building
-        the model when it need not be built (labelled sequences, ``pooling="type"``): the
-        covering and segment statistics only, which is all a map task of
-        :mod:`primitives.distributed` returns. This learner is not changed."""
-        from .fit_state import FitState, split_state
-
+    def fit_state_of(self, X: Any, y: Any = None, lengths: Any = None) -> FitState:
+        """The :class:`~primitives.FitState` of sequences ``X`` (labels ``y``): what
+        ``fit(X, y).fit_state()`` of a fresh learner of these parameters gives, without
+        building the model where it need not be built (labelled sequences,
+        ``pooling="type"``: the covering and segment statistics only). The map step of a
+        scale-out job (:mod:`primitives.distributed`); this learner is not changed."""
         if y is None or self.pooling != "type":  # the types come from the model itself
-            return type(self)(**self.get_params(deep=False)).fit(X, y).fit_state()
-        work = _view(self, dict(self.__dict__))
-        seqs, labels, state = work._covering_state(X, y, None)
+            return type(self)(**self.get_params(deep=False)).fit(X, y, lengths).fit_state()
+        work = view(self, dict(self.__dict__))
+        seqs, labels, state = work._covering_state(X, y, lengths)
         state = work._pooled_covering(seqs, labels, state)
         segments, shapes, arcs = _primcore.cover_segments(seqs, _covering_args(self.covering, state))
         state.update({"segments": dict(segments), "shapes": dict(shapes), "arcs": [float(v) for v in arcs]})
         covering, stats = split_state(state)
-        return FitState("PrimitiveLearner", _plain_params(self), covering, stats)
+        return FitState("PrimitiveLearner", plain_params(self), covering, stats)
 
     def _selects_granularity(self) -> bool:
         """Whether fit chooses the covering scale: ``granularity="auto"`` and the scale left
@@ -701,7 +703,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
                         hopeless = True
                         break
                 seen[te] = True
-                trial = _clone(self)
+                trial = clone(self)
                 trial.granularity = "derived"
                 lab_tr = [labels[i] for i in tr]
                 types, names = _pooled.label_types(lab_tr)
@@ -775,9 +777,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             train_state_paths=[list(p) for p in res.paths],
             new_type=list(res.new_type),
         )
-        probe = _clone(self)
-        probe._restore_thesis(thesis)
-        return _pooled.class_types(probe)
+        return _pooled.class_types(thesis_reading(thesis, self.primitives, self.grouping, self.probabilities))
 
     def _score_training(self, seqs: list[np.ndarray]) -> None:
         """Per-frame scores of the training sequences under the grammar-constrained decoder
@@ -840,7 +840,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         seed = check_seed(self.random_state)
         if self.incremental == "exact" and "chains" in st:
             res = _primcore.refit_model(
-                _chain_args(st["chains"]),
+                chain_args(st["chains"]),
                 seqs,
                 cover,
                 n_augment=int(self.n_augment),
@@ -916,7 +916,6 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         state["max_train_frames"] = max([int(state["max_train_frames"])] + [len(x) for x in seqs])
         if labels is not None:
             state["train_labels"] = list(state["train_labels"]) + [str(v) for v in labels]
-        from .fit_state import join_state, scale_of_segments, split_state
 
         # the data scale of all sequences so far, as one fit derives it: when the new ones
         # change it, the statistics move to it (a power of two: exactly)
@@ -945,7 +944,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
                 "partial_fit without labels needs the thesis chains this model file lacks; fit again"
             )
         res = _primcore.refit_model(
-            _chain_args(state["thesis_chains"]),
+            chain_args(state["thesis_chains"]),
             seqs,
             _thesis_cover(self.covering, state),
             n_augment=int(self.n_augment),
@@ -1018,17 +1017,25 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             self._start_mean = np.array([math.fsum(c) / len(c) for c in starts.T])
         else:  # files of the first format release
             self._start_mean = np.asarray(state["start_mean"], dtype=float)
-        if state.get("structure") == "behaviours":
-            _behaviours.restore(self, state)
+        self.structure_ = "behaviours" if state.get("structure") == "behaviours" else "actions"
+        if self.structure_ == "behaviours":
+            reading = _behaviours.reading(state, self.grouping, self.probabilities)
         elif "type_paths" in state:
-            _pooled.restore(self, state)
+            reading = _pooled.reading(state, self.primitives, self.probabilities)
+        else:
+            reading = thesis_reading(state, self.primitives, self.grouping, self.probabilities)
+        self._install(reading)
+        if "type_paths" in state:
             self._decoder_logs = _pooled.TransitionLogs(self._decoder_model)
             self.types_ = np.asarray(state["types"], dtype=np.int64)
         else:
-            self._restore_thesis(state)
             self.types_ = np.asarray([self._path_class.get(p, -1) for p in self.paths_], dtype=np.int64)
         if recognition is None:
             self._decoder_paths = self._valid_states
+        elif reading.decoder_paths is None:
+            raise ModelFormatError("a recognition model without its training paths")
+        else:
+            self._decoder_paths = reading.decoder_paths
         # each state's place in the primitives, for the core's tokeniser (primcore::tokens)
         self._places = [self._state_prim.get(s, (_NO_PRIMITIVE, 0)) for s in range(self.n_states_)]
         self._decoder_places = (
@@ -1075,49 +1082,23 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         every path of it is valid, so it decodes without path constraints."""
         return getattr(self, "fit_state_", {}).get("structure") == "behaviours"
 
-    def _restore_thesis(self, state: dict) -> None:
-        """Primitives, classes, valid paths and grammar of a per-demonstration model: the
-        primitives partition the training demonstrations' paths, classes group them
-        (Alg. 5.4.1/5.4.2), and each distinct primitive path is a valid decoder path."""
-        train = [tuple(p) for p in state["train_state_paths"]]
-        labels = state["train_labels"]
-        # owners for "shared": the labels; without labels, every distinct path its own
-        owner_names = [str(v) for v in labels] if labels is not None else [repr(p) for p in train]
-        index = {v: i for i, v in enumerate(sorted(set(owner_names)))}
-        ext = _extraction.extract(train, [index[v] for v in owner_names], self.primitives)
-        self._extraction = ext
-        names = ext.names
-        self.primitives_ = dict(zip(names, ext.states))
-        self.shared_primitives_ = set(ext.shared)
-        self._state_prim: dict[int, tuple[int, int]] = ext.state_prim
-        self._names = names
-        self.paths_ = list(ext.paths)
-        self._classes_of_paths(train, labels)
-
-    def _classes_of_paths(self, train: list[tuple[int, ...]], labels: Optional[list[str]]) -> None:
-        """Classes (Alg. 5.4.1/5.4.2), the decoder's valid paths, graph and grammar of the
-        training sequences' primitive paths ``paths_`` (their state paths ``train``)."""
-        names = self._names
-        self.action_classes_, self._path_class = group_paths(self.paths_, self.grouping, labels)
-        # the valid state paths of the constrained decoder, one per distinct primitive path
-        valid: dict[tuple[str, ...], tuple[int, ...]] = {}
-        for sp, pp in zip(train, self.paths_):
-            valid.setdefault(pp, sp)
-        self._valid_prims = sorted(valid)
-        self._valid_states = [list(valid[p]) for p in self._valid_prims]
-        self.classes_ = np.asarray(sorted({c.label for c in self.action_classes_}), dtype=object)
-        self.graph_ = PrimitiveGraph(
-            ((c.label, p) for c in self.action_classes_ for p in c.paths), self.shared_primitives_
-        )
-        counts: dict[tuple[str, ...], int] = {}
-        for p in self.paths_:
-            counts[p] = counts.get(p, 0) + 1
-        self.grammar_: Grammar = action_grammar(
-            [(c.index, [(p, counts.get(p, 0)) for p in c.paths]) for c in self.action_classes_],
-            names,
-            self.probabilities,
-        )
-        self._valid_class = [self._path_class[p] for p in self._valid_prims]
+    def _install(self, reading: Reading) -> None:
+        """Sets the attributes of how this model reads paths (primitives._reading)."""
+        self._extraction = reading.extraction
+        self._names = reading.names
+        self._state_prim = reading.state_prim
+        self.primitives_ = reading.primitives
+        self.shared_primitives_ = reading.shared
+        self.paths_ = reading.paths
+        self.action_classes_ = reading.classes
+        self._path_class = reading.path_class
+        self._valid_states = reading.valid_states
+        self._valid_class = reading.valid_class
+        self._valid_prims = reading.valid_prims
+        self._lost_types = reading.lost_types
+        self.classes_ = reading.labels
+        self.graph_ = reading.graph
+        self.grammar_: Grammar = reading.grammar
 
     # ------------------------------------------------------------------ helpers
     def _check_fitted(self) -> None:
@@ -1153,10 +1134,13 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         default ``n_jobs=None``)."""
         return 1 if self.n_jobs is None else min(_parallel.workers(self.n_jobs), n)
 
-    def _for_workers(self) -> PrimitiveLearner:
-        """This model as it is shipped to a worker process: it recognises in that process
-        (``n_jobs=None``) and draws no progress bars."""
-        return _view(self, dict(self.__dict__, n_jobs=None, verbose=False))
+    def single_process(self) -> PrimitiveLearner:
+        """This fitted model as it is shipped to a worker process (of ``n_jobs``, of
+        :mod:`primitives.distributed`, or of a job scheduler of your own): it recognises in
+        the process it runs in (``n_jobs=None``) and draws no progress bars. It shares this
+        model's fitted state (nothing is copied); this learner is unchanged."""
+        self._check_fitted()
+        return view(self, dict(self.__dict__, n_jobs=None, verbose=False))
 
     def _decode_valid(self, seqs: list[np.ndarray]) -> list[tuple[int, float, np.ndarray]]:
         out: list[tuple[int, float, np.ndarray]] = []
@@ -1239,7 +1223,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         seqs = self._inputs(X, lengths)
         k = self._workers(len(seqs))
         if k > 1:
-            parts = _parallel.run(_paths_part, seqs, k, self._for_workers(), strict, verbose=self.verbose)
+            parts = _parallel.run(_paths_part, seqs, k, self.single_process(), strict, verbose=self.verbose)
             return [p for part in parts for p in part]
         return self._paths(seqs, strict)
 
@@ -1267,7 +1251,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         k = self._workers(len(seqs))
         if k > 1:
             parts = _parallel.run(
-                _predict_part, seqs, k, self._for_workers(), method, strict, verbose=self.verbose
+                _predict_part, seqs, k, self.single_process(), method, strict, verbose=self.verbose
             )
             return np.concatenate(parts)
         return self._predict_scaled(seqs, method, strict)
@@ -1313,9 +1297,6 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             score = lp / n_frames
         return UNKNOWN if score < self.score_threshold_[c] else self.action_classes_[c].label
 
-    # the columns translated when the approximate method starts a new action (all by default;
-    # ObjectContextLearner sets the object position columns)
-    _shift_cols: Optional[list[int]] = None
     # A Gaussian belongs to the current action while it is closer (symmetric KL) to a known
     # state than two adjacent states of one training sequence are, on average, to each
     # other: twice the mean adjacent KL, i.e. 4 theta under the rule of Sec. 5.6.5. (theta,
@@ -1323,7 +1304,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
     _approx_factor = 4.0
 
     def _shift_setup(self) -> tuple[list[int], np.ndarray]:
-        cols = list(range(self._model_dim)) if self._shift_cols is None else list(self._shift_cols)
+        cols = self._shift_columns(self._model_dim)
         return cols, self._start_mean[cols]
 
     def _approximate(self, seqs: list[np.ndarray], strict: bool) -> list[list[Segment]]:
@@ -1462,11 +1443,16 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         return out
 
     @reads
-    def stream(self, **options: Any) -> Any:
+    def stream(self, **options: Any) -> StreamRecognizer:
         """A :class:`pm.StreamRecognizer` for long or live recordings of several actions in a
         row (options: ``p_continue``, ``beam``, ``max_lag``; see its documentation)."""
-        from .stream import StreamRecognizer
+        return StreamRecognizer(self, **options)
 
+    @reads
+    def stream_model(self) -> StreamModel:
+        """The fitted model a stream decodes with, as it is now (:class:`StreamModel`): what
+        :class:`StreamRecognizer` builds its decoder from. Streams keep it while this learner
+        goes on learning."""
         self._check_fitted()
         if self._is_behaviours():
             raise InvalidInputError(
@@ -1479,7 +1465,21 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
                 'streams name primitives state by state, which needs primitives="partition" '
                 '(the default); this model was fitted with primitives="lcs"'
             )
-        return StreamRecognizer(self, **options)
+        return StreamModel(
+            decoder=self._decoder_model,
+            paths=self._decoder_paths,
+            prior=self._prior,
+            places=self._decoder_places,
+            primitive_names=list(self._names),
+            n_features=int(self.n_features_in_),
+            model_dim=int(self._model_dim),
+            velocity=self._velocity,
+            scale=float(self.scale_),
+            max_train_frames=int(self.fit_state_.get("max_train_frames", 2500)),
+            beam=self.beam,
+            # bound to the model installed now (self is a view of it: primitives._snapshot)
+            label=self._valid_label,
+        )
 
     # ------------------------------------------------------------------ fit states
     @reads
@@ -1488,7 +1488,6 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         (never its frames), the parameters and the covering; merge states of parts with
         ``FitState.merge`` / ``sum(states)`` and build the model of all of them with
         :meth:`from_state`. Pooled models (``pooling="type"``, the default) only."""
-        from .fit_state import FitState, split_state
 
         self._check_fitted()
         if self._is_behaviours():
@@ -1502,14 +1501,13 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
                 'pooling="none" model merges its chains with partial_fit instead'
             )
         covering, seqs = split_state(self.fit_state_)
-        return FitState("PrimitiveLearner", _plain_params(self), covering, seqs)
+        return FitState("PrimitiveLearner", plain_params(self), covering, seqs)
 
     @classmethod
     def from_state(cls, state: Any) -> PrimitiveLearner:
         """The fitted learner of a :class:`~primitives.FitState`: the model one ``fit`` of
         all its sequences gives when that fit covers them the same way (see the FitState
         docs); the training sequences in the state's canonical order."""
-        from .fit_state import FitState, join_state
 
         if not isinstance(state, FitState) or state.estimator != "PrimitiveLearner":
             raise InvalidInputError(f"from_state: expected the FitState of a PrimitiveLearner, got {state!r}")
@@ -1527,22 +1525,43 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         else:
             types, names = self._discovered_types_incremental(list(new_seqs or []), state)
         self._fit_segments(types, names, state, state["segments"], state["shapes"], state["arcs"])
-        _pooled.warn_lost(self)
+        _pooled.warn_lost(self._lost_types)
 
     # ------------------------------------------------------------------ persistence
     @reads
+    def to_parts(self) -> ModelParts:
+        """This fitted model as plain parts (:class:`~primitives.fit_state.ModelParts`): its
+        parameters, its fit state and its core models, what model files store;
+        :meth:`from_parts` rebuilds it."""
+        self._check_fitted()
+        return ModelParts(
+            params=self.get_params(deep=False),
+            fit_state=self.fit_state_,
+            model=self.model_,
+            recognition=self._recognition,
+        )
+
+    @classmethod
+    def from_parts(cls, parts: ModelParts) -> PrimitiveLearner:
+        """The fitted learner of ``parts`` (:meth:`to_parts`). The parameters are checked
+        against the model's dimension; the fit state is trusted (a model file's is
+        validated by :mod:`primitives.persistence` first)."""
+        learner = cls(**parts.params)
+        learner._check_params(parts.model.dim)
+        learner._restore(dict(parts.fit_state), parts.model, parts.recognition)
+        return learner
+
+    @reads
     def save(self, path: Any) -> None:
         """Writes the fitted model to ``path`` (atomic; see :mod:`primitives.persistence`)."""
-        from .persistence import save
-
-        save(self, path)
+        persistence.save(self, path)
 
     # ------------------------------------------------------------------ pickling
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         model = state.pop("model_", None)
-        # derived caches are rebuilt by _restore; configuration set by a wrapper is kept
-        for k in [k for k in state if k.startswith("_") and k not in ("_sklearn_version", "_shift_cols")]:
+        # derived caches are rebuilt by _restore
+        for k in [k for k in state if k.startswith("_") and k != "_sklearn_version"]:
             state.pop(k)
         fitted = {k for k in state if k.endswith("_") and not k.startswith("__")}
         for k in fitted - {"fit_state_"}:
@@ -1556,6 +1575,8 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
     def __setstate__(self, state: dict) -> None:
         parts = state.pop("__model_parts__", None)
         own = state.pop("__recognition_parts__", None)
+        if "_shift_cols" in state:  # pickles of releases before shift_columns was a parameter
+            state.setdefault("shift_columns", state.pop("_shift_cols"))
         self.__dict__.update(state)
         if parts is not None:
             if self._is_behaviours():  # a looping model: built again from its groups

@@ -24,22 +24,28 @@ from typing import Any, Optional
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 
-from . import _parallel
+from . import _parallel, _primcore, persistence
+from ._features import object_speed, speed_window
 from ._sklearn_tags import SequenceInputTags
-from ._snapshot import Snapshotted, _view, learns, reads
+from ._snapshot import Snapshotted, learns, reads, view
 from ._types import Demonstration, Segment
 from ._validation import as_labels, c_float64, check_choice, check_positive, interpolate_nan
 from .errors import InvalidInputError, NotFittedError
+from .fit_state import FitState, plain_params
 from .learner import UNKNOWN, PrimitiveLearner
+from .stream import ObjectStreamRecognizer
 
 # the PrimitiveLearner parameters the keyword form passes on to the object-space learner, in
 # its order, and their defaults: read from its signature, so that a new one cannot be
-# forgotten here (n_jobs belongs to this estimator's own prediction, see __init__)
+# forgotten here (n_jobs belongs to this estimator's own prediction, see __init__, and the
+# object-space learner's shift_columns are the object's position, _OBJECT_POSITION)
 _LEARNER_SIGNATURE = [
     p
     for p in inspect.signature(PrimitiveLearner.__init__).parameters.values()
-    if p.name not in ("self", "n_jobs")
+    if p.name not in ("self", "n_jobs", "shift_columns")
 ]
+# the object-space columns the approximate method translates at a new action
+_OBJECT_POSITION = [0, 1, 2]
 _LEARNER_PARAMS = tuple(p.name for p in _LEARNER_SIGNATURE)
 _LEARNER_DEFAULTS = {p.name: p.default for p in _LEARNER_SIGNATURE}
 
@@ -102,24 +108,6 @@ def _as_demo(d: Any, i: int, nan_policy: str = "raise") -> tuple[np.ndarray, np.
     return hand, obj
 
 
-def _window(rate: Optional[float]) -> int:
-    w = 9 if rate is None else max(3, int(round(0.1 * rate)))
-    return w + 1 - w % 2
-
-
-def object_speed(pos: np.ndarray, rate: Optional[float]) -> np.ndarray:
-    """Object speed per frame (units/s with ``rate`` in Hz, else units/frame), smoothed over
-    0.1 s (9 frames without a rate), central differences."""
-    w = _window(rate)
-    k = np.ones(w) / w
-    pad = np.pad(pos, ((w // 2, w // 2), (0, 0)), mode="edge")
-    sm = np.stack([np.convolve(pad[:, j], k, mode="valid") for j in range(pos.shape[1])], axis=1)
-    h = max(1, w // 2)
-    padded = np.pad(sm, ((h, h), (0, 0)), mode="edge")
-    v = (padded[2 * h :] - padded[: -2 * h]) / (2 * h)
-    return np.linalg.norm(v, axis=1) * (rate if rate else 1.0)
-
-
 def repair_spikes(x: np.ndarray, window: int = 3) -> tuple[np.ndarray, int]:
     """Ghost-marker spikes (a marker that jumps away for up to ``window`` frames and back)
     replaced by linear interpolation: a frame is a spike when it lies further from the
@@ -127,8 +115,6 @@ def repair_spikes(x: np.ndarray, window: int = 3) -> tuple[np.ndarray, int]:
     noise floor and five times the upper quartile of such residuals in the sequence
     (``primcore::despike``). Smooth motion, even fast, stays next to its running median, so
     it is never touched. Returns the repaired copy and the number of frames replaced."""
-    from . import _primcore
-
     out, n = _primcore.repair_spikes(c_float64(x), window)
     return out, int(n)
 
@@ -159,6 +145,7 @@ def _transform_part(
     return model._transform(demos, strict, offset)
 
 
+@persistence.register
 class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEstimator):
     """Primitives in the object space, inducing the hand segmentation (thesis Ch. 5).
 
@@ -258,7 +245,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         return out
 
     def _derive_threshold(self, demos: list[tuple[np.ndarray, np.ndarray]]) -> float:
-        w = _window(self.rate)
+        w = speed_window(self.rate)
         h = max(1, w // 2)
         scale = self.rate if self.rate else 1.0
         sigma = float(np.median([_noise_floor(o[:, :3]) for _, o in demos]))
@@ -309,7 +296,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
 
     def _learner(self) -> PrimitiveLearner:
         if self.learner is None:
-            params = {k: getattr(self, k) for k in _LEARNER_PARAMS}
+            params: dict[str, Any] = {k: getattr(self, k) for k in _LEARNER_PARAMS}
         else:
             if not isinstance(self.learner, PrimitiveLearner):
                 raise InvalidInputError(
@@ -322,9 +309,8 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
                     + ", ".join(sorted(given))
                 )
             params = self.learner.get_params(deep=False)
-        m = PrimitiveLearner(**params)
-        m._shift_cols = [0, 1, 2]
-        return m
+        params = dict(params, shift_columns=_OBJECT_POSITION)
+        return PrimitiveLearner(**params)
 
     # ------------------------------------------------------------------ API
     @learns
@@ -346,22 +332,20 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         thr = self.velocity_threshold if self.velocity_threshold is not None else self._derive_threshold(ds)
         return ds, labels, thr, self._gate(ds, thr)
 
-    def _statistics(self, demos: Any, y: Any = None) -> Any:
-        """``fit(demos, y).fit_state()`` of a fresh learner of these parameters, the
+    def fit_state_of(self, demos: Any, y: Any = None) -> FitState:
+        """The :class:`~primitives.FitState` of demonstrations ``demos`` (labels ``y``): what
+        ``fit(demos, y).fit_state()`` of a fresh learner of these parameters gives, the
         object-space model built only when it must be (see
-        :meth:`PrimitiveLearner._statistics`). This learner is not changed."""
-        from .fit_state import FitState
-        from .learner import _plain_params
-
+        :meth:`PrimitiveLearner.fit_state_of`). This learner is not changed."""
         ds, labels, thr, gates = self._gated(demos, y)
-        inner = self._learner()._statistics(self._act_parts(ds, gates), labels)
+        inner = self._learner().fit_state_of(self._act_parts(ds, gates), labels)
         outer = {
             "velocity_threshold": float(thr),
             "n_features": int(ds[0][1].shape[1]),
             "inner_params": inner.params,
         }
         return FitState(
-            "ObjectContextLearner", _plain_params(self), inner.covering_state, inner.sequences, outer
+            "ObjectContextLearner", plain_params(self), inner.covering_state, inner.sequences, outer
         )
 
     def _fit(self, demos: Any, y: Any, incremental: bool = False) -> ObjectContextLearner:
@@ -418,13 +402,15 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         self._check_container(demos)
         return min(_parallel.workers(self.n_jobs), len(demos))
 
-    def _for_workers(self) -> ObjectContextLearner:
-        """This model as it is shipped to a worker process: it recognises in that process
-        (``n_jobs=None``, its object-space learner too) and draws no progress bars."""
+    def single_process(self) -> ObjectContextLearner:
+        """This fitted model as it is shipped to a worker process: it recognises in the
+        process it runs in (``n_jobs=None``, its object-space learner too) and draws no
+        progress bars (see :meth:`PrimitiveLearner.single_process`)."""
+        self._check_fitted()
         attrs: dict[str, Any] = dict(self.__dict__, n_jobs=None, verbose=False)
         if "object_learner_" in attrs:
-            attrs["object_learner_"] = attrs["object_learner_"]._for_workers()
-        return _view(self, attrs)
+            attrs["object_learner_"] = attrs["object_learner_"].single_process()
+        return view(self, attrs)
 
     @reads
     def transform(self, demos: Any, *, strict: bool = False) -> list[tuple[str, ...]]:
@@ -432,7 +418,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         k = self._workers(demos)
         if k > 1:
             parts = _parallel.run(
-                _transform_part, demos, k, self._for_workers(), strict, verbose=self.verbose
+                _transform_part, demos, k, self.single_process(), strict, verbose=self.verbose
             )
             return [p for part in parts for p in part]
         return self._transform(demos, strict)
@@ -486,7 +472,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         if k > 1:
             check_choice("method", method, ("exact", "approximate"))
             parts = _parallel.run(
-                _predict_part, demos, k, self._for_workers(), method, strict, verbose=self.verbose
+                _predict_part, demos, k, self.single_process(), method, strict, verbose=self.verbose
             )
             return np.concatenate(parts)
         return self._predict(demos, method, strict)
@@ -538,8 +524,6 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
     def stream(self, **options: Any) -> Any:
         """A :class:`pm.ObjectStreamRecognizer` for live recordings: ``push(hand, obj)``
         (options: ``gap``, ``max_frames``)."""
-        from .stream import ObjectStreamRecognizer
-
         self._check_fitted()
         return ObjectStreamRecognizer(self, **options)
 
@@ -560,13 +544,11 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
     def fit_state(self) -> Any:
         """This model's :class:`~primitives.FitState` (that of its object-space learner, with
         the velocity threshold, which states that merge share)."""
-        from .fit_state import FitState
-        from .learner import _plain_params
 
         if not hasattr(self, "object_learner_"):
             raise NotFittedError("call fit(demos) first")
         inner = self.object_learner_.fit_state()
-        params = _plain_params(self)
+        params = plain_params(self)
         outer = {
             "velocity_threshold": float(self.velocity_threshold_),
             "n_features": int(self.n_features_in_),
@@ -577,7 +559,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
     @classmethod
     def from_plain_params(cls, params: dict[str, Any]) -> ObjectContextLearner:
         """An unfitted learner of plain parameters (``learner`` as a parameter dict), the
-        inverse of ``learner._plain_params``."""
+        inverse of ``learner.plain_params``."""
         p = dict(params)
         if isinstance(p.get("learner"), dict):
             p["learner"] = PrimitiveLearner(**p["learner"])
@@ -586,16 +568,16 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
     @classmethod
     def from_state(cls, state: Any) -> ObjectContextLearner:
         """The fitted learner of an ObjectContextLearner's :class:`~primitives.FitState`."""
-        from .fit_state import FitState, join_state
 
         if not isinstance(state, FitState) or state.estimator != "ObjectContextLearner":
             raise InvalidInputError(
                 f"from_state: expected the FitState of an ObjectContextLearner, got {state!r}"
             )
         ocl = cls.from_plain_params(state.params)
-        inner = PrimitiveLearner(**state.outer["inner_params"])
-        inner._shift_cols = [0, 1, 2]
-        inner._build(join_state(state.covering_state, state.sequences))
+        params = dict(state.outer["inner_params"], shift_columns=_OBJECT_POSITION)
+        inner = PrimitiveLearner.from_state(
+            FitState("PrimitiveLearner", params, state.covering_state, state.sequences)
+        )
         ocl.object_learner_ = inner
         ocl.velocity_threshold_ = float(state.outer["velocity_threshold"])
         ocl.n_features_in_ = int(state.outer["n_features"])
@@ -605,6 +587,4 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
 
     @reads
     def save(self, path: Any) -> None:
-        from .persistence import save
-
-        save(self, path)
+        persistence.save(self, path)

@@ -30,8 +30,11 @@ from typing import Any
 
 import numpy as np
 
+from . import _behaviours, _primcore
+from ._pooled import segment_args
 from ._validation import check_positive
-from .errors import InvalidInputError, ModelFormatError
+from .errors import InvalidInputError, ModelFormatError, NotFittedError
+from .fit_state import ModelParts, canonical_state, chain_args, plain_params
 
 MAGIC = b"\x89PRIM\r\n\x1a"
 # 2: the fit state keeps the covering chains (exact partial_fit) and the first frames of the
@@ -41,6 +44,23 @@ MAGIC = b"\x89PRIM\r\n\x1a"
 #    thesis's per-demonstration models) still load, as pooling="none" models.
 FORMAT_VERSION = 3
 _HEADER = struct.Struct("<8sIQ32s")
+
+# the estimator classes a model file can hold, by name: each registers itself where it is
+# defined (learner.py, object_context.py), so that this module depends on neither
+_CLASSES: dict[str, Any] = {}
+
+
+def register(cls: Any) -> Any:
+    """Class decorator: ``cls`` can be saved and loaded (by its name)."""
+    _CLASSES[cls.__name__] = cls
+    return cls
+
+
+def _estimator_class(name: str) -> Any:
+    cls = _CLASSES.get(name)
+    if cls is None:
+        raise ModelFormatError(f"unknown model class {name!r}")
+    return cls
 
 
 def _jsonable(v: Any) -> Any:
@@ -59,12 +79,7 @@ def _jsonable(v: Any) -> Any:
 
 def _doc(learner: Any) -> dict:
     """The JSON document of a fitted PrimitiveLearner or ObjectContextLearner."""
-    from .errors import NotFittedError
-    from .fit_state import canonical_state
-    from .learner import _plain_params
-    from .object_context import ObjectContextLearner
-
-    if isinstance(learner, ObjectContextLearner):
+    if type(learner).__name__ == "ObjectContextLearner":
         if not hasattr(learner, "object_learner_"):
             raise NotFittedError("only a fitted model can be saved; call fit(demos) first")
         return {
@@ -72,7 +87,7 @@ def _doc(learner: Any) -> dict:
             "version": FORMAT_VERSION,
             "class": "ObjectContextLearner",
             # plain values only: the composed form's template learner by its parameters
-            "params": _jsonable(_plain_params(learner)),
+            "params": _jsonable(plain_params(learner)),
             "fitted": {
                 "velocity_threshold": float(learner.velocity_threshold_),
                 "n_features": int(learner.n_features_in_),
@@ -81,21 +96,17 @@ def _doc(learner: Any) -> dict:
         }
     if not hasattr(learner, "model_"):
         raise NotFittedError("only a fitted model can be saved; call fit(X) first")
+    parts = learner.to_parts()
     return {
         "format": "primitives.model",
         "version": FORMAT_VERSION,
         "class": type(learner).__name__,
-        "params": _jsonable(learner.get_params(deep=False)),
+        "params": _jsonable(parts.params),
         # the training sequences in canonical order: the same bytes for the same data in
         # any order, and for a model built from merged fit states
-        "fit_state": _jsonable(canonical_state(learner.fit_state_)),
-        "shift_cols": learner._shift_cols,
-        "model": _jsonable(learner.model_.to_parts()),
-        **(
-            {}
-            if getattr(learner, "_recognition", None) is None
-            else {"recognition": _jsonable(learner._recognition.to_parts())}
-        ),
+        "fit_state": _jsonable(_canonical(parts.fit_state)),
+        "model": _jsonable(parts.model.to_parts()),
+        **({} if parts.recognition is None else {"recognition": _jsonable(parts.recognition.to_parts())}),
     }
 
 
@@ -184,16 +195,13 @@ def from_bytes(data: bytes) -> Any:
 
 
 def _from_doc(doc: Any, inner: bool = False) -> Any:
-    from . import _primcore
-    from .learner import PrimitiveLearner
-    from .object_context import ObjectContextLearner
-
-    classes = {"PrimitiveLearner": PrimitiveLearner}
     if not isinstance(doc, dict) or doc.get("format") != "primitives.model":
         raise ModelFormatError("model payload is not a primitives model")
     if doc.get("class") == "ObjectContextLearner":
         if inner:
             raise ModelFormatError("an ObjectContextLearner cannot contain another one")
+        ObjectContextLearner = _estimator_class("ObjectContextLearner")
+        PrimitiveLearner = _estimator_class("PrimitiveLearner")
         try:
             params = dict(doc["params"])
             unknown = set(params) - set(ObjectContextLearner().get_params(deep=False))
@@ -224,27 +232,25 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
         ocl.classes_ = object_learner.classes_
         ocl.gates_ = []
         return ocl
-    cls = classes.get(str(doc.get("class")))
-    if cls is None:
+    if doc.get("class") != "PrimitiveLearner":
         raise ModelFormatError(f"unknown model class {doc.get('class')!r}")
+    cls = _estimator_class("PrimitiveLearner")
     try:
         params = dict(doc["params"])
         state = dict(doc["fit_state"])
         parts = dict(doc["model"])
-        learner = cls()
-        unknown = set(params) - set(learner.get_params(deep=False))
+        unknown = set(params) - set(cls().get_params(deep=False))
         if unknown:
             raise ModelFormatError(f"unknown parameters in model file: {sorted(unknown)}")
         if "type_paths" not in state and state.get("structure") != "behaviours":
             # files of versions 1 and 2 (and pooling="none" models) are per-demonstration models
             params.setdefault("pooling", "none")
-        learner.set_params(**params)
+        if doc.get("shift_cols") is not None:  # files written before it was a parameter
+            params.setdefault("shift_columns", doc["shift_cols"])
         parts = _model_parts(parts)
         if state.get("structure") == "behaviours":
             # a looping model (primitives._behaviours): built again from its stored groups,
             # which the core checks, and compared with the stored one
-            from . import _behaviours
-
             model = _behaviours.load(state, parts)
         else:
             model = _primcore.HmmModel.from_parts(**parts)
@@ -254,7 +260,6 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
             raise ModelFormatError("training state paths refer to states that do not exist")
         if state.get("n_features") != model.dim:
             raise ModelFormatError("the recorded dimension does not match the model")
-        learner._check_params(model.dim)
         _check_derived(state, model.dim)
         scores = state["train_scores"]
         if not (isinstance(scores, list) and len(scores) == len(paths)):
@@ -264,13 +269,11 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
             raise ModelFormatError("training labels do not match the training paths")
         if "type_paths" in state:
             _check_pooled(state, model, len(paths))
-        elif learner.pooling == "type" and state.get("structure") != "behaviours":
+        elif params.get("pooling", "type") == "type" and state.get("structure") != "behaviours":
             raise ModelFormatError("a pooled model file without its types")
         chains = state.get("chains")
         if chains is not None:
-            from .learner import _chain_args
-
-            if _primcore.check_chains(_chain_args(chains)) != len(paths):
+            if _primcore.check_chains(chain_args(chains)) != len(paths):
                 raise ModelFormatError("stored covering chains do not match the training paths")
             if int(chains["d"]) != model.dim:
                 raise ModelFormatError("stored covering chains have another dimension than the model")
@@ -286,17 +289,20 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
         elif "start_mean" not in state:
             raise ModelFormatError("the fit state has neither first frames nor their mean")
         recognition = _recognition(doc, state, model, len(paths))
-        cols = doc.get("shift_cols")
-        if cols is not None:
-            if not (isinstance(cols, list) and all(isinstance(c, int) and 0 <= c < model.dim for c in cols)):
-                raise ModelFormatError("shift columns do not fit the model's dimension")
-            learner._shift_cols = cols
-        learner._restore(state, model, recognition)
+        # the parameters are checked against the model's dimension there
+        learner = cls.from_parts(ModelParts(params, state, model, recognition))
     except ModelFormatError:
         raise
     except InvalidInputError as exc:
         raise ModelFormatError(f"model file has invalid contents: {exc}") from None
     return learner
+
+
+def _canonical(state: dict[str, Any]) -> dict[str, Any]:
+    """The fit state with its training sequences in canonical order (module doc)."""
+    if state.get("structure") == "behaviours":
+        return _behaviours.canonical(state)
+    return canonical_state(state)
 
 
 def _model_parts(parts: dict) -> dict:
@@ -313,7 +319,6 @@ def _recognition(doc: dict, state: dict, model: Any, n_seqs: int) -> Any:
     """The stored recognition model of a pooled model that shares states (every type's own
     states, see ``primcore::pool::Recognition``), checked against the fit state; None when
     the file has none (the model itself recognises)."""
-    from . import _primcore
 
     has_parts, has_map = "recognition" in doc, "recognition_of" in state
     if has_parts != has_map:
@@ -390,8 +395,6 @@ def _check_derived(state: dict, dim: int) -> None:
 
 def _check_pooled(state: dict, model: Any, n_seq: int) -> None:
     """Validates the pooled part of a fit state (format 3) against the model."""
-    from . import _primcore
-    from ._pooled import segment_args
 
     n = model.n_states
     mf = state.get("max_frames", 0)
@@ -457,9 +460,7 @@ def _check_pooled(state: dict, model: Any, n_seq: int) -> None:
             raise ModelFormatError("a training path is not a prefix of its type's path")
     chains = state.get("thesis_chains")
     if chains is not None:
-        from .learner import _chain_args
-
-        if _primcore.check_chains(_chain_args(chains)) != n_seq:
+        if _primcore.check_chains(chain_args(chains)) != n_seq:
             raise ModelFormatError("stored thesis chains do not match the training sequences")
 
 

@@ -40,7 +40,9 @@ class PlottingUnavailable(ImportError):
     """matplotlib cannot be imported (it is a dependency; a broken or trimmed environment)."""
 
 
-def _plt() -> Any:
+def pyplot() -> Any:
+    """``matplotlib.pyplot`` on the file-only Agg backend; :class:`PlottingUnavailable`
+    (with the install command) where matplotlib cannot be imported."""
     try:
         import matplotlib
 
@@ -63,7 +65,7 @@ def _palette(n: int) -> list[tuple[float, float, float, float]]:
     """``n`` distinct colours: matplotlib's tab10 / tab20 without their greys (grey is the
     hand's approach and retrieve) where they suffice, else hues spaced by the golden angle
     at three lightness levels."""
-    plt = _plt()
+    plt = pyplot()
     if n <= 18:
         name, greys = ("tab10", {7}) if n <= 9 else ("tab20", {14, 15})
         cmap = plt.get_cmap(name)
@@ -106,13 +108,13 @@ def _tint(c: Sequence[float], amount: float = 0.55) -> tuple[float, float, float
 
 
 def _save(fig: Any, path: str, dpi: float) -> str:
-    plt = _plt()
+    plt = pyplot()
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
 
-def _points_of(x: Any) -> np.ndarray:
+def points_of(x: Any) -> np.ndarray:
     """The frames a recording is drawn by: the hand of a demonstration, else the array."""
     return np.asarray(x.hand if hasattr(x, "hand") else x, dtype=float)
 
@@ -142,11 +144,11 @@ def trajectories_figure(
     axis_labels : the axis titles, default ``dimension i`` (units are those of the data).
     Returns ``path``; the figure is 880 x 660 pixels at the default ``dpi``.
     """
-    plt = _plt()
+    plt = pyplot()
     seqs = list(X)[:max_sequences]
     if not seqs:
         raise ValueError("trajectories_figure needs at least one recording")
-    d = _points_of(seqs[0]).shape[1]
+    d = points_of(seqs[0]).shape[1]
     dims = tuple(dims) if dims is not None else ((0, 1, 2) if d >= 3 else (0, 1))
     if len(dims) not in (2, 3) or max(dims) >= d:
         raise ValueError(f"dims must be 2 or 3 indices below {d}, got {dims}")
@@ -155,7 +157,7 @@ def trajectories_figure(
     ax = fig.add_subplot(1, 1, 1, projection="3d" if len(dims) == 3 else None)
     seen: dict[str, Any] = {}
     for x in seqs:
-        pts = _points_of(x)[:, list(dims)]
+        pts = points_of(x)[:, list(dims)]
         segs = model.segment(x, method=method)
         for s in segs:
             a, b = s.start, min(s.stop + 1, len(pts))  # joined to the next segment's first frame
@@ -181,7 +183,7 @@ def trajectories_figure(
     ax.set_ylabel(labels[1])
     if len(dims) == 3:
         ax.set_zlabel(labels[2])
-        span = np.ptp(np.vstack([_points_of(x)[:, list(dims)] for x in seqs]), axis=0)
+        span = np.ptp(np.vstack([points_of(x)[:, list(dims)] for x in seqs]), axis=0)
         ax.set_box_aspect(tuple(float(v) for v in np.maximum(span, span.max() * 0.2)), zoom=1.0)
         ax.view_init(elev=30, azim=-60)
     else:
@@ -217,7 +219,7 @@ def states_figure(
         at most 40 primitives.
     Returns ``path`` (770 x 660 pixels at the default ``dpi``).
     """
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.patches import Ellipse
 
     learner = _inner(learner)
@@ -310,7 +312,7 @@ def segmentation_figure(
     the ground truth ``truth`` (when not empty). ``colours`` maps segment names to colours
     (default: :func:`primitive_colours`-style colours of the names drawn). Returns ``path``
     (990 x 660 pixels at the default ``dpi``)."""
-    plt = _plt()
+    plt = pyplot()
     drawn = [s.name for s in ours] + [s.name for s in truth] + [s.name for s in actions or ()]
     col = dict(_colours_for(drawn))
     if colours:
@@ -655,7 +657,7 @@ def graph_figure(
     edges they are drawn thin and translucent, and cycle-closing edges are dashed.
     Returns ``path``; the PNG is ``layout.pixels`` in size.
     """
-    plt = _plt()
+    plt = pyplot()
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import FancyArrowPatch, FancyBboxPatch, PathPatch
     from matplotlib.path import Path
@@ -783,7 +785,7 @@ def confusion_figure(
     figure grows with the number of labels and its longer side stays within
     ``max_pixels`` at ``dpi``. Returns ``path``.
     """
-    plt = _plt()
+    plt = pyplot()
     m = np.asarray(cm.matrix, dtype=float)
     n = len(cm.labels)
     cols = list(cm.columns)

@@ -20,13 +20,37 @@ moves on by the transition model alone. Infinite values are an error.
 from __future__ import annotations
 
 import math
-from typing import Any, Optional
+from dataclasses import dataclass
+from typing import Any, Callable, Optional
 
 import numpy as np
 
 from . import _features
+from ._features import object_speed, speed_window
 from ._types import Event
 from .errors import InvalidInputError
+
+
+@dataclass(frozen=True)
+class StreamModel:
+    """What a :class:`StreamRecognizer` decodes with: one fitted model of a learner, taken at
+    one moment (``learner.stream_model()``). A learner that learns on meanwhile installs a new
+    model; the stream keeps deciding with this one."""
+
+    decoder: Any  # the HmmModel the grammar-constrained decoder runs on (primcore)
+    paths: list[list[int]]  # the decoder's valid state paths
+    prior: Optional[list[float]]  # ln P of each valid path (None: no prior)
+    places: list[tuple[int, int]]  # each decoder state's (primitive, offset); -1: none
+    primitive_names: list[str]
+    n_features: int  # the input's columns
+    model_dim: int  # the modelled columns (twice the input's with velocity features)
+    velocity: Optional[dict[str, Any]]  # {"window", "scale"} of the velocity features, or None
+    scale: float  # the data scale: frames are divided by it before decoding
+    max_train_frames: int  # the longest training sequence (the default max_lag is 4 times it)
+    beam: Optional[float]  # the learner's beam (nats), the stream's default
+    # the action label of a decoded valid path: (path index, ln P, observed frames) -> label,
+    # "unknown" by the learner's likelihood rule
+    label: Callable[[int, float, int], str]
 
 
 class StreamRecognizer:
@@ -34,6 +58,9 @@ class StreamRecognizer:
 
     Parameters
     ----------
+    learner : PrimitiveLearner
+        A fitted learner; the stream decodes with the model it has now
+        (:meth:`PrimitiveLearner.stream_model`).
     p_continue : float
         Probability that another action follows an action that ended, in (0, 1).
     beam : float or None
@@ -55,34 +82,33 @@ class StreamRecognizer:
     ):
         if not (isinstance(p_continue, (int, float)) and 0.0 < float(p_continue) < 1.0):
             raise InvalidInputError(f"p_continue must lie in (0, 1), got {p_continue!r}")
+        model: StreamModel = learner.stream_model()
         if beam is None:
-            beam = learner.beam
+            beam = model.beam
         if beam is not None and not (isinstance(beam, (int, float)) and beam > 0):
             raise InvalidInputError(f"beam must be a positive number of nats or None, got {beam!r}")
         if max_lag is None:
-            max_lag = 4 * int(learner.fit_state_.get("max_train_frames", 2500))
+            max_lag = 4 * model.max_train_frames
         if isinstance(max_lag, bool) or not isinstance(max_lag, (int, np.integer)) or max_lag < 1:
             raise InvalidInputError(f"max_lag must be a positive number of frames, got {max_lag!r}")
         self.learner = learner
+        self.model = model
         self.p_continue = float(p_continue)
         self.beam = beam
         self.max_lag = int(max_lag)
-        self._spec = learner._decoder_model.stream_spec(
-            learner._decoder_paths,
-            learner._prior,
-            learner._decoder_places,
+        self._spec = model.decoder.stream_spec(
+            model.paths,
+            model.prior,
+            model.places,
             p_continue=self.p_continue,
             beam=math.inf if beam is None else float(beam),
             max_lag=self.max_lag,
         )
         self._stream = self._spec.open()
-        self._d = learner.n_features_in_
-        # the model's own dimension (with velocity features twice the input's): the units
-        # correction of a density counts every modelled column
-        self._model_d = int(getattr(learner, "_model_dim", self._d))
-        vel = getattr(learner, "_velocity", None)
+        vel = model.velocity
         self._velocity = None if vel is None else _features.Online(int(vel["window"]), vel["scale"])
-        self._log_scale = math.log(learner.scale_)
+        # the units correction of a density counts every modelled column
+        self._log_scale = math.log(model.scale)
         self.closed = False
 
     @property
@@ -102,31 +128,27 @@ class StreamRecognizer:
             x = np.asarray(frames, dtype=np.float64)
         except (TypeError, ValueError):
             raise InvalidInputError("frames: pass a numeric (T, d) array") from None
-        if x.ndim == 1 and x.size == self._d:
+        d = self.model.n_features
+        if x.ndim == 1 and x.size == d:
             x = x[None, :]
-        if x.ndim != 2 or x.shape[1] != self._d:
-            raise InvalidInputError(
-                f"frames must be (T, {self._d}) (the model's dimension), got shape {x.shape}"
-            )
+        if x.ndim != 2 or x.shape[1] != d:
+            raise InvalidInputError(f"frames must be (T, {d}) (the model's dimension), got shape {x.shape}")
         if self._velocity is not None:
             x = self._velocity.push(x)
-        return np.ascontiguousarray(x / self.learner.scale_)
+        return np.ascontiguousarray(x / self.model.scale)
 
     def _events(self, raw: list[tuple[str, int, int, int, float, int]]) -> list[Event]:
-        lr = self.learner
+        names = self.model.primitive_names
+        d = self.model.model_dim
         out = []
         for kind, ident, start, stop, lp, observed in raw:
             # missing frames have no density: neither the units correction nor the
             # per-frame score of the "unknown" rule counts them
             if kind == "primitive":
-                name = lr._names[ident] if 0 <= ident < len(lr._names) else "unknown"
+                name = names[ident] if 0 <= ident < len(names) else "unknown"
             else:
-                name = lr._valid_label(ident, lp, max(int(observed), 1))
-            out.append(
-                Event(
-                    kind, name, int(start), int(stop), float(lp) - observed * self._model_d * self._log_scale
-                )
-            )
+                name = self.model.label(ident, lp, max(int(observed), 1))
+            out.append(Event(kind, name, int(start), int(stop), float(lp) - observed * d * self._log_scale))
         return out
 
     def push(self, frames: Any) -> list[Event]:
@@ -180,8 +202,6 @@ class ObjectStreamRecognizer:
         p_continue: float = 0.5,
         beam: Optional[float] = None,
     ):
-        from .object_context import _window
-
         if not (isinstance(gap, (int, float)) and gap > 0):
             raise InvalidInputError(f"gap must be a positive number of seconds, got {gap!r}")
         if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 10:
@@ -194,7 +214,7 @@ class ObjectStreamRecognizer:
         self._inner = StreamRecognizer(learner.object_learner_, p_continue=p_continue, beam=beam)
         rate = learner.rate
         self._gap_frames = max(1, int(round(self.gap * (rate if rate else 100.0))))
-        w = _window(rate)
+        w = speed_window(rate)
         self._context = w // 2 + max(1, w // 2)  # frames of look-ahead the speed needs
         self._k = learner.n_features_in_
         self._obj = np.empty((0, self._k))
@@ -253,8 +273,6 @@ class ObjectStreamRecognizer:
         forward) and recognises the manipulations that have ended. The speed is computed
         over the new frames plus ``_context`` frames of left context, so it equals the speed
         of the whole stream and a push costs O(its frames)."""
-        from .object_context import object_speed
-
         lr = self.learner
         out: list[Event] = []
         n = len(self._obj)

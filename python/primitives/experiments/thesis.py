@@ -346,7 +346,7 @@ def figures(rep: Report, model: ObjectContextLearner, split: Split, out: str) ->
     from .. import plots
 
     try:
-        plots._plt()
+        plots.pyplot()
     except plots.PlottingUnavailable as e:
         rep.notes.append(f"figures skipped: {e}")
         return
