@@ -37,6 +37,7 @@ def scripts(quick: bool) -> list[tuple[str, list[str]]]:
         ("unknown.py", []),
         ("fit_speed.py", []),
         ("tabletop_speed.py", []),
+        ("object_stream.py", []),
         ("viterbi_vs_hmmlearn.py", []),
         ("stream.py", ["--frames", "1000000" if quick else "10000000"]),
         ("grammar_vs_nltk.py", []),

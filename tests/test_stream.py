@@ -2,6 +2,7 @@
 latency, missing frames, clear errors."""
 
 import functools
+import itertools
 
 import numpy as np
 import primitives as pm
@@ -194,3 +195,44 @@ def test_missing_frames_do_not_count_in_the_units_correction():
         observed = (b.stop - b.start) - int(np.isnan(x[b.start : b.stop, 0]).sum())
         # (the two fits agree to ~1e-5 relative; counting the 10 missing frames would be off by 138)
         assert b.logprob - a.logprob == pytest.approx(observed * x.shape[1] * np.log(1000), abs=0.05)
+
+
+def _manipulations_frame_by_frame(moving, gap, most):
+    """The object stream's rule as it reads, one frame at a time (the reference)."""
+    ended, run, last = [], None, -1
+    for i, m in enumerate(moving):
+        if m:
+            if run is None:
+                run = i
+            last = i
+        if run is None:
+            continue
+        if i - last >= gap or i - run + 1 >= most:
+            ended.append((run, last))
+            run = None
+    return ended, run
+
+
+@given(
+    st.lists(st.booleans(), max_size=300),
+    st.integers(1, 12),
+    st.integers(1, 40),
+    st.lists(st.integers(1, 60), min_size=1, max_size=20),
+)
+def test_manipulations_per_run_of_moving_frames_equal_the_rule_frame_by_frame(moving, gap, most, cuts):
+    from primitives.stream import manipulations
+
+    moving = np.asarray(moving, dtype=bool)
+    ended, run, last, first = [], None, -1, 0
+    for size in itertools.cycle(cuts):  # the frames as they come, in chunks
+        if first >= len(moving):
+            break
+        part = moving[first : first + size]
+        got, run, last = manipulations(part, first, run, last, gap, most)
+        ended += got
+        first += len(part)
+    want, want_run = _manipulations_frame_by_frame(moving, gap, most)
+    assert ended == want
+    assert run == want_run
+    if run is not None:
+        assert last == int(np.flatnonzero(moving).max())

@@ -106,14 +106,25 @@ def speed_window(rate: Optional[float]) -> int:
     return w + 1 - w % 2
 
 
+def _edge_padded(a: np.ndarray, k: int) -> np.ndarray:
+    """``a`` (rows) with its first and last row repeated ``k`` times: ``np.pad(mode="edge")``
+    along the rows, the same values at a fraction of its cost (a live stream calls this on
+    every push of a few frames)."""
+    idx = np.arange(-k, len(a) + k)
+    if k:
+        idx[:k] = 0
+        idx[-k:] = len(a) - 1
+    return a[idx]
+
+
 def object_speed(pos: np.ndarray, rate: Optional[float]) -> np.ndarray:
     """Object speed per frame (units/s with ``rate`` in Hz, else units/frame), smoothed over
     0.1 s (9 frames without a rate), central differences."""
     w = speed_window(rate)
     k = np.ones(w) / w
-    pad = np.pad(pos, ((w // 2, w // 2), (0, 0)), mode="edge")
+    pad = _edge_padded(pos, w // 2)
     sm = np.stack([np.convolve(pad[:, j], k, mode="valid") for j in range(pos.shape[1])], axis=1)
     h = max(1, w // 2)
-    padded = np.pad(sm, ((h, h), (0, 0)), mode="edge")
+    padded = _edge_padded(sm, h)
     v = (padded[2 * h :] - padded[: -2 * h]) / (2 * h)
     return np.linalg.norm(v, axis=1) * (rate if rate else 1.0)

@@ -173,6 +173,44 @@ class StreamRecognizer:
         return self._events(self._spec.decode_offline(self._prepare(x)))
 
 
+def manipulations(
+    moving: np.ndarray, first: int, run: Optional[int], last: int, gap: int, most: int
+) -> tuple[list[tuple[int, int]], Optional[int], int]:
+    """The manipulations that end among frames ``first, first + 1, ...`` whose moving flags
+    are ``moving``, as (first frame, last moving frame) pairs, and the open one's first and
+    last moving frame after them (``run`` None: none open). Frame by frame the rule is: a
+    moving frame starts a manipulation or extends it; a manipulation ends at the first frame
+    ``gap`` frames after its last moving one, or at its ``most``-th frame. Evaluated here per
+    run of moving frames, not per frame (a live stream calls this on every push)."""
+    idx = np.flatnonzero(moving)
+    if idx.size == 0:  # the object rests (most pushes): no block to walk
+        starts: list[int] = []
+        stops: list[int] = []
+    else:
+        cut = np.flatnonzero(idx[1:] - idx[:-1] > 1)
+        starts = (idx[np.concatenate(([0], cut + 1))] + first).tolist()
+        stops = (idx[np.concatenate((cut, [idx.size - 1]))] + first).tolist()  # inclusive
+    ended: list[tuple[int, int]] = []
+    for b0, b1 in zip(starts, stops):
+        # the still frames before this block: the open manipulation may end there
+        if run is not None and min(last + gap, run + most - 1) < b0:
+            ended.append((run, last))
+            run = None
+        if run is None:
+            run = b0
+        # the block's moving frames: a manipulation of ``most`` frames ends on one of them
+        while run is not None and run + most - 1 <= b1:
+            end = run + most - 1
+            ended.append((run, end))
+            run = end + 1 if end < b1 else None
+        last = b1
+    end_of_frames = first + len(moving)
+    if run is not None and min(last + gap, run + most - 1) < end_of_frames:
+        ended.append((run, last))
+        run = None
+    return ended, run, last
+
+
 class ObjectStreamRecognizer:
     """Online recogniser of a fitted :class:`ObjectContextLearner`: ``push(hand, obj)``.
 
@@ -282,18 +320,12 @@ class ObjectStreamRecognizer:
             filled = self._filled(self._obj[lo:])
             if np.isfinite(filled).all():
                 speed = object_speed(filled[:, :3], lr.rate)
-                moving = speed > lr.velocity_threshold_
-                for i in range(self._scanned, ready):
-                    if moving[i - lo]:
-                        if self._run is None:
-                            self._run = i
-                        self._last_moving = i
-                    if self._run is None:
-                        continue
-                    rested = i - self._last_moving >= self._gap_frames
-                    if rested or i - self._run + 1 >= self.max_frames:
-                        out.extend(self._recognise(self._run, self._last_moving))
-                        self._run = None
+                moving = speed[self._scanned - lo : ready - lo] > lr.velocity_threshold_
+                ended, self._run, self._last_moving = manipulations(
+                    moving, self._scanned, self._run, self._last_moving, self._gap_frames, self.max_frames
+                )
+                for t1, t2 in ended:
+                    out.extend(self._recognise(t1, t2))
             self._scanned = max(self._scanned, ready)
         if final and self._run is not None:
             out.extend(self._recognise(self._run, self._last_moving))
