@@ -212,9 +212,12 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         detection of Sec. 5.2, Fig. 5.7). :meth:`partial_fit` always adds assigned paths.
     beam : float or None
         Beam (nats) of the decoders (the grammar-constrained one of predict, transform and
-        segment, the unconstrained one of decode, the stream recogniser): decoding states further below the best are pruned and emissions are only
-        evaluated for the states kept. None: exact. 500 gives the exact result on the
-        tabletop study at a third of the cost (see BENCHMARKS.md).
+        segment, the unconstrained one of decode, the stream recogniser): decoding states
+        further below the best are pruned and emissions are only evaluated for the states
+        kept. None: exact. What it saves depends on the model: 30-100 nats decode the 6-D
+        model of the hmmlearn comparison 2.4-2.9x faster with the exact paths, while on the
+        tabletop study (beam 200 or 500: the exact labels) and the chess stream it saves
+        little or nothing (see BENCHMARKS.md).
     incremental : {"exact", "greedy"}
         How :meth:`partial_fit` adds sequences to a ``pooling="none"`` model (pooled models
         always keep every sequence's segment statistics and rebuild exactly). "exact" keeps

@@ -179,8 +179,9 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         chunk of them, its native threads capped at its share of the cores; the results
         (and errors, which name the demonstration's position in the whole input) are those
         of one process. None (default): one process. The spike repair and gating run in
-        Python one demonstration at a time, so two workers are faster here than for a
-        :class:`PrimitiveLearner` (see BENCHMARKS.md, "Scale"). A prediction-only setting:
+        Python one demonstration at a time, so workers can pay more here than for a
+        :class:`PrimitiveLearner`, whose core already decodes on every core (on 2 cores
+        neither gains much: BENCHMARKS.md, "Scale"). A prediction-only setting:
         it changes neither the model nor the fit state. A template ``learner``'s own
         ``n_jobs`` applies to the object-space learner only (its act parts, after the
         gating in this process).
