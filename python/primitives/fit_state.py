@@ -239,7 +239,8 @@ class ModelParts:
     """A fitted ``PrimitiveLearner`` as parts (``learner.to_parts()``, rebuilt by
     ``PrimitiveLearner.from_parts``): what a model file stores, and all a fitted model is
     built from. Unlike a :class:`FitState`, it holds the fitted core models, so nothing is
-    fitted again."""
+    fitted again. Its values are the model's own, not copies (a fit state can be hundreds of
+    megabytes): treat them as read-only."""
 
     params: dict[str, Any]  # get_params(deep=False)
     fit_state: dict[str, Any]  # the plain fit state (fit_state_), JSON-like values

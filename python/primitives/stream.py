@@ -35,7 +35,8 @@ from .errors import InvalidInputError
 class StreamModel:
     """What a :class:`StreamRecognizer` decodes with: one fitted model of a learner, taken at
     one moment (``learner.stream_model()``). A learner that learns on meanwhile installs a new
-    model; the stream keeps deciding with this one."""
+    model; the stream keeps deciding with this one. The values are the model's own, not
+    copies: treat them as read-only."""
 
     decoder: Any  # the HmmModel the grammar-constrained decoder runs on (primcore)
     paths: list[list[int]]  # the decoder's valid state paths
