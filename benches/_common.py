@@ -11,21 +11,37 @@ from typing import Any, Callable
 import numpy as np
 
 
-def machine() -> str:
+def _commit_of(folder: str) -> str:
     try:
-        commit = (
+        return (
             subprocess.run(
                 ["git", "rev-parse", "--short", "HEAD"],
                 capture_output=True,
                 text=True,
                 check=False,
-                cwd=os.path.dirname(os.path.abspath(__file__)),
+                cwd=folder,
             ).stdout.strip()
             or "?"
         )
     except OSError:
-        commit = "?"
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, commit {commit}"
+        return "?"
+
+
+def machine() -> str:
+    """The machine, and the commit of the primitives package the script imports: the
+    checkout of an editable install, else the installed version (a wheel or a copy of a
+    checkout may be another commit than the benches' own)."""
+    import primitives
+
+    here = _commit_of(os.path.dirname(os.path.abspath(__file__)))
+    package = os.path.dirname(os.path.abspath(primitives.__file__))
+    ours = _commit_of(package) if os.path.isdir(os.path.join(package, "..", "..", ".git")) else "?"
+    which = (
+        f"commit {ours}"
+        if ours != "?"
+        else f"installed primitives {primitives.__version__} (benches at {here})"
+    )
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, {which}"
 
 
 def best_of(fn: Callable[[], Any], repeat: int = 3) -> float:
