@@ -137,14 +137,10 @@ def _estimator(kind: str, params: dict[str, Any]) -> Any:
     return PrimitiveLearner(**params)
 
 
-def _params(learner: Any) -> dict[str, Any]:
-    return plain_params(learner)
-
-
 def _with_covering(learner: Any, object_context: bool, covering: dict[str, Any]) -> dict[str, Any]:
     """The learner's parameters with the covering set (on the template learner of a composed
     ObjectContextLearner)."""
-    p = _params(learner)
+    p = plain_params(learner)
     cov = dict(covering)
     if object_context:
         p["velocity_threshold"] = cov.pop("velocity_threshold")
@@ -336,7 +332,7 @@ def fit_dask(
     template, oc = _learner_kind(learner)
     kind = type(template).__name__
     ro = dict(read_options or {})
-    params = _params(template)
+    params = plain_params(template)
     if _needs_covering(template, oc):
         covering = None
         for part in bag.to_delayed():  # the first partition that holds recordings
@@ -438,7 +434,7 @@ def fit_ray(
     if not chunks:
         raise InvalidInputError("fit_ray: no recordings")
     opts: dict[str, Any] = {"num_cpus": 1, "runtime_env": {"env_vars": {"RAYON_NUM_THREADS": str(threads)}}}
-    params = _params(template)
+    params = plain_params(template)
     if _needs_covering(template, oc):
         covering: dict[str, Any] = ray.get(
             ray.remote(**opts)(_covering_of_part).remote(chunks[0], params, kind, ro, threads)

@@ -79,7 +79,7 @@ def _jsonable(v: Any) -> Any:
 
 def _doc(learner: Any) -> dict:
     """The JSON document of a fitted PrimitiveLearner or ObjectContextLearner."""
-    if type(learner).__name__ == "ObjectContextLearner":
+    if isinstance(learner, _estimator_class("ObjectContextLearner")):
         if not hasattr(learner, "object_learner_"):
             raise NotFittedError("only a fitted model can be saved; call fit(demos) first")
         return {
