@@ -165,15 +165,6 @@ pub(crate) fn segments_dict(py: Python<'_>, p: SegmentParts) -> PyResult<Py<PyDi
     Ok(out.unbind())
 }
 
-/// Puts the batch index into a per-sequence error.
-pub(crate) fn reindex(e: PrimError, index: usize) -> PrimError {
-    match e {
-        PrimError::InvalidSequence { problem, .. } => PrimError::InvalidSequence { index, problem },
-        PrimError::InvalidInput(problem) => PrimError::InvalidSequence { index, problem },
-        other => other,
-    }
-}
-
 pub(crate) fn frames_of<'a>(x: &'a PyReadonlyArray2<'_, f64>) -> PyResult<(&'a [f64], usize)> {
     let t = x.shape()[0];
     let s = x.as_slice().map_err(|_| {

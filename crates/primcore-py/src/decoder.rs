@@ -41,7 +41,7 @@ impl ValidPathDecoder {
                 |i| {
                     primcore::seq::validate(std::slice::from_ref(&ss[i]), 1)
                         .and_then(|_| dec.decode(ss[i], beam))
-                        .map_err(|e| reindex(e, i))
+                        .map_err(|e| e.for_sequence(i))
                 },
                 stop,
             )

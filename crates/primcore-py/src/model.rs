@@ -108,18 +108,8 @@ impl HmmModel {
         let beam = Beam::new(beam).map_err(PyPrimError)?;
         let raw = slices(&xs)?;
         let model = &self.inner;
-        let one = |stop: &dyn Interrupt| {
-            let ss = seqs(&raw)?;
-            primcore::batch::par_map(
-                ss.len(),
-                |i| {
-                    primcore::seq::validate(std::slice::from_ref(&ss[i]), 1)
-                        .and_then(|_| primcore::fit::decode_beam_with(model, ss[i], beam, stop))
-                        .map_err(|e| reindex(e, i))
-                },
-                stop,
-            )
-        };
+        let one =
+            |stop: &dyn Interrupt| primcore::fit::decode_many_with(model, &seqs(&raw)?, beam, stop);
         let out = if raw.len() > 1 {
             run_watched(py, one)?
         } else {
@@ -235,7 +225,7 @@ impl HmmModel {
                                 .map(|p| (p.start, p.stop, p.states))
                                 .collect()
                         })
-                        .map_err(|e| reindex(e, i))
+                        .map_err(|e| e.for_sequence(i))
                 })
                 .collect::<CoreResult<Vec<_>>>()
         })

@@ -4,15 +4,21 @@
 //! Each Gaussian component is stored flat as its mean, the inverse of its Cholesky factor
 //! W = L^-1 (lower triangular, packed by rows) and a bias ln(weight) + log-normaliser, so
 //! that ln N(x) = bias - |W (x - mu)|^2 / 2 costs d(d+3)/2 multiply-adds and no division.
-//! Tables are filled state by state over blocks of frames (the block's frames stay in L1),
-//! with the inner loop unrolled for d <= 4. Cost O(t N d^2); memory O(N d^2) for the
-//! parameters.
+//! Tables are filled state by state over blocks of frames transposed to one array per
+//! dimension (the block's frames stay in L1), vectorised over frames: a closed form for
+//! d <= 4, lane groups held in registers for d = 5, 6, and for larger d lane groups of 16
+//! frames whose differences x - mu are computed once (see [`Emissions::fill_columns`]).
+//! The results are written back to frame-major rows in 4 x 4 squares. Every variant
+//! computes the same sums in the same order, so the values do not depend on d's kernel or
+//! the CPU. Cost O(t N d^2); memory O(N d^2) for the parameters.
 
 use crate::hmm::Model;
 
 const BLOCK: usize = 128;
 /// States per tile of [`Emissions::fill_columns`] (one cache line of output per frame).
 const GROUP: usize = 8;
+/// Frames per lane group of the kernel for d > 6 (four AVX2 vectors: four independent sums).
+const DYN_LANES: usize = 16;
 
 /// Precomputed emission parameters of a model's states.
 #[derive(Debug, Clone)]
@@ -25,6 +31,33 @@ pub struct Emissions {
     /// Packed lower-triangular W per component, d(d+1)/2 values.
     w: Vec<f64>,
     bias: Vec<f64>,
+}
+
+/// Writes the `GROUP x m` tile (row r: state r of a group, BLOCK frames) into the rows of
+/// `out` (frame f at `out[f * n..]`, the group's states contiguous) in 4 x 4 squares, so
+/// loads and stores stay whole vectors instead of one value per state and frame.
+#[inline(always)]
+fn transpose_tile(tile: &[f64], m: usize, out: &mut [f64], n: usize) {
+    let whole = m / 4 * 4;
+    for f in (0..whole).step_by(4) {
+        for r in (0..GROUP).step_by(4) {
+            let mut sq = [[0.0f64; 4]; 4];
+            for (rr, row) in sq.iter_mut().enumerate() {
+                row.copy_from_slice(&tile[(r + rr) * BLOCK + f..(r + rr) * BLOCK + f + 4]);
+            }
+            for ff in 0..4 {
+                let dst = &mut out[(f + ff) * n + r..(f + ff) * n + r + 4];
+                for rr in 0..4 {
+                    dst[rr] = sq[rr][ff];
+                }
+            }
+        }
+    }
+    for f in whole..m {
+        for r in 0..GROUP {
+            out[f * n + r] = tile[r * BLOCK + f];
+        }
+    }
 }
 
 /// |W (x - mu)|^2 for a packed lower-triangular W.
@@ -190,7 +223,7 @@ impl Emissions {
         debug_assert!(data.len() >= t * d && out.len() >= t * n);
         let mut soa = vec![0.0f64; d * BLOCK];
         let mut tile = vec![0.0f64; GROUP * BLOCK];
-        let mut z = vec![0.0f64; BLOCK];
+        let mut diff = vec![[0.0f64; DYN_LANES]; d];
         let mut f0 = 0;
         while f0 < t {
             let f1 = (f0 + BLOCK).min(t);
@@ -202,20 +235,26 @@ impl Emissions {
             }
             for (g, group) in cols.chunks(GROUP).enumerate() {
                 for (r, &j) in group.iter().enumerate() {
-                    let acc = &mut tile[r * BLOCK..r * BLOCK + m];
+                    // the whole row of the tile: kernels may fill it in whole lanes
+                    let acc = &mut tile[r * BLOCK..(r + 1) * BLOCK];
                     if self.comp_start[j + 1] == self.comp_start[j] + 1 {
-                        self.block_single(self.comp_start[j], &soa, m, acc, &mut z);
+                        self.block_single(self.comp_start[j], &soa, m, acc, &mut diff);
                     } else {
-                        for (f, a) in acc.iter_mut().enumerate() {
+                        for (f, a) in acc[..m].iter_mut().enumerate() {
                             *a = self.log_pdf(j, &data[(f0 + f) * d..(f0 + f + 1) * d]);
                         }
                     }
                 }
                 let k0 = g * GROUP;
-                for f in 0..m {
-                    let row = &mut out[(f0 + f) * n + k0..(f0 + f) * n + k0 + group.len()];
-                    for (r, v) in row.iter_mut().enumerate() {
-                        *v = tile[r * BLOCK + f];
+                let out = &mut out[f0 * n..];
+                if group.len() == GROUP {
+                    transpose_tile(&tile, m, &mut out[k0..], n);
+                } else {
+                    for f in 0..m {
+                        let row = &mut out[f * n + k0..f * n + k0 + group.len()];
+                        for (r, v) in row.iter_mut().enumerate() {
+                            *v = tile[r * BLOCK + f];
+                        }
                     }
                 }
             }
@@ -223,73 +262,129 @@ impl Emissions {
         }
     }
 
-    /// ln N(x_f) of single-Gaussian component `c` for the `m` frames of a transposed block.
+    /// ln N(x_f) of single-Gaussian component `c` for the `m` frames of a transposed block,
+    /// into `acc[..m]` (`acc` is a whole tile row of BLOCK frames; beyond `m` it is scratch).
     #[inline(always)]
-    fn block_single(&self, c: usize, soa: &[f64], m: usize, acc: &mut [f64], z: &mut [f64]) {
+    fn block_single(
+        &self,
+        c: usize,
+        soa: &[f64],
+        m: usize,
+        acc: &mut [f64],
+        diff: &mut [[f64; DYN_LANES]],
+    ) {
+        // measured on AVX2: the closed form is fastest up to d = 4; the differences of a
+        // lane group of 4 frames held in registers for d = 5, 6; beyond, the registers
+        // spill and four independent sums over 16 frames win
         match self.d {
-            1..=4 => return self.block_small(c, soa, acc),
-            5 => return self.block_lanes::<5, 15>(c, soa, acc),
-            6 => return self.block_lanes::<6, 21>(c, soa, acc),
-            7 => return self.block_lanes::<7, 28>(c, soa, acc),
-            8 => return self.block_lanes::<8, 36>(c, soa, acc),
-            _ => {}
+            1..=4 => self.block_small(c, soa, &mut acc[..m]),
+            5 => self.block_lanes::<5, 15>(c, soa, m, acc),
+            6 => self.block_lanes::<6, 21>(c, soa, m, acc),
+            _ => self.block_lanes_dyn(c, soa, m, acc, diff),
         }
+    }
+
+    /// [`Self::block_single`] for d > 6: [`Self::block_lanes`] with the dimension known at
+    /// run time and lane groups of [`DYN_LANES`] frames, their differences kept in `diff`
+    /// (one row per dimension, in L1) and each row of W applied to them: x - mu is computed
+    /// once per frame and dimension, and each z_i is four independent vector sums, so the
+    /// adds' latency is hidden.
+    #[inline(always)]
+    fn block_lanes_dyn(
+        &self,
+        c: usize,
+        soa: &[f64],
+        m: usize,
+        out: &mut [f64],
+        diff: &mut [[f64; DYN_LANES]],
+    ) {
+        const L: usize = DYN_LANES;
         let d = self.d;
         let tri = d * (d + 1) / 2;
         let mu = &self.mean[c * d..(c + 1) * d];
         let w = &self.w[c * tri..(c + 1) * tri];
-        acc.fill(0.0);
-        let mut off = 0;
-        for i in 0..d {
-            // z_i = sum_k w_ik (x_k - mu_k) over the block, then acc += z_i^2
-            let zi = &mut z[..m];
-            zi.fill(0.0);
-            for (kk, (&wk, &mk)) in w[off..off + i + 1].iter().zip(mu).enumerate() {
-                let xs = &soa[kk * BLOCK..kk * BLOCK + m];
-                for (zv, &xv) in zi.iter_mut().zip(xs) {
-                    *zv += wk * (xv - mk);
+        let diff = &mut diff[..d];
+        let bias = self.bias[c];
+        for (g, dst) in out.chunks_exact_mut(L).take(m.div_ceil(L)).enumerate() {
+            let base = g * L;
+            for (k, (dk, &mk)) in diff.iter_mut().zip(mu).enumerate() {
+                let Some(x) = soa[k * BLOCK + base..].first_chunk::<L>() else {
+                    return;
+                };
+                for l in 0..L {
+                    dk[l] = x[l] - mk;
                 }
             }
-            for (a, &zv) in acc.iter_mut().zip(zi.iter()) {
-                *a += zv * zv;
+            let mut q = [0.0f64; L];
+            let mut off = 0;
+            for i in 0..d {
+                let row = &w[off..off + i + 1];
+                let mut z = [0.0f64; L];
+                for l in 0..L {
+                    z[l] = row[0] * diff[0][l];
+                }
+                for (&wk, dk) in row[1..].iter().zip(&diff[1..]) {
+                    for l in 0..L {
+                        z[l] += wk * dk[l];
+                    }
+                }
+                off += i + 1;
+                for l in 0..L {
+                    q[l] = if i == 0 {
+                        z[l] * z[l]
+                    } else {
+                        q[l] + z[l] * z[l]
+                    };
+                }
             }
-            off += i + 1;
-        }
-        let bias = self.bias[c];
-        for a in acc.iter_mut() {
-            *a = bias - 0.5 * *a;
+            for l in 0..L {
+                dst[l] = bias - 0.5 * q[l];
+            }
         }
     }
 
-    /// [`Self::block_single`] for 5 <= d <= 8 (T = d(d+1)/2 packed weights): frames in lanes
+    /// [`Self::block_single`] for d = 5, 6 (T = d(d+1)/2 packed weights): frames in lanes
     /// of 4, each dimension's differences one vector register, the whole quadratic form in
-    /// registers. The block's arrays are padded to whole lanes (BLOCK is a multiple of 4).
+    /// registers. The block's arrays are padded to whole lanes (BLOCK is a multiple of 4), so
+    /// every lane group, the last included, is computed and stored whole: `out` holds whole
+    /// lanes (its frames beyond the block's `m` are scratch), which keeps the last steps
+    /// (the sum of squares and the store) in vector registers.
     #[inline(always)]
-    fn block_lanes<const D: usize, const T: usize>(&self, c: usize, soa: &[f64], acc: &mut [f64]) {
+    fn block_lanes<const D: usize, const T: usize>(
+        &self,
+        c: usize,
+        soa: &[f64],
+        m: usize,
+        out: &mut [f64],
+    ) {
         const L: usize = 4;
         let mut mu = [0.0f64; D];
         mu.copy_from_slice(&self.mean[c * D..(c + 1) * D]);
         let mut w = [0.0f64; T];
         w.copy_from_slice(&self.w[c * T..(c + 1) * T]);
         let bias = self.bias[c];
-        let m = acc.len();
-        let mut base = 0;
-        while base < m {
+        let lanes = m.div_ceil(L);
+        for (g, dst) in out.chunks_exact_mut(L).take(lanes).enumerate() {
+            let base = g * L;
             let mut diff = [[0.0f64; L]; D];
             for k in 0..D {
-                let x: &[f64; L] = match soa[k * BLOCK + base..].first_chunk::<L>() {
-                    Some(x) => x,
-                    None => return,
+                let Some(x) = soa[k * BLOCK + base..].first_chunk::<L>() else {
+                    return;
                 };
                 for l in 0..L {
                     diff[k][l] = x[l] - mu[k];
                 }
             }
+            // sums start from their first term, not from 0.0 + it: the same bits (only
+            // -0.0 + 0.0 differs, and a square is never -0.0), one add fewer per term
             let mut q = [0.0f64; L];
             let mut off = 0;
             for i in 0..D {
                 let mut z = [0.0f64; L];
-                for k in 0..=i {
+                for l in 0..L {
+                    z[l] = w[off] * diff[0][l];
+                }
+                for k in 1..=i {
                     let wk = w[off + k];
                     for l in 0..L {
                         z[l] += wk * diff[k][l];
@@ -297,13 +392,16 @@ impl Emissions {
                 }
                 off += i + 1;
                 for l in 0..L {
-                    q[l] += z[l] * z[l];
+                    q[l] = if i == 0 {
+                        z[l] * z[l]
+                    } else {
+                        q[l] + z[l] * z[l]
+                    };
                 }
             }
-            for (l, a) in acc[base..(base + L).min(m)].iter_mut().enumerate() {
-                *a = bias - 0.5 * q[l];
+            for l in 0..L {
+                dst[l] = bias - 0.5 * q[l];
             }
-            base += L;
         }
     }
 
@@ -394,21 +492,28 @@ mod tests {
     #[test]
     fn equals_the_state_densities() {
         let mut rng = SplitMix64::new(4);
-        for d in [1, 2, 3, 4, 5, 7] {
+        for d in [1, 2, 3, 4, 5, 6, 7, 9, 12] {
             for mixture in [false, true] {
-                let m = random_model(d, 6, mixture, &mut rng);
+                let m = random_model(d, 19, mixture, &mut rng);
                 let e = Emissions::new(&m);
                 let t = 300;
                 let x: Vec<f64> = (0..t * d).map(|_| 2.0 * rng.normal()).collect();
                 let tab = e.table(&x, t);
+                // 19 states: two whole tiles of 8 and a partial one; 300 frames: two whole
+                // blocks and a partial one that ends inside a lane group
                 for f in 0..t {
-                    for j in 0..6 {
+                    for j in 0..19 {
                         let want = m.states[j].log_pdf(&x[f * d..(f + 1) * d]);
-                        let got = tab[f * 6 + j];
+                        let got = tab[f * 19 + j];
                         assert!(
                             (want - got).abs() <= 1e-9 * (1.0 + want.abs()),
                             "d={d} mixture={mixture}: {want} vs {got}"
                         );
+                        // every block kernel sums as the one-frame formula does
+                        if !mixture {
+                            let one = e.log_pdf(j, &x[f * d..(f + 1) * d]);
+                            assert_eq!(one.to_bits(), got.to_bits(), "d={d} frame {f}");
+                        }
                     }
                 }
             }

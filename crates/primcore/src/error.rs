@@ -65,6 +65,17 @@ impl PrimError {
             problem: problem.into(),
         }
     }
+
+    /// This error as raised by sequence `index` of a batch: the faults of a sequence's data
+    /// (and generic bad input) name that sequence; other errors are returned as they are.
+    pub fn for_sequence(self, index: usize) -> Self {
+        match self {
+            PrimError::InvalidSequence { problem, .. } | PrimError::InvalidInput(problem) => {
+                PrimError::InvalidSequence { index, problem }
+            }
+            other => other,
+        }
+    }
 }
 
 #[cfg(test)]

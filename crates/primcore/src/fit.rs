@@ -63,19 +63,34 @@ pub fn decode_beam_with(
     beam: crate::decode::Beam,
     stop: &dyn Interrupt,
 ) -> Result<Decoded> {
-    if seq.d != model.d {
-        return Err(PrimError::InvalidInput(format!(
-            "sequence has dimension {} but the model was fitted on dimension {}",
-            seq.d, model.d
-        )));
-    }
     let decoded = crate::decode::decode_model(model, seq, beam, stop)?;
-    decoded.ok_or_else(|| {
-        PrimError::NoPath(
-            "the sequence has zero probability under the model (no state path reaches its end)"
-                .into(),
-        )
-    })
+    decoded.ok_or_else(|| PrimError::NoPath(NO_PATH.into()))
+}
+
+const NO_PATH: &str =
+    "the sequence has zero probability under the model (no state path reaches its end)";
+
+/// [`decode_beam_with`] of every sequence of a batch, in parallel and in input order, with
+/// the model compiled once for all of them. Each sequence is checked (at least one frame,
+/// finite, the model's dimension) and its errors name it.
+pub fn decode_many_with(
+    model: &Model,
+    seqs: &[Seq<'_>],
+    beam: crate::decode::Beam,
+    stop: &dyn Interrupt,
+) -> Result<Vec<Decoded>> {
+    let decoder = crate::decode::ModelDecoder::new(model)?;
+    crate::batch::par_map(
+        seqs.len(),
+        |i| {
+            let seq = seqs[i];
+            crate::seq::validate(std::slice::from_ref(&seq), 1)
+                .and_then(|_| decoder.decode(seq, beam, stop))
+                .map_err(|e| e.for_sequence(i))?
+                .ok_or_else(|| PrimError::NoPath(format!("sequence {i}: {NO_PATH}")))
+        },
+        stop,
+    )
 }
 
 /// Fits the merged model to `seqs` (see the module doc).

@@ -19,6 +19,11 @@ pub(crate) const BACK_BUDGET: usize = 64 << 20;
 
 /// Frames per block of emissions.
 const BLOCK: usize = 128;
+/// Frames per chunk of emissions computed ahead on another core (pipelined sweeps).
+const CHUNK: usize = 2 * BLOCK;
+/// Sequences at least this long pipeline their emissions when rayon has a second thread:
+/// shorter ones are not worth the hand-over (and batches of them are parallel already).
+pub(crate) const PIPELINE_MIN: usize = 8 * CHUNK;
 
 /// Back-pointers of consecutive frames.
 enum Back {
@@ -82,47 +87,59 @@ pub(crate) fn decode(
     } else {
         ((t as f64).sqrt().ceil() as usize).clamp(1, (budget / per_frame).max(1))
     };
-    let mut table = vec![0.0f64; BLOCK * u];
+    let pipelined = t >= PIPELINE_MIN && rayon::current_num_threads() > 1;
+    let ch = if pipelined { CHUNK } else { BLOCK };
+    let mut table = vec![0.0f64; ch * u];
+    let mut ahead = if pipelined {
+        vec![0.0f64; ch * u]
+    } else {
+        Vec::new()
+    };
     let mut next = vec![f64::NEG_INFINITY; n];
+    let fill = |f0: usize, f1: usize, table: &mut [f64]| {
+        em.fill_columns(&data[f0 * d..f1 * d], f1 - f0, used, table)
+    };
     // one forward sweep over frames a..b from `delta` (the scores at frame a - 1; ignored
-    // for a == 0), writing back-pointers for frames a..b when `keep`
+    // for a == 0), writing back-pointers for frames a..b when `back` is given. Pipelined:
+    // the emissions of the next chunk are computed on another core while this one relaxes
+    // the current chunk (the same values either way, so the same path)
     let mut sweep = |a: usize, b: usize, delta: &mut Vec<f64>, back: Option<&mut Back>| {
         let mut back = back;
         let mut f0 = a;
+        if pipelined {
+            fill(a, (a + ch).min(b), &mut table);
+        }
         while f0 < b {
             crate::interrupt::check(stop)?;
-            let f1 = (f0 + BLOCK).min(b);
-            em.fill_columns(&data[f0 * d..f1 * d], f1 - f0, used, &mut table);
-            for f in f0..f1 {
-                let row = &table[(f - f0) * u..(f - f0 + 1) * u];
-                if f == 0 {
-                    for (j, v) in delta.iter_mut().enumerate() {
-                        *v = g.start[j] + row[g.col[j] as usize];
-                    }
-                    continue;
+            let f1 = (f0 + ch).min(b);
+            if pipelined {
+                let (g0, g1) = (f1, (f1 + ch).min(b));
+                {
+                    let (ahead, table, next) = (&mut ahead, &table, &mut next);
+                    let back = back.as_deref_mut();
+                    rayon::join(
+                        || {
+                            if g0 < g1 {
+                                fill(g0, g1, ahead)
+                            }
+                        },
+                        || relax(g, table, u, f0, f1, a, delta, next, back),
+                    );
                 }
-                let k = f - a;
-                match back.as_deref_mut() {
-                    None => pull(g, delta, row, &mut next, &mut NoBack),
-                    Some(Back::Bits { words, v }) => {
-                        let w = *words;
-                        pull(
-                            g,
-                            delta,
-                            row,
-                            &mut next,
-                            &mut Bits(&mut v[k * w..(k + 1) * w]),
-                        )
-                    }
-                    Some(Back::Ranks(v)) => pull(
-                        g,
-                        delta,
-                        row,
-                        &mut next,
-                        &mut Ranks(&mut v[k * n..(k + 1) * n]),
-                    ),
-                };
-                std::mem::swap(delta, &mut next);
+                std::mem::swap(&mut table, &mut ahead);
+            } else {
+                fill(f0, f1, &mut table);
+                relax(
+                    g,
+                    &table,
+                    u,
+                    f0,
+                    f1,
+                    a,
+                    delta,
+                    &mut next,
+                    back.as_deref_mut(),
+                );
             }
             f0 = f1;
         }
@@ -165,4 +182,43 @@ pub(crate) fn decode(
         logprob: best,
         path,
     }))
+}
+
+/// Relaxes frames `f0..f1` of a sweep that began at frame `a`, whose emissions are the rows
+/// of `table` (row `f - f0`, `u` columns): `delta` holds the scores of frame `f0 - 1` on
+/// entry and of frame `f1 - 1` on return; back-pointers go to row `f - a` of `back`.
+#[allow(clippy::too_many_arguments)]
+fn relax(
+    g: &Graph,
+    table: &[f64],
+    u: usize,
+    f0: usize,
+    f1: usize,
+    a: usize,
+    delta: &mut Vec<f64>,
+    next: &mut Vec<f64>,
+    mut back: Option<&mut Back>,
+) {
+    let n = g.n();
+    for f in f0..f1 {
+        let row = &table[(f - f0) * u..(f - f0 + 1) * u];
+        if f == 0 {
+            for (j, v) in delta.iter_mut().enumerate() {
+                *v = g.start[j] + row[g.col[j] as usize];
+            }
+            continue;
+        }
+        let k = f - a;
+        match back.as_deref_mut() {
+            None => pull(g, delta, row, next, &mut NoBack),
+            Some(Back::Bits { words, v }) => {
+                let w = *words;
+                pull(g, delta, row, next, &mut Bits(&mut v[k * w..(k + 1) * w]))
+            }
+            Some(Back::Ranks(v)) => {
+                pull(g, delta, row, next, &mut Ranks(&mut v[k * n..(k + 1) * n]))
+            }
+        };
+        std::mem::swap(delta, next);
+    }
 }

@@ -98,23 +98,55 @@ pub(crate) fn model_graph(model: &Model) -> Result<graph::Graph> {
     )
 }
 
-/// Most probable state path of `seq` under `model`, exactly ([`Beam::EXACT`]:
-/// checkpointed, O(T (N d^2 + E)) time, O(sqrt(T) N) memory on long sequences) or within a
-/// beam. `None` when no path has non-zero probability.
+/// The HMM compiled for decoding (its graph and emission parameters): built once, O(N d^3 +
+/// E), and shared by every sequence of a batch.
+pub struct ModelDecoder {
+    graph: graph::Graph,
+    em: crate::emission::Emissions,
+    used: Vec<usize>,
+}
+
+impl ModelDecoder {
+    pub fn new(model: &Model) -> Result<Self> {
+        Ok(ModelDecoder {
+            graph: model_graph(model)?,
+            em: crate::emission::Emissions::new(model),
+            used: (0..model.n_states()).collect(),
+        })
+    }
+
+    /// Most probable state path of `seq`, exactly ([`Beam::EXACT`]: checkpointed,
+    /// O(T (N d^2 + E)) time, O(sqrt(T) N) memory on long sequences) or within a beam.
+    /// `None` when no path has non-zero probability.
+    pub fn decode(
+        &self,
+        seq: crate::seq::Seq<'_>,
+        beam: Beam,
+        stop: &dyn Interrupt,
+    ) -> Result<Option<Decoded>> {
+        if seq.d != self.em.dim() {
+            return Err(PrimError::InvalidInput(format!(
+                "sequence has dimension {} but the model was fitted on dimension {}",
+                seq.d,
+                self.em.dim()
+            )));
+        }
+        let cols = Columns {
+            em: &self.em,
+            used: &self.used,
+        };
+        run(&self.graph, cols, seq, beam, stop)
+    }
+}
+
+/// Most probable state path of `seq` under `model` ([`ModelDecoder::decode`]).
 pub fn decode_model(
     model: &Model,
     seq: crate::seq::Seq<'_>,
     beam: Beam,
     stop: &dyn Interrupt,
 ) -> Result<Option<Decoded>> {
-    let g = model_graph(model)?;
-    let em = crate::emission::Emissions::new(model);
-    let used: Vec<usize> = (0..model.n_states()).collect();
-    let cols = Columns {
-        em: &em,
-        used: &used,
-    };
-    run(&g, cols, seq, beam, stop)
+    ModelDecoder::new(model)?.decode(seq, beam, stop)
 }
 
 /// Decodes `seq` through `g` (a graph without a silent node), exactly or within `beam`.

@@ -110,6 +110,55 @@ proptest! {
     }
 }
 
+/// Long sequences compute the emissions of the next chunk on another core while the
+/// current one is relaxed: the same path and score as the table Viterbi, on one thread
+/// (no pipeline) and on two, in one pass and checkpointed, at lengths around the chunks.
+#[test]
+fn pipelined_exact_decoding_equals_the_table_viterbi() {
+    for (seed, t) in [
+        (1u64, exact::PIPELINE_MIN),
+        (2, exact::PIPELINE_MIN + 1),
+        (3, 4099),
+        (4, 6000),
+    ] {
+        let (model, _, x) = fan_model(seed, t);
+        let want = model_oracle(&model, &x, t).unwrap();
+        let g = model_graph(&model).unwrap();
+        let em = crate::emission::Emissions::new(&model);
+        let used: Vec<usize> = (0..model.n_states()).collect();
+        for threads in [1, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            for budget in [usize::MAX, 4096] {
+                let got = pool.install(|| {
+                    exact::decode(
+                        &g,
+                        Columns {
+                            em: &em,
+                            used: &used,
+                        },
+                        Seq::new(&x, t, 2).unwrap(),
+                        &Never,
+                        budget,
+                    )
+                });
+                let got = got.unwrap().unwrap();
+                assert_eq!(
+                    want.logprob.to_bits(),
+                    got.logprob.to_bits(),
+                    "t={t} threads={threads}"
+                );
+                assert_eq!(
+                    want.path, got.path,
+                    "t={t} threads={threads} budget={budget}"
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn beam_decoding_with_a_wide_beam_equals_the_exact_one() {
     let (model, data, _) = fan_model(9, 1);
