@@ -765,6 +765,13 @@ impl Sink for Ancestry<'_> {
         self.anc_next[j] = self.anc[src as usize];
     }
     #[inline]
+    fn choose_pair(&mut self, j: usize, later: bool, s0: u32, s1: u32) {
+        // both ancestors read, one kept by a mask: no branch on the data
+        let (a0, a1) = (self.anc[s0 as usize], self.anc[s1 as usize]);
+        let keep1 = u32::from(later).wrapping_neg();
+        self.anc_next[j] = (a1 & keep1) | (a0 & !keep1);
+    }
+    #[inline]
     fn word(&mut self, k: usize, bits: u64) {
         self.moved[self.base + k] = bits;
     }

@@ -13,6 +13,14 @@ pub(crate) trait Sink {
     /// Node `j` took its candidate of `rank` in its predecessor list, from source `src`.
     #[inline]
     fn choose(&mut self, _j: usize, _rank: u16, _src: u32) {}
+    /// Node `j` took its second candidate (from `s1`) when `later`, else its first (from
+    /// `s0`): the pair loop's form of [`Sink::choose`], for sinks that can select without
+    /// a branch (which candidate wins is data dependent, and a mispredicted branch costs
+    /// more than the rest of a node's work).
+    #[inline]
+    fn choose_pair(&mut self, j: usize, later: bool, s0: u32, s1: u32) {
+        self.choose(j, u16::from(later), if later { s1 } else { s0 });
+    }
     /// Nodes `64 k .. 64 k + 64`: bit i is set when node `64 k + i` took a candidate other
     /// than its first (the whole choice when no node has more than two).
     #[inline]
@@ -113,7 +121,7 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(
             let later = v1 > v0;
             let best = if later { v1 } else { v0 };
             bits = (bits >> 1) | (u64::from(later) << 63);
-            sink.choose(j, u16::from(later), if later { s1 } else { s0 as u32 });
+            sink.choose_pair(j, later, s0 as u32, s1);
             let v = best + row[if OWN_COLUMN { j } else { col[j] as usize }];
             next[j] = v;
             // not f64::max: scores are never NaN, and this is a plain select
