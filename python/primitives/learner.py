@@ -215,7 +215,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         segment, the unconstrained one of decode, the stream recogniser): decoding states
         further below the best are pruned and emissions are only evaluated for the states
         kept. None: exact. What it saves depends on the model: 30-100 nats decode the 6-D
-        model of the hmmlearn comparison 2.4-2.9x faster with the exact paths, while on the
+        model of the hmmlearn comparison 1.6-2.3x faster with the exact paths, while on the
         tabletop study (beam 200 or 500: the exact labels) and the chess stream it saves
         little or nothing (see BENCHMARKS.md).
     incremental : {"exact", "greedy"}

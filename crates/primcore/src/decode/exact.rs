@@ -1,5 +1,7 @@
 //! Exact Viterbi over a [`Graph`] of any length without T x N score tables: emissions are
-//! computed in blocks of frames ([`Emissions::fill_columns`]) and back-pointers are ranks
+//! computed in blocks of frames ([`Emissions::fill_columns`]; on long sequences, those of
+//! the next chunk on a second core while this one relaxes the current chunk, the same
+//! values either way) and back-pointers are ranks
 //! in the predecessor lists (one bit per node when no node has more than two, else u16).
 //! When the back-pointers of the whole sequence would exceed the budget, the forward pass
 //! keeps only a checkpoint of the scores every K ~ sqrt(T) frames; the backtrace then
@@ -77,6 +79,12 @@ pub(crate) fn decode(
     budget: usize,
 ) -> Result<Option<Decoded>> {
     let (em, used, data, t) = (cols.em, cols.used, seq.data, seq.t);
+    let pipelined = t >= PIPELINE_MIN && rayon::current_num_threads() > 1;
+    if pipelined && rayon::current_thread_index().is_none() {
+        // called from outside rayon's pool (one sequence from Python, say): enter it once,
+        // as each join from outside would hand its work to the pool and wait for it
+        return rayon::scope(|_| decode(g, cols, seq, stop, budget));
+    }
     let n = g.n();
     let d = em.dim();
     let u = used.len();
@@ -87,7 +95,6 @@ pub(crate) fn decode(
     } else {
         ((t as f64).sqrt().ceil() as usize).clamp(1, (budget / per_frame).max(1))
     };
-    let pipelined = t >= PIPELINE_MIN && rayon::current_num_threads() > 1;
     let ch = if pipelined { CHUNK } else { BLOCK };
     let mut table = vec![0.0f64; ch * u];
     let mut ahead = if pipelined {

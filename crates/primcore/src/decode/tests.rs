@@ -126,6 +126,25 @@ fn pipelined_exact_decoding_equals_the_table_viterbi() {
         let g = model_graph(&model).unwrap();
         let em = crate::emission::Emissions::new(&model);
         let used: Vec<usize> = (0..model.n_states()).collect();
+        // from outside any pool (the global one, entered once)
+        let got = exact::decode(
+            &g,
+            Columns {
+                em: &em,
+                used: &used,
+            },
+            Seq::new(&x, t, 2).unwrap(),
+            &Never,
+            usize::MAX,
+        )
+        .unwrap()
+        .unwrap();
+        assert_eq!(
+            want.logprob.to_bits(),
+            got.logprob.to_bits(),
+            "t={t} global pool"
+        );
+        assert_eq!(want.path, got.path, "t={t} global pool");
         for threads in [1, 2] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
