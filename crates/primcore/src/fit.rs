@@ -87,7 +87,14 @@ pub fn decode_many_with(
             crate::seq::validate(std::slice::from_ref(&seq), 1)
                 .and_then(|_| decoder.decode(seq, beam, stop))
                 .map_err(|e| e.for_sequence(i))?
-                .ok_or_else(|| PrimError::NoPath(format!("sequence {i}: {NO_PATH}")))
+                .ok_or_else(|| {
+                    // a batch names the sequence; one sequence reads as it always did
+                    PrimError::NoPath(if seqs.len() > 1 {
+                        format!("sequence {i}: {NO_PATH}")
+                    } else {
+                        NO_PATH.into()
+                    })
+                })
         },
         stop,
     )

@@ -107,6 +107,8 @@ pub struct ModelDecoder {
 }
 
 impl ModelDecoder {
+    /// Compiles `model`: its states as graph nodes (predecessors in increasing order, the
+    /// tie rule of the module) and its emission parameters.
     pub fn new(model: &Model) -> Result<Self> {
         Ok(ModelDecoder {
             graph: model_graph(model)?,
