@@ -126,53 +126,33 @@ fn pipelined_exact_decoding_equals_the_table_viterbi() {
         let g = model_graph(&model).unwrap();
         let em = crate::emission::Emissions::new(&model);
         let used: Vec<usize> = (0..model.n_states()).collect();
-        // from outside any pool (the global one, entered once)
-        let got = exact::decode(
-            &g,
-            Columns {
+        let decode = |budget: usize| {
+            let cols = Columns {
                 em: &em,
                 used: &used,
-            },
-            Seq::new(&x, t, 2).unwrap(),
-            &Never,
-            usize::MAX,
-        )
-        .unwrap()
-        .unwrap();
-        assert_eq!(
-            want.logprob.to_bits(),
-            got.logprob.to_bits(),
-            "t={t} global pool"
-        );
-        assert_eq!(want.path, got.path, "t={t} global pool");
+            };
+            exact::decode(&g, cols, Seq::new(&x, t, 2).unwrap(), &Never, budget)
+                .unwrap()
+                .unwrap()
+        };
+        let check = |got: Decoded, case: &str| {
+            assert_eq!(
+                want.logprob.to_bits(),
+                got.logprob.to_bits(),
+                "t={t} {case}"
+            );
+            assert_eq!(want.path, got.path, "t={t} {case}");
+        };
+        // from outside any pool (the global one, entered once)
+        check(decode(usize::MAX), "global pool");
         for threads in [1, 2] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap();
             for budget in [usize::MAX, 4096] {
-                let got = pool.install(|| {
-                    exact::decode(
-                        &g,
-                        Columns {
-                            em: &em,
-                            used: &used,
-                        },
-                        Seq::new(&x, t, 2).unwrap(),
-                        &Never,
-                        budget,
-                    )
-                });
-                let got = got.unwrap().unwrap();
-                assert_eq!(
-                    want.logprob.to_bits(),
-                    got.logprob.to_bits(),
-                    "t={t} threads={threads}"
-                );
-                assert_eq!(
-                    want.path, got.path,
-                    "t={t} threads={threads} budget={budget}"
-                );
+                let got = pool.install(|| decode(budget));
+                check(got, &format!("threads={threads} budget={budget}"));
             }
         }
     }
