@@ -143,10 +143,10 @@ def four_chunks_on_recordings() -> None:
                 for c in np.array_split(perm, 4):
                     inc.partial_fit([X[i] for i in c], [y[i] for i in c])
                 aris.append(_ari(_paths_by_demo(inc, perm), _paths_by_demo(one, np.arange(len(X)))))
-                grans.append(inc.fit_state_["granularity"])
+                grans.append(inc.fit_state_.granularity)
                 states.append(inc.n_states_)
         print(
-            f"| {name} | {len(X)} | {aris[0]:.3f}, {aris[1]:.3f} | {one.fit_state_['granularity']:g} / "
+            f"| {name} | {len(X)} | {aris[0]:.3f}, {aris[1]:.3f} | {one.fit_state_.granularity:g} / "
             f"{', '.join(f'{g:g}' for g in grans)} | {one.n_states_} / {', '.join(map(str, states))} |",
             flush=True,
         )

@@ -81,7 +81,7 @@ def main() -> int:
             wins += ours <= hmm
             print(
                 f"| {n} | {per} | {mode} | {shortest}-100 | {seed} | "
-                f"{model.fit_state_.get('structure', 'actions')} | {model.n_states_} | "
+                f"{model.structure_} | {model.n_states_} | "
                 f"{ours:.3f} ({fit_s:.2f} s) | {hmm:.3f} | {const:.3f} |",
                 flush=True,
             )

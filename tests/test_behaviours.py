@@ -118,15 +118,15 @@ def test_a_repeated_behaviour_is_a_loop_in_the_model():
 )
 def test_recordings_of_single_actions_keep_the_action_model(data):
     model = pm.PrimitiveLearner().fit(data())
-    assert model.fit_state_.get("structure") != "behaviours"
+    assert model.fit_state_.structure != "behaviours"
 
 
 def test_structure_given_wins():
     xs, _ = routines(n=2)
-    assert pm.PrimitiveLearner(structure="actions").fit(xs).fit_state_.get("structure") != "behaviours"
+    assert pm.PrimitiveLearner(structure="actions").fit(xs).fit_state_.structure != "behaviours"
     chess = list(pm.datasets.chess_moves().X)[:12]
     forced = pm.PrimitiveLearner(structure="behaviours").fit(chess)
-    assert forced.fit_state_["structure"] == "behaviours"
+    assert forced.fit_state_.structure == "behaviours"
     assert len(forced.segment(chess[0])) >= 1
 
 
@@ -187,7 +187,7 @@ def test_what_a_behaviour_model_refuses(fitted):
 def test_partial_fit_gives_the_fit_of_all_data_under_the_same_covering():
     xs, _ = routines(n=4, seed=2)
     first = pm.PrimitiveLearner(structure="behaviours").fit(xs[:2])
-    given = {"alpha": float(first.alpha_), "segment_frames": int(first.fit_state_["segment_frames"])}
+    given = {"alpha": float(first.alpha_), "segment_frames": int(first.fit_state_.segment_frames)}
     chunks = pm.PrimitiveLearner(structure="behaviours", **given).partial_fit(xs[:2]).partial_fit(xs[2:])
     one = pm.PrimitiveLearner(structure="behaviours", **given).fit(xs)
     assert chunks.scale_ == one.scale_
@@ -229,11 +229,11 @@ def test_many_recordings_are_grouped_on_a_sample_and_the_rest_joins():
     xs, _ = routines(n=170, seed=3)
     model = pm.PrimitiveLearner(structure="behaviours").fit(xs)
     st = model.fit_state_
-    segments = int(np.sum(st["segments"]["lens"]))
-    assert segments > _behaviours.segment_cap(int(st["n_features"]))
+    segments = int(np.sum(st.segments["lens"]))
+    assert segments > _behaviours.segment_cap(int(st.n_features))
     # every recording's segments have groups, and every group is used
-    labels = st["behaviour_labels"]
-    assert [len(v) for v in labels] == [int(v) for v in st["segments"]["lens"]]
+    labels = st.behaviour_labels
+    assert [len(v) for v in labels] == [int(v) for v in st.segments["lens"]]
     assert sorted({v for lab in labels for v in lab}) == list(range(model.n_states_))
     assert model.segment(xs[-1])
 

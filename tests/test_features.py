@@ -34,10 +34,10 @@ def test_scalar_signals_get_velocity_and_it_tells_direction():
     X, y = _gestures()
     m = pm.PrimitiveLearner().fit(X, y)
     assert m.n_features_in_ == 1 and m.means_.shape[1] == 2
-    assert m.fit_state_["velocity"]["window"] == 5
+    assert m.fit_state_.velocity["window"] == 5
     assert list(m.predict(X)) == y
     plain = pm.PrimitiveLearner(features="positions").fit(X, y)
-    assert plain.means_.shape[1] == 1 and plain.fit_state_["velocity"] is None
+    assert plain.means_.shape[1] == 1 and plain.fit_state_.velocity is None
     two_d = pm.PrimitiveLearner().fit([np.c_[x, x] for x in X], y)
     assert two_d.means_.shape[1] == 2, "auto adds velocity to scalar signals only"
     forced = pm.PrimitiveLearner(features="velocity").fit([np.c_[x, x] for x in X], y)
@@ -63,12 +63,9 @@ def test_streams_files_and_fit_states_keep_the_velocity():
     assert events == whole.push(session) + whole.close()
     assert any(e.kind == "action" for e in events)
     again = persistence.from_bytes(persistence.to_bytes(m))
-    assert (
-        list(again.predict(X)) == list(m.predict(X))
-        and again.fit_state_["velocity"] == m.fit_state_["velocity"]
-    )
+    assert list(again.predict(X)) == list(m.predict(X)) and again.fit_state_.velocity == m.fit_state_.velocity
     cov = m.fit_state().covering()
-    assert cov["velocity_scale"] == m.fit_state_["velocity"]["scale"]
+    assert cov["velocity_scale"] == m.fit_state_.velocity["scale"]
     parts = [pm.PrimitiveLearner(**cov).fit(X[a:b], y[a:b]).fit_state() for a, b in ((0, 5), (5, 12))]
     one = pm.PrimitiveLearner(**cov).fit(X, y)
     merged = pm.PrimitiveLearner.from_state(sum(parts))

@@ -143,7 +143,7 @@ def test_a_merged_noise_floor_is_the_median_of_all_sequences():
     assert merged.covering_state["noise_floor"] == list(np.median(floors, axis=0))
     assert merged.covering_state["noise_floor"] == one.fit_state().covering_state["noise_floor"]
     # the core's own median, with an even number of sequences (12): the same bits
-    assert one.fit_state_["noise_floor"] == pm.PrimitiveLearner.from_state(merged).fit_state_["noise_floor"]
+    assert one.fit_state_.noise_floor == pm.PrimitiveLearner.from_state(merged).fit_state_.noise_floor
 
 
 def test_equal_numbers_and_prediction_settings_do_not_block_a_merge():

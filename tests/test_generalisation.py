@@ -84,7 +84,7 @@ def test_a_label_of_two_motions_becomes_two_types():
     m = pm.PrimitiveLearner().fit(X, y)
     assert len(m.action_classes_) == 3
     assert sorted(c.label for c in m.action_classes_) == ["either", "either", "left"]
-    types = m.fit_state_["types"]
+    types = m.fit_state_.types
     assert len({types[k] for k in range(0, 16, 4)}) == 1 and types[0] != types[2]
     assert list(m.predict(X)) == y
 
@@ -92,9 +92,9 @@ def test_a_label_of_two_motions_becomes_two_types():
 def test_a_given_scale_is_used_as_given():
     X, y = pm.datasets.chess_moves()
     auto = pm.PrimitiveLearner().fit(X, y)
-    assert auto.fit_state_["granularity"] in (1.0, 0.5, 0.25)
+    assert auto.fit_state_.granularity in (1.0, 0.5, 0.25)
     fixed = pm.PrimitiveLearner(alpha=auto.alpha_).fit(X, y)
-    assert fixed.fit_state_["granularity"] == 1.0
+    assert fixed.fit_state_.granularity == 1.0
     assert fixed.alpha_ == pytest.approx(auto.alpha_)
     derived = pm.PrimitiveLearner(granularity="derived").fit(X, y)
-    assert derived.fit_state_["granularity"] == 1.0
+    assert derived.fit_state_.granularity == 1.0

@@ -159,7 +159,7 @@ def test_chunked_partial_fit_equals_one_fit_in_any_order(split, model, pooling):
         velocity_threshold=model.velocity_threshold_,
         alpha=inner.alpha_,
         noise=inner.noise_.tolist(),
-        segment_frames=int(inner.fit_state_["segment_frames"]),
+        segment_frames=int(inner.fit_state_.segment_frames),
         detection="online",
         pooling=pooling,
     )
@@ -176,7 +176,7 @@ def test_chunked_partial_fit_equals_one_fit_in_any_order(split, model, pooling):
         assert [m.object_learner_.paths_[back[k]] for k in range(len(demos))] == one.object_learner_.paths_
     # the model keeps per-sequence statistics (segments or chains), never frames
     st = m.object_learner_.fit_state_
-    kept = st["segments"]["lens"] if pooling == "type" else st["chains"]["lens"]
+    kept = st.segments["lens"] if pooling == "type" else st.chains["lens"]
     assert len(kept) == len(demos)
     assert sum(kept) < sum(len(d.hand) for d in demos) / 5
 
@@ -186,7 +186,7 @@ def test_greedy_partial_fit_keeps_no_covering_chains(split):
     m = pm.ObjectContextLearner(rate=100.0, incremental="greedy", pooling="none")
     for part in np.array_split(np.arange(len(demos)), 3):
         m.partial_fit([demos[i] for i in part], y[part])
-    assert "chains" not in m.object_learner_.fit_state_
+    assert m.object_learner_.fit_state_.chains is None
     assert len(m.object_learner_.paths_) == len(demos)
     tdemos, ty = split.take(split.test[::3])
     assert m.score(tdemos, ty) >= 0.8

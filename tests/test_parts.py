@@ -40,6 +40,54 @@ def test_parts_are_checked_against_the_model(chess_model):
         pm.PrimitiveLearner().to_parts()
 
 
+def test_the_fit_state_is_a_frozen_typed_record(chess_model, chess):
+    X, _ = chess
+    rec = chess_model.fit_state_
+    assert isinstance(rec, pm.TrainingRecord) and rec.is_pooled and not rec.is_behaviours
+    assert rec.n_sequences == len(chess_model.paths_) and rec.n_features == chess_model.means_.shape[1]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rec.alpha = 1.0  # type: ignore[misc]
+    # the dict form (a model file's fit_state) round-trips, and from_parts takes it too
+    as_dict = rec.to_dict()
+    assert pm.TrainingRecord.from_dict(as_dict) == rec
+    assert "recognition_of" in as_dict and "chains" not in as_dict  # None fields are left out
+    assert "velocity" in as_dict and as_dict["velocity"] is None  # ... except these two
+    back = pm.PrimitiveLearner.from_parts(dataclasses.replace(chess_model.to_parts(), fit_state=as_dict))
+    assert list(back.predict(X[:10])) == list(chess_model.predict(X[:10]))
+    changed = rec.replace(granularity=0.5)
+    assert changed.granularity == 0.5 and rec.granularity == 1.0
+    with pytest.raises(pm.ModelFormatError, match="unknown fields in the fit state: \\['bogus'\\]"):
+        pm.TrainingRecord.from_dict(dict(as_dict, bogus=1))
+    with pytest.raises(pm.ModelFormatError, match="lacks \\['alpha'\\]"):
+        pm.TrainingRecord.from_dict({k: v for k, v in as_dict.items() if k != "alpha"})
+
+
+def test_a_pickle_is_the_parameters_and_the_parts(chess_model, chess):
+    import pickle
+
+    X, _ = chess
+    state = chess_model.__getstate__()
+    # no derived attribute travels: the record and the core models rebuild them all
+    assert set(state) == set(chess_model.get_params(deep=False)) | {"__parts__"}
+    assert state["__parts__"]["fit_state"] is chess_model.fit_state_
+    back = pickle.loads(pickle.dumps(chess_model))
+    assert back.fit_state_ == chess_model.fit_state_
+    assert list(back.predict(X)) == list(chess_model.predict(X))
+    # pickles of earlier releases: the fit state as a dict beside the model's parts
+    old = {k: v for k, v in state.items() if k != "__parts__"}
+    old.update(
+        fit_state_=chess_model.fit_state_.to_dict(),
+        __model_parts__=state["__parts__"]["model"],
+        __recognition_parts__=state["__parts__"]["recognition"],
+    )
+    legacy = pm.PrimitiveLearner.__new__(pm.PrimitiveLearner)
+    legacy.__setstate__(old)
+    assert legacy.fit_state_ == chess_model.fit_state_
+    assert list(legacy.predict(X)) == list(chess_model.predict(X))
+    unfitted = pickle.loads(pickle.dumps(pm.PrimitiveLearner(alpha=2.0)))
+    assert unfitted.alpha == 2.0 and not hasattr(unfitted, "fit_state_")
+
+
 def test_the_stream_model_is_the_model_streams_decode_with(chess_model, chess):
     X, _ = chess
     sm = chess_model.stream_model()

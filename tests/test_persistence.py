@@ -137,8 +137,8 @@ def test_files_of_every_format_version_still_load_and_predict(version):
     more = pm.datasets.two_curves(n_per_curve=1, random_state=4)
     curves.partial_fit(more.X, more.y)
     assert len(curves.paths_) == 8
-    assert ("chains" in curves.fit_state_) == (version == 2)
-    assert ("segments" in curves.fit_state_) == (version >= 3)
+    assert (curves.fit_state_.chains is not None) == (version == 2)
+    assert (curves.fit_state_.segments is not None) == (version >= 3)
 
 
 @pytest.mark.parametrize("pooling", ["type", "none"])

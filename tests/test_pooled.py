@@ -21,10 +21,10 @@ def _line(direction, n, rng, length=10.0, rest=0):
 def test_a_given_segment_frames_is_kept_and_caps_dwelling_at_twice_it(two_curves, covering):
     X, y = two_curves
     m = pm.PrimitiveLearner(segment_frames=40, covering=covering).fit(X, y)
-    assert m.fit_state_["segment_frames"] == 40
-    assert m.fit_state_["granularity"] == 1.0, "a scale the user gives is not searched"
+    assert m.fit_state_.segment_frames == 40
+    assert m.fit_state_.granularity == 1.0, "a scale the user gives is not searched"
     if covering == "arclength":
-        assert m.fit_state_["max_frames"] == 80
+        assert m.fit_state_.max_frames == 80
 
 
 def test_the_dwelling_cap_does_not_come_from_the_first_chunk():
@@ -40,7 +40,7 @@ def test_the_dwelling_cap_does_not_come_from_the_first_chunk():
     chunked = pm.PrimitiveLearner(**kw)
     chunked.partial_fit(short, ys)
     chunked.partial_fit(long, ys)
-    assert one.fit_state_["max_frames"] == chunked.fit_state_["max_frames"] == 80
+    assert one.fit_state_.max_frames == chunked.fit_state_.max_frames == 80
     assert model_arrays(one) == model_arrays(chunked)
     assert list(one.predict(short + long)) == list(chunked.predict(short + long))
 
@@ -100,7 +100,7 @@ def test_without_labels_a_type_found_twice_is_one_type():
         m = pm.PrimitiveLearner().fit([x, x[::-1]])
     assert [c.label for c in m.action_classes_] == list(m.classes_) == ["c1"]
     assert list(m.predict([x, x[::-1]])) == ["c1", "c1"]
-    assert m.fit_state_["types"] == [0, 0]
+    assert m.fit_state_.types == [0, 0]
     again = persistence.from_bytes(persistence.to_bytes(m))
     assert list(again.predict([x, x[::-1]])) == ["c1", "c1"]
 

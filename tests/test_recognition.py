@@ -82,7 +82,7 @@ def test_a_model_without_shared_states_has_no_second_model():
     m = pm.PrimitiveLearner().fit(right + far, ["right"] * 6 + ["far"] * 6)
     assert not m.shared_primitives_
     assert "recognition" not in model_doc(m)
-    assert "recognition_of" not in m.fit_state_
+    assert m.fit_state_.recognition_of is None
     assert list(m.predict(right[:2] + far[:2])) == ["right", "right", "far", "far"]
 
 
@@ -90,14 +90,14 @@ def test_inspect_names_the_recognition_states(chess_model):
     from primitives.commands import summary
 
     lines = summary(chess_model, "chess", 3)
-    own = len(chess_model.fit_state_["recognition_of"])
+    own = len(chess_model.fit_state_.recognition_of)
     assert own > chess_model.n_states_
     assert lines[1] == f"recognition: {own} states (a state shared between types is one state per type)"
 
 
 def test_a_pickle_missing_its_recognition_model_is_refused(chess_model):
     state = chess_model.__getstate__()
-    state.pop("__recognition_parts__")
+    state["__parts__"] = dict(state["__parts__"], recognition=None)
     clone = object.__new__(type(chess_model))
     with pytest.raises(pm.ModelFormatError, match="recognition"):
         clone.__setstate__(state)

@@ -56,7 +56,7 @@ def test_six_threads_alternating_predict_and_partial_fit(chess):
     failures = _hammer(6, rounds, learn, read)
     assert failures == []
     # every batch landed: the model is the one the same calls give one after another
-    assert len(m.fit_state_["train_labels"]) == len(X)
+    assert len(m.fit_state_.train_labels) == len(X)
     sequential = pm.PrimitiveLearner().fit(*first)
     for b in batches:
         sequential.partial_fit(*b)

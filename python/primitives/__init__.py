@@ -24,6 +24,7 @@ from .graph import PrimitiveGraph
 from .learner import PrimitiveLearner
 from .object_context import ObjectContextLearner
 from .persistence import load
+from .record import TrainingRecord
 from .stream import ObjectStreamRecognizer, StreamModel, StreamRecognizer
 
 __version__ = "0.1.0"
@@ -41,6 +42,7 @@ __all__ = [
     "Demonstration",
     "FitState",
     "ModelParts",
+    "TrainingRecord",
     "StreamModel",
     "PrimitivesError",
     "InvalidInputError",

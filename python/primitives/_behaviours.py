@@ -49,6 +49,7 @@ from ._pooled import segment_args
 from ._reading import Reading, grouped_reading
 from .errors import InvalidInputError, ModelFormatError
 from .fit_state import permute_entries, permute_rows
+from .record import TrainingRecord
 
 if TYPE_CHECKING:
     pass
@@ -207,14 +208,14 @@ def _runs(labels: list[int]) -> list[int]:
     return [v for i, v in enumerate(labels) if i == 0 or labels[i - 1] != v]
 
 
-def reading(state: dict[str, Any], grouping: str, probabilities: str) -> Reading:
+def reading(state: TrainingRecord, grouping: str, probabilities: str) -> Reading:
     """Primitives (one per behaviour), classes, paths and grammar of a behaviour state
     (what differs from the action models, see primitives._reading)."""
-    k = int(state["behaviour_count"])
+    k = int(state.behaviour_count or 0)
     names = [f"p{i + 1}" for i in range(k)]
     # one state per primitive: the partition's reading (every state its own primitive)
     ext = _extraction.extract([(i,) for i in range(k)], list(range(k)), "partition")
-    train = [tuple(int(s) for s in p) for p in state["train_state_paths"]]
+    train = [tuple(int(s) for s in p) for p in state.train_state_paths]
     paths = [tuple(names[s] for s in p) for p in train]
     # shared: behaviours seen in two or more distinct recordings' paths
     seen: dict[str, set[tuple[str, ...]]] = {}

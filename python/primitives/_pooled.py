@@ -26,6 +26,7 @@ from . import _extraction, _primcore
 from ._reading import Reading, grammar_of
 from .classes import ActionClass
 from .graph import PrimitiveGraph
+from .record import TrainingRecord
 
 logger = logging.getLogger("primitives")
 
@@ -237,15 +238,15 @@ def absorb_lost_types(state: dict[str, Any]) -> None:
     state["type_names"] = [f"c{i + 1}" for i in range(len(keep))]
 
 
-def reading(state: dict[str, Any], primitives: str, probabilities: str) -> Reading:
+def reading(state: TrainingRecord, primitives: str, probabilities: str) -> Reading:
     """Primitives, classes, valid paths and grammar of a pooled fit state (what differs from
     the thesis's per-demonstration model, see primitives._reading)."""
 
-    type_paths = [tuple(int(s) for s in p) for p in state["type_paths"]]
-    train = [tuple(int(s) for s in p) for p in state["train_state_paths"]]
-    types = [int(t) for t in state["types"]]
-    names_of_types = list(state["type_names"])
-    still = [bool(v) for v in state.get("still_states", [])]
+    type_paths = [tuple(int(s) for s in p) for p in state.type_paths or []]
+    train = [tuple(int(s) for s in p) for p in state.train_state_paths]
+    types = [int(t) for t in state.types or []]
+    names_of_types = list(state.type_names or [])
+    still = [bool(v) for v in state.still_states or []]
 
     def motion(p: tuple[int, ...]) -> tuple[int, ...]:
         # the rest after a motion ends is part of the model, not of the motion's primitives:
@@ -297,7 +298,7 @@ def reading(state: dict[str, Any], primitives: str, probabilities: str) -> Readi
         return tuple(out)
 
     paths = [prim_path(p) for p in train]
-    labelled = state["train_labels"] is not None
+    labelled = state.train_labels is not None
     classes = []
     for t, tp in enumerate(type_paths):
         member_paths = sorted(
@@ -322,7 +323,7 @@ def reading(state: dict[str, Any], primitives: str, probabilities: str) -> Readi
     # demonstration of its type that took it went (the smallest such path: a rule of the data)
     # (without a recognition model, the valid paths are decoded as they are)
     decoder_paths = None
-    own_paths = state.get("recognition_paths")
+    own_paths = state.recognition_paths
     if own_paths is not None:
         own: dict[tuple[int, ...], tuple[int, ...]] = {}
         for sp, t, op in zip(train, types, own_paths):
@@ -378,10 +379,10 @@ def thresholds(learner: PrimitiveLearner) -> dict[int, float]:
     median optimism (training minus held-out score) of the others; with no held-out evidence
     at all, its lowest training score less 2 d nats."""
     st = learner.fit_state_
-    types = np.asarray(st["types"], dtype=int)
-    loo = np.asarray(st["loo_scores"], dtype=float)
-    train = np.asarray(st["pooled_scores"], dtype=float)
-    d = int(st["n_features"])
+    types = np.asarray(st.types, dtype=int)
+    loo = np.asarray(st.loo_scores, dtype=float)
+    train = np.asarray(st.pooled_scores, dtype=float)
+    d = int(st.n_features)
     ok = np.isfinite(loo)
     sds = [_robust_sd(loo[ok & (types == t)]) for t in sorted(set(types[ok].tolist()))]
     sds = [v for v in sds if np.isfinite(v) and v > 0]

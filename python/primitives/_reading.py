@@ -11,7 +11,7 @@ an estimator.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Optional
 
 import numpy as np
 
@@ -19,6 +19,7 @@ from . import _extraction
 from .classes import ActionClass, group_paths
 from .grammar import Grammar, action_grammar
 from .graph import PrimitiveGraph
+from .record import TrainingRecord
 
 PrimitivePath = tuple[str, ...]
 
@@ -103,12 +104,12 @@ def grouped_reading(
     )
 
 
-def thesis_reading(state: dict[str, Any], primitives: str, grouping: str, probabilities: str) -> Reading:
+def thesis_reading(state: TrainingRecord, primitives: str, grouping: str, probabilities: str) -> Reading:
     """The reading of a per-demonstration model: the primitives partition the training
     demonstrations' paths ("shared" across their labels; without labels every distinct path
     its own owner) and the classes group them."""
-    train = [tuple(p) for p in state["train_state_paths"]]
-    labels = state["train_labels"]
+    train = [tuple(p) for p in state.train_state_paths]
+    labels = state.train_labels
     owner_names = [str(v) for v in labels] if labels is not None else [repr(p) for p in train]
     index = {v: i for i, v in enumerate(sorted(set(owner_names)))}
     ext = _extraction.extract(train, [index[v] for v in owner_names], primitives)

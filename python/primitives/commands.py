@@ -304,7 +304,7 @@ def summary(model: Any, name: str, most: int) -> list[str]:
         ),
         f"primitives: {len(inner.primitives_)} ({len(inner.shared_primitives_)} shared)",
     ]
-    own = inner.fit_state_.get("recognition_of")
+    own = inner.fit_state_.recognition_of
     if own is not None:
         lines.insert(
             1, f"recognition: {len(own)} states (a state shared between types is one state per type)"

@@ -35,6 +35,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from .errors import InvalidInputError
+from .record import TrainingRecord
 
 # keys of a pooled fit state that describe the covering (equal in states that merge); the
 # lengths among them are kept in the data's units, so that parts whose data scale (a power
@@ -243,7 +244,7 @@ class ModelParts:
     megabytes): treat them as read-only."""
 
     params: dict[str, Any]  # get_params(deep=False)
-    fit_state: dict[str, Any]  # the plain fit state (fit_state_), JSON-like values
+    fit_state: TrainingRecord  # the learner's fit_state_ (a dict of its fields is taken too)
     model: Any  # the merged HMM (primcore HmmModel)
     # the model recognition decodes with where ``model`` shares states between types (every
     # type's own states, primcore::pool::Recognition); None: ``model`` itself

@@ -45,6 +45,7 @@ from .fit_state import (
     split_state,
 )
 from .grammar import Grammar
+from .record import TrainingRecord
 from .stream import StreamModel, StreamRecognizer
 
 logger = logging.getLogger("primitives")
@@ -319,7 +320,11 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
     the thesis's procedure finds. ``pooling="none"``: the class of its primitive path.
     ``structure_`` is what the model is: ``"actions"`` (every sequence one action) or
     ``"behaviours"`` (every sequence a run of recurring behaviours, see ``structure``).
+    ``fit_state_`` is the :class:`~primitives.TrainingRecord` of the fit: the covering, the
+    training sequences' paths and scores, and what rebuilds the model without the frames.
     """
+
+    fit_state_: TrainingRecord
 
     def __init__(
         self,
@@ -552,7 +557,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             }
         )
         _check_representable(res.model, state["scale"])
-        self._restore(state, res.model)
+        self._restore(TrainingRecord.from_dict(state), res.model)
         self._score_training(seqs)
 
     def _fit_pooled(
@@ -597,7 +602,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             logger.info("one behaviour in all the recordings: nothing to segment, actions instead")
             return False
         _check_representable(model, trial["scale"])
-        self._restore(trial, model)
+        self._restore(TrainingRecord.from_dict(trial), model)
         return True
 
     def _pooled_covering(
@@ -751,7 +756,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         _check_representable(res.model, state["scale"])
         _pooled.store(state, res, segments, shapes, arcs, types, names)
         state["new_type"] = [True] * len(types)
-        self._restore(state, res.model, res.recognition)
+        self._restore(TrainingRecord.from_dict(state), res.model, res.recognition)
 
     def _discovered_types(self, seqs: list[np.ndarray], state: dict[str, Any]) -> tuple[list[int], list[str]]:
         """Types without labels: the action classes of the thesis's procedure (every
@@ -780,14 +785,17 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             train_state_paths=[list(p) for p in res.paths],
             new_type=list(res.new_type),
         )
-        return _pooled.class_types(thesis_reading(thesis, self.primitives, self.grouping, self.probabilities))
+        reading = thesis_reading(
+            TrainingRecord.from_dict(thesis), self.primitives, self.grouping, self.probabilities
+        )
+        return _pooled.class_types(reading)
 
     def _score_training(self, seqs: list[np.ndarray]) -> None:
         """Per-frame scores of the training sequences under the grammar-constrained decoder
         (for the likelihood thresholds of the "unknown" decision)."""
         scores = self._decode_valid(seqs)
         per_frame = [lp / len(s) for (_, lp, _), s in zip(scores, seqs)]
-        self.fit_state_["train_scores"] = per_frame
+        self.fit_state_ = self.fit_state_.replace(train_scores=per_frame)
         self._set_thresholds()
 
     @learns
@@ -823,27 +831,27 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         seqs = self._inputs(X, lengths)
         labels = as_labels(y, len(seqs))
         st = self.fit_state_
-        if (labels is None) != (st["train_labels"] is None):
+        if (labels is None) != (st.train_labels is None):
             raise InvalidInputError(
                 "y: give labels to every partial_fit call or to none (the model was fitted "
-                + ("with" if st["train_labels"] is not None else "without")
+                + ("with" if st.train_labels is not None else "without")
                 + " labels)"
             )
         for i, s in enumerate(seqs):
             if len(s) < 2:
                 raise InvalidInputError(f"sequence {i}: has {len(s)} frame(s); at least 2 are needed")
-        state = dict(st)
-        if self._is_behaviours():
+        state = st.to_dict()
+        if st.is_behaviours:
             self._partial_fit_behaviours(seqs, state)
             return self
-        if "type_paths" in st:
+        if st.is_pooled:
             self._partial_fit_pooled(seqs, labels, state)
             return self
-        cover = _covering_args(self.covering, st)
+        cover = _covering_args(self.covering, state)
         seed = check_seed(self.random_state)
-        if self.incremental == "exact" and "chains" in st:
+        if self.incremental == "exact" and st.chains is not None:
             res = _primcore.refit_model(
-                chain_args(st["chains"]),
+                chain_args(st.chains),
                 seqs,
                 cover,
                 n_augment=int(self.n_augment),
@@ -866,23 +874,24 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             model, renumber, paths, new_type, _ = self.model_.partial_fit(
                 seqs, cover, n_augment=int(self.n_augment), seed=seed, theta=self.theta_
             )
-            state["train_state_paths"] = [[renumber[s] for s in p] for p in st["train_state_paths"]] + [
+            state["train_state_paths"] = [[renumber[s] for s in p] for p in st.train_state_paths] + [
                 list(p) for p in paths
             ]
-            state["new_type"] = list(st["new_type"]) + list(new_type)
-        if labels is not None:
-            state["train_labels"] = list(st["train_labels"]) + [str(v) for v in labels]
-        if "train_starts" in st:
-            state["train_starts"] = list(st["train_starts"]) + [_start_of(x) for x in seqs]
+            state["new_type"] = list(st.new_type) + list(new_type)
+        if labels is not None and st.train_labels is not None:
+            state["train_labels"] = list(st.train_labels) + [str(v) for v in labels]
+        if st.train_starts is not None:
+            state["train_starts"] = list(st.train_starts) + [_start_of(x) for x in seqs]
         _add_floors(state, seqs)
-        state["max_train_frames"] = max([int(st.get("max_train_frames", 0))] + [len(x) for x in seqs])
+        state["max_train_frames"] = max([int(st.max_train_frames or 0)] + [len(x) for x in seqs])
         # The per-frame scores of earlier sequences were taken on the model of their time
         # (their frames are gone); they only set the "unknown" likelihood thresholds.
         old_scores = list(state.pop("train_scores", []))
         _check_representable(model, self.scale_)
-        self._restore(state, model)
+        self._restore(TrainingRecord.from_dict(state), model)
         new = self._decode_valid(seqs)
-        self.fit_state_["train_scores"] = old_scores + [lp / len(s) for (_, lp, _), s in zip(new, seqs)]
+        scores = old_scores + [lp / len(s) for (_, lp, _), s in zip(new, seqs)]
+        self.fit_state_ = self.fit_state_.replace(train_scores=scores)
         self._set_thresholds()
         return self
 
@@ -900,7 +909,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             state, _pooled.concat_segments(state["segments"], segments), list(state["lag_sums"]) + sums
         )
         _check_representable(model, state["scale"])
-        self._restore(state, model)
+        self._restore(TrainingRecord.from_dict(state), model)
 
     def _partial_fit_pooled(
         self, seqs: list[np.ndarray], labels: Optional[np.ndarray], state: dict[str, Any]
@@ -959,18 +968,18 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
 
     def _set_thresholds(self) -> None:
         st = self.fit_state_
-        if "type_paths" in st:
+        if st.is_pooled:
             self.score_threshold_ = _pooled.thresholds(self)
             # per-frame start and transition log-probability of each class's training
             # demonstrations: what separates a stream event's joint score from its emissions
-            types = np.asarray(st["types"], dtype=int)
-            trans = np.asarray(st["trans_scores"], dtype=float)
+            types = np.asarray(st.types, dtype=int)
+            trans = np.asarray(st.trans_scores, dtype=float)
             self._trans_per_frame = {
                 c.index: float(np.mean(trans[types == c.index])) if (types == c.index).any() else 0.0
                 for c in self.action_classes_
             }
             return
-        per_frame = np.asarray(st["train_scores"], dtype=float)
+        per_frame = np.asarray(st.train_scores, dtype=float)
         cls = np.asarray([self._path_class.get(p, -1) for p in self.paths_], dtype=int)
         ok = np.isfinite(per_frame) & (cls >= 0)
         resid = []
@@ -978,32 +987,32 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             v = per_frame[ok & (cls == c)]
             resid.extend((v - v.mean()).tolist())
         spread = float(np.std(resid)) if resid else 0.0
-        margin = max(3.0 * spread, 2.0 * st["n_features"])
+        margin = max(3.0 * spread, 2.0 * st.n_features)
         thr = {}
         for c in range(len(self.action_classes_)):
             v = per_frame[ok & (cls == c)]
             thr[c] = float(v.min() - margin) if v.size else -math.inf
         self.score_threshold_ = thr
 
-    def _restore(self, state: dict, model: Any, recognition: Any = None) -> None:
-        """Sets every fitted attribute from the plain fit state and the Rust model (and the
+    def _restore(self, state: TrainingRecord, model: Any, recognition: Any = None) -> None:
+        """Sets every fitted attribute from the training record and the Rust model (and the
         model recognition decodes with, where ``model`` shares states between types: see
         ``primcore::pool::Recognition``)."""
-        if (recognition is None) != ("recognition_of" not in state):
+        if (recognition is None) != (state.recognition_of is None):
             # only a damaged file or pickle gets here: fit itself always brings both or neither
             raise ModelFormatError("the fit state and the models disagree on a recognition model")
         self.fit_state_ = state
         self.model_ = model
         self._recognition = recognition
-        self._shared_of = None if recognition is None else np.asarray(state["recognition_of"], dtype=np.int64)
-        self._model_dim = int(state["n_features"])
-        self.n_features_in_ = int(state.get("input_features", state["n_features"]))
-        self._velocity = state.get("velocity")
-        scale = float(state.get("scale", 1.0))
+        self._shared_of = None if recognition is None else np.asarray(state.recognition_of, dtype=np.int64)
+        self._model_dim = int(state.n_features)
+        self.n_features_in_ = int(state.n_features if state.input_features is None else state.input_features)
+        self._velocity = state.velocity
+        scale = float(state.scale)
         self.scale_ = scale
-        self.alpha_ = state["alpha"] * scale
-        self.noise_ = np.asarray(state["noise"]) * scale
-        self.theta_ = state["theta"]
+        self.alpha_ = state.alpha * scale
+        self.noise_ = np.asarray(state.noise) * scale
+        self.theta_ = state.theta
         self.n_states_ = model.n_states
         self.means_ = model.means() * scale
         # two factors: scale**2 alone overflows a Python float from 2**512 on, where the
@@ -1015,22 +1024,22 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         )
         self.startprob_ = model.startprob()
         self.state_labels_ = [tuple(v) for v in model.labels()]
-        if "train_starts" in state:  # exactly rounded, so the same in any order
-            starts = np.asarray(state["train_starts"], dtype=float).reshape(-1, self._model_dim)
+        if state.train_starts is not None:  # exactly rounded, so the same in any order
+            starts = np.asarray(state.train_starts, dtype=float).reshape(-1, self._model_dim)
             self._start_mean = np.array([math.fsum(c) / len(c) for c in starts.T])
         else:  # files of the first format release
-            self._start_mean = np.asarray(state["start_mean"], dtype=float)
-        self.structure_ = "behaviours" if state.get("structure") == "behaviours" else "actions"
+            self._start_mean = np.asarray(state.start_mean, dtype=float)
+        self.structure_ = "behaviours" if state.is_behaviours else "actions"
         if self.structure_ == "behaviours":
             reading = _behaviours.reading(state, self.grouping, self.probabilities)
-        elif "type_paths" in state:
+        elif state.is_pooled:
             reading = _pooled.reading(state, self.primitives, self.probabilities)
         else:
             reading = thesis_reading(state, self.primitives, self.grouping, self.probabilities)
         self._install(reading)
-        if "type_paths" in state:
+        if state.is_pooled:
             self._decoder_logs = _pooled.TransitionLogs(self._decoder_model)
-            self.types_ = np.asarray(state["types"], dtype=np.int64)
+            self.types_ = np.asarray(state.types, dtype=np.int64)
         else:
             self.types_ = np.asarray([self._path_class.get(p, -1) for p in self.paths_], dtype=np.int64)
         if recognition is None:
@@ -1055,7 +1064,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         self._shared: Optional[tuple[Any, Any]] = None
         if recognition is not None:
             self._shared = (model.path_decoder(self._valid_states, prior), _pooled.TransitionLogs(model))
-        if "train_scores" in state and not self._is_behaviours():
+        if state.train_scores is not None and not state.is_behaviours:
             self._set_thresholds()
 
     @property
@@ -1083,7 +1092,8 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
     def _is_behaviours(self) -> bool:
         """Whether this fitted model is a behaviour model (:mod:`primitives._behaviours`):
         every path of it is valid, so it decodes without path constraints."""
-        return getattr(self, "fit_state_", {}).get("structure") == "behaviours"
+        record = getattr(self, "fit_state_", None)
+        return record is not None and record.is_behaviours
 
     def _install(self, reading: Reading) -> None:
         """Sets the attributes of how this model reads paths (primitives._reading)."""
@@ -1291,7 +1301,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         if w < 0:
             return UNKNOWN
         c = self._valid_class[w]
-        if "type_paths" in self.fit_state_:
+        if self.fit_state_.is_pooled:
             if states is not None and len(states) == n_frames:
                 score = _pooled.emission_score(logs or self._decoder_logs, lp, states)
             else:  # a stream event: its joint score less the class's typical transition terms
@@ -1316,18 +1326,19 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         match no model state and span less than two ``alpha`` of arc length (rests, the
         jitter at the end) are dropped."""
         st = self.fit_state_
+        cover_args = _covering_args(self.covering, st.to_dict())
         cols, origin = self._shift_setup()
-        if "type_paths" in st:
+        if st.is_pooled:
             # pooled states already hold the spread: the test sequence's Gaussians are not
             # widened, and a Gaussian matches a state at the level its training segments reach
-            cover = dict(_covering_args(self.covering, st), noise=[0.0] * self._model_dim)
+            cover = dict(cover_args, noise=[0.0] * self._model_dim)
             pieces = self.model_.approximate(
-                seqs, cover, theta=1.0, shift_cols=cols, origin=origin.tolist(), floors=st["state_floors"]
+                seqs, cover, theta=1.0, shift_cols=cols, origin=origin.tolist(), floors=st.state_floors
             )
         else:
             pieces = self.model_.approximate(
                 seqs,
-                _covering_args(self.covering, st),
+                cover_args,
                 theta=self.theta_ * self._approx_factor,
                 shift_cols=cols,
                 origin=origin.tolist(),
@@ -1341,7 +1352,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
                     length = (
                         np.linalg.norm(np.diff(part[:, cols], axis=0), axis=1).sum() if b - a > 1 else 0.0
                     )
-                    if length >= 2 * st["alpha"]:
+                    if length >= 2 * st.alpha:
                         segs.append(Segment(UNKNOWN, a, b))
                     continue
                 if strict:
@@ -1478,7 +1489,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             model_dim=int(self._model_dim),
             velocity=self._velocity,
             scale=float(self.scale_),
-            max_train_frames=int(self.fit_state_.get("max_train_frames", 2500)),
+            max_train_frames=int(self.fit_state_.max_train_frames or 2500),
             beam=self.beam,
             # bound to the model installed now (self is a view of it: primitives._snapshot)
             label=self._valid_label,
@@ -1498,12 +1509,12 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
                 "fit states are kept by the pooled action models; a behaviour model "
                 '(structure="behaviours") grows with partial_fit instead'
             )
-        if "type_paths" not in self.fit_state_:
+        if not self.fit_state_.is_pooled:
             raise InvalidInputError(
                 'fit states are kept by pooled models (pooling="type", the default); a '
                 'pooling="none" model merges its chains with partial_fit instead'
             )
-        covering, seqs = split_state(self.fit_state_)
+        covering, seqs = split_state(self.fit_state_.to_dict())
         return FitState("PrimitiveLearner", plain_params(self), covering, seqs)
 
     @classmethod
@@ -1549,9 +1560,12 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         """The fitted learner of ``parts`` (:meth:`to_parts`). The parameters are checked
         against the model's dimension; the fit state is trusted (a model file's is
         validated by :mod:`primitives.persistence` first)."""
+        record = parts.fit_state
+        if not isinstance(record, TrainingRecord):  # a fit-state dict (TrainingRecord.to_dict)
+            record = TrainingRecord.from_dict(dict(record))
         learner = cls(**parts.params)
         learner._check_params(parts.model.dim)
-        learner._restore(dict(parts.fit_state), parts.model, parts.recognition)
+        learner._restore(record, parts.model, parts.recognition)
         return learner
 
     @reads
@@ -1561,30 +1575,37 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
 
     # ------------------------------------------------------------------ pickling
     def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        model = state.pop("model_", None)
-        # derived caches are rebuilt by _restore
-        for k in [k for k in state if k.startswith("_") and k != "_sklearn_version"]:
-            state.pop(k)
-        fitted = {k for k in state if k.endswith("_") and not k.startswith("__")}
-        for k in fitted - {"fit_state_"}:
-            state.pop(k)
-        if model is not None:
-            state["__model_parts__"] = model.to_parts()
-        if getattr(self, "_recognition", None) is not None:
-            state["__recognition_parts__"] = self._recognition.to_parts()
+        # the parameters (every plain attribute), and a fitted model as its parts
+        # (to_parts): what from_parts rebuilds every fitted and derived attribute from
+        state = {k: v for k, v in self.__dict__.items() if not k.startswith("_") and not k.endswith("_")}
+        if hasattr(self, "model_"):
+            parts = self.to_parts()
+            state["__parts__"] = {
+                "fit_state": parts.fit_state,
+                "model": parts.model.to_parts(),
+                "recognition": None if parts.recognition is None else parts.recognition.to_parts(),
+            }
         return state
 
     def __setstate__(self, state: dict) -> None:
-        parts = state.pop("__model_parts__", None)
-        own = state.pop("__recognition_parts__", None)
+        state = dict(state)
+        stored = state.pop("__parts__", None)
+        if stored is None:  # pickles of earlier releases: the fit state and the models apart
+            record = state.pop("fit_state_", None)
+            if isinstance(record, dict):
+                record = TrainingRecord.from_dict(record)
+            parts, own = state.pop("__model_parts__", None), state.pop("__recognition_parts__", None)
+        else:
+            record, parts, own = stored["fit_state"], stored["model"], stored["recognition"]
         if "_shift_cols" in state:  # pickles of releases before shift_columns was a parameter
             state.setdefault("shift_columns", state.pop("_shift_cols"))
         self.__dict__.update(state)
-        if parts is not None:
-            if self._is_behaviours():  # a looping model: built again from its groups
-                model = _behaviours.build(self.fit_state_)
-            else:
-                model = _primcore.HmmModel.from_parts(**parts)
-            recognition = None if own is None else _primcore.HmmModel.from_parts(**own)
-            self._restore(self.fit_state_, model, recognition)
+        if parts is None or record is None:
+            return
+        if record.is_behaviours:  # a looping model: built again from its groups
+            model = _behaviours.build(record.to_dict())
+        else:
+            model = _primcore.HmmModel.from_parts(**parts)
+        recognition = None if own is None else _primcore.HmmModel.from_parts(**own)
+        fitted = type(self).from_parts(ModelParts(self.get_params(deep=False), record, model, recognition))
+        self.__dict__.update(fitted.__dict__)

@@ -35,6 +35,7 @@ from ._pooled import segment_args
 from ._validation import check_positive
 from .errors import InvalidInputError, ModelFormatError, NotFittedError
 from .fit_state import ModelParts, canonical_state, chain_args, plain_params
+from .record import TrainingRecord
 
 MAGIC = b"\x89PRIM\r\n\x1a"
 # 2: the fit state keeps the covering chains (exact partial_fit) and the first frames of the
@@ -104,7 +105,7 @@ def _doc(learner: Any) -> dict:
         "params": _jsonable(parts.params),
         # the training sequences in canonical order: the same bytes for the same data in
         # any order, and for a model built from merged fit states
-        "fit_state": _jsonable(_canonical(parts.fit_state)),
+        "fit_state": _jsonable(_canonical(parts.fit_state.to_dict())),
         "model": _jsonable(parts.model.to_parts()),
         **({} if parts.recognition is None else {"recognition": _jsonable(parts.recognition.to_parts())}),
     }
@@ -290,7 +291,7 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
             raise ModelFormatError("the fit state has neither first frames nor their mean")
         recognition = _recognition(doc, state, model, len(paths))
         # the parameters are checked against the model's dimension there
-        learner = cls.from_parts(ModelParts(params, state, model, recognition))
+        learner = cls.from_parts(ModelParts(params, TrainingRecord.from_dict(state), model, recognition))
     except ModelFormatError:
         raise
     except InvalidInputError as exc:

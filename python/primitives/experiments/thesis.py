@@ -244,7 +244,7 @@ def section_order(rep: Report, split: Split) -> None:
     fixed = {
         "alpha": ol.alpha_,
         "noise": list(ol.noise_),
-        "segment_frames": int(ol.fit_state_["segment_frames"]),
+        "segment_frames": int(ol.fit_state_.segment_frames),
         "velocity_threshold": base.velocity_threshold_,
     }
     ref = ObjectContextLearner(rate=RATE, **fixed).fit(demos, y).object_learner_
