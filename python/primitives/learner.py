@@ -536,15 +536,21 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         )
         return seqs, labels, state
 
+    def _merging(self) -> dict[str, Any]:
+        """The settings of the thesis's merge (fit_model, refit_model) as primcore takes them."""
+        return {
+            "n_augment": int(self.n_augment),
+            "seed": check_seed(self.random_state),
+            "theta": None if self.theta is None else float(self.theta),
+            "merge": self.merge,
+        }
+
     def _fit_thesis(self, seqs: list[np.ndarray], state: dict[str, Any], online: bool) -> None:
         """The thesis's procedure (``pooling="none"``): every chain merged on its own."""
         res = _primcore.fit_model(
             seqs,
             _covering_args(self.covering, state),
-            n_augment=int(self.n_augment),
-            seed=check_seed(self.random_state),
-            theta=None if self.theta is None else float(self.theta),
-            merge=self.merge,
+            **self._merging(),
             online=online,
         )
         if self.incremental == "exact":
@@ -766,10 +772,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         res = _primcore.fit_model(
             seqs,
             _thesis_cover(self.covering, state),
-            n_augment=int(self.n_augment),
-            seed=check_seed(self.random_state),
-            theta=None if self.theta is None else float(self.theta),
-            merge=self.merge,
+            **self._merging(),
             online=True,
         )
         return self._thesis_classes(state, res)
@@ -854,10 +857,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
                 chain_args(st.chains),
                 seqs,
                 cover,
-                n_augment=int(self.n_augment),
-                seed=seed,
-                theta=None if self.theta is None else float(self.theta),
-                merge=self.merge,
+                **self._merging(),
             )
             model = res.model
             state["chains"] = dict(res.chains)
@@ -959,10 +959,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             chain_args(state["thesis_chains"]),
             seqs,
             _thesis_cover(self.covering, state),
-            n_augment=int(self.n_augment),
-            seed=check_seed(self.random_state),
-            theta=None if self.theta is None else float(self.theta),
-            merge=self.merge,
+            **self._merging(),
         )
         return self._thesis_classes(state, res)
 

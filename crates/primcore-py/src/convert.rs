@@ -2,7 +2,8 @@
 
 use crate::prelude::*;
 use numpy::{
-    IntoPyArray, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+    IntoPyArray, PyArray1, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
+    PyUntypedArrayMethods,
 };
 use primcore::covering::{CoverConfig, Covering};
 use primcore::seq::Seq;
@@ -10,6 +11,14 @@ use primcore::serial::{ChainParts, SegmentParts};
 use primcore::{PrimError, Result as CoreResult};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+
+/// A decoded state path as a NumPy int64 array.
+pub(crate) fn path_array(py: Python<'_>, path: Vec<usize>) -> Bound<'_, PyArray1<i64>> {
+    path.into_iter()
+        .map(|s| s as i64)
+        .collect::<Vec<_>>()
+        .into_pyarray(py)
+}
 
 /// Borrows C-contiguous float64 (T, d) arrays as row-major slices.
 pub(crate) fn slices<'a>(

@@ -56,16 +56,8 @@ impl ValidPathDecoder {
         Ok(out
             .into_iter()
             .map(|r| match r {
-                Some((w, d)) => (
-                    w as i64,
-                    d.logprob,
-                    d.path
-                        .into_iter()
-                        .map(|s| s as i64)
-                        .collect::<Vec<_>>()
-                        .into_pyarray(py),
-                ),
-                None => (-1, f64::NEG_INFINITY, Vec::<i64>::new().into_pyarray(py)),
+                Some((w, d)) => (w as i64, d.logprob, path_array(py, d.path)),
+                None => (-1, f64::NEG_INFINITY, path_array(py, Vec::new())),
             })
             .collect())
     }

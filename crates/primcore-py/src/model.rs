@@ -117,16 +117,7 @@ impl HmmModel {
         };
         Ok(out
             .into_iter()
-            .map(|d| {
-                (
-                    d.logprob,
-                    d.path
-                        .into_iter()
-                        .map(|s| s as i64)
-                        .collect::<Vec<_>>()
-                        .into_pyarray(py),
-                )
-            })
+            .map(|d| (d.logprob, path_array(py, d.path)))
             .collect())
     }
 
