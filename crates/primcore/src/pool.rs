@@ -290,15 +290,24 @@ pub fn fit_pooled(
         *m = order.into_iter().map(|k| m[k]).collect();
     }
 
-    // 1. profiles, and the leave-one-out scores within each type
+    // 1. profiles, and the leave-one-out scores within each type: the types are independent,
+    //    so they are built in parallel (each by the same code, so the same bits)
+    let built = crate::batch::par_map(
+        n_types,
+        |t| {
+            let m = &members[t];
+            let chains: Vec<&[SegStats]> = m.iter().map(|&i| segs[i].as_slice()).collect();
+            let arc: Vec<&[f64]> = m.iter().map(|&i| arcs[i].as_slice()).collect();
+            let p = build_profile(&chains, &arc, typical, &cfg.profile)?;
+            let scores = loo_scores(&chains, &p, &cfg.profile);
+            Ok((p, scores))
+        },
+        stop,
+    )?;
     let mut profiles: Vec<Profile> = Vec::with_capacity(n_types);
     let mut loo = vec![f64::NAN; segs.len()];
-    for m in &members {
-        check(stop)?;
-        let chains: Vec<&[SegStats]> = m.iter().map(|&i| segs[i].as_slice()).collect();
-        let arc: Vec<&[f64]> = m.iter().map(|&i| arcs[i].as_slice()).collect();
-        let p = build_profile(&chains, &arc, typical, &cfg.profile)?;
-        for (&i, v) in m.iter().zip(loo_scores(&chains, &p, &cfg.profile)) {
+    for ((p, scores), m) in built.into_iter().zip(&members) {
+        for (&i, v) in m.iter().zip(scores) {
             loo[i] = v;
         }
         profiles.push(p);
