@@ -788,6 +788,36 @@ mod tests {
     }
 
     #[test]
+    fn the_model_is_the_same_on_one_thread_and_on_two() {
+        // the profiles are built in parallel: the schedule must not change a bit
+        let mut rng = SplitMix64::new(5);
+        let mut segs = Vec::new();
+        let mut types = Vec::new();
+        for rep in 0..24 {
+            segs.push(match rep % 3 {
+                0 => push((1.0, 0.0), 4 + rep % 3, &mut rng),
+                1 => push((0.0, 1.0), 4 + rep % 3, &mut rng),
+                _ => turn(rep % 2 == 0, &mut rng),
+            });
+            types.push(rep % 3);
+        }
+        let fit = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| fit_pooled(&segs, &segs, &arcs(&segs), &types, &cfg(true), &Never))
+                .unwrap()
+        };
+        let (one, two) = (fit(1), fit(2));
+        assert_eq!(one.model.to_parts(), two.model.to_parts());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&one.loo), bits(&two.loo));
+        assert_eq!(one.paths, two.paths);
+        assert_eq!(one.type_paths, two.type_paths);
+    }
+
+    #[test]
     fn bad_types_are_refused() {
         let mut rng = SplitMix64::new(1);
         let segs = vec![push((1.0, 0.0), 3, &mut rng)];
