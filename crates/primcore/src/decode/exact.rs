@@ -110,6 +110,11 @@ pub(crate) fn decode(
     // for a == 0), writing back-pointers for frames a..b when `back` is given. Pipelined:
     // the emissions of the next chunk are computed on another core while this one relaxes
     // the current chunk (the same values either way, so the same path)
+    // the share of the next chunk's emissions the other core computes: all of them when
+    // they take less than the relaxation, else what makes both cores finish together (the
+    // relaxing core computes the rest), adapted from the timings of the chunks so far. The
+    // values are the same whoever computes them.
+    let mut share = Share::default();
     let mut sweep = |a: usize, b: usize, delta: &mut Vec<f64>, back: Option<&mut Back>| {
         let mut back = back;
         let mut f0 = a;
@@ -121,17 +126,26 @@ pub(crate) fn decode(
             let f1 = (f0 + ch).min(b);
             if pipelined {
                 let (g0, g1) = (f1, (f1 + ch).min(b));
+                let mid = g0 + share.frames(g1 - g0);
                 {
-                    let (ahead, table, next) = (&mut ahead, &table, &mut next);
+                    let (helper, own) = ahead[..(g1 - g0) * u].split_at_mut((mid - g0) * u);
+                    let (table, next) = (&table, &mut next);
                     let back = back.as_deref_mut();
-                    rayon::join(
+                    let (t_help, (t_relax, t_own)) = rayon::join(
                         || {
-                            if g0 < g1 {
-                                fill(g0, g1, ahead)
-                            }
+                            let t = std::time::Instant::now();
+                            fill(g0, mid, helper);
+                            t.elapsed()
                         },
-                        || relax(g, table, u, f0, f1, a, delta, next, back),
+                        || {
+                            let t = std::time::Instant::now();
+                            relax(g, table, u, f0, f1, a, delta, next, back);
+                            let relaxed = t.elapsed();
+                            fill(mid, g1, own);
+                            (relaxed, t.elapsed() - relaxed)
+                        },
                     );
+                    share.update(mid - g0, g1 - mid, f1 - f0, t_help, t_own, t_relax);
                 }
                 std::mem::swap(&mut table, &mut ahead);
             } else {
@@ -189,6 +203,46 @@ pub(crate) fn decode(
         logprob: best,
         path,
     }))
+}
+
+/// How a pipelined sweep shares a chunk's emissions between the two cores (see `decode`):
+/// the emission and relaxation costs per frame, smoothed over the chunks so far.
+#[derive(Default)]
+struct Share {
+    emit: f64,
+    relax: f64,
+}
+
+impl Share {
+    /// Frames of a chunk of `m` the other core computes (at least half of them).
+    fn frames(&self, m: usize) -> usize {
+        if self.emit <= 0.0 {
+            return m;
+        }
+        // the other core's e p m equals this one's r m + e (1 - p) m
+        let p = ((self.relax + self.emit) / (2.0 * self.emit)).clamp(0.5, 1.0);
+        ((p * m as f64).round() as usize).min(m)
+    }
+
+    fn update(
+        &mut self,
+        helped: usize,
+        own: usize,
+        relaxed: usize,
+        t_help: std::time::Duration,
+        t_own: std::time::Duration,
+        t_relax: std::time::Duration,
+    ) {
+        let frames = helped + own;
+        if frames == 0 || relaxed == 0 {
+            return;
+        }
+        let emit = (t_help + t_own).as_secs_f64() / frames as f64;
+        let relax = t_relax.as_secs_f64() / relaxed as f64;
+        let w = if self.emit <= 0.0 { 1.0 } else { 0.25 };
+        self.emit += w * (emit - self.emit);
+        self.relax += w * (relax - self.relax);
+    }
 }
 
 /// Relaxes frames `f0..f1` of a sweep that began at frame `a`, whose emissions are the rows
