@@ -78,12 +78,24 @@ pub(crate) fn decode(
     stop: &dyn Interrupt,
     budget: usize,
 ) -> Result<Option<Decoded>> {
+    decode_sharing(g, cols, seq, stop, budget, Share::default())
+}
+
+/// [`decode`] with the pipelined sweeps' emissions shared by `share` (tests fix it).
+fn decode_sharing(
+    g: &Graph,
+    cols: Columns<'_>,
+    seq: Seq<'_>,
+    stop: &dyn Interrupt,
+    budget: usize,
+    mut share: Share,
+) -> Result<Option<Decoded>> {
     let (em, used, data, t) = (cols.em, cols.used, seq.data, seq.t);
     let pipelined = t >= PIPELINE_MIN && rayon::current_num_threads() > 1;
     if pipelined && rayon::current_thread_index().is_none() {
         // called from outside rayon's pool (one sequence from Python, say): enter it once,
         // as each join from outside would hand its work to the pool and wait for it
-        return rayon::scope(|_| decode(g, cols, seq, stop, budget));
+        return rayon::scope(|_| decode_sharing(g, cols, seq, stop, budget, share));
     }
     let n = g.n();
     let d = em.dim();
@@ -110,11 +122,7 @@ pub(crate) fn decode(
     // for a == 0), writing back-pointers for frames a..b when `back` is given. Pipelined:
     // the emissions of the next chunk are computed on another core while this one relaxes
     // the current chunk (the same values either way, so the same path)
-    // the share of the next chunk's emissions the other core computes: all of them when
-    // they take less than the relaxation, else what makes both cores finish together (the
-    // relaxing core computes the rest), adapted from the timings of the chunks so far. The
-    // values are the same whoever computes them.
-    let mut share = Share::default();
+    // `share`: the part of the next chunk's emissions the other core computes (see Share)
     let mut sweep = |a: usize, b: usize, delta: &mut Vec<f64>, back: Option<&mut Back>| {
         let mut back = back;
         let mut f0 = a;
@@ -205,17 +213,25 @@ pub(crate) fn decode(
     }))
 }
 
-/// How a pipelined sweep shares a chunk's emissions between the two cores (see `decode`):
-/// the emission and relaxation costs per frame, smoothed over the chunks so far.
-#[derive(Default)]
+/// How a pipelined sweep shares the next chunk's emissions between the two cores: the
+/// other core computes all of them when they take less than relaxing the current chunk,
+/// else the part that makes both cores finish together (the relaxing core computes the
+/// rest), from the emission and relaxation costs per frame measured on the chunks so far.
+/// The values are the same whoever computes them, so the share changes no result.
+#[derive(Debug, Clone, Copy, Default)]
 struct Share {
     emit: f64,
     relax: f64,
+    /// A fixed fraction instead (tests).
+    fixed: Option<f64>,
 }
 
 impl Share {
     /// Frames of a chunk of `m` the other core computes (at least half of them).
     fn frames(&self, m: usize) -> usize {
+        if let Some(p) = self.fixed {
+            return ((p * m as f64).round() as usize).min(m);
+        }
         if self.emit <= 0.0 {
             return m;
         }
@@ -243,6 +259,22 @@ impl Share {
         self.emit += w * (emit - self.emit);
         self.relax += w * (relax - self.relax);
     }
+}
+
+/// [`decode`] with the other core computing a fixed fraction of every chunk's emissions.
+#[cfg(test)]
+pub(crate) fn decode_fixed_share(
+    g: &Graph,
+    cols: Columns<'_>,
+    seq: Seq<'_>,
+    budget: usize,
+    fraction: f64,
+) -> Result<Option<Decoded>> {
+    let share = Share {
+        fixed: Some(fraction),
+        ..Share::default()
+    };
+    decode_sharing(g, cols, seq, &crate::interrupt::Never, budget, share)
 }
 
 /// Relaxes frames `f0..f1` of a sweep that began at frame `a`, whose emissions are the rows

@@ -155,6 +155,23 @@ fn pipelined_exact_decoding_equals_the_table_viterbi() {
                 check(got, &format!("threads={threads} budget={budget}"));
             }
         }
+        // the other core computing all, most, half or none of each chunk's emissions
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        for fraction in [1.0, 0.7, 0.5, 0.0] {
+            let cols = Columns {
+                em: &em,
+                used: &used,
+            };
+            let seq = Seq::new(&x, t, 2).unwrap();
+            let got = two
+                .install(|| exact::decode_fixed_share(&g, cols, seq, usize::MAX, fraction))
+                .unwrap()
+                .unwrap();
+            check(got, &format!("share {fraction}"));
+        }
     }
 }
 
