@@ -772,6 +772,21 @@ impl Sink for Ancestry<'_> {
         self.anc_next[j] = (a1 & keep1) | (a0 & !keep1);
     }
     #[inline]
+    fn run(&mut self, lo: usize, stay_first: bool, later: &[bool]) {
+        let m = later.len();
+        let (stay, from) = (&self.anc[lo..lo + m], &self.anc[lo - 1..lo - 1 + m]);
+        let (first, second) = if stay_first {
+            (stay, from)
+        } else {
+            (from, stay)
+        };
+        let out = &mut self.anc_next[lo..lo + m];
+        for (((o, &l), &a0), &a1) in out.iter_mut().zip(later).zip(first).zip(second) {
+            let keep1 = u32::from(l).wrapping_neg();
+            *o = (a1 & keep1) | (a0 & !keep1);
+        }
+    }
+    #[inline]
     fn word(&mut self, k: usize, bits: u64) {
         self.moved[self.base + k] = bits;
     }
@@ -925,6 +940,14 @@ mod tests {
     #[test]
     fn the_stream_equals_an_independent_table_viterbi() {
         let (sp, data) = spec(f64::INFINITY, usize::MAX);
+        // the dense step reads runs of the trie's paths as slices (Sink::run) besides pairs
+        let stretches = &sp.looped.pairs.stretches;
+        assert!(
+            stretches
+                .iter()
+                .any(|s| matches!(s, crate::decode::graph::Stretch::Run { .. })),
+            "{stretches:?}"
+        );
         let mut rng = SplitMix64::new(17);
         for case in 0..12 {
             let order: Vec<usize> = (0..1 + case % 5)

@@ -54,6 +54,86 @@ pub(crate) struct Pairs {
     pub(crate) own_column: bool,
     /// The nodes with more than two predecessors.
     pub(crate) wide: Vec<u32>,
+    /// The nodes in order as stretches the dense kernel treats alike, none across a
+    /// multiple of 64 (a word of back-pointer bits).
+    pub(crate) stretches: Vec<Stretch>,
+}
+
+/// Nodes `lo..hi` of the dense kernel: a run or any pairs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Stretch {
+    /// Every node j stays or comes from node j - 1, and emits column `col0 + (j - lo)`: the
+    /// layout of a trie's paths (each path's new nodes are numbered in order) and of a
+    /// chain's states, which the kernel reads as contiguous slices. `stay_first`: staying
+    /// is the first candidate (else coming from j - 1 is).
+    Run {
+        lo: u32,
+        hi: u32,
+        col0: u32,
+        stay_first: bool,
+    },
+    /// Nodes read through the flat pairs.
+    Pairs { lo: u32, hi: u32 },
+}
+
+/// Runs shorter than this are read as pairs (a run's loop pays off from a few vectors on).
+const MIN_RUN: usize = 8;
+
+/// The stretches of nodes `0..n`: maximal runs (see [`Stretch::Run`]) of at least
+/// [`MIN_RUN`] nodes, the rest as pairs, all cut at multiples of 64.
+fn stretches(preds: &[Vec<(usize, f64)>], col: &[u32]) -> Vec<Stretch> {
+    let n = preds.len();
+    // the order of a node's two candidates: 1 staying first, 2 coming first, 0 not a run
+    let kind = |j: usize| -> u8 {
+        if j == 0 || preds[j].len() != 2 || col[j] != col[j - 1].wrapping_add(1) {
+            return 0;
+        }
+        match (preds[j][0].0, preds[j][1].0) {
+            (a, b) if a == j && b == j - 1 => 1,
+            (a, b) if a == j - 1 && b == j => 2,
+            _ => 0,
+        }
+    };
+    let mut out = Vec::new();
+    let mut push = |lo: usize, hi: usize, run: u8| {
+        let mut a = lo;
+        while a < hi {
+            let b = hi.min((a / 64 + 1) * 64);
+            out.push(if run > 0 {
+                Stretch::Run {
+                    lo: a as u32,
+                    hi: b as u32,
+                    col0: col[a],
+                    stay_first: run == 1,
+                }
+            } else {
+                Stretch::Pairs {
+                    lo: a as u32,
+                    hi: b as u32,
+                }
+            });
+            a = b;
+        }
+    };
+    let (mut pairs_from, mut j) = (0, 0);
+    while j < n {
+        let k = kind(j);
+        if k == 0 {
+            j += 1;
+            continue;
+        }
+        let lo = j;
+        while j < n && kind(j) == k {
+            j += 1;
+        }
+        if j - lo >= MIN_RUN {
+            push(pairs_from, lo, 0);
+            push(lo, j, k);
+            pairs_from = j;
+        }
+    }
+    push(pairs_from, n, 0);
+    out
 }
 
 impl Pairs {
@@ -78,6 +158,7 @@ impl Pairs {
             stay_first,
             own_column,
             wide,
+            stretches: stretches(preds, col),
         }
     }
 }

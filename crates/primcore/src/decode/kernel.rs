@@ -21,6 +21,21 @@ pub(crate) trait Sink {
     fn choose_pair(&mut self, j: usize, later: bool, s0: u32, s1: u32) {
         self.choose(j, u16::from(later), if later { s1 } else { s0 });
     }
+    /// Nodes `lo..lo + later.len()` of a run ([`super::graph::Stretch::Run`]): node j took
+    /// its second candidate when `later[j - lo]` (coming from j - 1 when `stay_first`, else
+    /// staying). The run's form of [`Sink::choose_pair`], over contiguous slices.
+    #[inline]
+    fn run(&mut self, lo: usize, stay_first: bool, later: &[bool]) {
+        for (i, &l) in later.iter().enumerate() {
+            let j = lo + i;
+            let (stay, from) = (j as u32, (j - 1) as u32);
+            if stay_first {
+                self.choose_pair(j, l, stay, from);
+            } else {
+                self.choose_pair(j, l, from, stay);
+            }
+        }
+    }
     /// Nodes `64 k .. 64 k + 64`: bit i is set when node `64 k + i` took a candidate other
     /// than its first (the whole choice when no node has more than two).
     #[inline]
@@ -53,8 +68,41 @@ impl Sink for Bits<'_> {
 /// predecessors' `score` plus the edge weights) plus `row[col[j]]`. `score` holds the
 /// previous frame's scores (and at index n the silent node's, when the graph has one).
 /// Returns the best `next`. O(n + E).
+///
+/// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (the runs' loops in 4-wide
+/// vectors); adds, compares and selects only, so the same bits on every CPU.
 #[inline]
 pub(crate) fn pull<S: Sink>(
+    g: &Graph,
+    score: &[f64],
+    row: &[f64],
+    next: &mut [f64],
+    sink: &mut S,
+) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU supports AVX2 (checked just above).
+            return unsafe { pull_avx2(g, score, row, next, sink) };
+        }
+    }
+    pull_impl(g, score, row, next, sink)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn pull_avx2<S: Sink>(
+    g: &Graph,
+    score: &[f64],
+    row: &[f64],
+    next: &mut [f64],
+    sink: &mut S,
+) -> f64 {
+    pull_impl(g, score, row, next, sink)
+}
+
+#[inline(always)]
+fn pull_impl<S: Sink>(
     g: &Graph,
     score: &[f64],
     row: &[f64],
@@ -93,10 +141,13 @@ pub(crate) fn pull<S: Sink>(
     best_next
 }
 
-/// The pair loop of [`pull`]: every node's first two candidates, from flat arrays (all of
-/// them on chains and tries, the hot loop of exact decoding). `STAY_FIRST`: every node's first candidate
-/// is itself, read from `score[j]` directly; `OWN_COLUMN`: node j emits `row[j]`.
-#[inline]
+/// The pair loop of [`pull`]: every node's first two candidates (all of them on chains and
+/// tries, the hot loop of exact decoding), stretch by stretch. A run (a trie path's nodes)
+/// reads contiguous slices, a loop the compiler vectorises; other nodes read the flat
+/// pairs. `STAY_FIRST`: every node's first candidate is itself, read from `score[j]`
+/// directly; `OWN_COLUMN`: node j emits `row[j]`. The choices of a word's 64 nodes are kept
+/// as bytes and packed into its bits at its end.
+#[inline(always)]
 fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(
     g: &Graph,
     p: &super::graph::Pairs,
@@ -105,31 +156,98 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(
     next: &mut [f64],
     sink: &mut S,
 ) -> f64 {
+    use super::graph::Stretch;
     let n = g.n();
     let (a, wa, b, wb, col) = (&p.a[..n], &p.wa[..n], &p.b[..n], &p.wb[..n], &g.col[..n]);
     let next = &mut next[..n];
-    let mut best_next = f64::NEG_INFINITY;
-    for k in 0..n.div_ceil(64) {
-        let (lo, hi) = (k * 64, ((k + 1) * 64).min(n));
-        let mut bits = 0u64;
-        for j in lo..hi {
-            let s0 = if STAY_FIRST { j } else { a[j] as usize };
-            let v0 = score[s0] + wa[j];
-            let s1 = b[j];
-            let v1 = score[s1 as usize] + wb[j];
-            // a select, not a branch: which candidate wins is data dependent
-            let later = v1 > v0;
-            let best = if later { v1 } else { v0 };
-            bits = (bits >> 1) | (u64::from(later) << 63);
-            sink.choose_pair(j, later, s0 as u32, s1);
-            let v = best + row[if OWN_COLUMN { j } else { col[j] as usize }];
-            next[j] = v;
-            // not f64::max: scores are never NaN, and this is a plain select
-            best_next = if v > best_next { v } else { best_next };
+    let mut later = [false; 64];
+    for st in &p.stretches {
+        let (lo, hi) = match *st {
+            Stretch::Run { lo, hi, .. } | Stretch::Pairs { lo, hi } => (lo as usize, hi as usize),
+        };
+        let off = lo % 64;
+        let won = &mut later[off..off + (hi - lo)];
+        match *st {
+            Stretch::Run {
+                col0, stay_first, ..
+            } => {
+                let c0 = col0 as usize;
+                // the scores of each node's first and second candidates
+                let (stay, from) = (&score[lo..hi], &score[lo - 1..hi - 1]);
+                let (first, second) = if stay_first {
+                    (stay, from)
+                } else {
+                    (from, stay)
+                };
+                let (wa, wb, e) = (&wa[lo..hi], &wb[lo..hi], &row[c0..c0 + (hi - lo)]);
+                let out = &mut next[lo..hi];
+                for i in 0..out.len() {
+                    let (v0, v1) = (first[i] + wa[i], second[i] + wb[i]);
+                    // a select, not a branch: which candidate wins is data dependent
+                    let l = v1 > v0;
+                    won[i] = l;
+                    out[i] = (if l { v1 } else { v0 }) + e[i];
+                }
+                sink.run(lo, stay_first, won);
+            }
+            Stretch::Pairs { .. } => {
+                for (i, j) in (lo..hi).enumerate() {
+                    let s0 = if STAY_FIRST { j } else { a[j] as usize };
+                    let v0 = score[s0] + wa[j];
+                    let s1 = b[j];
+                    let v1 = score[s1 as usize] + wb[j];
+                    let l = v1 > v0;
+                    won[i] = l;
+                    sink.choose_pair(j, l, s0 as u32, s1);
+                    next[j] = (if l { v1 } else { v0 })
+                        + row[if OWN_COLUMN { j } else { col[j] as usize }];
+                }
+            }
         }
-        sink.word(k, bits >> (64 - (hi - lo)));
+        if hi % 64 == 0 || hi == n {
+            let k = (hi - 1) / 64;
+            sink.word(k, pack(&later[..hi - k * 64]));
+        }
     }
-    best_next
+    best_of(next)
+}
+
+/// Bit i set when `v[i]` (at most 64 of them).
+#[inline(always)]
+fn pack(v: &[bool]) -> u64 {
+    let mut bits = 0u64;
+    for (c, chunk) in v.chunks(8).enumerate() {
+        let mut bytes = [0u8; 8];
+        for (b, &x) in bytes.iter_mut().zip(chunk) {
+            *b = u8::from(x);
+        }
+        // eight 0/1 bytes to eight bits: the multiply gathers byte i's bit into bit 56 + i
+        let w = u64::from_le_bytes(bytes).wrapping_mul(0x0102_0408_1020_4080) >> 56;
+        bits |= w << (8 * c);
+    }
+    bits
+}
+
+/// The largest of `v` (-inf when empty), as four independent maxima (scores are never NaN,
+/// so the order does not change the result).
+#[inline(always)]
+fn best_of(v: &[f64]) -> f64 {
+    let mut acc = [f64::NEG_INFINITY; 4];
+    let mut chunks = v.chunks_exact(4);
+    for c in &mut chunks {
+        for (a, &x) in acc.iter_mut().zip(c) {
+            *a = if x > *a { x } else { *a };
+        }
+    }
+    for &x in chunks.remainder() {
+        acc[0] = if x > acc[0] { x } else { acc[0] };
+    }
+    let (l, r) = (acc[0].max(acc[1]), acc[2].max(acc[3]));
+    if r > l {
+        r
+    } else {
+        l
+    }
 }
 
 /// The candidates pushed in one sparse frame: per node the best so far, its rank and

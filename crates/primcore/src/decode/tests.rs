@@ -399,6 +399,125 @@ fn collapse_removes_repeats() {
     assert_eq!(collapse(&[1, 1, 2, 2, 2, 3, 1]), vec![1, 2, 3, 1]);
 }
 
+/// Runs of the dense kernel (a chain's states, a trie path's nodes: contiguous slices, each
+/// candidate order, each node its own column or not) against the table Viterbi and the
+/// path oracle, and the runs the graphs are cut into.
+#[test]
+fn runs_equal_the_references() {
+    use super::graph::Stretch;
+    // 0..10 then two branches: 10..20 and 20..30 (entered from 9), and 29 -> 19
+    let means: Vec<f64> = (0..30).map(|i| i as f64 * 1.5).collect();
+    let mut trans = Vec::new();
+    for i in 0..30 {
+        trans.push((i, i, 3.0));
+        if i != 19 && i != 29 {
+            trans.push((i, i + 1, 1.0));
+        }
+    }
+    trans.push((9, 20, 1.0));
+    trans.push((29, 19, 1.0));
+    let model = hand_model(&means, &trans, &[(0, 1.0)]);
+    let mut rng = crate::rng::SplitMix64::new(11);
+    let t = 120;
+    let x: Vec<f64> = (0..t)
+        .map(|i| 30.0 * i as f64 / t as f64 + 1.5 * rng.normal())
+        .collect();
+    let runs = |st: &[Stretch]| -> Vec<(u32, u32, bool)> {
+        st.iter()
+            .filter_map(|s| match *s {
+                Stretch::Run {
+                    lo, hi, stay_first, ..
+                } => Some((lo, hi, stay_first)),
+                Stretch::Pairs { .. } => None,
+            })
+            .collect()
+    };
+    // the HMM itself: each state's candidates in source order, j - 1 before j
+    let g = model_graph(&model).unwrap();
+    assert!(
+        runs(&g.pairs.stretches).iter().any(|r| !r.2),
+        "{:?}",
+        g.pairs.stretches
+    );
+    let want = model_oracle(&model, &x, t).unwrap();
+    let got = decode_model(&model, Seq::new(&x, t, 1).unwrap(), Beam::EXACT, &Never)
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        (got.path, got.logprob.to_bits()),
+        (want.path, want.logprob.to_bits())
+    );
+    // tries: the first path's nodes are states 0..20, the second's new ones 20..30 (a run
+    // from node 21 on), and with 29 -> 19 state 19 in two nodes (columns not the nodes)
+    for paths in [
+        vec![(0..20).collect::<Vec<_>>(), (0..10).chain(20..30).collect()],
+        vec![
+            (0..20).collect(),
+            (0..10).chain(20..30).chain([19]).collect(),
+        ],
+    ] {
+        let dec = PathDecoder::new(&model, &paths).unwrap();
+        let st = &dec.graph.pairs.stretches;
+        let r = runs(st);
+        assert!(
+            r.iter().all(|r| r.2) && r.iter().any(|r| r.0 == 21),
+            "{st:?}"
+        );
+        // none across a word of back-pointer bits
+        assert!(st.iter().all(|s| match *s {
+            Stretch::Run { lo, hi, .. } | Stretch::Pairs { lo, hi } => (hi - 1) / 64 == lo / 64,
+        }));
+        let (wa, da) = best_valid_path(&model, &paths, None, &x, t).unwrap();
+        for beam in [Beam::EXACT, Beam::new(1e300).unwrap()] {
+            let (wb, db) = dec
+                .decode(Seq::new(&x, t, 1).unwrap(), beam)
+                .unwrap()
+                .unwrap();
+            assert_eq!((wa, &da.path), (wb, &db.path));
+            assert!((da.logprob - db.logprob).abs() < 1e-9);
+        }
+    }
+    // a chain of 150 states: runs cut at 64 and 128 (words of back-pointer bits), as the
+    // HMM and as the trie of two of its paths
+    let means: Vec<f64> = (0..150).map(|i| i as f64).collect();
+    let trans: Vec<(usize, usize, f64)> = (0..150)
+        .flat_map(|i| [(i, i, 4.0), (i, (i + 1).min(149), 1.0)])
+        .collect();
+    let chain = hand_model(&means, &trans, &[(0, 1.0)]);
+    let t = 400;
+    let x: Vec<f64> = (0..t)
+        .map(|i| 150.0 * i as f64 / t as f64 + rng.normal())
+        .collect();
+    let g = model_graph(&chain).unwrap();
+    assert!(runs(&g.pairs.stretches).iter().any(|r| r.0 == 64));
+    let want = model_oracle(&chain, &x, t).unwrap();
+    for budget in [usize::MAX, 64] {
+        let used: Vec<usize> = (0..150).collect();
+        let em = crate::emission::Emissions::new(&chain);
+        let cols = Columns {
+            em: &em,
+            used: &used,
+        };
+        let got = exact::decode(&g, cols, Seq::new(&x, t, 1).unwrap(), &Never, budget)
+            .unwrap()
+            .unwrap();
+        assert_eq!(got.path, want.path);
+        assert_eq!(got.logprob.to_bits(), want.logprob.to_bits());
+    }
+    let paths = vec![(0..150).collect::<Vec<_>>(), (0..100).collect()];
+    let dec = PathDecoder::new(&chain, &paths).unwrap();
+    assert!(runs(&dec.graph.pairs.stretches)
+        .iter()
+        .any(|r| r.0 == 128 && r.2));
+    let (wa, da) = best_valid_path(&chain, &paths, None, &x, t).unwrap();
+    let (wb, db) = dec
+        .decode(Seq::new(&x, t, 1).unwrap(), Beam::EXACT)
+        .unwrap()
+        .unwrap();
+    assert_eq!((wa, &da.path), (wb, &db.path));
+    assert!((da.logprob - db.logprob).abs() < 1e-9);
+}
+
 /// Every layout of the dense kernel (any in-degree; pairs; pairs with the node itself
 /// first; each node its own column or not) against the table Viterbi and the path oracle.
 #[test]
