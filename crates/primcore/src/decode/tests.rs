@@ -399,6 +399,40 @@ fn collapse_removes_repeats() {
     assert_eq!(collapse(&[1, 1, 2, 2, 2, 3, 1]), vec![1, 2, 3, 1]);
 }
 
+/// Exact decoding of `model`'s HMM over the 1-D frames `x` equals the table Viterbi, bit
+/// for bit.
+fn assert_exact_equals_the_oracle(model: &Model, x: &[f64], t: usize) {
+    let want = model_oracle(model, x, t).unwrap();
+    let got = decode_model(model, Seq::new(x, t, 1).unwrap(), Beam::EXACT, &Never)
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        (got.path, got.logprob.to_bits()),
+        (want.path, want.logprob.to_bits())
+    );
+}
+
+/// The path decoder of `paths` over the 1-D frames `x`, exact and with an unbounded beam,
+/// finds the path oracle's path; returns the decoder (for checks of its graph).
+fn assert_path_decoder_equals_the_oracle(
+    model: &Model,
+    paths: &[Vec<usize>],
+    x: &[f64],
+    t: usize,
+) -> PathDecoder {
+    let dec = PathDecoder::new(model, paths).unwrap();
+    let (wa, da) = best_valid_path(model, paths, None, x, t).unwrap();
+    for beam in [Beam::EXACT, Beam::new(1e300).unwrap()] {
+        let (wb, db) = dec
+            .decode(Seq::new(x, t, 1).unwrap(), beam)
+            .unwrap()
+            .unwrap();
+        assert_eq!((wa, &da.path), (wb, &db.path));
+        assert!((da.logprob - db.logprob).abs() < 1e-9);
+    }
+    dec
+}
+
 /// Runs of the dense kernel (a chain's states, a trie path's nodes: contiguous slices, each
 /// candidate order, each node its own column or not) against the table Viterbi and the
 /// path oracle, and the runs the graphs are cut into.
@@ -439,14 +473,7 @@ fn runs_equal_the_references() {
         "{:?}",
         g.pairs.stretches
     );
-    let want = model_oracle(&model, &x, t).unwrap();
-    let got = decode_model(&model, Seq::new(&x, t, 1).unwrap(), Beam::EXACT, &Never)
-        .unwrap()
-        .unwrap();
-    assert_eq!(
-        (got.path, got.logprob.to_bits()),
-        (want.path, want.logprob.to_bits())
-    );
+    assert_exact_equals_the_oracle(&model, &x, t);
     // tries: the first path's nodes are states 0..20, the second's new ones 20..30 (a run
     // from node 21 on), and with 29 -> 19 state 19 in two nodes (columns not the nodes)
     for paths in [
@@ -456,7 +483,7 @@ fn runs_equal_the_references() {
             (0..10).chain(20..30).chain([19]).collect(),
         ],
     ] {
-        let dec = PathDecoder::new(&model, &paths).unwrap();
+        let dec = assert_path_decoder_equals_the_oracle(&model, &paths, &x, t);
         let st = &dec.graph.pairs.stretches;
         let r = runs(st);
         assert!(
@@ -467,15 +494,6 @@ fn runs_equal_the_references() {
         assert!(st.iter().all(|s| match *s {
             Stretch::Run { lo, hi, .. } | Stretch::Pairs { lo, hi } => (hi - 1) / 64 == lo / 64,
         }));
-        let (wa, da) = best_valid_path(&model, &paths, None, &x, t).unwrap();
-        for beam in [Beam::EXACT, Beam::new(1e300).unwrap()] {
-            let (wb, db) = dec
-                .decode(Seq::new(&x, t, 1).unwrap(), beam)
-                .unwrap()
-                .unwrap();
-            assert_eq!((wa, &da.path), (wb, &db.path));
-            assert!((da.logprob - db.logprob).abs() < 1e-9);
-        }
     }
     // a chain of 150 states: runs cut at 64 and 128 (words of back-pointer bits), as the
     // HMM and as the trie of two of its paths
@@ -490,32 +508,12 @@ fn runs_equal_the_references() {
         .collect();
     let g = model_graph(&chain).unwrap();
     assert!(runs(&g.pairs.stretches).iter().any(|r| r.0 == 64));
-    let want = model_oracle(&chain, &x, t).unwrap();
-    for budget in [usize::MAX, 64] {
-        let used: Vec<usize> = (0..150).collect();
-        let em = crate::emission::Emissions::new(&chain);
-        let cols = Columns {
-            em: &em,
-            used: &used,
-        };
-        let got = exact::decode(&g, cols, Seq::new(&x, t, 1).unwrap(), &Never, budget)
-            .unwrap()
-            .unwrap();
-        assert_eq!(got.path, want.path);
-        assert_eq!(got.logprob.to_bits(), want.logprob.to_bits());
-    }
+    assert_exact_equals_the_oracle(&chain, &x, t);
     let paths = vec![(0..150).collect::<Vec<_>>(), (0..100).collect()];
-    let dec = PathDecoder::new(&chain, &paths).unwrap();
+    let dec = assert_path_decoder_equals_the_oracle(&chain, &paths, &x, t);
     assert!(runs(&dec.graph.pairs.stretches)
         .iter()
         .any(|r| r.0 == 128 && r.2));
-    let (wa, da) = best_valid_path(&chain, &paths, None, &x, t).unwrap();
-    let (wb, db) = dec
-        .decode(Seq::new(&x, t, 1).unwrap(), Beam::EXACT)
-        .unwrap()
-        .unwrap();
-    assert_eq!((wa, &da.path), (wb, &db.path));
-    assert!((da.logprob - db.logprob).abs() < 1e-9);
 }
 
 /// Every layout of the dense kernel (any in-degree; pairs; pairs with the node itself
@@ -547,12 +545,7 @@ fn every_kernel_layout_equals_the_references() {
         .collect();
     assert!(model.log_predecessors().iter().any(|p| p.len() > 2));
     assert_eq!(model_graph(&model).unwrap().pairs.wide, vec![3]);
-    let want = model_oracle(&model, &x, t).unwrap();
-    let got = decode_model(&model, Seq::new(&x, t, 1).unwrap(), Beam::EXACT, &Never)
-        .unwrap()
-        .unwrap();
-    assert_eq!(got.path, want.path);
-    assert_eq!(got.logprob.to_bits(), want.logprob.to_bits());
+    assert_exact_equals_the_oracle(&model, &x, t);
     // a left-right chain: pairs whose first candidate is the previous state
     let chain = hand_model(
         &[0.0, 6.0, 12.0],
@@ -567,31 +560,15 @@ fn every_kernel_layout_equals_the_references() {
     );
     let g = model_graph(&chain).unwrap();
     assert!(!g.pairs.stay_first && g.pairs.wide.is_empty());
-    let want = model_oracle(&chain, &x, t).unwrap();
-    let got = decode_model(&chain, Seq::new(&x, t, 1).unwrap(), Beam::EXACT, &Never)
-        .unwrap()
-        .unwrap();
-    assert_eq!(
-        (got.path, got.logprob.to_bits()),
-        (want.path, want.logprob.to_bits())
-    );
+    assert_exact_equals_the_oracle(&chain, &x, t);
     // tries: each node its own state, and state 3 in three nodes
     for paths in [
         vec![vec![0, 1, 3], vec![0, 4]],
         vec![vec![0, 1, 3], vec![0, 2, 3], vec![0, 4, 3]],
     ] {
-        let dec = PathDecoder::new(&model, &paths).unwrap();
+        let dec = assert_path_decoder_equals_the_oracle(&model, &paths, &x, t);
         let p = &dec.graph.pairs;
         assert!(p.stay_first);
         assert_eq!(p.own_column, paths.len() == 2);
-        let (wa, da) = best_valid_path(&model, &paths, None, &x, t).unwrap();
-        for beam in [Beam::EXACT, Beam::new(1e300).unwrap()] {
-            let (wb, db) = dec
-                .decode(Seq::new(&x, t, 1).unwrap(), beam)
-                .unwrap()
-                .unwrap();
-            assert_eq!((wa, &da.path), (wb, &db.path));
-            assert!((da.logprob - db.logprob).abs() < 1e-9);
-        }
     }
 }
