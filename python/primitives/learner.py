@@ -217,8 +217,8 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         further below the best are pruned and emissions are only evaluated for the states
         kept. None: exact. What it saves depends on the model: 30-100 nats decode the 6-D
         model of the hmmlearn comparison 1.6-2.3x faster with the exact paths, while on the
-        tabletop study (beam 200 or 500: the exact labels) and the chess stream it saves
-        little or nothing (see BENCHMARKS.md).
+        tabletop study (beam 200 or 500: the exact labels) it saves little or nothing and
+        on the chess stream the exact step is faster (see BENCHMARKS.md).
     incremental : {"exact", "greedy"}
         How :meth:`partial_fit` adds sequences to a ``pooling="none"`` model (pooled models
         always keep every sequence's segment statistics and rebuild exactly). "exact" keeps
