@@ -1,7 +1,7 @@
 //! `ValidPathDecoder`: decoding constrained to the valid state paths.
 
 use crate::prelude::*;
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray2};
+use numpy::{PyArray1, PyReadonlyArray2};
 use primcore::decode::{Beam, PathDecoder};
 use primcore::interrupt::Interrupt;
 use pyo3::prelude::*;
