@@ -29,7 +29,7 @@
 //! inside it, the start probability of an action's first frame, never p_continue or priors.
 
 use crate::decode::graph::Graph;
-use crate::decode::kernel::{pull, Frontier, Sink};
+use crate::decode::kernel::{best_of, pull_best, Frontier, Sink};
 use crate::decode::PathDecoder;
 use crate::error::{PrimError, Result};
 use std::collections::VecDeque;
@@ -343,15 +343,13 @@ impl OnlineDecoder {
         let mut restart_from = u32::MAX;
         let best;
         if first {
-            let mut b = f64::NEG_INFINITY;
             for e in 0..n {
                 if spec.decoder.trie.parent[e].is_none() {
                     self.hist.moved[base + e / 64] |= 1 << (e % 64);
                 }
                 self.next[e] = g.start[e] + row[g.col[e] as usize];
-                b = b.max(self.next[e]);
             }
-            best = b;
+            best = best_of(&self.next[..n]);
         } else {
             let (score, from) = g.silent_score(&self.delta[..n]);
             self.delta[n] = score;
@@ -363,7 +361,7 @@ impl OnlineDecoder {
                 anc: &self.anc,
                 anc_next: &mut self.anc_next,
             };
-            best = pull(g, &self.delta, row, &mut self.next, &mut sink);
+            best = pull_best(g, &self.delta, row, &mut self.next, &mut sink);
         }
         std::mem::swap(&mut self.delta, &mut self.next);
         std::mem::swap(&mut self.anc, &mut self.anc_next);
@@ -759,6 +757,14 @@ struct Ancestry<'a> {
     anc_next: &'a mut [u32],
 }
 
+/// `a1` when `later`, else `a0`: both ancestors read, one kept by a mask, no branch on the
+/// data (which candidate wins is data dependent).
+#[inline(always)]
+fn pick(later: bool, a0: u32, a1: u32) -> u32 {
+    let keep1 = u32::from(later).wrapping_neg();
+    (a1 & keep1) | (a0 & !keep1)
+}
+
 impl Sink for Ancestry<'_> {
     #[inline]
     fn choose(&mut self, j: usize, _rank: u16, src: u32) {
@@ -766,10 +772,7 @@ impl Sink for Ancestry<'_> {
     }
     #[inline]
     fn choose_pair(&mut self, j: usize, later: bool, s0: u32, s1: u32) {
-        // both ancestors read, one kept by a mask: no branch on the data
-        let (a0, a1) = (self.anc[s0 as usize], self.anc[s1 as usize]);
-        let keep1 = u32::from(later).wrapping_neg();
-        self.anc_next[j] = (a1 & keep1) | (a0 & !keep1);
+        self.anc_next[j] = pick(later, self.anc[s0 as usize], self.anc[s1 as usize]);
     }
     #[inline]
     fn run(&mut self, lo: usize, stay_first: bool, later: &[bool]) {
@@ -782,8 +785,7 @@ impl Sink for Ancestry<'_> {
         };
         let out = &mut self.anc_next[lo..lo + m];
         for (((o, &l), &a0), &a1) in out.iter_mut().zip(later).zip(first).zip(second) {
-            let keep1 = u32::from(l).wrapping_neg();
-            *o = (a1 & keep1) | (a0 & !keep1);
+            *o = pick(l, a0, a1);
         }
     }
     #[inline]

@@ -229,14 +229,12 @@ struct Share {
 impl Share {
     /// Frames of a chunk of `m` the other core computes (at least half of them).
     fn frames(&self, m: usize) -> usize {
-        if let Some(p) = self.fixed {
-            return ((p * m as f64).round() as usize).min(m);
-        }
-        if self.emit <= 0.0 {
-            return m;
-        }
-        // the other core's e p m equals this one's r m + e (1 - p) m
-        let p = ((self.relax + self.emit) / (2.0 * self.emit)).clamp(0.5, 1.0);
+        let p = match self.fixed {
+            Some(p) => p,
+            None if self.emit <= 0.0 => 1.0,
+            // the other core's e p m equals this one's r m + e (1 - p) m
+            None => ((self.relax + self.emit) / (2.0 * self.emit)).clamp(0.5, 1.0),
+        };
         ((p * m as f64).round() as usize).min(m)
     }
 

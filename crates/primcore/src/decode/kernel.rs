@@ -67,12 +67,32 @@ impl Sink for Bits<'_> {
 /// One frame of the dense relaxation: `next[j]` = the best candidate of node j (its
 /// predecessors' `score` plus the edge weights) plus `row[col[j]]`. `score` holds the
 /// previous frame's scores (and at index n the silent node's, when the graph has one).
-/// Returns the best `next`. O(n + E).
+/// O(n + E). [`pull_best`] also returns the best `next` (exact decoding does not need it,
+/// so it does not pay for the pass).
 ///
 /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (the runs' loops in 4-wide
 /// vectors); adds, compares and selects only, so the same bits on every CPU.
 #[inline]
-pub(crate) fn pull<S: Sink>(
+pub(crate) fn pull<S: Sink>(g: &Graph, score: &[f64], row: &[f64], next: &mut [f64], sink: &mut S) {
+    dispatch::<S, false>(g, score, row, next, sink);
+}
+
+/// [`pull`], returning the best `next` ([`best_of`]).
+#[inline]
+pub(crate) fn pull_best<S: Sink>(
+    g: &Graph,
+    score: &[f64],
+    row: &[f64],
+    next: &mut [f64],
+    sink: &mut S,
+) -> f64 {
+    dispatch::<S, true>(g, score, row, next, sink)
+}
+
+/// [`pull_impl`] compiled for AVX2 where the CPU has it; with `BEST`, then the best `next`
+/// (else -inf).
+#[inline]
+fn dispatch<S: Sink, const BEST: bool>(
     g: &Graph,
     score: &[f64],
     row: &[f64],
@@ -83,26 +103,26 @@ pub(crate) fn pull<S: Sink>(
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the running CPU supports AVX2 (checked just above).
-            return unsafe { pull_avx2(g, score, row, next, sink) };
+            return unsafe { pull_avx2::<S, BEST>(g, score, row, next, sink) };
         }
     }
-    pull_impl(g, score, row, next, sink)
+    pull_impl::<S, BEST>(g, score, row, next, sink)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn pull_avx2<S: Sink>(
+unsafe fn pull_avx2<S: Sink, const BEST: bool>(
     g: &Graph,
     score: &[f64],
     row: &[f64],
     next: &mut [f64],
     sink: &mut S,
 ) -> f64 {
-    pull_impl(g, score, row, next, sink)
+    pull_impl::<S, BEST>(g, score, row, next, sink)
 }
 
 #[inline(always)]
-fn pull_impl<S: Sink>(
+fn pull_impl<S: Sink, const BEST: bool>(
     g: &Graph,
     score: &[f64],
     row: &[f64],
@@ -110,15 +130,15 @@ fn pull_impl<S: Sink>(
     sink: &mut S,
 ) -> f64 {
     let p = &g.pairs;
-    let mut best_next = match (p.stay_first, p.own_column) {
+    match (p.stay_first, p.own_column) {
         (true, true) => pull_pairs::<S, true, true>(g, p, score, row, next, sink),
         (true, false) => pull_pairs::<S, true, false>(g, p, score, row, next, sink),
         (false, true) => pull_pairs::<S, false, true>(g, p, score, row, next, sink),
         (false, false) => pull_pairs::<S, false, false>(g, p, score, row, next, sink),
-    };
+    }
     // nodes with more than two predecessors: the pair loop saw their first two; decide them
-    // again over the whole list (a superset of candidates: `best_next` stays an upper
-    // bound reached). Graphs with such nodes keep ranks, never bits, so `word` was unused.
+    // again over the whole list. Graphs with such nodes keep ranks, never bits, so `word`
+    // was unused.
     for &j in &p.wide {
         let j = j as usize;
         let (src, lp) = g.preds(j);
@@ -134,11 +154,13 @@ fn pull_impl<S: Sink>(
             }
         }
         sink.choose(j, rank, from);
-        let v = best + row[g.col[j] as usize];
-        next[j] = v;
-        best_next = if v > best_next { v } else { best_next };
+        next[j] = best + row[g.col[j] as usize];
     }
-    best_next
+    if BEST {
+        best_of(&next[..g.n()])
+    } else {
+        f64::NEG_INFINITY
+    }
 }
 
 /// The pair loop of [`pull`]: every node's first two candidates (all of them on chains and
@@ -155,7 +177,7 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(
     row: &[f64],
     next: &mut [f64],
     sink: &mut S,
-) -> f64 {
+) {
     use super::graph::Stretch;
     let n = g.n();
     let (a, wa, b, wb, col) = (&p.a[..n], &p.wa[..n], &p.b[..n], &p.wb[..n], &g.col[..n]);
@@ -209,7 +231,6 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(
             sink.word(k, pack(&later[..hi - k * 64]));
         }
     }
-    best_of(next)
 }
 
 /// Bit i set when `v[i]` (at most 64 of them).
@@ -231,7 +252,7 @@ fn pack(v: &[bool]) -> u64 {
 /// The largest of `v` (-inf when empty), as four independent maxima (scores are never NaN,
 /// so the order does not change the result).
 #[inline(always)]
-fn best_of(v: &[f64]) -> f64 {
+pub(crate) fn best_of(v: &[f64]) -> f64 {
     let mut acc = [f64::NEG_INFINITY; 4];
     let mut chunks = v.chunks_exact(4);
     for c in &mut chunks {
