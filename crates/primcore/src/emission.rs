@@ -4,13 +4,14 @@
 //! Each Gaussian component is stored flat as its mean, the inverse of its Cholesky factor
 //! W = L^-1 (lower triangular, packed by rows) and a bias ln(weight) + log-normaliser, so
 //! that ln N(x) = bias - |W (x - mu)|^2 / 2 costs d(d+3)/2 multiply-adds and no division.
-//! Tables are filled state by state over blocks of frames transposed to one array per
-//! dimension (the block's frames stay in L1), vectorised over frames: a closed form for
-//! d <= 4, lane groups held in registers for d = 5, 6, and for larger d lane groups of 16
-//! frames whose differences x - mu are computed once (see [`Emissions::fill_columns`]).
-//! The results are written back to frame-major rows in 4 x 4 squares. Every variant
-//! computes the same sums in the same order, so the values do not depend on d's kernel or
-//! the CPU. Cost O(t N d^2); memory O(N d^2) for the parameters.
+//! For d <= 4 a frame's row is computed in place, vectorised over states (4 states per
+//! lane group, their parameters side by side). For larger d, tables are filled state by
+//! state over blocks of frames transposed to one array per dimension (the block's frames
+//! stay in L1), vectorised over frames: lane groups held in registers for d = 5, 6, and for
+//! larger d lane groups of 16 frames whose differences x - mu are computed once (see
+//! [`Emissions::fill_columns`]); the results are written back to frame-major rows in 4 x 4
+//! squares. Every variant computes the same sums in the same order, so the values do not
+//! depend on d's kernel or the CPU. Cost O(t N d^2); memory O(N d^2) for the parameters.
 
 use crate::hmm::Model;
 
@@ -191,7 +192,8 @@ impl Emissions {
     }
 
     /// Fills `out` (row-major `t x cols.len()`) with ln b_j(x_f) for the states `cols`.
-    /// Works on blocks of frames transposed to one array per dimension, so the loop over the
+    /// For d <= 4 row by row, vectorised over states ([`Self::fill_by_state`]); otherwise
+    /// on blocks of frames transposed to one array per dimension, so the loop over the
     /// block's frames for one Gaussian is straight-line arithmetic the compiler vectorises;
     /// states are done in groups of `GROUP` whose results are written back as contiguous
     /// pieces of the output rows.
@@ -219,6 +221,13 @@ impl Emissions {
 
     #[inline(always)]
     fn fill_columns_impl(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
+        match self.d {
+            1 => return self.fill_by_state::<1, 1>(data, t, cols, out),
+            2 => return self.fill_by_state::<2, 3>(data, t, cols, out),
+            3 => return self.fill_by_state::<3, 6>(data, t, cols, out),
+            4 => return self.fill_by_state::<4, 10>(data, t, cols, out),
+            _ => {}
+        }
         let (d, n) = (self.d, cols.len());
         debug_assert!(data.len() >= t * d && out.len() >= t * n);
         let mut soa = vec![0.0f64; d * BLOCK];
@@ -262,6 +271,92 @@ impl Emissions {
         }
     }
 
+    /// [`Self::fill_columns`] for d <= 4 (`T` = d(d+1)/2 packed weights), vectorised over
+    /// states instead of frames: each frame's row is computed in place, 4 states per lane
+    /// group, from parameters laid out by lane group (the means, weights and biases of 4
+    /// states side by side). With so few multiply-adds per state, writing a frame-major
+    /// block back from frame lanes would cost as much as the arithmetic (measured on AVX2,
+    /// ns per state and frame: d = 1 0.58 -> 0.42, d = 2 0.79-1.02 -> 0.62-0.64, d = 3 1.12
+    /// -> 0.79, d = 4 1.87-2.05 -> 1.78-1.90; from d = 5 on the frame lanes win). The sums
+    /// are those of [`maha`], in its order. Mixture states are computed by
+    /// [`Self::log_pdf`] after the lanes (their lanes hold placeholders until then).
+    #[inline(always)]
+    fn fill_by_state<const D: usize, const T: usize>(
+        &self,
+        data: &[f64],
+        t: usize,
+        cols: &[usize],
+        out: &mut [f64],
+    ) {
+        const L: usize = 4;
+        let n = cols.len();
+        let groups = n.div_ceil(L);
+        let mut mu = vec![[[0.0f64; L]; D]; groups];
+        let mut w = vec![[[0.0f64; L]; T]; groups];
+        let mut bias = vec![[0.0f64; L]; groups];
+        let mut mixtures = Vec::new();
+        for (s, &j) in cols.iter().enumerate() {
+            let (g, l) = (s / L, s % L);
+            let c = self.comp_start[j];
+            if self.comp_start[j + 1] != c + 1 {
+                mixtures.push((s, j));
+                continue;
+            }
+            for (lanes, &v) in mu[g].iter_mut().zip(&self.mean[c * D..(c + 1) * D]) {
+                lanes[l] = v;
+            }
+            for (lanes, &v) in w[g].iter_mut().zip(&self.w[c * T..(c + 1) * T]) {
+                lanes[l] = v;
+            }
+            bias[g][l] = self.bias[c];
+        }
+        for f in 0..t {
+            let mut x = [0.0f64; D];
+            x.copy_from_slice(&data[f * D..(f + 1) * D]);
+            let row = &mut out[f * n..(f + 1) * n];
+            for (g, ((mu, w), bias)) in mu.iter().zip(&w).zip(&bias).enumerate() {
+                let mut diff = [[0.0f64; L]; D];
+                for k in 0..D {
+                    for l in 0..L {
+                        diff[k][l] = x[k] - mu[k][l];
+                    }
+                }
+                // the sums of `maha`: each starts from its first term (the same bits)
+                let mut q = [0.0f64; L];
+                let mut off = 0;
+                for i in 0..D {
+                    let mut z = [0.0f64; L];
+                    for l in 0..L {
+                        z[l] = w[off][l] * diff[0][l];
+                    }
+                    for k in 1..=i {
+                        for l in 0..L {
+                            z[l] += w[off + k][l] * diff[k][l];
+                        }
+                    }
+                    off += i + 1;
+                    for l in 0..L {
+                        q[l] = if i == 0 {
+                            z[l] * z[l]
+                        } else {
+                            q[l] + z[l] * z[l]
+                        };
+                    }
+                }
+                let mut v = [0.0f64; L];
+                for l in 0..L {
+                    v[l] = bias[l] - 0.5 * q[l];
+                }
+                let lo = g * L;
+                let k = L.min(n - lo);
+                row[lo..lo + k].copy_from_slice(&v[..k]);
+            }
+            for &(s, j) in &mixtures {
+                row[s] = self.log_pdf(j, &x);
+            }
+        }
+    }
+
     /// ln N(x_f) of single-Gaussian component `c` for the `m` frames of a transposed block,
     /// into `acc[..m]` (`acc` is a whole tile row of BLOCK frames; beyond `m` it is scratch).
     #[inline(always)]
@@ -273,11 +368,10 @@ impl Emissions {
         acc: &mut [f64],
         diff: &mut [[f64; DYN_LANES]],
     ) {
-        // measured on AVX2: the closed form is fastest up to d = 4; the differences of a
-        // lane group of 4 frames held in registers for d = 5, 6; beyond, the registers
-        // spill and four independent sums over 16 frames win
+        // measured on AVX2: the differences of a lane group of 4 frames held in registers
+        // for d = 5, 6; beyond, the registers spill and four independent sums over 16
+        // frames win (d <= 4 goes by state, see `fill_by_state`)
         match self.d {
-            1..=4 => self.block_small(c, soa, &mut acc[..m]),
             5 => self.block_lanes::<5, 15>(c, soa, m, acc),
             6 => self.block_lanes::<6, 21>(c, soa, m, acc),
             _ => self.block_lanes_dyn(c, soa, m, acc, diff),
@@ -405,56 +499,6 @@ impl Emissions {
         }
     }
 
-    /// [`Self::block_single`] for d <= 4: the closed form over zipped per-dimension slices,
-    /// a loop without bounds checks that the compiler vectorises over frames.
-    #[inline(always)]
-    fn block_small(&self, c: usize, soa: &[f64], acc: &mut [f64]) {
-        let d = self.d;
-        let tri = d * (d + 1) / 2;
-        let mu = &self.mean[c * d..(c + 1) * d];
-        let w = &self.w[c * tri..(c + 1) * tri];
-        let h = -0.5;
-        let b = self.bias[c];
-        let m = acc.len();
-        let x = |k: usize| &soa[k * BLOCK..k * BLOCK + m];
-        match d {
-            1 => {
-                for (a, &u0) in acc.iter_mut().zip(x(0)) {
-                    let z0 = w[0] * (u0 - mu[0]);
-                    *a = b + h * (z0 * z0);
-                }
-            }
-            2 => {
-                for ((a, &u0), &u1) in acc.iter_mut().zip(x(0)).zip(x(1)) {
-                    let (d0, d1) = (u0 - mu[0], u1 - mu[1]);
-                    let z0 = w[0] * d0;
-                    let z1 = w[1] * d0 + w[2] * d1;
-                    *a = b + h * (z0 * z0 + z1 * z1);
-                }
-            }
-            3 => {
-                for (((a, &u0), &u1), &u2) in acc.iter_mut().zip(x(0)).zip(x(1)).zip(x(2)) {
-                    let (d0, d1, d2) = (u0 - mu[0], u1 - mu[1], u2 - mu[2]);
-                    let z0 = w[0] * d0;
-                    let z1 = w[1] * d0 + w[2] * d1;
-                    let z2 = w[3] * d0 + w[4] * d1 + w[5] * d2;
-                    *a = b + h * (z0 * z0 + z1 * z1 + z2 * z2);
-                }
-            }
-            _ => {
-                let it = acc.iter_mut().zip(x(0)).zip(x(1)).zip(x(2)).zip(x(3));
-                for ((((a, &u0), &u1), &u2), &u3) in it {
-                    let (d0, d1, d2, d3) = (u0 - mu[0], u1 - mu[1], u2 - mu[2], u3 - mu[3]);
-                    let z0 = w[0] * d0;
-                    let z1 = w[1] * d0 + w[2] * d1;
-                    let z2 = w[3] * d0 + w[4] * d1 + w[5] * d2;
-                    let z3 = w[6] * d0 + w[7] * d1 + w[8] * d2 + w[9] * d3;
-                    *a = b + h * (z0 * z0 + z1 * z1 + z2 * z2 + z3 * z3);
-                }
-            }
-        }
-    }
-
     /// The `t x N` table of ln b_j(x_f) for all states.
     pub fn table(&self, data: &[f64], t: usize) -> Vec<f64> {
         let cols: Vec<usize> = (0..self.n).collect();
@@ -487,6 +531,36 @@ mod tests {
             m.states.push(s);
         }
         m
+    }
+
+    /// Tables of single-Gaussian and mixture states side by side, over a subset of the
+    /// columns in any order: every value the bits of the one-frame density.
+    #[test]
+    fn mixed_tables_equal_the_one_frame_densities() {
+        let mut rng = SplitMix64::new(11);
+        for d in [1, 2, 3, 4, 5, 6, 8] {
+            let mut m = random_model(d, 13, false, &mut rng);
+            let mixed = random_model(d, 13, true, &mut rng);
+            for j in (1..13).step_by(3) {
+                m.states[j] = mixed.states[j].clone();
+            }
+            let e = Emissions::new(&m);
+            let cols = [12, 0, 1, 4, 7, 3, 10, 11, 2];
+            let t = 37;
+            let x: Vec<f64> = (0..t * d).map(|_| 2.0 * rng.normal()).collect();
+            let mut out = vec![0.0; t * cols.len()];
+            e.fill_columns(&x, t, &cols, &mut out);
+            for f in 0..t {
+                for (k, &j) in cols.iter().enumerate() {
+                    let one = e.log_pdf(j, &x[f * d..(f + 1) * d]);
+                    assert_eq!(
+                        one.to_bits(),
+                        out[f * cols.len() + k].to_bits(),
+                        "d={d} f={f} j={j}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
