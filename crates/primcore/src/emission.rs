@@ -277,7 +277,9 @@ impl Emissions {
     /// states side by side). With so few multiply-adds per state, writing a frame-major
     /// block back from frame lanes would cost as much as the arithmetic (measured on AVX2,
     /// ns per state and frame: d = 1 0.58 -> 0.42, d = 2 0.79-1.02 -> 0.62-0.64, d = 3 1.12
-    /// -> 0.79, d = 4 1.87-2.05 -> 1.78-1.90; from d = 5 on the frame lanes win). The sums
+    /// -> 0.79, d = 4 1.87-2.05 -> 1.78-1.90; from d = 5 on the frame lanes win; end to
+    /// end the chess stream and a 2-D sequence of 10^5 frames change by 0-7 %, as the
+    /// recursion dominates them). The sums
     /// are those of [`maha`], in its order. Mixture states are computed by
     /// [`Self::log_pdf`] after the lanes (their lanes hold placeholders until then).
     #[inline(always)]
@@ -347,9 +349,13 @@ impl Emissions {
                 for l in 0..L {
                     v[l] = bias[l] - 0.5 * q[l];
                 }
+                // whole lanes as one store (a copy of variable length would be a call)
                 let lo = g * L;
-                let k = L.min(n - lo);
-                row[lo..lo + k].copy_from_slice(&v[..k]);
+                if let Some(dst) = row.get_mut(lo..lo + L) {
+                    dst.copy_from_slice(&v);
+                } else {
+                    row[lo..].copy_from_slice(&v[..n - lo]);
+                }
             }
             for &(s, j) in &mixtures {
                 row[s] = self.log_pdf(j, &x);
