@@ -277,11 +277,11 @@ impl Emissions {
     /// states side by side). With so few multiply-adds per state, writing a frame-major
     /// block back from frame lanes would cost as much as the arithmetic (measured on AVX2,
     /// ns per state and frame: d = 1 0.58 -> 0.42, d = 2 0.79-1.02 -> 0.62-0.64, d = 3 1.12
-    /// -> 0.79, d = 4 1.87-2.05 -> 1.78-1.90; from d = 5 on the frame lanes win; end to
-    /// end the chess stream and a 2-D sequence of 10^5 frames change by 0-7 %, as the
-    /// recursion dominates them). The sums
-    /// are those of [`maha`], in its order. Mixture states are computed by
-    /// [`Self::log_pdf`] after the lanes (their lanes hold placeholders until then).
+    /// -> 0.79, d = 4 1.87-2.05 -> 1.78-1.90; at d = 5 the two were within noise, at d = 6
+    /// the frame lanes win, 2.35 against 4.2; end to end the chess stream and a 2-D sequence
+    /// of 10^5 frames change by 0-7 %, as the recursion dominates them). The sums are those
+    /// of [`maha`], in its order. Mixture states are computed by [`Self::log_pdf`] after
+    /// the lanes (their lanes hold placeholders until then).
     #[inline(always)]
     fn fill_by_state<const D: usize, const T: usize>(
         &self,
