@@ -192,7 +192,7 @@ impl Emissions {
     }
 
     /// Fills `out` (row-major `t x cols.len()`) with ln b_j(x_f) for the states `cols`.
-    /// For d <= 4 row by row, vectorised over states ([`Self::fill_by_state`]); otherwise
+    /// For d <= 4 row by row, vectorised over states (`fill_by_state`); otherwise
     /// on blocks of frames transposed to one array per dimension, so the loop over the
     /// block's frames for one Gaussian is straight-line arithmetic the compiler vectorises;
     /// states are done in groups of `GROUP` whose results are written back as contiguous
