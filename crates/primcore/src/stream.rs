@@ -775,8 +775,7 @@ impl Sink for Ancestry<'_> {
         self.anc_next[j] = pick(later, self.anc[s0 as usize], self.anc[s1 as usize]);
     }
     #[inline]
-    fn run(&mut self, lo: usize, stay_first: bool, later: &[bool]) {
-        let m = later.len();
+    fn run(&mut self, lo: usize, m: usize, stay_first: bool, later: u64) {
         let (stay, from) = (&self.anc[lo..lo + m], &self.anc[lo - 1..lo - 1 + m]);
         let (first, second) = if stay_first {
             (stay, from)
@@ -784,8 +783,8 @@ impl Sink for Ancestry<'_> {
             (from, stay)
         };
         let out = &mut self.anc_next[lo..lo + m];
-        for (((o, &l), &a0), &a1) in out.iter_mut().zip(later).zip(first).zip(second) {
-            *o = pick(l, a0, a1);
+        for (i, ((o, &a0), &a1)) in out.iter_mut().zip(first).zip(second).enumerate() {
+            *o = pick(later >> i & 1 == 1, a0, a1);
         }
     }
     #[inline]

@@ -21,13 +21,13 @@ pub(crate) trait Sink {
     fn choose_pair(&mut self, j: usize, later: bool, s0: u32, s1: u32) {
         self.choose(j, u16::from(later), if later { s1 } else { s0 });
     }
-    /// Nodes `lo..lo + later.len()` of a run ([`super::graph::Stretch::Run`]): node j took
-    /// its second candidate when `later[j - lo]` (coming from j - 1 when `stay_first`, else
-    /// staying). The run's form of [`Sink::choose_pair`], over contiguous slices.
+    /// Nodes `lo..lo + m` of a run ([`super::graph::Stretch::Run`]): node `lo + i` took
+    /// its second candidate when bit i of `later` is set (coming from j - 1 when
+    /// `stay_first`, else staying). The run's form of [`Sink::choose_pair`].
     #[inline]
-    fn run(&mut self, lo: usize, stay_first: bool, later: &[bool]) {
-        for (i, &l) in later.iter().enumerate() {
-            let j = lo + i;
+    fn run(&mut self, lo: usize, m: usize, stay_first: bool, later: u64) {
+        for i in 0..m {
+            let (j, l) = (lo + i, later >> i & 1 == 1);
             let (stay, from) = (j as u32, (j - 1) as u32);
             if stay_first {
                 self.choose_pair(j, l, stay, from);
@@ -70,8 +70,9 @@ impl Sink for Bits<'_> {
 /// O(n + E). [`pull_best`] also returns the best `next` (exact decoding does not need it,
 /// so it does not pay for the pass).
 ///
-/// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (the runs' loops in 4-wide
-/// vectors); adds, compares and selects only, so the same bits on every CPU.
+/// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2, the runs' loops written
+/// in AVX2 intrinsics (4 nodes per vector, their choices one movemask); adds, compares and
+/// selects only, so the same bits on every CPU.
 #[inline]
 pub(crate) fn pull<S: Sink>(g: &Graph, score: &[f64], row: &[f64], next: &mut [f64], sink: &mut S) {
     dispatch::<S, false>(g, score, row, next, sink);
@@ -106,7 +107,7 @@ fn dispatch<S: Sink, const BEST: bool>(
             return unsafe { pull_avx2::<S, BEST>(g, score, row, next, sink) };
         }
     }
-    pull_impl::<S, BEST>(g, score, row, next, sink)
+    pull_impl::<S, BEST, false>(g, score, row, next, sink)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -118,11 +119,12 @@ unsafe fn pull_avx2<S: Sink, const BEST: bool>(
     next: &mut [f64],
     sink: &mut S,
 ) -> f64 {
-    pull_impl::<S, BEST>(g, score, row, next, sink)
+    pull_impl::<S, BEST, true>(g, score, row, next, sink)
 }
 
+/// `AVX2`: compiled in [`pull_avx2`] (the runs' loop in AVX2 intrinsics).
 #[inline(always)]
-fn pull_impl<S: Sink, const BEST: bool>(
+fn pull_impl<S: Sink, const BEST: bool, const AVX2: bool>(
     g: &Graph,
     score: &[f64],
     row: &[f64],
@@ -131,10 +133,10 @@ fn pull_impl<S: Sink, const BEST: bool>(
 ) -> f64 {
     let p = &g.pairs;
     match (p.stay_first, p.own_column) {
-        (true, true) => pull_pairs::<S, true, true>(g, p, score, row, next, sink),
-        (true, false) => pull_pairs::<S, true, false>(g, p, score, row, next, sink),
-        (false, true) => pull_pairs::<S, false, true>(g, p, score, row, next, sink),
-        (false, false) => pull_pairs::<S, false, false>(g, p, score, row, next, sink),
+        (true, true) => pull_pairs::<S, true, true, AVX2>(g, p, score, row, next, sink),
+        (true, false) => pull_pairs::<S, true, false, AVX2>(g, p, score, row, next, sink),
+        (false, true) => pull_pairs::<S, false, true, AVX2>(g, p, score, row, next, sink),
+        (false, false) => pull_pairs::<S, false, false, AVX2>(g, p, score, row, next, sink),
     }
     // nodes with more than two predecessors: the pair loop saw their first two; decide them
     // again over the whole list. Graphs with such nodes keep ranks, never bits, so `word`
@@ -167,10 +169,10 @@ fn pull_impl<S: Sink, const BEST: bool>(
 /// tries, the hot loop of exact decoding), stretch by stretch. A run (a trie path's nodes)
 /// reads contiguous slices, a loop the compiler vectorises; other nodes read the flat
 /// pairs. `STAY_FIRST`: every node's first candidate is itself, read from `score[j]`
-/// directly; `OWN_COLUMN`: node j emits `row[j]`. The choices of a word's 64 nodes are kept
-/// as bytes and packed into its bits at its end.
+/// directly; `OWN_COLUMN`: node j emits `row[j]`. The choices of a word's 64 nodes are
+/// gathered as its bits (a run's as one word from [`run_choices`]).
 #[inline(always)]
-fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(
+fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool, const AVX2: bool>(
     g: &Graph,
     p: &super::graph::Pairs,
     score: &[f64],
@@ -182,13 +184,12 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(
     let n = g.n();
     let (a, wa, b, wb, col) = (&p.a[..n], &p.wa[..n], &p.b[..n], &p.wb[..n], &g.col[..n]);
     let next = &mut next[..n];
-    let mut later = [false; 64];
+    // the choices of the current word's nodes, bit j % 64 for node j
+    let mut word = 0u64;
     for st in &p.stretches {
         let (lo, hi) = match *st {
             Stretch::Run { lo, hi, .. } | Stretch::Pairs { lo, hi } => (lo as usize, hi as usize),
         };
-        let off = lo % 64;
-        let won = &mut later[off..off + (hi - lo)];
         match *st {
             Stretch::Run {
                 col0, stay_first, ..
@@ -203,23 +204,18 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(
                 };
                 let (wa, wb, e) = (&wa[lo..hi], &wb[lo..hi], &row[c0..c0 + (hi - lo)]);
                 let out = &mut next[lo..hi];
-                for i in 0..out.len() {
-                    let (v0, v1) = (first[i] + wa[i], second[i] + wb[i]);
-                    // a select, not a branch: which candidate wins is data dependent
-                    let l = v1 > v0;
-                    won[i] = l;
-                    out[i] = (if l { v1 } else { v0 }) + e[i];
-                }
-                sink.run(lo, stay_first, won);
+                let later = run_choices::<AVX2>(first, second, wa, wb, e, out);
+                sink.run(lo, hi - lo, stay_first, later);
+                word |= later << (lo % 64);
             }
             Stretch::Pairs { .. } => {
-                for (i, j) in (lo..hi).enumerate() {
+                for j in lo..hi {
                     let s0 = if STAY_FIRST { j } else { a[j] as usize };
                     let v0 = score[s0] + wa[j];
                     let s1 = b[j];
                     let v1 = score[s1 as usize] + wb[j];
                     let l = v1 > v0;
-                    won[i] = l;
+                    word |= u64::from(l) << (j % 64);
                     sink.choose_pair(j, l, s0 as u32, s1);
                     next[j] = (if l { v1 } else { v0 })
                         + row[if OWN_COLUMN { j } else { col[j] as usize }];
@@ -227,26 +223,64 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool>(
             }
         }
         if hi % 64 == 0 || hi == n {
-            let k = (hi - 1) / 64;
-            sink.word(k, pack(&later[..hi - k * 64]));
+            sink.word((hi - 1) / 64, word);
+            word = 0;
         }
     }
 }
 
-/// Bit i set when `v[i]` (at most 64 of them).
+/// A run's nodes (at most 64): `out[i]` = the better of `first[i] + wa[i]` and `second[i] +
+/// wb[i]` (the first on ties) plus `e[i]`; bit i of the result set when the second won.
+/// With `AVX2` (only from [`pull_avx2`]) 4 nodes per vector, their choices one movemask:
+/// the same adds, the same ordered comparison and a select, so the same bits.
 #[inline(always)]
-fn pack(v: &[bool]) -> u64 {
-    let mut bits = 0u64;
-    for (c, chunk) in v.chunks(8).enumerate() {
-        let mut bytes = [0u8; 8];
-        for (b, &x) in bytes.iter_mut().zip(chunk) {
-            *b = u8::from(x);
+fn run_choices<const AVX2: bool>(
+    first: &[f64],
+    second: &[f64],
+    wa: &[f64],
+    wb: &[f64],
+    e: &[f64],
+    out: &mut [f64],
+) -> u64 {
+    let m = out.len();
+    assert!(m <= 64 && first.len() == m && second.len() == m);
+    assert!(wa.len() == m && wb.len() == m && e.len() == m);
+    let mut i = 0;
+    let mut later = 0u64;
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: AVX2 is only true in code compiled for AVX2 and run on a CPU that has it
+        // (`pull_avx2`); the slices hold m values each (asserted above), and every access
+        // is at i..i + 4 <= m.
+        unsafe {
+            use std::arch::x86_64::*;
+            while i + 4 <= m {
+                let v0 = _mm256_add_pd(
+                    _mm256_loadu_pd(first.as_ptr().add(i)),
+                    _mm256_loadu_pd(wa.as_ptr().add(i)),
+                );
+                let v1 = _mm256_add_pd(
+                    _mm256_loadu_pd(second.as_ptr().add(i)),
+                    _mm256_loadu_pd(wb.as_ptr().add(i)),
+                );
+                let gt = _mm256_cmp_pd::<_CMP_GT_OQ>(v1, v0);
+                let best = _mm256_blendv_pd(v0, v1, gt);
+                let v = _mm256_add_pd(best, _mm256_loadu_pd(e.as_ptr().add(i)));
+                _mm256_storeu_pd(out.as_mut_ptr().add(i), v);
+                later |= (_mm256_movemask_pd(gt) as u64) << i;
+                i += 4;
+            }
         }
-        // eight 0/1 bytes to eight bits: the multiply gathers byte i's bit into bit 56 + i
-        let w = u64::from_le_bytes(bytes).wrapping_mul(0x0102_0408_1020_4080) >> 56;
-        bits |= w << (8 * c);
     }
-    bits
+    while i < m {
+        let (v0, v1) = (first[i] + wa[i], second[i] + wb[i]);
+        // a select, not a branch: which candidate wins is data dependent
+        let l = v1 > v0;
+        later |= u64::from(l) << i;
+        out[i] = (if l { v1 } else { v0 }) + e[i];
+        i += 1;
+    }
+    later
 }
 
 /// The largest of `v` (-inf when empty), as four independent maxima (scores are never NaN,
