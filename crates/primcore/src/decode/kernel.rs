@@ -167,8 +167,7 @@ fn pull_impl<S: Sink, const BEST: bool, const AVX2: bool>(
 
 /// The pair loop of [`pull`]: every node's first two candidates (all of them on chains and
 /// tries, the hot loop of exact decoding), stretch by stretch. A run (a trie path's nodes)
-/// reads contiguous slices, a loop the compiler vectorises; other nodes read the flat
-/// pairs. `STAY_FIRST`: every node's first candidate is itself, read from `score[j]`
+/// reads contiguous slices ([`run_choices`]); other nodes read the flat pairs. `STAY_FIRST`: every node's first candidate is itself, read from `score[j]`
 /// directly; `OWN_COLUMN`: node j emits `row[j]`. The choices of a word's 64 nodes are
 /// gathered as its bits (a run's as one word from [`run_choices`]).
 #[inline(always)]
@@ -384,4 +383,56 @@ pub(crate) fn prune(alive: &mut Vec<usize>, score: &mut [f64], beam: f64) {
         }
         keep
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::run_choices;
+    use proptest::prelude::*;
+
+    /// A score drawn from a few values, so that ties and -inf (absent candidates) occur.
+    fn score() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            Just(f64::NEG_INFINITY),
+            Just(0.0),
+            Just(-1.5),
+            -50.0f64..10.0,
+        ]
+    }
+
+    proptest! {
+        /// The runs' loop gives the same scores (bit for bit) and the same choices whichever
+        /// form runs it: the AVX2 intrinsics where this CPU has them, and the portable loop
+        /// that CPUs without AVX2 run, against the one-node rule (the second candidate only
+        /// when strictly better).
+        #[test]
+        fn run_choices_agree_with_the_one_node_rule(
+            vals in prop::collection::vec((score(), score(), score(), score(), -20.0f64..0.0), 0..=64),
+        ) {
+            let pick = |k: usize| -> Vec<f64> {
+                vals.iter().map(|v| [v.0, v.1, v.2, v.3, v.4][k]).collect()
+            };
+            let (first, second, wa, wb, e) = (pick(0), pick(1), pick(2), pick(3), pick(4));
+            let m = vals.len();
+            let mut want = vec![0.0; m];
+            let mut want_bits = 0u64;
+            for i in 0..m {
+                let (v0, v1) = (first[i] + wa[i], second[i] + wb[i]);
+                let l = v1 > v0;
+                want_bits |= u64::from(l) << i;
+                want[i] = (if l { v1 } else { v0 }) + e[i];
+            }
+            let mut out = vec![0.0; m];
+            let bits = run_choices::<false>(&first, &second, &wa, &wb, &e, &mut out);
+            prop_assert_eq!(bits, want_bits);
+            prop_assert!(out.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let mut out = vec![0.0; m];
+                let bits = run_choices::<true>(&first, &second, &wa, &wb, &e, &mut out);
+                prop_assert_eq!(bits, want_bits);
+                prop_assert!(out.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
+            }
+        }
+    }
 }
