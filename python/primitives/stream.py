@@ -66,8 +66,9 @@ class StreamRecognizer:
         Probability that another action follows an action that ended, in (0, 1).
     beam : float or None
         Decoding states more than ``beam`` nats below the frame's best are dropped before
-        their density is evaluated (faster; None: the learner's ``beam``, exact if that is
-        None too).
+        their density is evaluated (None: the learner's ``beam``, exact if that is None
+        too). Faster only where it prunes most of the model: on the chess stream of
+        BENCHMARKS.md the exact step is 2-3x faster than beams of 200-500 nats.
     max_lag : int or None
         Most frames an event may wait for its decision (the bound on latency and memory).
         None: 4 times the longest training sequence.
