@@ -96,6 +96,44 @@ fn maha_dyn(x: &[f64], mu: &[f64], w: &[f64]) -> f64 {
     acc
 }
 
+/// |W (x - mu)|^2 of `L` lanes at once from their differences x - mu (`diff[k]`, dimension
+/// k) and the packed rows of W (`w(k)`: weight k of every lane), with the sums of [`maha`]
+/// in its order; each starts from its first term, not from 0.0 + it: the same bits (only
+/// -0.0 + 0.0 differs, and a square is never -0.0), one add fewer per term.
+// the index loop over k: with the iterator form clippy suggests, a one-thread decode of a
+// 6-D sequence took 20 % longer (47.7-48.6 against 38.3-44.6 ms, 116 states, 10^5 frames)
+#[allow(clippy::needless_range_loop)]
+#[inline(always)]
+fn maha_lanes<const D: usize, const L: usize>(
+    w: impl Fn(usize) -> [f64; L],
+    diff: &[[f64; L]; D],
+) -> [f64; L] {
+    let mut q = [0.0f64; L];
+    let mut off = 0;
+    for i in 0..D {
+        let w0 = w(off);
+        let mut z = [0.0f64; L];
+        for l in 0..L {
+            z[l] = w0[l] * diff[0][l];
+        }
+        for k in 1..=i {
+            let wk = w(off + k);
+            for l in 0..L {
+                z[l] += wk[l] * diff[k][l];
+            }
+        }
+        off += i + 1;
+        for l in 0..L {
+            q[l] = if i == 0 {
+                z[l] * z[l]
+            } else {
+                q[l] + z[l] * z[l]
+            };
+        }
+    }
+    q
+}
+
 impl Emissions {
     /// Precomputes the parameters of every state of `model`. O(N d^3).
     pub fn new(model: &Model) -> Self {
@@ -323,28 +361,7 @@ impl Emissions {
                         diff[k][l] = x[k] - mu[k][l];
                     }
                 }
-                // the sums of `maha`: each starts from its first term (the same bits)
-                let mut q = [0.0f64; L];
-                let mut off = 0;
-                for i in 0..D {
-                    let mut z = [0.0f64; L];
-                    for l in 0..L {
-                        z[l] = w[off][l] * diff[0][l];
-                    }
-                    for k in 1..=i {
-                        for l in 0..L {
-                            z[l] += w[off + k][l] * diff[k][l];
-                        }
-                    }
-                    off += i + 1;
-                    for l in 0..L {
-                        q[l] = if i == 0 {
-                            z[l] * z[l]
-                        } else {
-                            q[l] + z[l] * z[l]
-                        };
-                    }
-                }
+                let q = maha_lanes::<D, L>(|k| w[k], &diff);
                 let mut v = [0.0f64; L];
                 for l in 0..L {
                     v[l] = bias[l] - 0.5 * q[l];
@@ -475,30 +492,7 @@ impl Emissions {
                     diff[k][l] = x[l] - mu[k];
                 }
             }
-            // sums start from their first term, not from 0.0 + it: the same bits (only
-            // -0.0 + 0.0 differs, and a square is never -0.0), one add fewer per term
-            let mut q = [0.0f64; L];
-            let mut off = 0;
-            for i in 0..D {
-                let mut z = [0.0f64; L];
-                for l in 0..L {
-                    z[l] = w[off] * diff[0][l];
-                }
-                for k in 1..=i {
-                    let wk = w[off + k];
-                    for l in 0..L {
-                        z[l] += wk * diff[k][l];
-                    }
-                }
-                off += i + 1;
-                for l in 0..L {
-                    q[l] = if i == 0 {
-                        z[l] * z[l]
-                    } else {
-                        q[l] + z[l] * z[l]
-                    };
-                }
-            }
+            let q = maha_lanes::<D, L>(|k| [w[k]; L], &diff);
             for l in 0..L {
                 dst[l] = bias - 0.5 * q[l];
             }
