@@ -167,9 +167,10 @@ fn pull_impl<S: Sink, const BEST: bool, const AVX2: bool>(
 
 /// The pair loop of [`pull`]: every node's first two candidates (all of them on chains and
 /// tries, the hot loop of exact decoding), stretch by stretch. A run (a trie path's nodes)
-/// reads contiguous slices ([`run_choices`]); other nodes read the flat pairs. `STAY_FIRST`: every node's first candidate is itself, read from `score[j]`
-/// directly; `OWN_COLUMN`: node j emits `row[j]`. The choices of a word's 64 nodes are
-/// gathered as its bits (a run's as one word from [`run_choices`]).
+/// reads contiguous slices ([`run_choices`]); other nodes read the flat pairs.
+/// `STAY_FIRST`: every node's first candidate is itself, read from `score[j]` directly;
+/// `OWN_COLUMN`: node j emits `row[j]`. The choices of a word's 64 nodes are gathered as
+/// its bits (a run's as one word from [`run_choices`]).
 #[inline(always)]
 fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool, const AVX2: bool>(
     g: &Graph,
