@@ -237,33 +237,102 @@ pub struct Profile {
     pub members: Vec<usize>,
 }
 
-fn seg_dist(a: &SegStats, b: &SegStats, scale: &[f64]) -> f64 {
-    a.mean
-        .iter()
-        .zip(&b.mean)
-        .zip(scale)
-        .map(|((x, y), s)| ((x - y) / s).powi(2))
-        .sum::<f64>()
-        .sqrt()
-}
-
 /// Open-end DTW of all of `a` against a prefix of `r`: (cost per aligned step, the first
 /// reference index matched by each segment of `a`). O(|a| |r| d).
 pub fn open_dtw(a: &[SegStats], r: &[SegStats], scale: &[f64]) -> (f64, Vec<usize>) {
-    let (n, m) = (a.len(), r.len());
+    open_dtw_by_dim(a, &MeansByDim::new(r), scale)
+}
+
+/// The segment means of a chain laid out by dimension (all first coordinates, then all
+/// second ones, ...): the reference side of [`open_dtw_by_dim`], so that a row of segment
+/// distances is computed for several reference segments at once (in vector lanes), and so
+/// that a chain compared with many is laid out once.
+#[derive(Debug, Clone)]
+pub struct MeansByDim {
+    len: usize,
+    v: Vec<f64>,
+}
+
+impl MeansByDim {
+    pub fn new(chain: &[SegStats]) -> Self {
+        let len = chain.len();
+        let d = chain.first().map_or(0, |s| s.dim());
+        let mut v = vec![0.0; d * len];
+        for (j, s) in chain.iter().enumerate() {
+            for (k, &x) in s.mean.iter().enumerate() {
+                v[k * len + j] = x;
+            }
+        }
+        Self { len, v }
+    }
+
+    /// Segments in the chain.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// [`open_dtw`] with the reference laid out by dimension. The same values: each distance
+/// is the one of `seg_dist` (the scaled differences squared and added in dimension order,
+/// then the square root), computed a row at a time; on x86-64 CPUs with AVX2 the rows run
+/// in AVX2 lanes (exact IEEE division and square root: the same bits on every CPU).
+pub fn open_dtw_by_dim(a: &[SegStats], r: &MeansByDim, scale: &[f64]) -> (f64, Vec<usize>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the running CPU supports AVX2 (checked just above).
+            return unsafe { open_dtw_avx2(a, r, scale) };
+        }
+    }
+    open_dtw_impl(a, r, scale)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn open_dtw_avx2(a: &[SegStats], r: &MeansByDim, scale: &[f64]) -> (f64, Vec<usize>) {
+    open_dtw_impl(a, r, scale)
+}
+
+#[inline(always)]
+fn open_dtw_impl(a: &[SegStats], r: &MeansByDim, scale: &[f64]) -> (f64, Vec<usize>) {
+    let (n, m) = (a.len(), r.len);
     if n == 0 || m == 0 {
         return (f64::INFINITY, vec![0; n]);
     }
     let cols = m + 1;
     let mut dp = vec![f64::INFINITY; (n + 1) * cols];
     dp[0] = 0.0;
+    let mut cost = vec![0.0f64; m];
     for i in 1..=n {
+        // the distances of segment i - 1 to every reference segment, dimension by dimension
+        // (seg_dist's sum in its order: its first term, then each next one added)
+        for (k, (&x, &s)) in a[i - 1].mean.iter().zip(scale).enumerate() {
+            let rk = &r.v[k * m..(k + 1) * m];
+            if k == 0 {
+                for (c, &y) in cost.iter_mut().zip(rk) {
+                    let t = (x - y) / s;
+                    *c = t * t;
+                }
+            } else {
+                for (c, &y) in cost.iter_mut().zip(rk) {
+                    let t = (x - y) / s;
+                    *c += t * t;
+                }
+            }
+        }
+        for c in cost.iter_mut() {
+            *c = c.sqrt();
+        }
+        let (prev, row) = dp[(i - 1) * cols..(i + 1) * cols].split_at_mut(cols);
+        let mut left = row[0];
         for j in 1..=m {
-            let c = seg_dist(&a[i - 1], &r[j - 1], scale);
-            let best = dp[(i - 1) * cols + j - 1]
-                .min(dp[(i - 1) * cols + j])
-                .min(dp[i * cols + j - 1]);
-            dp[i * cols + j] = c + best;
+            let best = prev[j - 1].min(prev[j]).min(left);
+            left = cost[j - 1] + best;
+            row[j] = left;
         }
     }
     // the end on the reference side is free: cost per step of the path, ~ (n + j)
@@ -382,14 +451,15 @@ fn reference(chains: &[&[SegStats]], cfg: &ProfileConfig) -> usize {
             .unwrap_or(&0);
     }
     let s = sample.len();
+    let by_dim: Vec<MeansByDim> = sample.iter().map(|&i| MeansByDim::new(chains[i])).collect();
     let mut dist = vec![0.0; s * s];
     for a in 0..s {
         for b in a + 1..s {
             let (x, y) = (chains[sample[a]], chains[sample[b]]);
             let v = if x.len() <= y.len() {
-                open_dtw(x, y, &cfg.scale).0
+                open_dtw_by_dim(x, &by_dim[b], &cfg.scale).0
             } else {
-                open_dtw(y, x, &cfg.scale).0
+                open_dtw_by_dim(y, &by_dim[a], &cfg.scale).0
             };
             dist[a * s + b] = v;
             dist[b * s + a] = v;
@@ -577,12 +647,13 @@ pub fn build_profile(
     }
     let r = reference(chains, cfg);
     let refc = chains[r];
+    let ref_by_dim = MeansByDim::new(refc);
     let mut assign: Vec<Vec<usize>> = chains
         .iter()
         .map(|c| {
             // a monotone assignment without skips: DTW may jump ahead, Viterbi training
             // then moves one state at a time
-            let (_, first) = open_dtw(c, refc, &cfg.scale);
+            let (_, first) = open_dtw_by_dim(c, &ref_by_dim, &cfg.scale);
             let mut out = Vec::with_capacity(first.len());
             let mut cur = 0usize;
             for (i, &f) in first.iter().enumerate() {
@@ -750,6 +821,95 @@ mod tests {
         let (cost, first) = open_dtw(&short, &long, &[1.0, 1.0]);
         assert!(cost < 1e-12, "a prefix aligns at no cost");
         assert_eq!(first, vec![0, 1, 2]);
+    }
+
+    /// The distance of two segment means as open-end DTW defined it first, one cell at a
+    /// time: the oracle of the row-at-a-time form.
+    fn seg_dist(a: &SegStats, b: &SegStats, scale: &[f64]) -> f64 {
+        a.mean
+            .iter()
+            .zip(&b.mean)
+            .zip(scale)
+            .map(|((x, y), s)| ((x - y) / s).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// Open-end DTW as it was first written, one cell at a time (the oracle).
+    fn open_dtw_oracle(a: &[SegStats], r: &[SegStats], scale: &[f64]) -> (f64, Vec<usize>) {
+        let (n, m) = (a.len(), r.len());
+        let cols = m + 1;
+        let mut dp = vec![f64::INFINITY; (n + 1) * cols];
+        dp[0] = 0.0;
+        for i in 1..=n {
+            for j in 1..=m {
+                let c = seg_dist(&a[i - 1], &r[j - 1], scale);
+                let best = dp[(i - 1) * cols + j - 1]
+                    .min(dp[(i - 1) * cols + j])
+                    .min(dp[i * cols + j - 1]);
+                dp[i * cols + j] = c + best;
+            }
+        }
+        let (mut end, mut best) = (1, f64::INFINITY);
+        for j in 1..=m {
+            let v = dp[n * cols + j] / (n + j) as f64;
+            if v < best {
+                best = v;
+                end = j;
+            }
+        }
+        let mut first = vec![usize::MAX; n];
+        let (mut i, mut j) = (n, end);
+        while i > 0 && j > 0 {
+            first[i - 1] = first[i - 1].min(j - 1);
+            let diag = dp[(i - 1) * cols + j - 1];
+            let up = dp[(i - 1) * cols + j];
+            let left = dp[i * cols + j - 1];
+            if diag <= up && diag <= left {
+                i -= 1;
+                j -= 1;
+            } else if up <= left {
+                i -= 1;
+            } else {
+                j -= 1;
+            }
+        }
+        for f in &mut first {
+            if *f == usize::MAX {
+                *f = 0;
+            }
+        }
+        (best, first)
+    }
+
+    fn random_chain(rng: &mut SplitMix64, k: usize, d: usize) -> Vec<SegStats> {
+        (0..k)
+            .map(|_| {
+                let rows: Vec<f64> = (0..3 * d).map(|_| 1e3 * rng.normal()).collect();
+                SegStats::from_rows(&rows, d)
+            })
+            .collect()
+    }
+
+    proptest::proptest! {
+        /// Open-end DTW computed a row of distances at a time (in AVX2 lanes where this
+        /// CPU has them, and in the portable loop CPUs without AVX2 run) gives the bits of
+        /// the cell-at-a-time recursion: the same cost, and the same alignment.
+        #[test]
+        fn open_dtw_rows_equal_the_cell_recursion(
+            seed in 0u64..u64::MAX, n in 1usize..14, m in 1usize..14, d in 1usize..8,
+        ) {
+            let mut rng = SplitMix64::new(seed);
+            let (a, r) = (random_chain(&mut rng, n, d), random_chain(&mut rng, m, d));
+            let scale: Vec<f64> = (0..d).map(|_| 0.1 + rng.uniform() * 100.0).collect();
+            let want = open_dtw_oracle(&a, &r, &scale);
+            let fast = open_dtw(&a, &r, &scale);
+            let portable = open_dtw_impl(&a, &MeansByDim::new(&r), &scale);
+            proptest::prop_assert_eq!(fast.0.to_bits(), want.0.to_bits());
+            proptest::prop_assert_eq!(&fast.1, &want.1);
+            proptest::prop_assert_eq!(portable.0.to_bits(), want.0.to_bits());
+            proptest::prop_assert_eq!(&portable.1, &want.1);
+        }
     }
 
     fn profile_cfg() -> ProfileConfig {

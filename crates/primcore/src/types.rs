@@ -17,7 +17,7 @@
 //! O(s^2 + n) DTWs for a type of n demonstrations (each O(k^2 d) for chains of k segments).
 
 use crate::interrupt::{check, Interrupt};
-use crate::profile::{canonical_chain_order, open_dtw, SegStats};
+use crate::profile::{canonical_chain_order, open_dtw_by_dim, MeansByDim, SegStats};
 
 /// Smallest number of demonstrations of a type that is tried for a split.
 pub const MIN_SPLIT: usize = 4;
@@ -31,11 +31,13 @@ pub const SILHOUETTE: f64 = 0.71;
 /// Largest number of demonstrations the medoids and the silhouette are computed on.
 pub const SAMPLE: usize = 60;
 
-fn dist(a: &[SegStats], b: &[SegStats], scale: &[f64]) -> f64 {
-    if a.len() <= b.len() {
-        open_dtw(a, b, scale).0
+/// The open-end DTW distance of two chains, the shorter against a prefix of the longer (the
+/// first given when both are as long), each with its means laid out by dimension.
+fn dist(a: (&[SegStats], &MeansByDim), b: (&[SegStats], &MeansByDim), scale: &[f64]) -> f64 {
+    if a.0.len() <= b.0.len() {
+        open_dtw_by_dim(a.0, b.1, scale).0
     } else {
-        open_dtw(b, a, scale).0
+        open_dtw_by_dim(b.0, a.1, scale).0
     }
 }
 
@@ -110,65 +112,13 @@ pub fn split_types(
     stop: &dyn Interrupt,
 ) -> crate::Result<(Vec<usize>, Vec<usize>)> {
     let n_types = types.iter().copied().max().map_or(0, |m| m + 1);
+    // the types are split independently: in parallel, each by the same code (the same
+    // result on any number of threads), then numbered in the order of the given types
+    let groups =
+        crate::batch::par_map(n_types, |t| split_one(chains, types, t, scale, stop), stop)?;
     let mut out = vec![0usize; types.len()];
     let mut parents = Vec::new();
-    for t in 0..n_types {
-        let members: Vec<usize> = (0..types.len()).filter(|&i| types[i] == t).collect();
-        let local: Vec<&[SegStats]> = members.iter().map(|&i| chains[i]).collect();
-        let order: Vec<usize> = canonical_chain_order(&local)
-            .into_iter()
-            .map(|k| members[k])
-            .collect();
-        let mut rank = vec![0usize; types.len()];
-        for (r, &i) in order.iter().enumerate() {
-            rank[i] = r;
-        }
-        let mut done: Vec<Vec<usize>> = Vec::new();
-        let mut todo = vec![order];
-        while let Some(g) = todo.pop() {
-            check(stop)?;
-            if g.len() >= MIN_SPLIT {
-                // g is in canonical order: an evenly spaced sample of it is canonical too
-                let step = g.len().div_ceil(SAMPLE).max(1);
-                let sample: Vec<usize> = g.iter().copied().step_by(step).collect();
-                let n = sample.len();
-                let mut dm = vec![0.0; n * n];
-                for a in 0..n {
-                    for b in a + 1..n {
-                        let v = dist(chains[sample[a]], chains[sample[b]], scale);
-                        dm[a * n + b] = v;
-                        dm[b * n + a] = v;
-                    }
-                }
-                if let Some((side, sil, ma, mb)) = two_medoids(&dm, n) {
-                    if sil >= SILHOUETTE && n >= MIN_SPLIT {
-                        let (ra, rb) = (chains[sample[ma]], chains[sample[mb]]);
-                        let mut in_sample = std::collections::BTreeMap::new();
-                        for (k, &i) in sample.iter().enumerate() {
-                            in_sample.insert(i, side[k]);
-                        }
-                        let (mut a, mut b) = (Vec::new(), Vec::new());
-                        for &i in &g {
-                            let to_b = match in_sample.get(&i) {
-                                Some(&s) => s,
-                                None => dist(chains[i], rb, scale) < dist(chains[i], ra, scale),
-                            };
-                            if to_b {
-                                b.push(i);
-                            } else {
-                                a.push(i);
-                            }
-                        }
-                        todo.push(b);
-                        todo.push(a);
-                        continue;
-                    }
-                }
-            }
-            done.push(g);
-        }
-        // sub-types in a canonical order: by the canonical rank of their first member
-        done.sort_by_key(|g| g.iter().map(|&i| rank[i]).min());
+    for (t, done) in groups.into_iter().enumerate() {
         for g in done {
             let id = parents.len();
             parents.push(t);
@@ -178,6 +128,81 @@ pub fn split_types(
         }
     }
     Ok((out, parents))
+}
+
+/// The groups type `t` splits into (see [`split_types`]): the sequences of each, groups in
+/// a canonical order (by the canonical rank of their first member).
+fn split_one(
+    chains: &[&[SegStats]],
+    types: &[usize],
+    t: usize,
+    scale: &[f64],
+    stop: &dyn Interrupt,
+) -> crate::Result<Vec<Vec<usize>>> {
+    let members: Vec<usize> = (0..types.len()).filter(|&i| types[i] == t).collect();
+    let local: Vec<&[SegStats]> = members.iter().map(|&i| chains[i]).collect();
+    let order: Vec<usize> = canonical_chain_order(&local)
+        .into_iter()
+        .map(|k| members[k])
+        .collect();
+    let mut rank = vec![0usize; types.len()];
+    for (r, &i) in order.iter().enumerate() {
+        rank[i] = r;
+    }
+    let mut done: Vec<Vec<usize>> = Vec::new();
+    let mut todo = vec![order];
+    while let Some(g) = todo.pop() {
+        check(stop)?;
+        if g.len() >= MIN_SPLIT {
+            // g is in canonical order: an evenly spaced sample of it is canonical too
+            let step = g.len().div_ceil(SAMPLE).max(1);
+            let sample: Vec<usize> = g.iter().copied().step_by(step).collect();
+            let n = sample.len();
+            let by_dim: Vec<MeansByDim> =
+                sample.iter().map(|&i| MeansByDim::new(chains[i])).collect();
+            let at = |k: usize| (chains[sample[k]], &by_dim[k]);
+            let mut dm = vec![0.0; n * n];
+            for a in 0..n {
+                for b in a + 1..n {
+                    let v = dist(at(a), at(b), scale);
+                    dm[a * n + b] = v;
+                    dm[b * n + a] = v;
+                }
+            }
+            if let Some((side, sil, ma, mb)) = two_medoids(&dm, n) {
+                if sil >= SILHOUETTE && n >= MIN_SPLIT {
+                    let (ra, rb) = (at(ma), at(mb));
+                    let mut in_sample = std::collections::BTreeMap::new();
+                    for (k, &i) in sample.iter().enumerate() {
+                        in_sample.insert(i, side[k]);
+                    }
+                    let (mut a, mut b) = (Vec::new(), Vec::new());
+                    for &i in &g {
+                        let to_b = match in_sample.get(&i) {
+                            Some(&s) => s,
+                            None => {
+                                let own = MeansByDim::new(chains[i]);
+                                let c = (chains[i], &own);
+                                dist(c, rb, scale) < dist(c, ra, scale)
+                            }
+                        };
+                        if to_b {
+                            b.push(i);
+                        } else {
+                            a.push(i);
+                        }
+                    }
+                    todo.push(b);
+                    todo.push(a);
+                    continue;
+                }
+            }
+        }
+        done.push(g);
+    }
+    // sub-types in a canonical order: by the canonical rank of their first member
+    done.sort_by_key(|g| g.iter().map(|&i| rank[i]).min());
+    Ok(done)
 }
 
 #[cfg(test)]
