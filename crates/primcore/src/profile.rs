@@ -371,13 +371,35 @@ fn open_dtw_impl(a: &[SegStats], r: &MeansByDim, scale: &[f64]) -> (f64, Vec<usi
 
 /// Left-right Viterbi alignment of segments to states (see the module doc): maximises the
 /// summed segment log-likelihoods; ties keep the state. O(K L d^2).
-fn align(segs: &[SegStats], states: &[Gaussian]) -> Vec<usize> {
+///
+/// `table` receives the log-likelihoods the alignment used (row t, column j: segment t under
+/// state j; NaN elsewhere). With `before`, the values of the states unchanged since the
+/// previous round are taken from that round's table instead of being computed again: the
+/// same Gaussian gives the same bits.
+fn align(
+    segs: &[SegStats],
+    states: &[Gaussian],
+    before: Option<Before<'_>>,
+    table: &mut Vec<f64>,
+) -> Vec<usize> {
     let (k, l) = (segs.len(), states.len());
+    table.clear();
+    table.resize(k * l, f64::NAN);
+    let mut lik = |t: usize, j: usize| -> f64 {
+        let kept = before.and_then(|b| b.same[j].map(|jo| b.table[t * b.l + jo]));
+        let v = match kept {
+            Some(v) if !v.is_nan() => v,
+            _ => segs[t].log_lik(&states[j]),
+        };
+        table[t * l + j] = v;
+        v
+    };
     let mut score = vec![f64::NEG_INFINITY; l];
+    let mut next = vec![f64::NEG_INFINITY; l];
     let mut back = vec![0u8; k * l]; // 1: came from the previous state
-    score[0] = segs[0].log_lik(&states[0]);
+    score[0] = lik(0, 0);
     for t in 1..k {
-        let mut next = vec![f64::NEG_INFINITY; l];
+        next.fill(f64::NEG_INFINITY);
         for j in 0..l.min(t + 1) {
             let stay = score[j];
             let mv = if j > 0 {
@@ -387,11 +409,11 @@ fn align(segs: &[SegStats], states: &[Gaussian]) -> Vec<usize> {
             };
             let (best, from) = if stay >= mv { (stay, 0) } else { (mv, 1) };
             if best > f64::NEG_INFINITY {
-                next[j] = best + segs[t].log_lik(&states[j]);
+                next[j] = best + lik(t, j);
                 back[t * l + j] = from;
             }
         }
-        score = next;
+        std::mem::swap(&mut score, &mut next);
     }
     let mut j = (0..l)
         .max_by(|&a, &b| score[a].total_cmp(&score[b]).then(b.cmp(&a)))
@@ -404,6 +426,36 @@ fn align(segs: &[SegStats], states: &[Gaussian]) -> Vec<usize> {
         }
     }
     out
+}
+
+/// A chain's log-likelihoods of the previous training round, for [`align`].
+#[derive(Debug, Clone, Copy)]
+struct Before<'a> {
+    /// The chain's table of that round (row t, column j: segment t under state j of `l`).
+    table: &'a [f64],
+    l: usize,
+    /// For every state now, the state of that round with the same pooled statistics (see
+    /// [`same_states`]).
+    same: &'a [Option<usize>],
+}
+
+/// For each state of `stats`, a state of `before` whose pooled statistics are the same bit
+/// for bit (so are its Gaussian and its segment log-likelihoods), if any: a training round
+/// moves few segments, so most states are those of the round before.
+fn same_states(before: &[SegStats], stats: &[SegStats]) -> Vec<Option<usize>> {
+    let key = |s: &SegStats| -> Vec<u64> {
+        std::iter::once(s.n)
+            .chain(s.mean.iter().copied())
+            .chain(s.scatter.iter().copied())
+            .map(f64::to_bits)
+            .collect()
+    };
+    let old: std::collections::HashMap<Vec<u64>, usize> = before
+        .iter()
+        .enumerate()
+        .map(|(j, s)| (key(s), j))
+        .collect();
+    stats.iter().map(|s| old.get(&key(s)).copied()).collect()
 }
 
 /// The state of pooled statistics: mean, covariance shrunk towards the prior.
@@ -635,6 +687,18 @@ pub fn build_profile(
     typical: f64,
     cfg: &ProfileConfig,
 ) -> Result<Profile> {
+    build_profile_with(chains, arcs, typical, cfg, true)
+}
+
+/// [`build_profile`]; `reuse`: the training rounds take the log-likelihoods of unchanged
+/// states from the round before (see [`align`]; tests compare with computing them all).
+fn build_profile_with(
+    chains: &[&[SegStats]],
+    arcs: &[&[f64]],
+    typical: f64,
+    cfg: &ProfileConfig,
+    reuse: bool,
+) -> Result<Profile> {
     if arcs.len() != chains.len() || arcs.iter().zip(chains).any(|(a, c)| a.len() != c.len()) {
         return Err(PrimError::Internal(
             "arc lengths do not match the segments".into(),
@@ -671,8 +735,26 @@ pub fn build_profile(
     // the neighbours the frames cannot tell apart and train on, at most `iters` collapses
     let mut rounds = 0usize;
     let mut collapses = 0usize;
+    // the previous round's states and log-likelihood tables (see `align`)
+    let mut liks: Option<(Vec<SegStats>, Vec<Vec<f64>>)> = None;
     loop {
-        let mut next: Vec<Vec<usize>> = chains.iter().map(|c| align(c, &states)).collect();
+        let same = liks.as_ref().map(|(before, _)| same_states(before, &stats));
+        let mut tables = Vec::with_capacity(chains.len());
+        let mut next: Vec<Vec<usize>> = Vec::with_capacity(chains.len());
+        for (i, c) in chains.iter().enumerate() {
+            let before = match (&liks, &same) {
+                (Some((st, tabs)), Some(same)) if reuse => Some(Before {
+                    table: &tabs[i],
+                    l: st.len(),
+                    same,
+                }),
+                _ => None,
+            };
+            let mut table = Vec::new();
+            next.push(align(c, &states, before, &mut table));
+            tables.push(table);
+        }
+        liks = Some((stats.clone(), tables));
         let mut l2 = compact(&mut next, l);
         rounds += 1;
         let settled = next == assign && l2 == l;
@@ -971,6 +1053,61 @@ mod tests {
         }
         let loo = loo_scores(&refs, &p, &profile_cfg());
         assert!(loo.iter().all(|v| v.is_finite()));
+    }
+
+    /// Taking the log-likelihoods of unchanged states from the round before changes no bit
+    /// of the profile: demonstrations of spread directions and lengths, with rests the
+    /// covering cut in pieces, so that training takes several rounds and collapses.
+    #[test]
+    fn reused_log_likelihoods_give_the_profile_computed_afresh() {
+        for seed in 0..8 {
+            let mut rng = SplitMix64::new(seed);
+            let demos: Vec<Vec<SegStats>> = (0..30)
+                .map(|_| {
+                    let angle = 0.6 * rng.uniform();
+                    let k = 3 + (rng.uniform() * 6.0) as usize;
+                    let mut d = demo((angle.cos(), angle.sin()), k, rng.normal() * 0.3, &mut rng);
+                    // a rest at the end, in 1-3 pieces
+                    let end = d.last().map(|s| s.mean.clone()).unwrap_or(vec![0.0, 0.0]);
+                    for _ in 0..1 + (rng.uniform() * 3.0) as usize {
+                        let rows: Vec<f64> = (0..10)
+                            .flat_map(|_| {
+                                [end[0] + 0.01 * rng.normal(), end[1] + 0.01 * rng.normal()]
+                            })
+                            .collect();
+                        d.push(SegStats::from_rows(&rows, 2));
+                    }
+                    d
+                })
+                .collect();
+            let refs: Vec<&[SegStats]> = demos.iter().map(|d| d.as_slice()).collect();
+            let arcs: Vec<Vec<f64>> = demos
+                .iter()
+                .map(|d| {
+                    (0..d.len())
+                        .map(|i| if i + 3 < d.len() { 1.0 } else { 0.0 })
+                        .collect()
+                })
+                .collect();
+            let arcs: Vec<&[f64]> = arcs.iter().map(|a| a.as_slice()).collect();
+            let cfg = profile_cfg();
+            let kept = build_profile_with(&refs, &arcs, 0.1, &cfg, true).unwrap();
+            let fresh = build_profile_with(&refs, &arcs, 0.1, &cfg, false).unwrap();
+            assert_eq!(kept.assign, fresh.assign, "seed {seed}");
+            assert_eq!(kept.reference, fresh.reference);
+            assert_eq!(kept.members, fresh.members);
+            assert_eq!(kept.stats, fresh.stats);
+            for (a, b) in kept.states.iter().zip(&fresh.states) {
+                let bits = |g: &Gaussian| -> Vec<u64> {
+                    g.mean()
+                        .iter()
+                        .chain(g.cov().iter())
+                        .map(|v| v.to_bits())
+                        .collect()
+                };
+                assert_eq!(bits(a), bits(b));
+            }
+        }
     }
 
     #[test]
