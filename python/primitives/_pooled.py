@@ -297,16 +297,22 @@ def reading(state: TrainingRecord, primitives: str, probabilities: str) -> Readi
             prev = (k, off)
         return tuple(out)
 
-    paths = [prim_path(p) for p in train]
+    # many demonstrations take the same state path: each distinct one is read once
+    read: dict[tuple[int, ...], tuple[str, ...]] = {}
+    paths = [read[p] if p in read else read.setdefault(p, prim_path(p)) for p in train]
     labelled = state.train_labels is not None
+    of_type: dict[int, set[tuple[str, ...]]] = {}
+    n_of_type: dict[int, int] = {}
+    for p, t in zip(paths, types):
+        of_type.setdefault(t, set()).add(p)
+    for t in types:
+        n_of_type[t] = n_of_type.get(t, 0) + 1
     classes = []
     for t, tp in enumerate(type_paths):
-        member_paths = sorted(
-            {paths[i] for i in range(len(train)) if types[i] == t}, key=lambda p: (-len(p), p)
-        )
+        member_paths = sorted(of_type.get(t, set()), key=lambda p: (-len(p), p))
         full = prim_path(tp)
         class_paths = [full] + [p for p in member_paths if p != full]
-        c = ActionClass(index=t, paths=class_paths, n_train=sum(1 for v in types if v == t))
+        c = ActionClass(index=t, paths=class_paths, n_train=n_of_type.get(t, 0))
         c.label = names_of_types[t] if labelled else f"c{t + 1}"
         c.label_counts = {c.label: c.n_train} if labelled else {}
         classes.append(c)
