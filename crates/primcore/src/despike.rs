@@ -31,21 +31,19 @@ pub fn repair_spikes(data: &mut [f64], t: usize, d: usize, window: usize) -> usi
     };
     // distance of every frame from the running median of its window (edges repeat)
     let mut resid = vec![0.0; t];
-    let mut buf = Vec::with_capacity(2 * window + 1);
-    for (f, r) in resid.iter_mut().enumerate() {
-        let mut acc = 0.0;
-        for k in 0..d {
-            buf.clear();
-            for o in 0..=2 * window {
-                let g = (f + o).saturating_sub(window).min(t - 1);
-                buf.push(data[g * d + k]);
-            }
-            let mid = buf.len() / 2;
-            buf.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-            let dv = data[f * d + k] - buf[mid];
-            acc += dv * dv;
+    for k in 0..d {
+        let x = |g: usize| data[g.min(t - 1) * d + k];
+        for (f, (r, m)) in resid
+            .iter_mut()
+            .zip(running_median(t, window, x))
+            .enumerate()
+        {
+            let dv = data[f * d + k] - m;
+            *r += dv * dv;
         }
-        *r = acc.sqrt();
+    }
+    for r in &mut resid {
+        *r = r.sqrt();
     }
     let mut sorted = resid.clone();
     let q = (0.75 * (t - 1) as f64).round() as usize;
@@ -140,6 +138,39 @@ pub fn repair_spikes(data: &mut [f64], t: usize, d: usize, window: usize) -> usi
     bad.iter().filter(|&&b| b).count()
 }
 
+/// The median of the `2 w + 1` values `x(f - w) ..= x(f + w)` for every f in `0..t` (indices
+/// below 0 read `x(0)`; `x` clamps those past the end), in the order of `f64::total_cmp`. The
+/// window slides: in a sorted buffer, the value that enters each step takes the place of the
+/// one that leaves and moves to its own, O(w) per frame instead of a selection over the
+/// whole window. The buffer holds `total_cmp`'s integer keys (its order, one compare each).
+fn running_median(t: usize, w: usize, x: impl Fn(usize) -> f64) -> Vec<f64> {
+    // total_cmp's key: the bits, the magnitude bits flipped for negative values (the map is
+    // its own inverse)
+    let key = |v: i64| v ^ (((v >> 63) as u64) >> 1) as i64;
+    let at = |f: usize, o: usize| key(x((f + o).saturating_sub(w)).to_bits() as i64);
+    let mut win: Vec<i64> = (0..=2 * w).map(|o| at(0, o)).collect();
+    win.sort_unstable();
+    let mut out = Vec::with_capacity(t);
+    for f in 0..t {
+        out.push(f64::from_bits(key(win[w]) as u64));
+        if f + 1 < t {
+            // window f + 1 is window f without at(f, 0) and with at(f + 1, 2 w)
+            let (gone, new) = (at(f, 0), at(f + 1, 2 * w));
+            let mut i = win.partition_point(|&v| v < gone);
+            win[i] = new;
+            while i > 0 && win[i - 1] > win[i] {
+                win.swap(i - 1, i);
+                i -= 1;
+            }
+            while i + 1 < win.len() && win[i + 1] < win[i] {
+                win.swap(i, i + 1);
+                i += 1;
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -196,6 +227,31 @@ mod tests {
         let mut y = x.clone();
         assert_eq!(repair_spikes(&mut y, t, 1, 3), 0);
         assert_eq!(x, y);
+    }
+
+    /// The sliding median equals the median selected afresh from every window (the values
+    /// of `total_cmp` order, so the same bits), with the edges repeated, ties and signed
+    /// zeros included.
+    #[test]
+    fn the_running_median_equals_a_selection_per_window() {
+        let mut rng = SplitMix64::new(11);
+        for (t, w) in [(1, 0), (1, 3), (5, 3), (7, 3), (40, 1), (200, 3), (60, 7)] {
+            let v: Vec<f64> = (0..t)
+                .map(|_| match (rng.uniform() * 4.0) as usize {
+                    0 => 0.0,
+                    1 => -0.0,
+                    2 => (rng.uniform() * 3.0).floor(),
+                    _ => rng.normal(),
+                })
+                .collect();
+            let x = |g: usize| v[g.min(t - 1)];
+            let got = running_median(t, w, x);
+            for (f, m) in got.iter().enumerate() {
+                let mut win: Vec<f64> = (0..=2 * w).map(|o| x((f + o).saturating_sub(w))).collect();
+                win.select_nth_unstable_by(w, |a, b| a.total_cmp(b));
+                assert_eq!(m.to_bits(), win[w].to_bits(), "t {t} w {w} frame {f}");
+            }
+        }
     }
 
     #[test]
