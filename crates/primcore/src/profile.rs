@@ -254,6 +254,7 @@ pub struct MeansByDim {
 }
 
 impl MeansByDim {
+    /// The layout of `chain` (every segment of the first one's dimension).
     pub fn new(chain: &[SegStats]) -> Self {
         let len = chain.len();
         let d = chain.first().map_or(0, |s| s.dim());
@@ -276,10 +277,10 @@ impl MeansByDim {
     }
 }
 
-/// [`open_dtw`] with the reference laid out by dimension. The same values: each distance
-/// is the one of `seg_dist` (the scaled differences squared and added in dimension order,
-/// then the square root), computed a row at a time; on x86-64 CPUs with AVX2 the rows run
-/// in AVX2 lanes (exact IEEE division and square root: the same bits on every CPU).
+/// [`open_dtw`] with the reference laid out by dimension. The distance of two segments is
+/// sqrt(sum_k ((a_k - r_k) / s_k)^2) of their means, the terms added in dimension order
+/// (each row of the table at once); on x86-64 CPUs with AVX2 the rows run in AVX2 lanes
+/// (exact IEEE division and square root, no fused multiply-add: the same bits on every CPU).
 pub fn open_dtw_by_dim(a: &[SegStats], r: &MeansByDim, scale: &[f64]) -> (f64, Vec<usize>) {
     #[cfg(target_arch = "x86_64")]
     {
@@ -372,26 +373,30 @@ fn open_dtw_impl(a: &[SegStats], r: &MeansByDim, scale: &[f64]) -> (f64, Vec<usi
 /// Left-right Viterbi alignment of segments to states (see the module doc): maximises the
 /// summed segment log-likelihoods; ties keep the state. O(K L d^2).
 ///
-/// `table` receives the log-likelihoods the alignment used (row t, column j: segment t under
-/// state j; NaN elsewhere). With `before`, the values of the states unchanged since the
-/// previous round are taken from that round's table instead of being computed again: the
-/// same Gaussian gives the same bits.
+/// `table`, when given, receives the log-likelihoods the alignment used (row t, column j:
+/// segment t under state j; NaN elsewhere). With `before`, the values of the states
+/// unchanged since the previous round are taken from that round's table instead of being
+/// computed again: the same Gaussian gives the same bits.
 fn align(
     segs: &[SegStats],
     states: &[Gaussian],
     before: Option<Before<'_>>,
-    table: &mut Vec<f64>,
+    mut table: Option<&mut Vec<f64>>,
 ) -> Vec<usize> {
     let (k, l) = (segs.len(), states.len());
-    table.clear();
-    table.resize(k * l, f64::NAN);
+    if let Some(tab) = table.as_deref_mut() {
+        tab.clear();
+        tab.resize(k * l, f64::NAN);
+    }
     let mut lik = |t: usize, j: usize| -> f64 {
         let kept = before.and_then(|b| b.same[j].map(|jo| b.table[t * b.l + jo]));
         let v = match kept {
             Some(v) if !v.is_nan() => v,
             _ => segs[t].log_lik(&states[j]),
         };
-        table[t * l + j] = v;
+        if let Some(tab) = table.as_deref_mut() {
+            tab[t * l + j] = v;
+        }
         v
     };
     let mut score = vec![f64::NEG_INFINITY; l];
@@ -427,6 +432,11 @@ fn align(
     }
     out
 }
+
+/// Largest size (bytes) of one training round's log-likelihood tables (all chains of a
+/// type) that is kept for the next round; larger types compute every value in every round
+/// (the same result, without the memory: two rounds are alive at a time, per thread).
+const REUSE_BUDGET: usize = 32 << 20;
 
 /// A chain's log-likelihoods of the previous training round, for [`align`].
 #[derive(Debug, Clone, Copy)]
@@ -735,7 +745,9 @@ fn build_profile_with(
     // the neighbours the frames cannot tell apart and train on, at most `iters` collapses
     let mut rounds = 0usize;
     let mut collapses = 0usize;
-    // the previous round's states and log-likelihood tables (see `align`)
+    // the previous round's states and log-likelihood tables (see `align`), within the budget
+    let segments: usize = chains.iter().map(|c| c.len()).sum();
+    let reuse = reuse && segments.saturating_mul(refc.len()).saturating_mul(8) <= REUSE_BUDGET;
     let mut liks: Option<(Vec<SegStats>, Vec<Vec<f64>>)> = None;
     loop {
         let same = liks.as_ref().map(|(before, _)| same_states(before, &stats));
@@ -751,10 +763,12 @@ fn build_profile_with(
                 _ => None,
             };
             let mut table = Vec::new();
-            next.push(align(c, &states, before, &mut table));
+            next.push(align(c, &states, before, reuse.then_some(&mut table)));
             tables.push(table);
         }
-        liks = Some((stats.clone(), tables));
+        if reuse {
+            liks = Some((stats.clone(), tables));
+        }
         let mut l2 = compact(&mut next, l);
         rounds += 1;
         let settled = next == assign && l2 == l;
