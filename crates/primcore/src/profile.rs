@@ -304,13 +304,21 @@ fn open_dtw_impl(a: &[SegStats], r: &MeansByDim, scale: &[f64]) -> (f64, Vec<usi
     if n == 0 || m == 0 {
         return (f64::INFINITY, vec![0; n]);
     }
+    open_end_path(&dtw_table(a, r, scale), n, m)
+}
+
+/// The DTW table of `a` against `r`: (n + 1) x (m + 1), row-major, cell (i, j) the least
+/// summed distance of a path from (0, 0) to (i, j).
+#[inline(always)]
+fn dtw_table(a: &[SegStats], r: &MeansByDim, scale: &[f64]) -> Vec<f64> {
+    let (n, m) = (a.len(), r.len);
     let cols = m + 1;
     let mut dp = vec![f64::INFINITY; (n + 1) * cols];
     dp[0] = 0.0;
     let mut cost = vec![0.0f64; m];
     for i in 1..=n {
         // the distances of segment i - 1 to every reference segment, dimension by dimension
-        // (seg_dist's sum in its order: its first term, then each next one added)
+        // (the sum in dimension order: its first term, then each next one added)
         for (k, (&x, &s)) in a[i - 1].mean.iter().zip(scale).enumerate() {
             let rk = &r.v[k * m..(k + 1) * m];
             if k == 0 {
@@ -336,6 +344,13 @@ fn open_dtw_impl(a: &[SegStats], r: &MeansByDim, scale: &[f64]) -> (f64, Vec<usi
             row[j] = left;
         }
     }
+    dp
+}
+
+/// The open end of a DTW table (`n`, `m` >= 1) and its path: (cost per aligned step, the
+/// first reference index matched by each segment of `a`).
+fn open_end_path(dp: &[f64], n: usize, m: usize) -> (f64, Vec<usize>) {
+    let cols = m + 1;
     // the end on the reference side is free: cost per step of the path, ~ (n + j)
     let (mut end, mut best) = (1, f64::INFINITY);
     for j in 1..=m {
@@ -931,8 +946,8 @@ mod tests {
             .sqrt()
     }
 
-    /// Open-end DTW as it was first written, one cell at a time (the oracle).
-    fn open_dtw_oracle(a: &[SegStats], r: &[SegStats], scale: &[f64]) -> (f64, Vec<usize>) {
+    /// The DTW table as open-end DTW first computed it, one cell at a time (the oracle).
+    fn dtw_table_oracle(a: &[SegStats], r: &[SegStats], scale: &[f64]) -> Vec<f64> {
         let (n, m) = (a.len(), r.len());
         let cols = m + 1;
         let mut dp = vec![f64::INFINITY; (n + 1) * cols];
@@ -946,36 +961,7 @@ mod tests {
                 dp[i * cols + j] = c + best;
             }
         }
-        let (mut end, mut best) = (1, f64::INFINITY);
-        for j in 1..=m {
-            let v = dp[n * cols + j] / (n + j) as f64;
-            if v < best {
-                best = v;
-                end = j;
-            }
-        }
-        let mut first = vec![usize::MAX; n];
-        let (mut i, mut j) = (n, end);
-        while i > 0 && j > 0 {
-            first[i - 1] = first[i - 1].min(j - 1);
-            let diag = dp[(i - 1) * cols + j - 1];
-            let up = dp[(i - 1) * cols + j];
-            let left = dp[i * cols + j - 1];
-            if diag <= up && diag <= left {
-                i -= 1;
-                j -= 1;
-            } else if up <= left {
-                i -= 1;
-            } else {
-                j -= 1;
-            }
-        }
-        for f in &mut first {
-            if *f == usize::MAX {
-                *f = 0;
-            }
-        }
-        (best, first)
+        dp
     }
 
     fn random_chain(rng: &mut SplitMix64, k: usize, d: usize) -> Vec<SegStats> {
@@ -990,7 +976,7 @@ mod tests {
     proptest::proptest! {
         /// Open-end DTW computed a row of distances at a time (in AVX2 lanes where this
         /// CPU has them, and in the portable loop CPUs without AVX2 run) gives the bits of
-        /// the cell-at-a-time recursion: the same cost, and the same alignment.
+        /// the cell-at-a-time recursion: the same table, so the same cost and alignment.
         #[test]
         fn open_dtw_rows_equal_the_cell_recursion(
             seed in 0u64..u64::MAX, n in 1usize..14, m in 1usize..14, d in 1usize..8,
@@ -998,13 +984,16 @@ mod tests {
             let mut rng = SplitMix64::new(seed);
             let (a, r) = (random_chain(&mut rng, n, d), random_chain(&mut rng, m, d));
             let scale: Vec<f64> = (0..d).map(|_| 0.1 + rng.uniform() * 100.0).collect();
-            let want = open_dtw_oracle(&a, &r, &scale);
-            let fast = open_dtw(&a, &r, &scale);
-            let portable = open_dtw_impl(&a, &MeansByDim::new(&r), &scale);
-            proptest::prop_assert_eq!(fast.0.to_bits(), want.0.to_bits());
-            proptest::prop_assert_eq!(&fast.1, &want.1);
-            proptest::prop_assert_eq!(portable.0.to_bits(), want.0.to_bits());
-            proptest::prop_assert_eq!(&portable.1, &want.1);
+            let bits = |v: &[f64]| -> Vec<u64> { v.iter().map(|x| x.to_bits()).collect() };
+            let want = dtw_table_oracle(&a, &r, &scale);
+            let by_dim = MeansByDim::new(&r);
+            // the portable loop (this function is not compiled for AVX2)
+            proptest::prop_assert_eq!(bits(&dtw_table(&a, &by_dim, &scale)), bits(&want));
+            let (cost, first) = open_end_path(&want, n, m);
+            for got in [open_dtw(&a, &r, &scale), open_dtw_impl(&a, &by_dim, &scale)] {
+                proptest::prop_assert_eq!(got.0.to_bits(), cost.to_bits());
+                proptest::prop_assert_eq!(&got.1, &first);
+            }
         }
     }
 
