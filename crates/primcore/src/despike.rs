@@ -11,7 +11,7 @@
 //! out-and-back motion leaves the median step by step), so only
 //! isolated excursions of up to `window` frames are touched. Spikes are replaced by linear
 //! interpolation between the nearest good frames (the nearest good frame at the ends).
-//! Cost O(t d w log w).
+//! Cost O(t d w) (a sliding median per dimension).
 
 use crate::seq::Seq;
 
