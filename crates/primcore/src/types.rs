@@ -250,6 +250,34 @@ mod tests {
         }
     }
 
+    /// The types are split in parallel: one thread or two give the same types.
+    #[test]
+    fn splits_are_the_same_on_one_thread_and_on_two() {
+        let mut rng = SplitMix64::new(5);
+        let mut chains = Vec::new();
+        let mut types = Vec::new();
+        for i in 0..60 {
+            let dir = if i % 2 == 0 { (1.0, 0.0) } else { (0.0, 1.0) };
+            chains.push(line(dir, 4 + i % 4, 0.0, &mut rng));
+            types.push(i % 5);
+        }
+        let c: Vec<&[SegStats]> = chains.iter().map(|v| v.as_slice()).collect();
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| split_types(&c, &types, &[1.0, 1.0], &Never).unwrap())
+        };
+        let one = on(1);
+        assert_eq!(
+            one.1.len(),
+            10,
+            "every label of two directions splits in two"
+        );
+        assert_eq!(one, on(2));
+    }
+
     #[test]
     fn large_types_split_on_a_sample_and_assign_the_rest() {
         let mut rng = SplitMix64::new(4);
