@@ -266,15 +266,6 @@ impl MeansByDim {
         }
         Self { len, v }
     }
-
-    /// Segments in the chain.
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
 }
 
 /// [`open_dtw`] with the reference laid out by dimension. The distance of two segments is
