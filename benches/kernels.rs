@@ -131,6 +131,49 @@ fn bench_emissions(c: &mut Criterion) {
     g.finish();
 }
 
+/// A model of `n` single-Gaussian states in `d` dimensions with random full covariances.
+fn random_model(d: usize, n: usize, rng: &mut SplitMix64) -> primcore::hmm::Model {
+    use primcore::gaussian::Gaussian;
+    use primcore::hmm::{Model, State};
+    let mut m = Model::empty(d, MergeRule::Mixture, 1e-6);
+    for _ in 0..n {
+        let a = nalgebra::DMatrix::from_fn(d, d, |_, _| rng.normal());
+        let cov = &a * a.transpose() + nalgebra::DMatrix::identity(d, d) * 0.1;
+        let mean = (0..d).map(|_| 3.0 * rng.normal()).collect();
+        m.states
+            .push(State::new(Gaussian::new(mean, cov, 0.0).unwrap(), 0));
+    }
+    m
+}
+
+/// One kernel per dimension (d <= 4 by state, 5-6 frame lanes in registers, larger d the
+/// general lanes): 256 frames of a random model into a buffer, per state and frame.
+fn bench_emissions_by_dim(c: &mut Criterion) {
+    let mut rng = SplitMix64::new(3);
+    let mut g = c.benchmark_group("emissions_by_dim");
+    let t = 256;
+    for (d, n) in [
+        (1usize, 300usize),
+        (2, 716),
+        (3, 223),
+        (4, 200),
+        (6, 116),
+        (9, 100),
+    ] {
+        let em = Emissions::new(&random_model(d, n, &mut rng));
+        let x: Vec<f64> = (0..t * d).map(|_| 3.0 * rng.normal()).collect();
+        let cols: Vec<usize> = (0..n).collect();
+        let mut out = vec![0.0; t * n];
+        g.throughput(Throughput::Elements((t * n) as u64));
+        g.bench_with_input(
+            BenchmarkId::new(format!("d{d}_states_{n}"), t),
+            &x,
+            |b, x| b.iter(|| em.fill_columns(black_box(x), t, &cols, &mut out)),
+        );
+    }
+    g.finish();
+}
+
 /// The grammar-constrained decoder on the valid paths of the training sequences.
 fn bench_path_decoder(c: &mut Criterion) {
     let data = repetitions(80, 300);
@@ -234,6 +277,7 @@ criterion_group!(
     bench_fit,
     bench_viterbi,
     bench_emissions,
+    bench_emissions_by_dim,
     bench_path_decoder,
     bench_stream,
     bench_lcs

@@ -104,34 +104,67 @@ fn maha_dyn(x: &[f64], mu: &[f64], w: &[f64]) -> f64 {
 // 6-D sequence took 20 % longer (47.7-48.6 against 38.3-44.6 ms, 116 states, 10^5 frames)
 #[allow(clippy::needless_range_loop)]
 #[inline(always)]
-fn maha_lanes<const D: usize, const L: usize>(
+fn maha_lanes<const D: usize, const L: usize, const F: usize>(
     w: impl Fn(usize) -> [f64; L],
-    diff: &[[f64; L]; D],
-) -> [f64; L] {
-    let mut q = [0.0f64; L];
+    diff: &[[[f64; L]; D]; F],
+) -> [[f64; L]; F] {
+    let mut q = [[0.0f64; L]; F];
     let mut off = 0;
     for i in 0..D {
         let w0 = w(off);
-        let mut z = [0.0f64; L];
-        for l in 0..L {
-            z[l] = w0[l] * diff[0][l];
+        let mut z = [[0.0f64; L]; F];
+        for f in 0..F {
+            for l in 0..L {
+                z[f][l] = w0[l] * diff[f][0][l];
+            }
         }
         for k in 1..=i {
             let wk = w(off + k);
-            for l in 0..L {
-                z[l] += wk[l] * diff[k][l];
+            for f in 0..F {
+                for l in 0..L {
+                    z[f][l] += wk[l] * diff[f][k][l];
+                }
             }
         }
         off += i + 1;
-        for l in 0..L {
-            q[l] = if i == 0 {
-                z[l] * z[l]
-            } else {
-                q[l] + z[l] * z[l]
-            };
+        for f in 0..F {
+            for l in 0..L {
+                q[f][l] = if i == 0 {
+                    z[f][l] * z[f][l]
+                } else {
+                    q[f][l] + z[f][l] * z[f][l]
+                };
+            }
         }
     }
     q
+}
+
+/// ln N of `F` frames `x` under the `L` states of one lane group (means `mu[k]`, packed
+/// weights `w[k]` and biases of the group's states side by side): [`maha_lanes`]'s sums.
+#[inline(always)]
+fn group_lanes<const D: usize, const T: usize, const L: usize, const F: usize>(
+    x: &[[f64; D]; F],
+    mu: &[[f64; L]; D],
+    w: &[[f64; L]; T],
+    bias: &[f64; L],
+) -> [[f64; L]; F] {
+    let mut diff = [[[0.0f64; L]; D]; F];
+    for ff in 0..F {
+        for k in 0..D {
+            for l in 0..L {
+                diff[ff][k][l] = x[ff][k] - mu[k][l];
+            }
+        }
+    }
+    let q = maha_lanes::<D, L, F>(|k| w[k], &diff);
+    let mut v = [[0.0f64; L]; F];
+    for ff in 0..F {
+        for l in 0..L {
+            v[ff][l] = bias[l] - 0.5 * q[ff][l];
+        }
+    }
+    v
 }
 
 impl Emissions {
@@ -260,10 +293,10 @@ impl Emissions {
     #[inline(always)]
     fn fill_columns_impl(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
         match self.d {
-            1 => return self.fill_by_state::<1, 1>(data, t, cols, out),
-            2 => return self.fill_by_state::<2, 3>(data, t, cols, out),
-            3 => return self.fill_by_state::<3, 6>(data, t, cols, out),
-            4 => return self.fill_by_state::<4, 10>(data, t, cols, out),
+            1 => return self.fill_by_state::<1, 1, 1>(data, t, cols, out),
+            2 => return self.fill_by_state::<2, 3, 4>(data, t, cols, out),
+            3 => return self.fill_by_state::<3, 6, 1>(data, t, cols, out),
+            4 => return self.fill_by_state::<4, 10, 1>(data, t, cols, out),
             _ => {}
         }
         let (d, n) = (self.d, cols.len());
@@ -320,8 +353,18 @@ impl Emissions {
     /// of 10^5 frames change by 0-7 %, as the recursion dominates them). The sums are those
     /// of [`maha`], in its order. Mixture states are computed by [`Self::log_pdf`] after
     /// the lanes (their lanes hold placeholders until then).
+    ///
+    /// `F` frames go through each lane group at once, so its parameters are loaded once for
+    /// all of them; the whole groups' values are stored from registers straight into the
+    /// rows and the last, partial group apart (before, every group's values went through a
+    /// stack copy for the partial case). Measured on AVX2, alternating with the build before
+    /// (ns per state and frame, a random model, 256 frames; `cargo bench -p primcore --bench
+    /// kernels -- emissions_by_dim`): d = 1 (F = 1) 0.59-0.63 -> 0.26, d = 2 (F = 4)
+    /// 0.72-0.76 -> 0.43-0.44, d = 3 (F = 1) 1.06-1.08 -> 0.79-0.82, d = 4 (F = 1) 1.45-1.51
+    /// -> 1.04-1.16. Other choices of F measured slower, for d = 4 much slower (F = 2, the
+    /// registers spill), and d = 2 with F = 1 slower than before.
     #[inline(always)]
-    fn fill_by_state<const D: usize, const T: usize>(
+    fn fill_by_state<const D: usize, const T: usize, const F: usize>(
         &self,
         data: &[f64],
         t: usize,
@@ -350,33 +393,33 @@ impl Emissions {
             }
             bias[g][l] = self.bias[c];
         }
-        for f in 0..t {
-            let mut x = [0.0f64; D];
-            x.copy_from_slice(&data[f * D..(f + 1) * D]);
-            let row = &mut out[f * n..(f + 1) * n];
-            for (g, ((mu, w), bias)) in mu.iter().zip(&w).zip(&bias).enumerate() {
-                let mut diff = [[0.0f64; L]; D];
-                for k in 0..D {
-                    for l in 0..L {
-                        diff[k][l] = x[k] - mu[k][l];
-                    }
-                }
-                let q = maha_lanes::<D, L>(|k| w[k], &diff);
-                let mut v = [0.0f64; L];
-                for l in 0..L {
-                    v[l] = bias[l] - 0.5 * q[l];
-                }
-                // whole lanes as one store (a copy of variable length would be a call)
-                let lo = g * L;
-                if let Some(dst) = row.get_mut(lo..lo + L) {
-                    dst.copy_from_slice(&v);
-                } else {
-                    row[lo..].copy_from_slice(&v[..n - lo]);
+        let whole = n / L;
+        let mut f = 0;
+        while f < t {
+            let nf = (t - f).min(F);
+            let mut x = [[0.0f64; D]; F];
+            for (k, xk) in x.iter_mut().enumerate().take(nf) {
+                xk.copy_from_slice(&data[(f + k) * D..(f + k + 1) * D]);
+            }
+            let rows = &mut out[f * n..(f + nf) * n];
+            for g in 0..whole {
+                let v = group_lanes::<D, T, L, F>(&x, &mu[g], &w[g], &bias[g]);
+                for (ff, vf) in v.iter().enumerate().take(nf) {
+                    rows[ff * n + g * L..ff * n + g * L + L].copy_from_slice(vf);
                 }
             }
-            for &(s, j) in &mixtures {
-                row[s] = self.log_pdf(j, &x);
+            if whole < groups {
+                let v = group_lanes::<D, T, L, F>(&x, &mu[whole], &w[whole], &bias[whole]);
+                for (ff, vf) in v.iter().enumerate().take(nf) {
+                    rows[ff * n + whole * L..(ff + 1) * n].copy_from_slice(&vf[..n - whole * L]);
+                }
             }
+            for ff in 0..nf {
+                for &(s, j) in &mixtures {
+                    rows[ff * n + s] = self.log_pdf(j, &x[ff]);
+                }
+            }
+            f += nf;
         }
     }
 
@@ -492,7 +535,7 @@ impl Emissions {
                     diff[k][l] = x[l] - mu[k];
                 }
             }
-            let q = maha_lanes::<D, L>(|k| [w[k]; L], &diff);
+            let [q] = maha_lanes::<D, L, 1>(|k| [w[k]; L], &[diff]);
             for l in 0..L {
                 dst[l] = bias - 0.5 * q[l];
             }
@@ -545,19 +588,22 @@ mod tests {
                 m.states[j] = mixed.states[j].clone();
             }
             let e = Emissions::new(&m);
+            // 9 columns: two whole lane groups of 4 and one state apart; 1-3 and 37 frames:
+            // passes of fewer frames than a kernel's frames per pass
             let cols = [12, 0, 1, 4, 7, 3, 10, 11, 2];
-            let t = 37;
-            let x: Vec<f64> = (0..t * d).map(|_| 2.0 * rng.normal()).collect();
-            let mut out = vec![0.0; t * cols.len()];
-            e.fill_columns(&x, t, &cols, &mut out);
-            for f in 0..t {
-                for (k, &j) in cols.iter().enumerate() {
-                    let one = e.log_pdf(j, &x[f * d..(f + 1) * d]);
-                    assert_eq!(
-                        one.to_bits(),
-                        out[f * cols.len() + k].to_bits(),
-                        "d={d} f={f} j={j}"
-                    );
+            for t in [1, 2, 3, 37] {
+                let x: Vec<f64> = (0..t * d).map(|_| 2.0 * rng.normal()).collect();
+                let mut out = vec![0.0; t * cols.len()];
+                e.fill_columns(&x, t, &cols, &mut out);
+                for f in 0..t {
+                    for (k, &j) in cols.iter().enumerate() {
+                        let one = e.log_pdf(j, &x[f * d..(f + 1) * d]);
+                        assert_eq!(
+                            one.to_bits(),
+                            out[f * cols.len() + k].to_bits(),
+                            "d={d} t={t} f={f} j={j}"
+                        );
+                    }
                 }
             }
         }
