@@ -57,6 +57,48 @@ pub(crate) struct Pairs {
     /// The nodes in order as stretches the dense kernel treats alike, none across a
     /// multiple of 64 (a word of back-pointer bits).
     pub(crate) stretches: Vec<Stretch>,
+    /// When the dense kernel sweeps instead (see [`Sweep`]).
+    pub(crate) sweep: Option<Sweep>,
+}
+
+/// The dense kernel's sweep of a graph: each word's nodes (64, node 0 aside) as one run,
+/// then the nodes outside runs patched. Used when every node emits its own column, all
+/// runs order their candidates alike, and runs hold at least half of the nodes (each
+/// patched node is computed twice). The sweep computes a patched node from the wrong
+/// candidates, and the patch then overwrites its value, its bit and its sink's choice, so
+/// the results are those of the stretches (nodes with more than two predecessors are
+/// patched too, and then decided again over their whole list, as after the stretches).
+#[derive(Debug, Clone)]
+pub(crate) struct Sweep {
+    /// The runs' candidate order (staying first, else coming from j - 1 first).
+    pub(crate) stay_first: bool,
+    /// The nodes outside runs, in increasing order.
+    pub(crate) patch: Vec<u32>,
+}
+
+/// The [`Sweep`] of a graph's stretches, when it applies.
+fn sweep_of(stretches: &[Stretch], n: usize, own_column: bool) -> Option<Sweep> {
+    if !own_column {
+        return None;
+    }
+    let mut order = None;
+    let mut in_runs = 0;
+    let mut patch = Vec::new();
+    for st in stretches {
+        match *st {
+            Stretch::Run {
+                lo, hi, stay_first, ..
+            } => {
+                if *order.get_or_insert(stay_first) != stay_first {
+                    return None;
+                }
+                in_runs += (hi - lo) as usize;
+            }
+            Stretch::Pairs { lo, hi } => patch.extend(lo..hi),
+        }
+    }
+    let stay_first = order?;
+    (2 * in_runs >= n).then_some(Sweep { stay_first, patch })
 }
 
 /// Nodes `lo..hi` of the dense kernel: a run or any pairs.
@@ -147,9 +189,11 @@ impl Pairs {
         let (b, wb): (Vec<u32>, Vec<f64>) = (0..preds.len()).map(|j| pad(j, 1)).unzip();
         let stay_first = a.iter().enumerate().all(|(j, &i)| i as usize == j);
         let own_column = col.iter().enumerate().all(|(j, &c)| c as usize == j);
-        let wide = (0..preds.len() as u32)
+        let wide: Vec<u32> = (0..preds.len() as u32)
             .filter(|&j| preds[j as usize].len() > 2)
             .collect();
+        let stretches = stretches(preds, col);
+        let sweep = sweep_of(&stretches, preds.len(), own_column);
         Pairs {
             a,
             wa,
@@ -158,7 +202,8 @@ impl Pairs {
             stay_first,
             own_column,
             wide,
-            stretches: stretches(preds, col),
+            stretches,
+            sweep,
         }
     }
 }

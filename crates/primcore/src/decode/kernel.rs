@@ -184,6 +184,10 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool, const AVX
     let n = g.n();
     let (a, wa, b, wb, col) = (&p.a[..n], &p.wa[..n], &p.b[..n], &p.wb[..n], &g.col[..n]);
     let next = &mut next[..n];
+    if let Some(sw) = &p.sweep {
+        sweep::<S, STAY_FIRST, AVX2>(g, p, sw, score, row, next, sink);
+        return;
+    }
     // the choices of the current word's nodes, bit j % 64 for node j
     let mut word = 0u64;
     for st in &p.stretches {
@@ -195,30 +199,17 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool, const AVX
                 col0, stay_first, ..
             } => {
                 let c0 = col0 as usize;
-                // the scores of each node's first and second candidates
-                let (stay, from) = (&score[lo..hi], &score[lo - 1..hi - 1]);
-                let (first, second) = if stay_first {
-                    (stay, from)
-                } else {
-                    (from, stay)
-                };
-                let (wa, wb, e) = (&wa[lo..hi], &wb[lo..hi], &row[c0..c0 + (hi - lo)]);
-                let out = &mut next[lo..hi];
-                let later = run_choices::<AVX2>(first, second, wa, wb, e, out);
-                sink.run(lo, hi - lo, stay_first, later);
+                let e = &row[c0..c0 + (hi - lo)];
+                let later =
+                    run_stretch::<S, AVX2>(lo, hi, stay_first, score, wa, wb, e, next, sink);
                 word |= later << (lo % 64);
             }
             Stretch::Pairs { .. } => {
                 for j in lo..hi {
-                    let s0 = if STAY_FIRST { j } else { a[j] as usize };
-                    let v0 = score[s0] + wa[j];
-                    let s1 = b[j];
-                    let v1 = score[s1 as usize] + wb[j];
-                    let l = v1 > v0;
+                    let (l, v, s0, s1) = pair_choice::<STAY_FIRST>(j, a, wa, b, wb, score);
                     word |= u64::from(l) << (j % 64);
-                    sink.choose_pair(j, l, s0 as u32, s1);
-                    next[j] = (if l { v1 } else { v0 })
-                        + row[if OWN_COLUMN { j } else { col[j] as usize }];
+                    sink.choose_pair(j, l, s0, s1);
+                    next[j] = v + row[if OWN_COLUMN { j } else { col[j] as usize }];
                 }
             }
         }
@@ -227,6 +218,100 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool, const AVX
             word = 0;
         }
     }
+}
+
+/// [`pull_pairs`] as a sweep ([`super::graph::Sweep`]): each word's nodes (node 0 aside)
+/// as one run, by every run's rule and candidate order (`sink.run` records them so); then
+/// the nodes outside runs computed again through the flat pairs, which overwrites their
+/// value, their bit and, by `sink.choose_pair`, their sink's choice. Per frame a dozen runs
+/// of 64 nodes instead of a stretch loop over dozens of short ones (the chess stream: 716
+/// nodes in 40 runs and 32 single nodes).
+#[inline(always)]
+fn sweep<S: Sink, const STAY_FIRST: bool, const AVX2: bool>(
+    g: &Graph,
+    p: &super::graph::Pairs,
+    sw: &super::graph::Sweep,
+    score: &[f64],
+    row: &[f64],
+    next: &mut [f64],
+    sink: &mut S,
+) {
+    let n = g.n();
+    let stay_first = sw.stay_first;
+    let (a, wa, b, wb) = (&p.a[..n], &p.wa[..n], &p.b[..n], &p.wb[..n]);
+    let mut patch = sw.patch.iter().map(|&j| j as usize).peekable();
+    for k in 0..n.div_ceil(64) {
+        let (lo, hi) = ((64 * k).max(1), (64 * k + 64).min(n));
+        let mut word = 0u64;
+        if lo < hi {
+            let later =
+                run_stretch::<S, AVX2>(lo, hi, stay_first, score, wa, wb, &row[lo..hi], next, sink);
+            word = later << (lo % 64);
+        }
+        while let Some(j) = patch.next_if(|&j| j < 64 * k + 64) {
+            let (l, v, s0, s1) = pair_choice::<STAY_FIRST>(j, a, wa, b, wb, score);
+            word = (word & !(1u64 << (j % 64))) | (u64::from(l) << (j % 64));
+            sink.choose_pair(j, l, s0, s1);
+            next[j] = v + row[j];
+        }
+        sink.word(k, word);
+    }
+}
+
+/// Nodes `lo..hi` as a run (each stays or comes from the node before it, its candidates in
+/// the order `stay_first` says; `e`: their emissions): their values into `next[lo..hi]`
+/// ([`run_choices`]), the sink told (`sink.run`); returns the choice bits (bit i: node
+/// lo + i took its second candidate).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn run_stretch<S: Sink, const AVX2: bool>(
+    lo: usize,
+    hi: usize,
+    stay_first: bool,
+    score: &[f64],
+    wa: &[f64],
+    wb: &[f64],
+    e: &[f64],
+    next: &mut [f64],
+    sink: &mut S,
+) -> u64 {
+    // the scores of each node's first and second candidates
+    let (stay, from) = (&score[lo..hi], &score[lo - 1..hi - 1]);
+    let (first, second) = if stay_first {
+        (stay, from)
+    } else {
+        (from, stay)
+    };
+    let later = run_choices::<AVX2>(
+        first,
+        second,
+        &wa[lo..hi],
+        &wb[lo..hi],
+        e,
+        &mut next[lo..hi],
+    );
+    sink.run(lo, hi - lo, stay_first, later);
+    later
+}
+
+/// Node j's choice through the flat pairs: whether its second candidate won (strictly), the
+/// winner's score (before the emission), and both candidates' sources.
+#[inline(always)]
+fn pair_choice<const STAY_FIRST: bool>(
+    j: usize,
+    a: &[u32],
+    wa: &[f64],
+    b: &[u32],
+    wb: &[f64],
+    score: &[f64],
+) -> (bool, f64, u32, u32) {
+    let s0 = if STAY_FIRST { j } else { a[j] as usize };
+    let v0 = score[s0] + wa[j];
+    let s1 = b[j];
+    let v1 = score[s1 as usize] + wb[j];
+    let l = v1 > v0;
+    // a select, not a branch: which candidate wins is data dependent
+    (l, if l { v1 } else { v0 }, s0 as u32, s1)
 }
 
 /// A run's nodes (at most 64): `out[i]` = the better of `first[i] + wa[i]` and `second[i] +

@@ -572,3 +572,97 @@ fn every_kernel_layout_equals_the_references() {
         assert_eq!(p.own_column, paths.len() == 2);
     }
 }
+
+/// The dense kernel's sweep (each word as one run, then the nodes outside runs patched)
+/// gives the stretch loop's scores, bits and ranks bit for bit, on chains (candidates
+/// coming first; one with a node of four predecessors) and on tries (staying first) whose
+/// paths branch inside words and across them, for scores with ties and -inf.
+#[test]
+fn the_sweep_equals_the_stretch_loop() {
+    use super::graph::Graph;
+    use super::kernel::{pull, Bits, Ranks};
+    let means: Vec<f64> = (0..150).map(|i| i as f64).collect();
+    let trans: Vec<(usize, usize, f64)> = (0..150)
+        .flat_map(|i| [(i, i, 4.0), (i, (i + 1).min(149), 1.0)])
+        .collect();
+    let chain = hand_model(&means, &trans, &[(0, 1.0)]);
+    let mut rng = crate::rng::SplitMix64::new(5);
+    let t = 200;
+    let x: Vec<f64> = (0..t)
+        .map(|i| 150.0 * i as f64 / t as f64 + rng.normal())
+        .collect();
+    let mut graphs: Vec<Graph> = vec![model_graph(&chain).unwrap()];
+    // the chain with the branches' jumps (19 -> 64, 39 -> 100), for the second trie
+    let jumps = [(19, 64, 1.0), (39, 100, 1.0)];
+    let branching = hand_model(
+        &means,
+        &trans.iter().chain(&jumps).copied().collect::<Vec<_>>(),
+        &[(0, 1.0)],
+    );
+    for (model, paths) in [
+        (
+            &chain,
+            vec![(0..150).collect::<Vec<usize>>(), (0..100).collect()],
+        ),
+        // new nodes numbered in order, each its own state: branches at node 64 (the first
+        // of a word) from 19 and at node 100 from 39
+        (
+            &branching,
+            vec![
+                (0..64).collect(),
+                (0..20).chain(64..100).collect(),
+                (0..40).chain(100..150).collect(),
+            ],
+        ),
+    ] {
+        let dec = assert_path_decoder_equals_the_oracle(model, &paths, &x, t);
+        graphs.push(dec.graph.clone());
+    }
+    // node 64 with four predecessors (63, itself, 19, 39): a wide node, kept by ranks
+    let wide_jumps = [(19, 64, 1.0), (39, 64, 1.0)];
+    let wide = hand_model(
+        &means,
+        &trans.iter().chain(&wide_jumps).copied().collect::<Vec<_>>(),
+        &[(0, 1.0)],
+    );
+    let wide_graph = model_graph(&wide).unwrap();
+    assert_eq!(wide_graph.pairs.wide, vec![64]);
+    assert_exact_equals_the_oracle(&wide, &x, t);
+    graphs.push(wide_graph);
+    let pick = [f64::NEG_INFINITY, 0.0, -1.5, -3.0];
+    for g in graphs {
+        assert!(g.pairs.sweep.is_some(), "{:?}", g.pairs.stretches);
+        let mut stretches = g.clone();
+        stretches.pairs.sweep = None;
+        let n = g.n();
+        let words = n.div_ceil(64);
+        for round in 0..50 {
+            // few distinct values (ties, -inf) in early rounds, then continuous ones
+            let score: Vec<f64> = (0..n + 1)
+                .map(|_| {
+                    let u = rng.uniform();
+                    if round < 25 {
+                        pick[(u * 4.0) as usize % 4]
+                    } else {
+                        -30.0 * u
+                    }
+                })
+                .collect();
+            let row: Vec<f64> = (0..n).map(|_| -5.0 * rng.uniform()).collect();
+            let (mut na, mut nb) = (vec![0.0; n], vec![0.0; n]);
+            let (mut wa, mut wb) = (vec![0u64; words], vec![0u64; words]);
+            if g.pairs.wide.is_empty() {
+                // bits only where no node has more than two candidates
+                pull(&g, &score, &row, &mut na, &mut Bits(&mut wa));
+                pull(&stretches, &score, &row, &mut nb, &mut Bits(&mut wb));
+                assert!(na.iter().zip(&nb).all(|(a, b)| a.to_bits() == b.to_bits()));
+                assert_eq!(wa, wb);
+            }
+            let (mut ra, mut rb) = (vec![9u16; n], vec![9u16; n]);
+            pull(&g, &score, &row, &mut na, &mut Ranks(&mut ra));
+            pull(&stretches, &score, &row, &mut nb, &mut Ranks(&mut rb));
+            assert!(na.iter().zip(&nb).all(|(a, b)| a.to_bits() == b.to_bits()));
+            assert_eq!(ra, rb);
+        }
+    }
+}
