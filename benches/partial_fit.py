@@ -14,8 +14,12 @@ shuffled order are given in ten equal chunks. Two settings:
   fit gives (checked: the same model file bytes at the end).
 
 Each row prints the one fit's time, the ten calls' total and the ratio, and the time of the
-first and the last call: a call rebuilds the pooled model from the statistics of every
-sequence so far (exactness), so its cost grows with the data seen, and ten calls cost about
+first and the last call. A labelled call leaves the pooled model to be built at its first
+use (``primitives._deferred``), so the last call's time includes the first use after it
+(``n_states_``), which builds the model of all the data: ten calls cost ten coverings of a
+tenth and one build. The third setting uses the model after every call (as a loop of
+learning and recognising does): each use then builds from the statistics of every
+sequence so far (exactness), so the cost grows with the data seen, about
 ``sum_k k/10 = 5.5`` builds of all the data plus ten coverings of a tenth.
 """
 
@@ -37,10 +41,15 @@ from primitives.persistence import to_bytes  # noqa: E402
 from sklearn.metrics import adjusted_rand_score  # noqa: E402
 
 
+def inner_of(model: Any) -> Any:
+    """The PrimitiveLearner of a model (an ObjectContextLearner's object-space learner)."""
+    return getattr(model, "object_learner_", model)
+
+
 def _paths_by_demo(model: Any, order: np.ndarray) -> list[tuple[str, ...]]:
     """The primitive path of each demonstration, in the order of the data set (``order`` is
     the order the model saw them in)."""
-    inner = getattr(model, "object_learner_", model)
+    inner = inner_of(model)
     out: list[tuple[str, ...]] = [()] * len(order)
     for k, i in enumerate(order):
         out[int(i)] = tuple(inner.paths_[k])
@@ -65,7 +74,12 @@ def run(title: str, make: Callable[..., Any], X: list[Any], y: list[str]) -> Non
     one = make().fit(X, y)
     t_fit = time.perf_counter() - t0
     cov = one.fit_state().covering()
-    for setting, kw in (("defaults", {}), ("covering given", cov)):
+    settings = (
+        ("defaults", {}, False),
+        ("covering given", cov, False),
+        ("covering given, used after every call", cov, True),
+    )
+    for setting, kw, use_each in settings:
         ref, t_ref = one, t_fit
         if kw:
             t0 = time.perf_counter()
@@ -73,9 +87,12 @@ def run(title: str, make: Callable[..., Any], X: list[Any], y: list[str]) -> Non
             t_ref = time.perf_counter() - t0
         inc = make(**kw)
         calls = []
-        for c in chunks:
+        for k, c in enumerate(chunks):
             t0 = time.perf_counter()
             inc.partial_fit([X[i] for i in c], [y[i] for i in c])
+            if use_each or k == len(chunks) - 1:
+                # the first use builds a model the calls left unbuilt (primitives._deferred)
+                _ = inner_of(inc).n_states_
             calls.append(time.perf_counter() - t0)
         total = sum(calls)
         same = (

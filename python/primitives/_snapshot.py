@@ -13,7 +13,9 @@ thresholds of the next). The rule that gives this without a lock on the readers:
   or is interrupted leaves the estimator as it was.
 - a method that reads (:func:`reads`) takes the installed dictionary once, at its start, and
   runs on a view of it: everything it reads belongs to one model, however long it runs.
-  Readers never wait for each other or for a learner.
+  Readers never wait for each other or for a learner, except for the build of a model a
+  learning call left to be built at its first use (:mod:`primitives._deferred`): the first
+  reader builds it, others of the same model wait for that build.
 
 Fitted sub-estimators (attributes ending in ``_`` that follow the same rule, such as the
 object-space learner of :class:`~primitives.ObjectContextLearner`) are copied along with the
@@ -28,7 +30,8 @@ from typing import Any, Callable, TypeVar
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-_LOCK_KEY = "_learning_lock"
+#: the key of a learner's learning lock in its attribute dictionary (never copied or pickled)
+LOCK_KEY = "_learning_lock"
 _lock_creation = threading.Lock()
 
 
@@ -38,7 +41,7 @@ class Snapshotted:
 
     def __getstate__(self) -> dict[str, Any]:
         state: dict[str, Any] = dict(super().__getstate__())  # type: ignore[misc]
-        state.pop(_LOCK_KEY, None)
+        state.pop(LOCK_KEY, None)
         return state
 
 
@@ -46,13 +49,13 @@ def _learning_lock(est: Any) -> threading.RLock:
     # created on first use: scikit-learn's __init__ sets parameters only, and the lock is
     # not a parameter (it is also left out of pickles and copies, see the estimators'
     # __getstate__, and made again here)
-    lock = est.__dict__.get(_LOCK_KEY)
+    lock = est.__dict__.get(LOCK_KEY)
     if lock is None:
         with _lock_creation:
-            lock = est.__dict__.get(_LOCK_KEY)
+            lock = est.__dict__.get(LOCK_KEY)
             if lock is None:
                 lock = threading.RLock()
-                est.__dict__[_LOCK_KEY] = lock
+                est.__dict__[LOCK_KEY] = lock
     return lock
 
 

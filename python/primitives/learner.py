@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
 
-from . import _behaviours, _extraction, _features, _parallel, _pooled, _primcore, persistence
+from . import _behaviours, _deferred, _extraction, _features, _parallel, _pooled, _primcore, persistence
 from ._reading import Reading, thesis_reading
 from ._sklearn_tags import SequenceInputTags
 from ._snapshot import Snapshotted, learns, reads, view
@@ -467,6 +467,7 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
 
     def _fit(self, X: Any, y: Any, lengths: Any, *, online: bool) -> PrimitiveLearner:
         """:meth:`fit` with the thesis's detection given (``partial_fit`` starts online)."""
+        self.__dict__.pop(_deferred.KEY, None)  # a model partial_fit left unbuilt is replaced
         seqs, labels, state = self._covering_state(X, y, lengths)
         if self.pooling == "type":
             self._fit_pooled(seqs, labels, state)
@@ -821,6 +822,13 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         data. Without labels the types come
         from the thesis's model of all the data, rebuilt exactly from its stored chains.
 
+        With labels a call only adds the statistics: the model is built at its first use
+        after the call (any fitted attribute, ``predict``, a stream, ``save``, pickling), once,
+        whoever asks (:mod:`primitives._deferred`). Consecutive calls therefore cost their
+        coverings and one build; a use after every call pays a build of all the data each
+        time. Until then only ``n_features_in_`` and ``scale_`` are stored; a build the data
+        make impossible raises at that use and puts back the model before those calls.
+
         ``pooling="none"`` models: with ``incremental="exact"`` (default) the model is exactly
         the one ``fit`` with ``detection="online"`` gives on all the data so far, in any order
         and chunking (each sequence's covering chain is kept); with ``"greedy"`` the new chains
@@ -828,21 +836,26 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         derived again from all chains in exact mode); exact whenever ``alpha / 2`` exceeds the
         marker jitter and the first chunk's median sequence length gives the same smoothing
         window."""
-        if not hasattr(self, "model_"):
+        if not self._has_model():
             return self._fit(X, y, lengths, online=True)
         self._check_params(self._model_dim)
         seqs = self._inputs(X, lengths)
         labels = as_labels(y, len(seqs))
-        st = self.fit_state_
-        if (labels is None) != (st.train_labels is None):
+        deferred = _deferred.pending(self)  # only labelled pooled models defer their build
+        labelled = deferred is not None or self.fit_state_.train_labels is not None
+        if (labels is None) == labelled:
             raise InvalidInputError(
                 "y: give labels to every partial_fit call or to none (the model was fitted "
-                + ("with" if st.train_labels is not None else "without")
+                + ("with" if labelled else "without")
                 + " labels)"
             )
         for i, s in enumerate(seqs):
             if len(s) < 2:
                 raise InvalidInputError(f"sequence {i}: has {len(s)} frame(s); at least 2 are needed")
+        if deferred is not None:  # the statistics of the calls since the last build
+            self._partial_fit_pooled(seqs, labels, dict(deferred.state))
+            return self
+        st = self.fit_state_
         state = st.to_dict()
         if st.is_behaviours:
             self._partial_fit_behaviours(seqs, state)
@@ -943,7 +956,12 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
             covering, stats = split_state(state, canonical=False)
             state = join_state(covering, stats)
             seqs = [x * (c / scale) for x in seqs]
-        self._build(state, seqs)
+        if labels is not None:
+            # built at the model's first use: consecutive calls then cost their coverings
+            # and one build (primitives._deferred)
+            _deferred.defer(self, state)
+        else:  # the types need the new sequences' thesis chains, of their frames
+            self._build(state, seqs)
 
     def _discovered_types_incremental(
         self, seqs: list[np.ndarray], state: dict[str, Any]
@@ -1111,8 +1129,19 @@ class PrimitiveLearner(Snapshotted, SequenceInputTags, ClassifierMixin, BaseEsti
         self.grammar_: Grammar = reading.grammar
 
     # ------------------------------------------------------------------ helpers
+    def _has_model(self) -> bool:
+        """Whether this learner holds a model, built or deferred (without building it)."""
+        return "model_" in self.__dict__ or _deferred.pending(self) is not None
+
+    def __getattr__(self, name: str) -> Any:
+        # reached only for attributes the dictionary lacks: those of a model whose build
+        # partial_fit deferred are built here, at their first use (primitives._deferred)
+        if not name.startswith("__") and _deferred.complete(self) and name in self.__dict__:
+            return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
     def _check_fitted(self) -> None:
-        if not hasattr(self, "model_"):
+        if not self._has_model():
             raise NotFittedError(f"this {type(self).__name__} is not fitted yet; call fit(X) first")
 
     def _inputs(self, X: Any, lengths: Any = None) -> list[np.ndarray]:

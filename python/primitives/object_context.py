@@ -359,7 +359,7 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         self.object_learner_ = learner
         self.n_features_in_ = ds[0][1].shape[1]
         self.gates_ = gates
-        self.classes_ = learner.classes_
+        self.__dict__.pop("classes_", None)  # the object-space learner's (__getattr__)
         return self
 
     @learns
@@ -371,8 +371,17 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         ds, gates, parts = self._prepare(demos)
         self.object_learner_.partial_fit(parts, as_labels(y, len(ds)))
         self.gates_ = list(self.gates_) + gates
-        self.classes_ = self.object_learner_.classes_
+        # classes_ is the object-space learner's (__getattr__), whose model this call may
+        # leave to be built at its first use (primitives._deferred); a stored one is dropped
+        self.__dict__.pop("classes_", None)
         return self
+
+    def __getattr__(self, name: str) -> Any:
+        # the class labels are the object-space learner's, read when asked for: its model
+        # may be built only at its first use (primitives._deferred)
+        if name == "classes_" and "object_learner_" in self.__dict__:
+            return self.__dict__["object_learner_"].classes_
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "object_learner_"):
@@ -583,7 +592,6 @@ class ObjectContextLearner(Snapshotted, SequenceInputTags, ClassifierMixin, Base
         ocl.velocity_threshold_ = float(state.outer["velocity_threshold"])
         ocl.n_features_in_ = int(state.outer["n_features"])
         ocl.gates_ = []  # the gates of the demonstrations are not kept
-        ocl.classes_ = inner.classes_
         return ocl
 
     @reads

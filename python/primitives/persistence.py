@@ -230,7 +230,6 @@ def _from_doc(doc: Any, inner: bool = False) -> Any:
         except InvalidInputError as exc:
             raise ModelFormatError(f"model file has invalid parameters: {exc}") from None
         ocl.object_learner_ = object_learner
-        ocl.classes_ = object_learner.classes_
         ocl.gates_ = []
         return ocl
     if doc.get("class") != "PrimitiveLearner":
