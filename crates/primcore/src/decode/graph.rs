@@ -74,6 +74,10 @@ pub(crate) struct Sweep {
     pub(crate) stay_first: bool,
     /// The nodes outside runs, in increasing order.
     pub(crate) patch: Vec<u32>,
+    /// Per word k (nodes 64 k .. 64 k + 64): the end of its nodes in `patch` (they start
+    /// where the word before ends) and their bits, so that the kernel overwrites a word's
+    /// patched bits in one step.
+    pub(crate) words: Vec<(u32, u64)>,
 }
 
 /// The [`Sweep`] of a graph's stretches, when it applies.
@@ -98,7 +102,21 @@ fn sweep_of(stretches: &[Stretch], n: usize, own_column: bool) -> Option<Sweep> 
         }
     }
     let stay_first = order?;
-    (2 * in_runs >= n).then_some(Sweep { stay_first, patch })
+    let words = (0..n.div_ceil(64))
+        .map(|k| {
+            let end = patch.partition_point(|&j| (j as usize) < 64 * k + 64);
+            let bits = patch
+                .iter()
+                .filter(|&&j| j as usize / 64 == k)
+                .fold(0u64, |b, &j| b | 1 << (j % 64));
+            (end as u32, bits)
+        })
+        .collect();
+    (2 * in_runs >= n).then_some(Sweep {
+        stay_first,
+        patch,
+        words,
+    })
 }
 
 /// Nodes `lo..hi` of the dense kernel: a run or any pairs.

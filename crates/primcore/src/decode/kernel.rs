@@ -239,8 +239,8 @@ fn sweep<S: Sink, const STAY_FIRST: bool, const AVX2: bool>(
     let n = g.n();
     let stay_first = sw.stay_first;
     let (a, wa, b, wb) = (&p.a[..n], &p.wa[..n], &p.b[..n], &p.wb[..n]);
-    let mut patch = sw.patch.iter().map(|&j| j as usize).peekable();
-    for k in 0..n.div_ceil(64) {
+    let mut p0 = 0;
+    for (k, &(p1, patched)) in sw.words.iter().enumerate() {
         let (lo, hi) = ((64 * k).max(1), (64 * k + 64).min(n));
         let mut word = 0u64;
         if lo < hi {
@@ -248,13 +248,16 @@ fn sweep<S: Sink, const STAY_FIRST: bool, const AVX2: bool>(
                 run_stretch::<S, AVX2>(lo, hi, stay_first, score, wa, wb, &row[lo..hi], next, sink);
             word = later << (lo % 64);
         }
-        while let Some(j) = patch.next_if(|&j| j < 64 * k + 64) {
+        let mut bits = 0u64;
+        for &j in &sw.patch[p0..p1 as usize] {
+            let j = j as usize;
             let (l, v, s0, s1) = pair_choice::<STAY_FIRST>(j, a, wa, b, wb, score);
-            word = (word & !(1u64 << (j % 64))) | (u64::from(l) << (j % 64));
+            bits |= u64::from(l) << (j % 64);
             sink.choose_pair(j, l, s0, s1);
             next[j] = v + row[j];
         }
-        sink.word(k, word);
+        p0 = p1 as usize;
+        sink.word(k, (word & !patched) | bits);
     }
 }
 
@@ -339,20 +342,36 @@ fn run_choices<const AVX2: bool>(
         // is at i..i + 4 <= m.
         unsafe {
             use std::arch::x86_64::*;
+            let o = out.as_mut_ptr();
+            // 4 nodes at `i`: their values stored, their choice bits returned (a macro, not
+            // a closure, so that it is compiled in this AVX2 function for certain)
+            macro_rules! quad {
+                ($i:expr) => {{
+                    let i = $i;
+                    let v0 = _mm256_add_pd(
+                        _mm256_loadu_pd(first.as_ptr().add(i)),
+                        _mm256_loadu_pd(wa.as_ptr().add(i)),
+                    );
+                    let v1 = _mm256_add_pd(
+                        _mm256_loadu_pd(second.as_ptr().add(i)),
+                        _mm256_loadu_pd(wb.as_ptr().add(i)),
+                    );
+                    let gt = _mm256_cmp_pd::<_CMP_GT_OQ>(v1, v0);
+                    let best = _mm256_blendv_pd(v0, v1, gt);
+                    let v = _mm256_add_pd(best, _mm256_loadu_pd(e.as_ptr().add(i)));
+                    _mm256_storeu_pd(o.add(i), v);
+                    _mm256_movemask_pd(gt) as u64
+                }};
+            }
+            // 16 nodes per pass: one shift of their 16 bits into the word (the loop's
+            // bookkeeping and the variable shifts had cost as much as the arithmetic)
+            while i + 16 <= m {
+                let bits = quad!(i) | quad!(i + 4) << 4 | quad!(i + 8) << 8 | quad!(i + 12) << 12;
+                later |= bits << i;
+                i += 16;
+            }
             while i + 4 <= m {
-                let v0 = _mm256_add_pd(
-                    _mm256_loadu_pd(first.as_ptr().add(i)),
-                    _mm256_loadu_pd(wa.as_ptr().add(i)),
-                );
-                let v1 = _mm256_add_pd(
-                    _mm256_loadu_pd(second.as_ptr().add(i)),
-                    _mm256_loadu_pd(wb.as_ptr().add(i)),
-                );
-                let gt = _mm256_cmp_pd::<_CMP_GT_OQ>(v1, v0);
-                let best = _mm256_blendv_pd(v0, v1, gt);
-                let v = _mm256_add_pd(best, _mm256_loadu_pd(e.as_ptr().add(i)));
-                _mm256_storeu_pd(out.as_mut_ptr().add(i), v);
-                later |= (_mm256_movemask_pd(gt) as u64) << i;
+                later |= quad!(i) << i;
                 i += 4;
             }
         }
@@ -368,26 +387,24 @@ fn run_choices<const AVX2: bool>(
     later
 }
 
-/// The largest of `v` (-inf when empty), as four independent maxima (scores are never NaN,
-/// so the order does not change the result).
+/// The largest of `v` (-inf when empty), as sixteen independent maxima (scores are never
+/// NaN, so the order does not change the result): four AVX2 vectors, so that the maxima do
+/// not wait on each other (one chain of 4-cycle maxima had cost a tenth of a stream step).
 #[inline(always)]
 pub(crate) fn best_of(v: &[f64]) -> f64 {
-    let mut acc = [f64::NEG_INFINITY; 4];
-    let mut chunks = v.chunks_exact(4);
+    const W: usize = 16;
+    let mut acc = [f64::NEG_INFINITY; W];
+    let mut chunks = v.chunks_exact(W);
     for c in &mut chunks {
         for (a, &x) in acc.iter_mut().zip(c) {
             *a = if x > *a { x } else { *a };
         }
     }
-    for &x in chunks.remainder() {
-        acc[0] = if x > acc[0] { x } else { acc[0] };
+    for (a, &x) in acc.iter_mut().zip(chunks.remainder()) {
+        *a = if x > *a { x } else { *a };
     }
-    let (l, r) = (acc[0].max(acc[1]), acc[2].max(acc[3]));
-    if r > l {
-        r
-    } else {
-        l
-    }
+    acc.iter()
+        .fold(f64::NEG_INFINITY, |m, &x| if x > m { x } else { m })
 }
 
 /// The candidates pushed in one sparse frame: per node the best so far, its rank and
@@ -473,7 +490,7 @@ pub(crate) fn prune(alive: &mut Vec<usize>, score: &mut [f64], beam: f64) {
 
 #[cfg(test)]
 mod tests {
-    use super::run_choices;
+    use super::{best_of, run_choices};
     use proptest::prelude::*;
 
     /// A score drawn from a few values, so that ties and -inf (absent candidates) occur.
@@ -519,6 +536,14 @@ mod tests {
                 prop_assert_eq!(bits, want_bits);
                 prop_assert!(out.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
             }
+        }
+
+        /// The sixteen running maxima give the largest value of any slice (-inf when it is
+        /// empty or all -inf), against a plain fold.
+        #[test]
+        fn best_of_is_the_largest_value(v in prop::collection::vec(score(), 0..=100)) {
+            let want = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            prop_assert_eq!(best_of(&v).to_bits(), want.to_bits());
         }
     }
 }
