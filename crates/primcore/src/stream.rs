@@ -775,17 +775,9 @@ impl Sink for Ancestry<'_> {
         self.anc_next[j] = pick(later, self.anc[s0 as usize], self.anc[s1 as usize]);
     }
     #[inline]
-    fn run(&mut self, lo: usize, m: usize, stay_first: bool, later: u64) {
-        let (stay, from) = (&self.anc[lo..lo + m], &self.anc[lo - 1..lo - 1 + m]);
-        let (first, second) = if stay_first {
-            (stay, from)
-        } else {
-            (from, stay)
-        };
-        let out = &mut self.anc_next[lo..lo + m];
-        for (i, ((o, &a0), &a1)) in out.iter_mut().zip(first).zip(second).enumerate() {
-            *o = pick(later >> i & 1 == 1, a0, a1);
-        }
+    fn labels(&mut self) -> Option<(&[u32], &mut [u32])> {
+        // a run selects the ancestors in its own loop
+        Some((self.anc, &mut *self.anc_next))
     }
     #[inline]
     fn word(&mut self, k: usize, bits: u64) {

@@ -36,6 +36,15 @@ pub(crate) trait Sink {
             }
         }
     }
+    /// A label per node that each node's choice selects from its source (the stream's
+    /// ancestor at the mark), as (this frame's, the next frame's), when the sink keeps
+    /// them: a run then selects them in its own loop, by the mask of its comparisons, and
+    /// [`Sink::run`] is not called (the other nodes still go through
+    /// [`Sink::choose_pair`]).
+    #[inline]
+    fn labels(&mut self) -> Option<(&[u32], &mut [u32])> {
+        None
+    }
     /// Nodes `64 k .. 64 k + 64`: bit i is set when node `64 k + i` took a candidate other
     /// than its first (the whole choice when no node has more than two).
     #[inline]
@@ -285,14 +294,19 @@ fn run_stretch<S: Sink, const AVX2: bool>(
     } else {
         (from, stay)
     };
-    let later = run_choices::<AVX2>(
-        first,
-        second,
-        &wa[lo..hi],
-        &wb[lo..hi],
-        e,
-        &mut next[lo..hi],
-    );
+    let (wa, wb, out) = (&wa[lo..hi], &wb[lo..hi], &mut next[lo..hi]);
+    if let Some((lab, lab_next)) = sink.labels() {
+        // the labels of the same candidates, selected in the runs' loop
+        let (stay, from) = (&lab[lo..hi], &lab[lo - 1..hi - 1]);
+        let (l0, l1) = if stay_first {
+            (stay, from)
+        } else {
+            (from, stay)
+        };
+        let l_out = &mut lab_next[lo..hi];
+        return run_choices::<AVX2, true>(first, second, wa, wb, e, out, l0, l1, l_out);
+    }
+    let later = run_choices::<AVX2, false>(first, second, wa, wb, e, out, &[], &[], &mut []);
     sink.run(lo, hi - lo, stay_first, later);
     later
 }
@@ -321,28 +335,44 @@ fn pair_choice<const STAY_FIRST: bool>(
 /// wb[i]` (the first on ties) plus `e[i]`; bit i of the result set when the second won.
 /// With `AVX2` (only from [`pull_avx2`]) 4 nodes per vector, their choices one movemask:
 /// the same adds, the same ordered comparison and a select, so the same bits.
+///
+/// With `LABELS`, also `lab_out[i]` = `lab_second[i]` when the second won, else
+/// `lab_first[i]` (a sink's labels, see [`Sink::labels`]), selected in the same pass by the
+/// comparison's own mask; without, the label slices are not read (pass them empty).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn run_choices<const AVX2: bool>(
+fn run_choices<const AVX2: bool, const LABELS: bool>(
     first: &[f64],
     second: &[f64],
     wa: &[f64],
     wb: &[f64],
     e: &[f64],
     out: &mut [f64],
+    lab_first: &[u32],
+    lab_second: &[u32],
+    lab_out: &mut [u32],
 ) -> u64 {
     let m = out.len();
     assert!(m <= 64 && first.len() == m && second.len() == m);
     assert!(wa.len() == m && wb.len() == m && e.len() == m);
+    assert!(!LABELS || (lab_first.len() == m && lab_second.len() == m && lab_out.len() == m));
     let mut i = 0;
     let mut later = 0u64;
     #[cfg(target_arch = "x86_64")]
     if AVX2 {
         // SAFETY: AVX2 is only true in code compiled for AVX2 and run on a CPU that has it
-        // (`pull_avx2`); the slices hold m values each (asserted above), and every access
-        // is at i..i + 4 <= m.
+        // (`pull_avx2`); the slices hold m values each (asserted above; the labels' too
+        // when LABELS, and only then are they read), and every access is at i..i + 4 <= m.
         unsafe {
             use std::arch::x86_64::*;
             let o = out.as_mut_ptr();
+            let (l0, l1, lo) = (
+                lab_first.as_ptr(),
+                lab_second.as_ptr(),
+                lab_out.as_mut_ptr(),
+            );
+            // the low 32 bits of each 64-bit lane, gathered into the low 128 bits
+            let halves = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
             // 4 nodes at `i`: their values stored, their choice bits returned (a macro, not
             // a closure, so that it is compiled in this AVX2 function for certain)
             macro_rules! quad {
@@ -360,6 +390,16 @@ fn run_choices<const AVX2: bool>(
                     let best = _mm256_blendv_pd(v0, v1, gt);
                     let v = _mm256_add_pd(best, _mm256_loadu_pd(e.as_ptr().add(i)));
                     _mm256_storeu_pd(o.add(i), v);
+                    if LABELS {
+                        let gt32 = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(
+                            _mm256_castpd_si256(gt),
+                            halves,
+                        ));
+                        let a0 = _mm_castsi128_ps(_mm_loadu_si128(l0.add(i).cast()));
+                        let a1 = _mm_castsi128_ps(_mm_loadu_si128(l1.add(i).cast()));
+                        let pick = _mm_blendv_ps(a0, a1, _mm_castsi128_ps(gt32));
+                        _mm_storeu_si128(lo.add(i).cast(), _mm_castps_si128(pick));
+                    }
                     _mm256_movemask_pd(gt) as u64
                 }};
             }
@@ -382,6 +422,9 @@ fn run_choices<const AVX2: bool>(
         let l = v1 > v0;
         later |= u64::from(l) << i;
         out[i] = (if l { v1 } else { v0 }) + e[i];
+        if LABELS {
+            lab_out[i] = if l { lab_second[i] } else { lab_first[i] };
+        }
         i += 1;
     }
     later
@@ -504,8 +547,8 @@ mod tests {
     }
 
     proptest! {
-        /// The runs' loop gives the same scores (bit for bit) and the same choices whichever
-        /// form runs it: the AVX2 intrinsics where this CPU has them, and the portable loop
+        /// The runs' loop gives the same scores (bit for bit), the same choices and the same
+        /// selected labels whichever form runs it: the AVX2 intrinsics where this CPU has them, and the portable loop
         /// that CPUs without AVX2 run, against the one-node rule (the second candidate only
         /// when strictly better).
         #[test]
@@ -525,16 +568,29 @@ mod tests {
                 want_bits |= u64::from(l) << i;
                 want[i] = (if l { v1 } else { v0 }) + e[i];
             }
+            // labels: the first candidates' 0.., the second's 100..
+            let (lab0, lab1): (Vec<u32>, Vec<u32>) = (0..m as u32).map(|i| (i, 100 + i)).unzip();
+            let want_lab: Vec<u32> = (0..m).map(|i| if want_bits >> i & 1 == 1 { lab1[i] } else { lab0[i] }).collect();
             let mut out = vec![0.0; m];
-            let bits = run_choices::<false>(&first, &second, &wa, &wb, &e, &mut out);
+            let bits = run_choices::<false, false>(&first, &second, &wa, &wb, &e, &mut out, &[], &[], &mut []);
             prop_assert_eq!(bits, want_bits);
             prop_assert!(out.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
+            let (mut out, mut lab) = (vec![0.0; m], vec![u32::MAX; m]);
+            let bits = run_choices::<false, true>(&first, &second, &wa, &wb, &e, &mut out, &lab0, &lab1, &mut lab);
+            prop_assert_eq!(bits, want_bits);
+            prop_assert!(out.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
+            prop_assert_eq!(&lab, &want_lab);
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
                 let mut out = vec![0.0; m];
-                let bits = run_choices::<true>(&first, &second, &wa, &wb, &e, &mut out);
+                let bits = run_choices::<true, false>(&first, &second, &wa, &wb, &e, &mut out, &[], &[], &mut []);
                 prop_assert_eq!(bits, want_bits);
                 prop_assert!(out.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
+                let (mut out, mut lab) = (vec![0.0; m], vec![u32::MAX; m]);
+                let bits = run_choices::<true, true>(&first, &second, &wa, &wb, &e, &mut out, &lab0, &lab1, &mut lab);
+                prop_assert_eq!(bits, want_bits);
+                prop_assert!(out.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
+                prop_assert_eq!(&lab, &want_lab);
             }
         }
 
