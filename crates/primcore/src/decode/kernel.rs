@@ -431,8 +431,9 @@ fn run_choices<const AVX2: bool, const LABELS: bool>(
 }
 
 /// The largest of `v` (-inf when empty), as sixteen independent maxima (scores are never
-/// NaN, so the order does not change the result): four AVX2 vectors, so that the maxima do
-/// not wait on each other (one chain of 4-cycle maxima had cost a tenth of a stream step).
+/// NaN, so the order does not change the result): in AVX2 code four vectors, so that the
+/// maxima do not wait on each other (four maxima had been compiled as two 2-lane chains of
+/// 4-cycle maxima: about a tenth of the stream's dense step).
 #[inline(always)]
 pub(crate) fn best_of(v: &[f64]) -> f64 {
     const W: usize = 16;
