@@ -72,16 +72,34 @@ pub(crate) struct Pairs {
 pub(crate) struct Sweep {
     /// The runs' candidate order (staying first, else coming from j - 1 first).
     pub(crate) stay_first: bool,
-    /// The nodes outside runs, in increasing order.
-    pub(crate) patch: Vec<u32>,
+    /// The nodes outside runs, in increasing order, with their two candidates (the flat
+    /// pairs' `a`, `wa`, `b`, `wb`) side by side: one record read per patched node.
+    pub(crate) patch: Vec<Patched>,
     /// Per word k (nodes 64 k .. 64 k + 64): the end of its nodes in `patch` (they start
     /// where the word before ends) and their bits, so that the kernel overwrites a word's
     /// patched bits in one step.
     pub(crate) words: Vec<(u32, u64)>,
 }
 
-/// The [`Sweep`] of a graph's stretches, when it applies.
-fn sweep_of(stretches: &[Stretch], n: usize, own_column: bool) -> Option<Sweep> {
+/// A node the [`Sweep`] patches: node `j`'s candidates are `score[s0] + w0`, then
+/// `score[s1] + w1`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Patched {
+    pub(crate) j: u32,
+    pub(crate) s0: u32,
+    pub(crate) s1: u32,
+    pub(crate) w0: f64,
+    pub(crate) w1: f64,
+}
+
+/// The [`Sweep`] of a graph's stretches, when it applies (`a`, `wa`, `b`, `wb`: the flat
+/// pairs of [`Pairs`]).
+fn sweep_of(
+    stretches: &[Stretch],
+    (a, wa, b, wb): (&[u32], &[f64], &[u32], &[f64]),
+    own_column: bool,
+) -> Option<Sweep> {
+    let n = a.len();
     if !own_column {
         return None;
     }
@@ -98,17 +116,26 @@ fn sweep_of(stretches: &[Stretch], n: usize, own_column: bool) -> Option<Sweep> 
                 }
                 in_runs += (hi - lo) as usize;
             }
-            Stretch::Pairs { lo, hi } => patch.extend(lo..hi),
+            Stretch::Pairs { lo, hi } => patch.extend((lo..hi).map(|j| {
+                let k = j as usize;
+                Patched {
+                    j,
+                    s0: a[k],
+                    s1: b[k],
+                    w0: wa[k],
+                    w1: wb[k],
+                }
+            })),
         }
     }
     let stay_first = order?;
     let words = (0..n.div_ceil(64))
         .map(|k| {
-            let end = patch.partition_point(|&j| (j as usize) < 64 * k + 64);
+            let end = patch.partition_point(|p| (p.j as usize) < 64 * k + 64);
             let bits = patch
                 .iter()
-                .filter(|&&j| j as usize / 64 == k)
-                .fold(0u64, |b, &j| b | 1 << (j % 64));
+                .filter(|p| p.j as usize / 64 == k)
+                .fold(0u64, |bits, p| bits | 1 << (p.j % 64));
             (end as u32, bits)
         })
         .collect();
@@ -211,7 +238,7 @@ impl Pairs {
             .filter(|&j| preds[j as usize].len() > 2)
             .collect();
         let stretches = stretches(preds, col);
-        let sweep = sweep_of(&stretches, preds.len(), own_column);
+        let sweep = sweep_of(&stretches, (&a, &wa, &b, &wb), own_column);
         Pairs {
             a,
             wa,

@@ -194,7 +194,7 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool, const AVX
     let (a, wa, b, wb, col) = (&p.a[..n], &p.wa[..n], &p.b[..n], &p.wb[..n], &g.col[..n]);
     let next = &mut next[..n];
     if let Some(sw) = &p.sweep {
-        sweep::<S, STAY_FIRST, AVX2>(g, p, sw, score, row, next, sink);
+        sweep::<S, AVX2>(g, p, sw, score, row, next, sink);
         return;
     }
     // the choices of the current word's nodes, bit j % 64 for node j
@@ -231,12 +231,13 @@ fn pull_pairs<S: Sink, const STAY_FIRST: bool, const OWN_COLUMN: bool, const AVX
 
 /// [`pull_pairs`] as a sweep ([`super::graph::Sweep`]): each word's nodes (node 0 aside)
 /// as one run, by every run's rule and candidate order (`sink.run` records them so); then
-/// the nodes outside runs computed again through the flat pairs, which overwrites their
-/// value, their bit and, by `sink.choose_pair`, their sink's choice. Per frame a dozen runs
-/// of 64 nodes instead of a stretch loop over dozens of short ones (the chess stream: 716
-/// nodes in 40 runs and 32 single nodes).
+/// the nodes outside runs computed again from their candidates (the flat pairs', one
+/// record per patched node), which overwrites their value, their bit and, by
+/// `sink.choose_pair`, their sink's choice. Per frame a dozen runs of 64 nodes instead of
+/// a stretch loop over dozens of short ones (the chess stream: 716 nodes in 40 runs and 32
+/// single nodes).
 #[inline(always)]
-fn sweep<S: Sink, const STAY_FIRST: bool, const AVX2: bool>(
+fn sweep<S: Sink, const AVX2: bool>(
     g: &Graph,
     p: &super::graph::Pairs,
     sw: &super::graph::Sweep,
@@ -247,7 +248,7 @@ fn sweep<S: Sink, const STAY_FIRST: bool, const AVX2: bool>(
 ) {
     let n = g.n();
     let stay_first = sw.stay_first;
-    let (a, wa, b, wb) = (&p.a[..n], &p.wa[..n], &p.b[..n], &p.wb[..n]);
+    let (wa, wb) = (&p.wa[..n], &p.wb[..n]);
     let mut p0 = 0;
     for (k, &(p1, patched)) in sw.words.iter().enumerate() {
         let (lo, hi) = ((64 * k).max(1), (64 * k + 64).min(n));
@@ -258,12 +259,15 @@ fn sweep<S: Sink, const STAY_FIRST: bool, const AVX2: bool>(
             word = later << (lo % 64);
         }
         let mut bits = 0u64;
-        for &j in &sw.patch[p0..p1 as usize] {
-            let j = j as usize;
-            let (l, v, s0, s1) = pair_choice::<STAY_FIRST>(j, a, wa, b, wb, score);
+        for p in &sw.patch[p0..p1 as usize] {
+            // pair_choice's rule from the node's own record
+            let j = p.j as usize;
+            let (v0, v1) = (score[p.s0 as usize] + p.w0, score[p.s1 as usize] + p.w1);
+            let l = v1 > v0;
             bits |= u64::from(l) << (j % 64);
-            sink.choose_pair(j, l, s0, s1);
-            next[j] = v + row[j];
+            sink.choose_pair(j, l, p.s0, p.s1);
+            // a select, not a branch: which candidate wins is data dependent
+            next[j] = (if l { v1 } else { v0 }) + row[j];
         }
         p0 = p1 as usize;
         sink.word(k, (word & !patched) | bits);
