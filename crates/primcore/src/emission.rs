@@ -13,6 +13,8 @@
 //! squares. Every variant computes the same sums in the same order, so the values do not
 //! depend on d's kernel or the CPU. Cost O(t N d^2); memory O(N d^2) for the parameters.
 
+use std::sync::OnceLock;
+
 use crate::hmm::Model;
 
 const BLOCK: usize = 128;
@@ -32,6 +34,32 @@ pub struct Emissions {
     /// Packed lower-triangular W per component, d(d+1)/2 values.
     w: Vec<f64>,
     bias: Vec<f64>,
+    /// For d <= 4: the parameters of the columns last laid out by lane group (a decoder
+    /// asks for the same columns at every call), so that a call does not lay them out
+    /// again (about 5 us for 716 states, as much as 10 frames of their emissions).
+    by_state: OnceLock<ByState>,
+}
+
+/// The parameters of a list of columns laid out for the by-state kernel: 4 states per lane
+/// group (means, packed weights and biases side by side), and the mixture states, which
+/// the kernel computes one by one.
+#[derive(Debug, Clone)]
+struct Lanes<const D: usize, const T: usize> {
+    cols: Vec<usize>,
+    mu: Vec<[[f64; 4]; D]>,
+    w: Vec<[[f64; 4]; T]>,
+    bias: Vec<[f64; 4]>,
+    /// (position in the columns, state)
+    mixtures: Vec<(usize, usize)>,
+}
+
+/// [`Lanes`] for each dimension the by-state kernel takes.
+#[derive(Debug, Clone)]
+enum ByState {
+    D1(Lanes<1, 1>),
+    D2(Lanes<2, 3>),
+    D3(Lanes<3, 6>),
+    D4(Lanes<4, 10>),
 }
 
 /// Writes the `GROUP x m` tile (row r: state r of a group, BLOCK frames) into the rows of
@@ -167,6 +195,17 @@ fn group_lanes<const D: usize, const T: usize, const L: usize, const F: usize>(
     v
 }
 
+impl ByState {
+    fn cols(&self) -> &[usize] {
+        match self {
+            ByState::D1(l) => &l.cols,
+            ByState::D2(l) => &l.cols,
+            ByState::D3(l) => &l.cols,
+            ByState::D4(l) => &l.cols,
+        }
+    }
+}
+
 impl Emissions {
     /// Precomputes the parameters of every state of `model`. O(N d^3).
     pub fn new(model: &Model) -> Self {
@@ -179,6 +218,7 @@ impl Emissions {
             mean: Vec::new(),
             w: Vec::with_capacity(model.states.len() * tri),
             bias: Vec::new(),
+            by_state: OnceLock::new(),
         };
         for s in &model.states {
             let total: f64 = s.components.iter().map(|c| c.0).sum();
@@ -292,12 +332,22 @@ impl Emissions {
 
     #[inline(always)]
     fn fill_columns_impl(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
-        match self.d {
-            1 => return self.fill_by_state::<1, 1, 1>(data, t, cols, out),
-            2 => return self.fill_by_state::<2, 3, 4>(data, t, cols, out),
-            3 => return self.fill_by_state::<3, 6, 1>(data, t, cols, out),
-            4 => return self.fill_by_state::<4, 10, 1>(data, t, cols, out),
-            _ => {}
+        if self.d <= 4 {
+            let cached = self.by_state.get_or_init(|| self.by_state_of(cols));
+            let fresh;
+            let lanes = if cached.cols() == cols {
+                cached
+            } else {
+                fresh = self.by_state_of(cols);
+                &fresh
+            };
+            match lanes {
+                ByState::D1(l) => self.fill_by_state::<1, 1, 1>(l, data, t, out),
+                ByState::D2(l) => self.fill_by_state::<2, 3, 4>(l, data, t, out),
+                ByState::D3(l) => self.fill_by_state::<3, 6, 1>(l, data, t, out),
+                ByState::D4(l) => self.fill_by_state::<4, 10, 1>(l, data, t, out),
+            }
+            return;
         }
         let (d, n) = (self.d, cols.len());
         debug_assert!(data.len() >= t * d && out.len() >= t * n);
@@ -342,6 +392,48 @@ impl Emissions {
         }
     }
 
+    /// The by-state layout of `cols` (d <= 4). O(N d^2).
+    fn by_state_of(&self, cols: &[usize]) -> ByState {
+        match self.d {
+            1 => ByState::D1(self.lanes_of(cols)),
+            2 => ByState::D2(self.lanes_of(cols)),
+            3 => ByState::D3(self.lanes_of(cols)),
+            _ => ByState::D4(self.lanes_of(cols)),
+        }
+    }
+
+    fn lanes_of<const D: usize, const T: usize>(&self, cols: &[usize]) -> Lanes<D, T> {
+        const L: usize = 4;
+        debug_assert!(self.d == D && D * (D + 1) / 2 == T);
+        let groups = cols.len().div_ceil(L);
+        let mut mu = vec![[[0.0f64; L]; D]; groups];
+        let mut w = vec![[[0.0f64; L]; T]; groups];
+        let mut bias = vec![[0.0f64; L]; groups];
+        let mut mixtures = Vec::new();
+        for (s, &j) in cols.iter().enumerate() {
+            let (g, l) = (s / L, s % L);
+            let c = self.comp_start[j];
+            if self.comp_start[j + 1] != c + 1 {
+                mixtures.push((s, j));
+                continue;
+            }
+            for (lanes, &v) in mu[g].iter_mut().zip(&self.mean[c * D..(c + 1) * D]) {
+                lanes[l] = v;
+            }
+            for (lanes, &v) in w[g].iter_mut().zip(&self.w[c * T..(c + 1) * T]) {
+                lanes[l] = v;
+            }
+            bias[g][l] = self.bias[c];
+        }
+        Lanes {
+            cols: cols.to_vec(),
+            mu,
+            w,
+            bias,
+            mixtures,
+        }
+    }
+
     /// [`Self::fill_columns`] for d <= 4 (`T` = d(d+1)/2 packed weights), vectorised over
     /// states instead of frames: each frame's row is computed in place, 4 states per lane
     /// group, from parameters laid out by lane group (the means, weights and biases of 4
@@ -366,33 +458,15 @@ impl Emissions {
     #[inline(always)]
     fn fill_by_state<const D: usize, const T: usize, const F: usize>(
         &self,
+        lanes: &Lanes<D, T>,
         data: &[f64],
         t: usize,
-        cols: &[usize],
         out: &mut [f64],
     ) {
         const L: usize = 4;
-        let n = cols.len();
-        let groups = n.div_ceil(L);
-        let mut mu = vec![[[0.0f64; L]; D]; groups];
-        let mut w = vec![[[0.0f64; L]; T]; groups];
-        let mut bias = vec![[0.0f64; L]; groups];
-        let mut mixtures = Vec::new();
-        for (s, &j) in cols.iter().enumerate() {
-            let (g, l) = (s / L, s % L);
-            let c = self.comp_start[j];
-            if self.comp_start[j + 1] != c + 1 {
-                mixtures.push((s, j));
-                continue;
-            }
-            for (lanes, &v) in mu[g].iter_mut().zip(&self.mean[c * D..(c + 1) * D]) {
-                lanes[l] = v;
-            }
-            for (lanes, &v) in w[g].iter_mut().zip(&self.w[c * T..(c + 1) * T]) {
-                lanes[l] = v;
-            }
-            bias[g][l] = self.bias[c];
-        }
+        let (mu, w, bias, mixtures) = (&lanes.mu, &lanes.w, &lanes.bias, &lanes.mixtures);
+        let n = lanes.cols.len();
+        let groups = mu.len();
         let whole = n / L;
         let mut f = 0;
         while f < t {
@@ -415,7 +489,7 @@ impl Emissions {
                 }
             }
             for ff in 0..nf {
-                for &(s, j) in &mixtures {
+                for &(s, j) in mixtures {
                     rows[ff * n + s] = self.log_pdf(j, &x[ff]);
                 }
             }
@@ -589,9 +663,11 @@ mod tests {
             }
             let e = Emissions::new(&m);
             // 9 columns: two whole lane groups of 4 and one state apart; 1-3 and 37 frames:
-            // passes of fewer frames than a kernel's frames per pass
-            let cols = [12, 0, 1, 4, 7, 3, 10, 11, 2];
-            for t in [1, 2, 3, 37] {
+            // passes of fewer frames than a kernel's frames per pass. Other columns in
+            // between: the by-state layout kept from the first call must not serve them.
+            let (first, other): (&[usize], &[usize]) =
+                (&[12, 0, 1, 4, 7, 3, 10, 11, 2], &[5, 6, 8]);
+            for (t, cols) in [(1, first), (2, other), (3, first), (37, other), (37, first)] {
                 let x: Vec<f64> = (0..t * d).map(|_| 2.0 * rng.normal()).collect();
                 let mut out = vec![0.0; t * cols.len()];
                 e.fill_columns(&x, t, &cols, &mut out);

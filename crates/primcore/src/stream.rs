@@ -278,10 +278,10 @@ impl OnlineDecoder {
             ));
         }
         let exact = self.spec.beam == f64::INFINITY;
-        const CHUNK: usize = 256;
+        let chunk = table_frames(self.spec.decoder.used.len());
         let mut f0 = 0;
         while f0 < t {
-            let f1 = (f0 + CHUNK).min(t);
+            let f1 = (f0 + chunk).min(t);
             if exact {
                 let dec = &self.spec.decoder;
                 let u = dec.used.len();
@@ -746,6 +746,17 @@ pub fn decode_offline(spec: Arc<StreamSpec>, data: &[f64], t: usize) -> Result<V
     let mut dec = OnlineDecoder::new(Arc::new(unbounded));
     dec.feed(data, t, None)?;
     dec.close()
+}
+
+/// Bytes of the exact stream's emission table, filled a chunk of frames at a time and read
+/// back a row per step: small enough to stay in a core's L2 cache next to the step's own
+/// arrays (a 256-frame table of the 716-state chess model is 1.4 MB).
+const TABLE_BYTES: usize = 256 << 10;
+
+/// Frames per chunk of the exact stream's emission table for `u` emission columns: a
+/// multiple of 4 (the emission kernel's frames per pass at small d), 4 to 256.
+fn table_frames(u: usize) -> usize {
+    (TABLE_BYTES / (8 * u.max(1)) / 4 * 4).clamp(4, 256)
 }
 
 /// Receives the choices of the dense step: the history bit of every node (entered rather
