@@ -670,7 +670,7 @@ mod tests {
             for (t, cols) in [(1, first), (2, other), (3, first), (37, other), (37, first)] {
                 let x: Vec<f64> = (0..t * d).map(|_| 2.0 * rng.normal()).collect();
                 let mut out = vec![0.0; t * cols.len()];
-                e.fill_columns(&x, t, &cols, &mut out);
+                e.fill_columns(&x, t, cols, &mut out);
                 for f in 0..t {
                     for (k, &j) in cols.iter().enumerate() {
                         let one = e.log_pdf(j, &x[f * d..(f + 1) * d]);
