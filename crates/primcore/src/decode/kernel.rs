@@ -260,14 +260,11 @@ fn sweep<S: Sink, const AVX2: bool>(
         }
         let mut bits = 0u64;
         for p in &sw.patch[p0..p1 as usize] {
-            // pair_choice's rule from the node's own record
             let j = p.j as usize;
-            let (v0, v1) = (score[p.s0 as usize] + p.w0, score[p.s1 as usize] + p.w1);
-            let l = v1 > v0;
+            let (l, v) = better(score[p.s0 as usize] + p.w0, score[p.s1 as usize] + p.w1);
             bits |= u64::from(l) << (j % 64);
             sink.choose_pair(j, l, p.s0, p.s1);
-            // a select, not a branch: which candidate wins is data dependent
-            next[j] = (if l { v1 } else { v0 }) + row[j];
+            next[j] = v + row[j];
         }
         p0 = p1 as usize;
         sink.word(k, (word & !patched) | bits);
@@ -327,12 +324,18 @@ fn pair_choice<const STAY_FIRST: bool>(
     score: &[f64],
 ) -> (bool, f64, u32, u32) {
     let s0 = if STAY_FIRST { j } else { a[j] as usize };
-    let v0 = score[s0] + wa[j];
     let s1 = b[j];
-    let v1 = score[s1 as usize] + wb[j];
+    let (l, v) = better(score[s0] + wa[j], score[s1 as usize] + wb[j]);
+    (l, v, s0 as u32, s1)
+}
+
+/// The one-node rule: whether the second candidate `v1` wins (strictly: the first on ties),
+/// and the winner's value.
+#[inline(always)]
+fn better(v0: f64, v1: f64) -> (bool, f64) {
     let l = v1 > v0;
     // a select, not a branch: which candidate wins is data dependent
-    (l, if l { v1 } else { v0 }, s0 as u32, s1)
+    (l, if l { v1 } else { v0 })
 }
 
 /// A run's nodes (at most 64): `out[i]` = the better of `first[i] + wa[i]` and `second[i] +
@@ -421,11 +424,9 @@ fn run_choices<const AVX2: bool, const LABELS: bool>(
         }
     }
     while i < m {
-        let (v0, v1) = (first[i] + wa[i], second[i] + wb[i]);
-        // a select, not a branch: which candidate wins is data dependent
-        let l = v1 > v0;
+        let (l, v) = better(first[i] + wa[i], second[i] + wb[i]);
         later |= u64::from(l) << i;
-        out[i] = (if l { v1 } else { v0 }) + e[i];
+        out[i] = v + e[i];
         if LABELS {
             lab_out[i] = if l { lab_second[i] } else { lab_first[i] };
         }
