@@ -39,7 +39,7 @@ use std::collections::BTreeMap;
 /// `rows` is the sequence (row-major, `d` columns) and `counts` the frame counts of its
 /// segments in order (they must add up to the sequence's frames).
 pub fn lag_one(rows: &[f64], d: usize, counts: &[usize]) -> Result<(f64, f64)> {
-    if d == 0 || rows.len() % d != 0 || counts.iter().sum::<usize>() * d != rows.len() {
+    if d == 0 || !rows.len().is_multiple_of(d) || counts.iter().sum::<usize>() * d != rows.len() {
         return Err(PrimError::InvalidInput(format!(
             "lag_one: segment frame counts add up to {} frames of {d} values, the sequence has {} values",
             counts.iter().sum::<usize>(),

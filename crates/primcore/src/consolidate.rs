@@ -174,7 +174,7 @@ pub fn consolidate_with(
         parent[gone] = keep;
         alive[gone] = false;
         merges += 1;
-        if merges % 64 == 0 {
+        if merges.is_multiple_of(64) {
             crate::interrupt::check(stop)?;
         }
         model.states[gone].n = 0;

@@ -3,15 +3,17 @@
 //!
 //! Each Gaussian component is stored flat as its mean, the inverse of its Cholesky factor
 //! W = L^-1 (lower triangular, packed by rows) and a bias ln(weight) + log-normaliser, so
-//! that ln N(x) = bias - |W (x - mu)|^2 / 2 costs d(d+3)/2 multiply-adds and no division.
+//! that ln N(x) = bias - |W (x - mu)|^2 / 2 costs d subtractions and d(d+3)/2 + 1
+//! multiply-adds (fused where the CPU has FMA), and no division.
 //! For d <= 4 a frame's row is computed in place, vectorised over states (4 states per
 //! lane group, their parameters side by side). For larger d, tables are filled state by
 //! state over blocks of frames transposed to one array per dimension (the block's frames
 //! stay in L1), vectorised over frames: lane groups held in registers for d = 5, 6, and for
-//! larger d lane groups of 16 frames whose differences x - mu are computed once (see
+//! larger d lane groups of 32 frames whose differences x - mu are computed once (see
 //! [`Emissions::fill_columns`]); the results are written back to frame-major rows in 4 x 4
-//! squares. Every variant computes the same sums in the same order, so the values do not
-//! depend on d's kernel or the CPU. Cost O(t N d^2); memory O(N d^2) for the parameters.
+//! squares. Every variant computes the same sums in the same order, each multiply-add one
+//! `mul_add` (one rounding), so the values do not depend on d's kernel or the CPU. Cost
+//! O(t N d^2); memory O(N d^2) for the parameters.
 
 use std::sync::OnceLock;
 
@@ -20,8 +22,10 @@ use crate::hmm::Model;
 const BLOCK: usize = 128;
 /// States per tile of [`Emissions::fill_columns`] (one cache line of output per frame).
 const GROUP: usize = 8;
-/// Frames per lane group of the kernel for d > 6 (four AVX2 vectors: four independent sums).
-const DYN_LANES: usize = 16;
+/// Frames per lane group of the kernel for d > 6: eight AVX2 vectors, eight independent
+/// chains of multiply-adds, enough to cover the latency of FMA on two pipes (32 frames
+/// instead of 16: 146 -> 129 us for 256 frames of 100 9-D states).
+const DYN_LANES: usize = 32;
 
 /// Precomputed emission parameters of a model's states.
 #[derive(Debug, Clone)]
@@ -89,6 +93,20 @@ fn transpose_tile(tile: &[f64], m: usize, out: &mut [f64], n: usize) {
     }
 }
 
+/// Whether the CPU has AVX2 and FMA (detected once; later calls read a cached flag).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+}
+
+/// Whether the CPU has AVX-512F besides AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn has_avx512_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx512f") && has_avx2_fma()
+}
+
 /// |W (x - mu)|^2 for a packed lower-triangular W.
 #[inline(always)]
 fn maha<const D: usize>(x: &[f64], mu: &[f64], w: &[f64]) -> f64 {
@@ -99,27 +117,28 @@ fn maha<const D: usize>(x: &[f64], mu: &[f64], w: &[f64]) -> f64 {
     let mut acc = 0.0;
     let mut off = 0;
     for i in 0..D {
-        let mut z = 0.0;
-        for k in 0..=i {
-            z += w[off + k] * diff[k];
+        let mut z = w[off] * diff[0];
+        for k in 1..=i {
+            z = w[off + k].mul_add(diff[k], z);
         }
         off += i + 1;
-        acc += z * z;
+        acc = if i == 0 { z * z } else { z.mul_add(z, acc) };
     }
     acc
 }
 
+#[inline(always)]
 fn maha_dyn(x: &[f64], mu: &[f64], w: &[f64]) -> f64 {
     let d = mu.len();
     let mut acc = 0.0;
     let mut off = 0;
     for i in 0..d {
-        let mut z = 0.0;
-        for k in 0..=i {
-            z += w[off + k] * (x[k] - mu[k]);
+        let mut z = w[off] * (x[0] - mu[0]);
+        for k in 1..=i {
+            z = w[off + k].mul_add(x[k] - mu[k], z);
         }
         off += i + 1;
-        acc += z * z;
+        acc = if i == 0 { z * z } else { z.mul_add(z, acc) };
     }
     acc
 }
@@ -150,7 +169,7 @@ fn maha_lanes<const D: usize, const L: usize, const F: usize>(
             let wk = w(off + k);
             for f in 0..F {
                 for l in 0..L {
-                    z[f][l] += wk[l] * diff[f][k][l];
+                    z[f][l] = wk[l].mul_add(diff[f][k][l], z[f][l]);
                 }
             }
         }
@@ -160,7 +179,7 @@ fn maha_lanes<const D: usize, const L: usize, const F: usize>(
                 q[f][l] = if i == 0 {
                     z[f][l] * z[f][l]
                 } else {
-                    q[f][l] + z[f][l] * z[f][l]
+                    z[f][l].mul_add(z[f][l], q[f][l])
                 };
             }
         }
@@ -189,7 +208,7 @@ fn group_lanes<const D: usize, const T: usize, const L: usize, const F: usize>(
     let mut v = [[0.0f64; L]; F];
     for ff in 0..F {
         for l in 0..L {
-            v[ff][l] = bias[l] - 0.5 * q[ff][l];
+            v[ff][l] = (-0.5f64).mul_add(q[ff][l], bias[l]);
         }
     }
     v
@@ -259,7 +278,7 @@ impl Emissions {
         self.d
     }
 
-    #[inline]
+    #[inline(always)]
     fn comp(&self, c: usize, x: &[f64]) -> f64 {
         let d = self.d;
         let tri = d * (d + 1) / 2;
@@ -274,11 +293,35 @@ impl Emissions {
             4 => maha::<4>(x, mu, w),
             _ => maha_dyn(x, mu, w),
         };
-        self.bias[c] - 0.5 * m
+        (-0.5f64).mul_add(m, self.bias[c])
     }
 
-    /// ln b_j(x) for one state and one frame (length d). O(c d^2).
+    /// ln b_j(x) for one state and one frame (length d). O(c d^2). The bits of the tables of
+    /// [`Self::fill_columns`].
+    #[inline]
     pub fn log_pdf(&self, j: usize, x: &[f64]) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if has_avx2_fma() {
+                // SAFETY: the running CPU supports AVX2 and FMA (checked just above).
+                return unsafe { self.log_pdf_fma(j, x) };
+            }
+        }
+        self.log_pdf_impl(j, x)
+    }
+
+    /// [`Self::log_pdf`] compiled with FMA (without it, each `mul_add` is a library call);
+    /// never inlined, so that the table kernels, which call it for mixture states, keep
+    /// their registers for their own loops.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline(never)]
+    unsafe fn log_pdf_fma(&self, j: usize, x: &[f64]) -> f64 {
+        self.log_pdf_impl(j, x)
+    }
+
+    #[inline(always)]
+    fn log_pdf_impl(&self, j: usize, x: &[f64]) -> f64 {
         let (a, b) = (self.comp_start[j], self.comp_start[j + 1]);
         if b == a + 1 {
             return self.comp(a, x);
@@ -309,29 +352,49 @@ impl Emissions {
     /// states are done in groups of `GROUP` whose results are written back as contiguous
     /// pieces of the output rows.
     ///
-    /// On x86-64 CPUs with AVX2 the same code runs compiled for AVX2 (4 doubles per vector
-    /// instead of SSE2's 2); Rust never contracts a * b + c into FMA, so the results are
-    /// bit-identical on every CPU.
+    /// On x86-64 CPUs with AVX2 and FMA the same code runs compiled for them (4 doubles per
+    /// vector instead of SSE2's 2, one instruction per multiply-add). Every multiply-add is
+    /// written as [`f64::mul_add`], one rounding, so the results are the same bits on every
+    /// CPU: where the hardware has no FMA (x86-64 before 2013), the C library computes it
+    /// exactly in software, much more slowly.
     pub fn fill_columns(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the running CPU supports AVX2 (checked just above).
+            if (5..=6).contains(&self.d) && has_avx512_fma() {
+                // SAFETY: the running CPU supports AVX-512F, AVX2 and FMA (checked just above).
+                unsafe { self.fill_columns_avx512(data, t, cols, out) };
+                return;
+            }
+            if has_avx2_fma() {
+                // SAFETY: the running CPU supports AVX2 and FMA (checked just above).
                 unsafe { self.fill_columns_avx2(data, t, cols, out) };
                 return;
             }
         }
-        self.fill_columns_impl(data, t, cols, out)
+        self.fill_columns_impl::<false>(data, t, cols, out)
     }
 
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     unsafe fn fill_columns_avx2(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
-        self.fill_columns_impl(data, t, cols, out)
+        self.fill_columns_impl::<false>(data, t, cols, out)
+    }
+
+    /// [`Self::fill_columns`] for d = 5, 6 with the block kernel of 8-frame AVX-512 vectors.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    unsafe fn fill_columns_avx512(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
+        self.fill_columns_impl::<true>(data, t, cols, out)
     }
 
     #[inline(always)]
-    fn fill_columns_impl(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
+    fn fill_columns_impl<const WIDE: bool>(
+        &self,
+        data: &[f64],
+        t: usize,
+        cols: &[usize],
+        out: &mut [f64],
+    ) {
         if self.d <= 4 {
             let cached = self.by_state.get_or_init(|| self.by_state_of(cols));
             let fresh;
@@ -368,7 +431,7 @@ impl Emissions {
                     // the whole row of the tile: kernels may fill it in whole lanes
                     let acc = &mut tile[r * BLOCK..(r + 1) * BLOCK];
                     if self.comp_start[j + 1] == self.comp_start[j] + 1 {
-                        self.block_single(self.comp_start[j], &soa, m, acc, &mut diff);
+                        self.block_single::<WIDE>(self.comp_start[j], &soa, m, acc, &mut diff);
                     } else {
                         for (f, a) in acc[..m].iter_mut().enumerate() {
                             *a = self.log_pdf(j, &data[(f0 + f) * d..(f0 + f + 1) * d]);
@@ -500,7 +563,7 @@ impl Emissions {
     /// ln N(x_f) of single-Gaussian component `c` for the `m` frames of a transposed block,
     /// into `acc[..m]` (`acc` is a whole tile row of BLOCK frames; beyond `m` it is scratch).
     #[inline(always)]
-    fn block_single(
+    fn block_single<const WIDE: bool>(
         &self,
         c: usize,
         soa: &[f64],
@@ -509,8 +572,20 @@ impl Emissions {
         diff: &mut [[f64; DYN_LANES]],
     ) {
         // measured on AVX2: the differences of a lane group of 4 frames held in registers
-        // for d = 5, 6; beyond, the registers spill and four independent sums over 16
+        // for d = 5, 6; beyond, the registers spill and eight independent sums over 32
         // frames win (d <= 4 goes by state, see `fill_by_state`)
+        #[cfg(target_arch = "x86_64")]
+        if WIDE {
+            // SAFETY: WIDE is set only by `fill_columns_avx512`, on a CPU with AVX-512F.
+            unsafe {
+                match self.d {
+                    5 => self.block_lanes_avx512::<5, 15>(c, soa, m, acc),
+                    6 => self.block_lanes_avx512::<6, 21>(c, soa, m, acc),
+                    _ => self.block_lanes_dyn(c, soa, m, acc, diff),
+                }
+            }
+            return;
+        }
         match self.d {
             5 => self.block_lanes::<5, 15>(c, soa, m, acc),
             6 => self.block_lanes::<6, 21>(c, soa, m, acc),
@@ -521,7 +596,7 @@ impl Emissions {
     /// [`Self::block_single`] for d > 6: [`Self::block_lanes`] with the dimension known at
     /// run time and lane groups of [`DYN_LANES`] frames, their differences kept in `diff`
     /// (one row per dimension, in L1) and each row of W applied to them: x - mu is computed
-    /// once per frame and dimension, and each z_i is four independent vector sums, so the
+    /// once per frame and dimension, and each z_i is eight independent vector sums, so the
     /// adds' latency is hidden.
     #[inline(always)]
     fn block_lanes_dyn(
@@ -559,7 +634,7 @@ impl Emissions {
                 }
                 for (&wk, dk) in row[1..].iter().zip(&diff[1..]) {
                     for l in 0..L {
-                        z[l] += wk * dk[l];
+                        z[l] = wk.mul_add(dk[l], z[l]);
                     }
                 }
                 off += i + 1;
@@ -567,12 +642,12 @@ impl Emissions {
                     q[l] = if i == 0 {
                         z[l] * z[l]
                     } else {
-                        q[l] + z[l] * z[l]
+                        z[l].mul_add(z[l], q[l])
                     };
                 }
             }
             for l in 0..L {
-                dst[l] = bias - 0.5 * q[l];
+                dst[l] = (-0.5f64).mul_add(q[l], bias);
             }
         }
     }
@@ -611,8 +686,60 @@ impl Emissions {
             }
             let [q] = maha_lanes::<D, L, 1>(|k| [w[k]; L], &[diff]);
             for l in 0..L {
-                dst[l] = bias - 0.5 * q[l];
+                dst[l] = (-0.5f64).mul_add(q[l], bias);
             }
+        }
+    }
+
+    /// [`Self::block_lanes`] in 8-frame AVX-512 vectors (the same operations in the same
+    /// order, so the same bits): the 32 vector registers hold a lane group's differences and
+    /// sums, and each weight is a broadcast operand of its multiply-add. Measured on an
+    /// Intel Xeon with two 512-bit FMA pipes (256 frames of 116 6-D states): 63 -> 41 us.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[inline]
+    unsafe fn block_lanes_avx512<const D: usize, const T: usize>(
+        &self,
+        c: usize,
+        soa: &[f64],
+        m: usize,
+        out: &mut [f64],
+    ) {
+        use std::arch::x86_64::*;
+        const L: usize = 8;
+        let mut mu = [0.0f64; D];
+        mu.copy_from_slice(&self.mean[c * D..(c + 1) * D]);
+        let mut w = [0.0f64; T];
+        w.copy_from_slice(&self.w[c * T..(c + 1) * T]);
+        let (half, bias) = (_mm512_set1_pd(-0.5), _mm512_set1_pd(self.bias[c]));
+        // BLOCK is a multiple of 8: every lane group is whole (beyond `m`, scratch)
+        for (g, dst) in out.chunks_exact_mut(L).take(m.div_ceil(L)).enumerate() {
+            let base = g * L;
+            let mut diff = [_mm512_setzero_pd(); D];
+            for (k, dk) in diff.iter_mut().enumerate() {
+                let x = &soa[k * BLOCK + base..k * BLOCK + base + L];
+                // SAFETY: `x` holds 8 values (the slice above is bounds-checked)
+                *dk = _mm512_sub_pd(
+                    unsafe { _mm512_loadu_pd(x.as_ptr()) },
+                    _mm512_set1_pd(mu[k]),
+                );
+            }
+            let mut q = _mm512_setzero_pd();
+            let mut off = 0;
+            for i in 0..D {
+                let mut z = _mm512_mul_pd(_mm512_set1_pd(w[off]), diff[0]);
+                for k in 1..=i {
+                    z = _mm512_fmadd_pd(_mm512_set1_pd(w[off + k]), diff[k], z);
+                }
+                off += i + 1;
+                q = if i == 0 {
+                    _mm512_mul_pd(z, z)
+                } else {
+                    _mm512_fmadd_pd(z, z, q)
+                };
+            }
+            // SAFETY: `dst` holds 8 values (a whole chunk)
+            unsafe { _mm512_storeu_pd(dst.as_mut_ptr(), _mm512_fmadd_pd(half, q, bias)) };
         }
     }
 
@@ -680,6 +807,44 @@ mod tests {
                             "d={d} t={t} f={f} j={j}"
                         );
                     }
+                }
+            }
+        }
+    }
+
+    /// The kernels compiled without FMA (each `mul_add` then an exactly rounded library
+    /// call, as on a CPU without FMA), with AVX2 and FMA, and with AVX-512 give the same bits.
+    #[test]
+    fn portable_kernels_give_the_same_bits() {
+        let mut rng = SplitMix64::new(5);
+        for d in [1, 2, 3, 4, 5, 6, 7, 9] {
+            let mut m = random_model(d, 11, false, &mut rng);
+            m.states[3] = random_model(d, 1, true, &mut rng).states[0].clone();
+            let e = Emissions::new(&m);
+            let t = 133;
+            let x: Vec<f64> = (0..t * d).map(|_| 2.0 * rng.normal()).collect();
+            let cols: Vec<usize> = (0..11).rev().collect();
+            let (mut fast, mut portable) = (vec![0.0; t * 11], vec![0.0; t * 11]);
+            e.fill_columns(&x, t, &cols, &mut fast);
+            e.fill_columns_impl::<false>(&x, t, &cols, &mut portable);
+            for (f, (a, b)) in fast.iter().zip(&portable).enumerate() {
+                assert_eq!(a.to_bits(), b.to_bits(), "d={d} value {f}");
+            }
+            // on a CPU with AVX-512 `fast` came from its kernel: the AVX2 one gives the same
+            #[cfg(target_arch = "x86_64")]
+            if has_avx2_fma() {
+                let mut avx2 = vec![0.0; t * 11];
+                // SAFETY: the CPU has AVX2 and FMA (checked just above)
+                unsafe { e.fill_columns_avx2(&x, t, &cols, &mut avx2) };
+                for (f, (a, b)) in avx2.iter().zip(&portable).enumerate() {
+                    assert_eq!(a.to_bits(), b.to_bits(), "d={d} AVX2 value {f}");
+                }
+            }
+            for f in 0..t {
+                let xf = &x[f * d..(f + 1) * d];
+                for j in 0..11 {
+                    let (a, b) = (e.log_pdf(j, xf), e.log_pdf_impl(j, xf));
+                    assert_eq!(a.to_bits(), b.to_bits(), "d={d} frame {f} state {j}");
                 }
             }
         }
