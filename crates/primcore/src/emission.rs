@@ -694,7 +694,7 @@ impl Emissions {
     /// [`Self::block_lanes`] in 8-frame AVX-512 vectors (the same operations in the same
     /// order, so the same bits): the 32 vector registers hold a lane group's differences and
     /// sums, and each weight is a broadcast operand of its multiply-add. Measured on an
-    /// Intel Xeon with two 512-bit FMA pipes (256 frames of 116 6-D states): 63 -> 41 us.
+    /// Intel Xeon with two 512-bit FMA pipes (256 frames of 116 6-D states): 63 -> 48 us.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx2,fma")]
     #[inline]
