@@ -353,10 +353,11 @@ impl Emissions {
     /// pieces of the output rows.
     ///
     /// On x86-64 CPUs with AVX2 and FMA the same code runs compiled for them (4 doubles per
-    /// vector instead of SSE2's 2, one instruction per multiply-add). Every multiply-add is
-    /// written as [`f64::mul_add`], one rounding, so the results are the same bits on every
-    /// CPU: where the hardware has no FMA (x86-64 before 2013), the C library computes it
-    /// exactly in software, much more slowly.
+    /// vector instead of SSE2's 2, one instruction per multiply-add), and for d = 5, 6 on
+    /// CPUs with AVX-512F with 8-frame vectors. Every multiply-add is written as
+    /// [`f64::mul_add`], one rounding, so the results are the same bits on every CPU: where
+    /// the hardware has no FMA (x86-64 before 2013), a library routine computes it exactly
+    /// rounded in software, much more slowly.
     pub fn fill_columns(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
         #[cfg(target_arch = "x86_64")]
         {
