@@ -21,11 +21,16 @@ pub(crate) const BACK_BUDGET: usize = 64 << 20;
 
 /// Frames per block of emissions.
 const BLOCK: usize = 128;
-/// Frames per chunk of emissions computed ahead on another core (pipelined sweeps).
-const CHUNK: usize = 2 * BLOCK;
+/// Frames per chunk of emissions computed ahead on another core (pipelined sweeps): each
+/// chunk is one hand-over between the cores (a `rayon::join`), so longer chunks pay it less
+/// often. Measured on a 2-core AMD EPYC (Zen 3), one 10^5-frame sequence, best of 5 per
+/// round, the chunk sizes alternated in one process over 8 rounds: 116 states (6-D) 256
+/// frames 20.3 ms median -> 512 frames 19.0 ms (faster in 8 of 8 rounds; 768: 19.0);
+/// 215 states 32.6 -> 31.8 ms (8 of 8).
+const CHUNK: usize = 4 * BLOCK;
 /// Sequences at least this long pipeline their emissions when rayon has a second thread:
 /// shorter ones are not worth the hand-over (and batches of them are parallel already).
-pub(crate) const PIPELINE_MIN: usize = 8 * CHUNK;
+pub(crate) const PIPELINE_MIN: usize = 4 * CHUNK;
 
 /// Back-pointers of consecutive frames.
 enum Back {

@@ -345,7 +345,12 @@ fn better(v0: f64, v1: f64) -> (bool, f64) {
 ///
 /// With `LABELS`, also `lab_out[i]` = `lab_second[i]` when the second won, else
 /// `lab_first[i]` (a sink's labels, see [`Sink::labels`]), selected in the same pass by the
-/// comparison's own mask; without, the label slices are not read (pass them empty).
+/// comparison's own mask; without, the label slices are not read (pass them empty). In
+/// AVX2 code 8 nodes' labels go through one 8-lane blend (two quads' masks narrowed into
+/// one vector, which also gives their 8 bits in one movemask): in a microbenchmark of this
+/// loop over 716 nodes (2-core AMD EPYC, Zen 3) the labels' cost per node went from
+/// 0.14-0.28 ns to 0.10-0.15 ns (from 4-lane selects); the chess stream end to end did not
+/// move beyond the machine's noise.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn run_choices<const AVX2: bool, const LABELS: bool>(
@@ -369,7 +374,8 @@ fn run_choices<const AVX2: bool, const LABELS: bool>(
     if AVX2 {
         // SAFETY: AVX2 is only true in code compiled for AVX2 and run on a CPU that has it
         // (`pull_avx2`); the slices hold m values each (asserted above; the labels' too
-        // when LABELS, and only then are they read), and every access is at i..i + 4 <= m.
+        // when LABELS, and only then are they read), and every access is at i..i + 4,
+        // i..i + 8 or i..i + 16 <= m, as the loop conditions check.
         unsafe {
             use std::arch::x86_64::*;
             let o = out.as_mut_ptr();
@@ -380,9 +386,9 @@ fn run_choices<const AVX2: bool, const LABELS: bool>(
             );
             // the low 32 bits of each 64-bit lane, gathered into the low 128 bits
             let halves = _mm256_setr_epi32(0, 2, 4, 6, 0, 2, 4, 6);
-            // 4 nodes at `i`: their values stored, their choice bits returned (a macro, not
-            // a closure, so that it is compiled in this AVX2 function for certain)
-            macro_rules! quad {
+            // 4 nodes at `i`: their values stored, their comparison mask returned (macros,
+            // not closures, so that they are compiled in this AVX2 function for certain)
+            macro_rules! values {
                 ($i:expr) => {{
                     let i = $i;
                     let v0 = _mm256_add_pd(
@@ -397,6 +403,14 @@ fn run_choices<const AVX2: bool, const LABELS: bool>(
                     let best = _mm256_blendv_pd(v0, v1, gt);
                     let v = _mm256_add_pd(best, _mm256_loadu_pd(e.as_ptr().add(i)));
                     _mm256_storeu_pd(o.add(i), v);
+                    gt
+                }};
+            }
+            // 4 nodes at `i`: their values (and labels) stored, their choice bits returned
+            macro_rules! quad {
+                ($i:expr) => {{
+                    let i = $i;
+                    let gt = values!(i);
                     if LABELS {
                         let gt32 = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(
                             _mm256_castpd_si256(gt),
@@ -410,12 +424,41 @@ fn run_choices<const AVX2: bool, const LABELS: bool>(
                     _mm256_movemask_pd(gt) as u64
                 }};
             }
+            // 8 nodes at `i` with labels: the two quads' masks narrowed into one vector of
+            // 8 32-bit masks in node order (a shuffle gives [a0 a1 b0 b1 | a2 a3 b2 b3], a
+            // permute of 64-bit pairs puts them in order), which selects the 8 labels in
+            // one blend and gives the 8 choice bits in one movemask: half the instructions
+            // of two quads' label selects
+            macro_rules! oct {
+                ($i:expr) => {{
+                    let i = $i;
+                    let (ga, gb) = (values!(i), values!(i + 4));
+                    let ab = _mm256_shuffle_ps::<0x88>(_mm256_castpd_ps(ga), _mm256_castpd_ps(gb));
+                    let m = _mm256_castpd_ps(_mm256_permute4x64_pd::<0xD8>(_mm256_castps_pd(ab)));
+                    let a0 = _mm256_loadu_ps(l0.add(i).cast());
+                    let a1 = _mm256_loadu_ps(l1.add(i).cast());
+                    _mm256_storeu_ps(lo.add(i).cast(), _mm256_blendv_ps(a0, a1, m));
+                    _mm256_movemask_ps(m) as u64
+                }};
+            }
             // 16 nodes per pass: one shift of their 16 bits into the word (the loop's
             // bookkeeping and the variable shifts had cost as much as the arithmetic)
-            while i + 16 <= m {
-                let bits = quad!(i) | quad!(i + 4) << 4 | quad!(i + 8) << 8 | quad!(i + 12) << 12;
-                later |= bits << i;
-                i += 16;
+            if LABELS {
+                while i + 16 <= m {
+                    later |= (oct!(i) | oct!(i + 8) << 8) << i;
+                    i += 16;
+                }
+                while i + 8 <= m {
+                    later |= oct!(i) << i;
+                    i += 8;
+                }
+            } else {
+                while i + 16 <= m {
+                    let bits =
+                        quad!(i) | quad!(i + 4) << 4 | quad!(i + 8) << 8 | quad!(i + 12) << 12;
+                    later |= bits << i;
+                    i += 16;
+                }
             }
             while i + 4 <= m {
                 later |= quad!(i) << i;
