@@ -146,8 +146,8 @@ fn random_model(d: usize, n: usize, rng: &mut SplitMix64) -> primcore::hmm::Mode
     m
 }
 
-/// One kernel per dimension (d <= 4 by state, 5-6 frame lanes in registers, larger d the
-/// general lanes): 256 frames of a random model into a buffer, per state and frame.
+/// One kernel per dimension (d >= 3 the expanded form, beside its triangular form; d <= 2
+/// by state): 256 frames of a random model into a buffer, per state and frame.
 fn bench_emissions_by_dim(c: &mut Criterion) {
     let mut rng = SplitMix64::new(3);
     let mut g = c.benchmark_group("emissions_by_dim");
@@ -170,6 +170,15 @@ fn bench_emissions_by_dim(c: &mut Criterion) {
             &x,
             |b, x| b.iter(|| em.fill_columns(black_box(x), t, &cols, &mut out)),
         );
+        if em.expanded() {
+            // the same densities in the triangular form, for comparison
+            let tri = em.clone().triangular();
+            g.bench_with_input(
+                BenchmarkId::new(format!("d{d}_states_{n}_triangular"), t),
+                &x,
+                |b, x| b.iter(|| tri.fill_columns(black_box(x), t, &cols, &mut out)),
+            );
+        }
     }
     g.finish();
 }

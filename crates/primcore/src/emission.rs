@@ -4,20 +4,28 @@
 //! Each Gaussian component is stored flat as its mean, the inverse of its Cholesky factor
 //! W = L^-1 (lower triangular, packed by rows) and a bias ln(weight) + log-normaliser, so
 //! that ln N(x) = bias - |W (x - mu)|^2 / 2 costs d subtractions and d(d+3)/2 + 1
-//! multiply-adds (fused where the CPU has FMA), and no division.
-//! For d <= 4 a frame's row is computed in place, vectorised over states (4 states per
-//! lane group, their parameters side by side). For larger d, tables are filled state by
-//! state over blocks of frames transposed to one array per dimension (the block's frames
-//! stay in L1), vectorised over frames: lane groups held in registers for d = 5, 6, and for
-//! larger d lane groups of 32 frames whose differences x - mu are computed once (see
-//! [`Emissions::fill_columns`]); the results are written back to frame-major rows in 4 x 4
-//! squares. Every variant computes the same sums in the same order, each multiply-add one
-//! `mul_add` (one rounding), so the values do not depend on d's kernel or the CPU. Cost
+//! multiply-adds (fused where the CPU has FMA), and no division: the triangular form.
+//! For d >= 3 the same density is expanded into one dot product of d(d+3)/2 features of the
+//! frame, shared by all states (module `quad`), and a table becomes a matrix product
+//! computed with 8 states x 6 frames of sums in registers; models whose states lie too far
+//! from the centre relative to their spread for the expansion's rounding, and frames beyond
+//! its range, keep the triangular form (see module `quad` for the bound).
+//! In the triangular form, for d <= 4 a frame's row is computed in place, vectorised over
+//! states (4 states per lane group, their parameters side by side). For larger d, tables
+//! are filled state by state over blocks of frames transposed to one array per dimension
+//! (the block's frames stay in L1), vectorised over frames: lane groups held in registers
+//! for d = 5, 6, and for larger d lane groups of 32 frames whose differences x - mu are
+//! computed once (see [`Emissions::fill_columns`]); the results are written back to
+//! frame-major rows in 4 x 4 squares. Every variant of a form computes the same sums in the
+//! same order, each multiply-add one `mul_add` (one rounding), and the form depends on the
+//! model and the frame only, so the values do not depend on the kernel or the CPU. Cost
 //! O(t N d^2); memory O(N d^2) for the parameters.
 
 use std::sync::OnceLock;
 
 use crate::hmm::Model;
+
+mod quad;
 
 const BLOCK: usize = 128;
 /// States per tile of [`Emissions::fill_columns`] (one cache line of output per frame).
@@ -42,6 +50,11 @@ pub struct Emissions {
     /// asks for the same columns at every call), so that a call does not lay them out
     /// again (about 5 us for 716 states, as much as 10 frames of their emissions).
     by_state: OnceLock<ByState>,
+    /// For d >= 3, the expanded form of every component (module `quad`), unless some
+    /// component's spread is too large for it.
+    quad: Option<quad::Quad>,
+    /// The expanded form's columns last laid out by tiles (as `by_state`).
+    quad_tiles: OnceLock<quad::QuadTiles>,
 }
 
 /// The parameters of a list of columns laid out for the by-state kernel: 4 states per lane
@@ -238,6 +251,8 @@ impl Emissions {
             w: Vec::with_capacity(model.states.len() * tri),
             bias: Vec::new(),
             by_state: OnceLock::new(),
+            quad: None,
+            quad_tiles: OnceLock::new(),
         };
         for s in &model.states {
             let total: f64 = s.components.iter().map(|c| c.0).sum();
@@ -267,7 +282,21 @@ impl Emissions {
             }
             e.comp_start.push(e.bias.len());
         }
+        e.quad = quad::Quad::build(d, &e.mean, &e.w, &e.bias);
         e
+    }
+
+    /// The same emissions in the triangular form only, for comparing the two forms
+    /// (benchmarks, tests): the values agree to rounding, not to the bit.
+    pub fn triangular(mut self) -> Self {
+        self.quad = None;
+        self.quad_tiles = OnceLock::new();
+        self
+    }
+
+    /// Whether the tables are computed in the expanded form (module `quad`).
+    pub fn expanded(&self) -> bool {
+        self.quad.is_some()
     }
 
     pub fn n_states(&self) -> usize {
@@ -280,6 +309,9 @@ impl Emissions {
 
     #[inline(always)]
     fn comp(&self, c: usize, x: &[f64]) -> f64 {
+        if let Some(v) = self.quad.as_ref().and_then(|q| q.value(c, x)) {
+            return v;
+        }
         let d = self.d;
         let tri = d * (d + 1) / 2;
         let (mu, w) = (
@@ -346,22 +378,24 @@ impl Emissions {
     }
 
     /// Fills `out` (row-major `t x cols.len()`) with ln b_j(x_f) for the states `cols`.
-    /// For d <= 4 row by row, vectorised over states (`fill_by_state`); otherwise
+    /// In the expanded form (module `quad`) when the model has it (d >= 3; the whole tiles
+    /// in AVX2 and FMA where the CPU has them). In the triangular form,
+    /// for d <= 4 row by row, vectorised over states (`fill_by_state`); otherwise
     /// on blocks of frames transposed to one array per dimension, so the loop over the
     /// block's frames for one Gaussian is straight-line arithmetic the compiler vectorises;
     /// states are done in groups of `GROUP` whose results are written back as contiguous
     /// pieces of the output rows.
     ///
     /// On x86-64 CPUs with AVX2 and FMA the same code runs compiled for them (4 doubles per
-    /// vector instead of SSE2's 2, one instruction per multiply-add), and for d = 5, 6 on
-    /// CPUs with AVX-512F with 8-frame vectors. Every multiply-add is written as
-    /// [`f64::mul_add`], one rounding, so the results are the same bits on every CPU: where
-    /// the hardware has no FMA (x86-64 before 2013), a library routine computes it exactly
-    /// rounded in software, much more slowly.
+    /// vector instead of SSE2's 2, one instruction per multiply-add), and the triangular
+    /// form for d = 5, 6 on CPUs with AVX-512F with 8-frame vectors. Every multiply-add is
+    /// written as [`f64::mul_add`], one rounding, so the results are the same bits on every
+    /// CPU: where the hardware has no FMA (x86-64 before 2013), a library routine computes
+    /// it exactly rounded in software, much more slowly.
     pub fn fill_columns(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
         #[cfg(target_arch = "x86_64")]
         {
-            if (5..=6).contains(&self.d) && has_avx512_fma() {
+            if self.quad.is_none() && (5..=6).contains(&self.d) && has_avx512_fma() {
                 // SAFETY: the running CPU supports AVX-512F, AVX2 and FMA (checked just above).
                 unsafe { self.fill_columns_avx512(data, t, cols, out) };
                 return;
@@ -372,30 +406,48 @@ impl Emissions {
                 return;
             }
         }
-        self.fill_columns_impl::<false>(data, t, cols, out)
+        self.fill_columns_impl::<false, false>(data, t, cols, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn fill_columns_avx2(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
-        self.fill_columns_impl::<false>(data, t, cols, out)
+        self.fill_columns_impl::<false, true>(data, t, cols, out)
     }
 
     /// [`Self::fill_columns`] for d = 5, 6 with the block kernel of 8-frame AVX-512 vectors.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx2,fma")]
     unsafe fn fill_columns_avx512(&self, data: &[f64], t: usize, cols: &[usize], out: &mut [f64]) {
-        self.fill_columns_impl::<true>(data, t, cols, out)
+        self.fill_columns_impl::<true, true>(data, t, cols, out)
     }
 
     #[inline(always)]
-    fn fill_columns_impl<const WIDE: bool>(
+    fn fill_columns_impl<const WIDE: bool, const AVX2: bool>(
         &self,
         data: &[f64],
         t: usize,
         cols: &[usize],
         out: &mut [f64],
     ) {
+        if let Some(q) = &self.quad {
+            let single = |j: usize| {
+                let c = self.comp_start[j];
+                (self.comp_start[j + 1] == c + 1).then_some(c)
+            };
+            let cached = self
+                .quad_tiles
+                .get_or_init(|| quad::QuadTiles::new(q, cols, single));
+            let fresh;
+            let tiles = if cached.cols == cols {
+                cached
+            } else {
+                fresh = quad::QuadTiles::new(q, cols, single);
+                &fresh
+            };
+            quad::fill::<AVX2>(q, tiles, data, t, out, |j, x| self.log_pdf(j, x));
+            return;
+        }
         if self.d <= 4 {
             let cached = self.by_state.get_or_init(|| self.by_state_of(cols));
             let fresh;
@@ -827,7 +879,7 @@ mod tests {
             let cols: Vec<usize> = (0..11).rev().collect();
             let (mut fast, mut portable) = (vec![0.0; t * 11], vec![0.0; t * 11]);
             e.fill_columns(&x, t, &cols, &mut fast);
-            e.fill_columns_impl::<false>(&x, t, &cols, &mut portable);
+            e.fill_columns_impl::<false, false>(&x, t, &cols, &mut portable);
             for (f, (a, b)) in fast.iter().zip(&portable).enumerate() {
                 assert_eq!(a.to_bits(), b.to_bits(), "d={d} value {f}");
             }
@@ -877,6 +929,104 @@ mod tests {
                             assert_eq!(one.to_bits(), got.to_bits(), "d={d} frame {f}");
                         }
                     }
+                }
+            }
+        }
+    }
+
+    /// The random models of these tests are computed in the expanded form for d >= 3 (so
+    /// the tests above check its kernels), within 1e-9 of the state densities.
+    #[test]
+    fn random_models_take_the_expanded_form() {
+        let mut rng = SplitMix64::new(8);
+        for d in 1..=12 {
+            let m = random_model(d, 9, d % 2 == 0, &mut rng);
+            let e = Emissions::new(&m);
+            assert_eq!(e.quad.is_some(), d >= quad::QUAD_MIN_D, "d={d}");
+        }
+    }
+
+    /// A state far from the others relative to its spread (a tight Gaussian 10^4 standard
+    /// deviations from the centre): the model keeps the triangular form, whose values near
+    /// that state stay exact to rounding, where the expanded form would cancel terms of
+    /// about 10^8 (forced, it is 2.3e-9 nats off here, and this test fails).
+    #[test]
+    fn models_too_spread_for_the_expanded_form_keep_the_triangular_form() {
+        let mut rng = SplitMix64::new(21);
+        for d in [3, 6] {
+            let mut m = random_model(d, 5, false, &mut rng);
+            let far: Vec<f64> = (0..d).map(|k| 100.0 + k as f64).collect();
+            let tight = Gaussian::new(far.clone(), DMatrix::identity(d, d) * 1e-4, 0.0).unwrap();
+            m.states[2] = State::new(tight, 0);
+            let e = Emissions::new(&m);
+            assert!(e.quad.is_none(), "d={d}");
+            let x: Vec<f64> = far.iter().map(|v| v + 0.003).collect();
+            let want = m.states[2].log_pdf(&x);
+            let got = e.table(&x, 1)[2];
+            assert!(
+                (want - got).abs() <= 1e-12 * want.abs().max(1.0),
+                "{want} vs {got}"
+            );
+        }
+    }
+
+    /// Frames with a coordinate beyond `Y_MAX` from the centre, whose features would
+    /// overflow (inf - inf = NaN in the expanded sums), are computed in the triangular form:
+    /// -inf or finite, never NaN, the same bits one frame at a time, and the frames beside
+    /// them in the same pass keep the expanded form's values.
+    #[test]
+    fn frames_far_from_the_centre_are_never_nan() {
+        let mut rng = SplitMix64::new(2);
+        for d in [3, 6, 9] {
+            let m = random_model(d, 10, false, &mut rng);
+            let e = Emissions::new(&m);
+            assert!(e.quad.is_some());
+            let t = 7;
+            let mut x: Vec<f64> = (0..t * d).map(|_| 2.0 * rng.normal()).collect();
+            x[2 * d] = 1e200;
+            x[5 * d + d - 1] = -1e80;
+            let tab = e.table(&x, t);
+            for f in 0..t {
+                let xf = &x[f * d..(f + 1) * d];
+                for j in 0..10 {
+                    let v = tab[f * 10 + j];
+                    assert!(!v.is_nan(), "d={d} f={f} j={j}");
+                    assert_eq!(v.to_bits(), e.log_pdf(j, xf).to_bits(), "d={d} f={f} j={j}");
+                    let want = m.states[j].log_pdf(xf);
+                    if f == 2 || f == 5 {
+                        assert!(
+                            v == want || (v - want).abs() <= 1e-9 * want.abs(),
+                            "{v} {want}"
+                        );
+                    } else {
+                        assert!((v - want).abs() <= 1e-9 * (1.0 + want.abs()), "{v} {want}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// The expanded form against the triangular one (an independent formula: no shared
+    /// sums), tables and one frame at a time, single Gaussians and mixtures.
+    #[test]
+    fn the_expanded_form_agrees_with_the_triangular_form() {
+        let mut rng = SplitMix64::new(30);
+        for d in 3..=12 {
+            for mixture in [false, true] {
+                let m = random_model(d, 17, mixture, &mut rng);
+                let (q, tri) = (Emissions::new(&m), Emissions::new(&m).triangular());
+                assert!(q.expanded() && !tri.expanded());
+                let t = 41;
+                let x: Vec<f64> = (0..t * d).map(|_| 3.0 * rng.normal()).collect();
+                let (a, b) = (q.table(&x, t), tri.table(&x, t));
+                for (k, (u, v)) in a.iter().zip(&b).enumerate() {
+                    assert!(
+                        (u - v).abs() <= 1e-10 * (1.0 + v.abs()),
+                        "d={d} {k}: {u} vs {v}"
+                    );
+                    let (f, j) = (k / 17, k % 17);
+                    let one = tri.log_pdf(j, &x[f * d..(f + 1) * d]);
+                    assert_eq!(one.to_bits(), v.to_bits(), "d={d} triangular {k}");
                 }
             }
         }
