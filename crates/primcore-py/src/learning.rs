@@ -26,12 +26,7 @@ pub(crate) struct FitResult {
 pub(crate) fn fit_result(py: Python<'_>, fitted: Fitted, d: usize) -> PyResult<FitResult> {
     let chains = chains_dict(py, ChainParts::from_chains(d, &fitted.chains))?;
     Ok(FitResult {
-        model: Py::new(
-            py,
-            HmmModel {
-                inner: fitted.model,
-            },
-        )?,
+        model: Py::new(py, HmmModel::new(fitted.model))?,
         theta: fitted.theta,
         paths: fitted.paths,
         logprob: fitted.logprob,
@@ -218,12 +213,7 @@ pub(crate) fn fit_pooled(
     })?;
     let rec = pooled.recognition;
     Ok(PooledResult {
-        model: Py::new(
-            py,
-            HmmModel {
-                inner: pooled.model,
-            },
-        )?,
+        model: Py::new(py, HmmModel::new(pooled.model))?,
         types: pooled.types,
         parents: pooled.parents,
         theta: pooled.theta,
@@ -237,7 +227,7 @@ pub(crate) fn fit_pooled(
         recognition_of: rec.as_ref().map_or_else(Vec::new, |r| r.of.clone()),
         recognition_paths: rec.as_ref().map_or_else(Vec::new, |r| r.paths.clone()),
         recognition: rec
-            .map(|r| Py::new(py, HmmModel { inner: r.model }))
+            .map(|r| Py::new(py, HmmModel::new(r.model)))
             .transpose()?,
     })
 }
@@ -336,5 +326,5 @@ pub(crate) fn behaviour_model(
         let segs = parts.to_segments()?;
         primcore::behaviours::model(&segs, &labels, k, &cfg)
     })?;
-    Ok((HmmModel { inner: model }, scores))
+    Ok((HmmModel::new(model), scores))
 }

@@ -16,6 +16,26 @@ use pyo3::types::PyDict;
 #[pyclass(module = "primitives._primcore", frozen)]
 pub(crate) struct HmmModel {
     pub(crate) inner: Model,
+    /// The model compiled for decoding, on the first `decode` (the model never changes).
+    decoder: std::sync::OnceLock<primcore::decode::ModelDecoder>,
+}
+
+impl HmmModel {
+    pub(crate) fn new(inner: Model) -> Self {
+        HmmModel {
+            inner,
+            decoder: std::sync::OnceLock::new(),
+        }
+    }
+
+    /// The compiled decoder, built once.
+    fn decoder(&self) -> CoreResult<&primcore::decode::ModelDecoder> {
+        if let Some(d) = self.decoder.get() {
+            return Ok(d);
+        }
+        let built = primcore::decode::ModelDecoder::new(&self.inner)?;
+        Ok(self.decoder.get_or_init(|| built))
+    }
 }
 
 #[pymethods]
@@ -107,9 +127,9 @@ impl HmmModel {
     ) -> PyResult<Vec<(f64, Bound<'py, PyArray1<i64>>)>> {
         let beam = Beam::new(beam).map_err(PyPrimError)?;
         let raw = slices(&xs)?;
-        let model = &self.inner;
-        let one =
-            |stop: &dyn Interrupt| primcore::fit::decode_many_with(model, &seqs(&raw)?, beam, stop);
+        let one = |stop: &dyn Interrupt| {
+            primcore::fit::decode_many_compiled(self.decoder()?, &seqs(&raw)?, beam, stop)
+        };
         let out = if raw.len() > 1 {
             run_watched(py, one)?
         } else {
@@ -248,7 +268,7 @@ impl HmmModel {
             primcore::fit::partial_fit_with(model, &seqs(&raw)?, &cover, theta, stop)
         })?;
         Ok((
-            HmmModel { inner: up.model },
+            HmmModel::new(up.model),
             up.renumber,
             up.paths,
             up.outcomes.iter().map(|o| o.new_type).collect(),
@@ -319,6 +339,6 @@ impl HmmModel {
             start,
         };
         let inner = run(py, || Model::from_parts(&parts))?;
-        Ok(HmmModel { inner })
+        Ok(HmmModel::new(inner))
     }
 }

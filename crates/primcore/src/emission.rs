@@ -57,6 +57,13 @@ pub struct Emissions {
     quad_tiles: OnceLock<quad::QuadTiles>,
 }
 
+/// A frame prepared for [`Emissions::log_pdf_at`] (reused from frame to frame).
+#[derive(Debug, Clone, Default)]
+pub struct Frame {
+    phi: Vec<f64>,
+    expanded: bool,
+}
+
 /// The parameters of a list of columns laid out for the by-state kernel: 4 states per lane
 /// group (means, packed weights and biases side by side), and the mixture states, which
 /// the kernel computes one by one.
@@ -354,9 +361,16 @@ impl Emissions {
 
     #[inline(always)]
     fn log_pdf_impl(&self, j: usize, x: &[f64]) -> f64 {
+        self.state_of(j, |c| self.comp(c, x))
+    }
+
+    /// ln b_j from its components' ln N (`comp(c)`): the one component's, or the
+    /// log-sum-exp of a mixture's.
+    #[inline(always)]
+    fn state_of(&self, j: usize, comp: impl Fn(usize) -> f64) -> f64 {
         let (a, b) = (self.comp_start[j], self.comp_start[j + 1]);
         if b == a + 1 {
-            return self.comp(a, x);
+            return comp(a);
         }
         let mut best = f64::NEG_INFINITY;
         let mut vals = [0.0f64; 8];
@@ -368,13 +382,100 @@ impl Emissions {
             &mut heap
         };
         for (k, c) in (a..b).enumerate() {
-            v[k] = self.comp(c, x);
+            v[k] = comp(c);
             best = best.max(v[k]);
         }
         if best == f64::NEG_INFINITY {
             return best;
         }
         best + v.iter().map(|&u| (u - best).exp()).sum::<f64>().ln()
+    }
+
+    /// Prepares frame `x` for [`Self::log_pdf_at`]: in the expanded form its features,
+    /// computed once for all the states asked about it (decoders that evaluate only some
+    /// states per frame, such as beams). O(d^2).
+    pub fn prepare(&self, x: &[f64], frame: &mut Frame) {
+        frame.expanded = self
+            .quad
+            .as_ref()
+            .is_some_and(|q| q.prepare(x, &mut frame.phi));
+    }
+
+    /// [`Self::log_pdf`] of state j at the frame `x` prepared in `frame`
+    /// ([`Self::prepare`]): the same bits, a state costing only its dot product.
+    #[inline]
+    pub fn log_pdf_at(&self, j: usize, x: &[f64], frame: &Frame) -> f64 {
+        match (&self.quad, frame.expanded) {
+            (Some(q), true) => {
+                #[cfg(target_arch = "x86_64")]
+                {
+                    if has_avx2_fma() {
+                        // SAFETY: the running CPU supports AVX2 and FMA (checked just above).
+                        return unsafe { self.dot_fma(q, j, &frame.phi) };
+                    }
+                }
+                self.state_of(j, |c| q.dot(c, &frame.phi))
+            }
+            _ => self.log_pdf(j, x),
+        }
+    }
+
+    /// [`Self::log_pdf_at`] of each of `states` into `out` (as long): the same bits. In the
+    /// expanded form, single-Gaussian states go four at a time, their dot products
+    /// interleaved (one state's is a chain of d(d+3)/2 dependent multiply-adds: alone it
+    /// waits on their latency).
+    pub fn log_pdf_batch(&self, states: &[usize], x: &[f64], frame: &Frame, out: &mut [f64]) {
+        if let (Some(q), true) = (&self.quad, frame.expanded) {
+            #[cfg(target_arch = "x86_64")]
+            {
+                if has_avx2_fma() {
+                    // SAFETY: the running CPU supports AVX2 and FMA (checked just above).
+                    unsafe { self.batch_fma(q, states, &frame.phi, out) };
+                    return;
+                }
+            }
+            self.batch_impl(q, states, &frame.phi, out);
+            return;
+        }
+        for (v, &j) in out.iter_mut().zip(states) {
+            *v = self.log_pdf(j, x);
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline(never)]
+    unsafe fn batch_fma(&self, q: &quad::Quad, states: &[usize], phi: &[f64], out: &mut [f64]) {
+        self.batch_impl(q, states, phi, out)
+    }
+
+    #[inline(always)]
+    fn batch_impl(&self, q: &quad::Quad, states: &[usize], phi: &[f64], out: &mut [f64]) {
+        let single = |j: usize| {
+            let c = self.comp_start[j];
+            (self.comp_start[j + 1] == c + 1).then_some(c)
+        };
+        let mut k = 0;
+        while k < states.len() {
+            if k + 4 <= states.len() {
+                let s = [states[k], states[k + 1], states[k + 2], states[k + 3]];
+                if let [Some(a), Some(b), Some(c), Some(e)] = s.map(single) {
+                    out[k..k + 4].copy_from_slice(&q.dot4([a, b, c, e], phi));
+                    k += 4;
+                    continue;
+                }
+            }
+            out[k] = self.state_of(states[k], |c| q.dot(c, phi));
+            k += 1;
+        }
+    }
+
+    /// The dot products of [`Self::log_pdf_at`] compiled with FMA (see [`Self::log_pdf_fma`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline(never)]
+    unsafe fn dot_fma(&self, q: &quad::Quad, j: usize, phi: &[f64]) -> f64 {
+        self.state_of(j, |c| q.dot(c, phi))
     }
 
     /// Fills `out` (row-major `t x cols.len()`) with ln b_j(x_f) for the states `cols`.
@@ -1027,6 +1128,40 @@ mod tests {
                     let (f, j) = (k / 17, k % 17);
                     let one = tri.log_pdf(j, &x[f * d..(f + 1) * d]);
                     assert_eq!(one.to_bits(), v.to_bits(), "d={d} triangular {k}");
+                }
+            }
+        }
+    }
+
+    /// A prepared frame gives every state the bits of the one-frame density, one at a time
+    /// and in batches: both forms, mixtures, frames beyond the expanded form's range, one
+    /// `Frame` reused.
+    #[test]
+    fn prepared_frames_give_the_one_frame_bits() {
+        let mut rng = SplitMix64::new(40);
+        let mut frame = Frame::default();
+        for d in [2, 3, 6, 9] {
+            let mut m = random_model(d, 8, false, &mut rng);
+            m.states[5] = random_model(d, 1, true, &mut rng).states[0].clone();
+            for e in [Emissions::new(&m), Emissions::new(&m).triangular()] {
+                for f in 0..6 {
+                    let mut x: Vec<f64> = (0..d).map(|_| 3.0 * rng.normal()).collect();
+                    if f == 4 {
+                        x[d - 1] = 1e90;
+                    }
+                    e.prepare(&x, &mut frame);
+                    for j in 0..8 {
+                        let (a, b) = (e.log_pdf_at(j, &x, &frame), e.log_pdf(j, &x));
+                        assert_eq!(a.to_bits(), b.to_bits(), "d={d} f={f} j={j}");
+                    }
+                    // in a batch: groups of four around the mixture, a tail of one
+                    let states = [7, 0, 3, 1, 5, 2, 6, 4, 0];
+                    let mut out = [0.0; 9];
+                    e.log_pdf_batch(&states, &x, &frame, &mut out);
+                    for (&j, v) in states.iter().zip(out) {
+                        let b = e.log_pdf(j, &x);
+                        assert_eq!(v.to_bits(), b.to_bits(), "d={d} f={f} batch j={j}");
+                    }
                 }
             }
         }

@@ -27,27 +27,45 @@ pub(crate) fn decode(
     let (em, used, data, t) = (cols.em, cols.used, seq.data, seq.t);
     let n = g.n();
     let d = em.dim();
-    // this frame's density per column, computed once for all its nodes
+    // this frame's density per column, computed once for all its nodes: the columns the
+    // frame's nodes need, then their densities in one batch (the frame prepared once)
     let mut em_val = vec![0.0f64; used.len()];
     let mut em_stamp = vec![usize::MAX; used.len()];
-    let mut emission = |f: usize, j: usize| -> f64 {
-        let c = g.col[j] as usize;
-        if em_stamp[c] != f {
-            em_stamp[c] = f;
-            em_val[c] = em.log_pdf(used[c], &data[f * d..(f + 1) * d]);
+    let (mut frame, mut states, mut cols, mut vals) = (
+        crate::emission::Frame::default(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+    );
+    let mut emissions = |f: usize, nodes: &[usize], em_val: &mut [f64]| {
+        let x = &data[f * d..(f + 1) * d];
+        cols.clear();
+        states.clear();
+        for &j in nodes {
+            let c = g.col[j] as usize;
+            if em_stamp[c] != f {
+                em_stamp[c] = f;
+                cols.push(c);
+                states.push(used[c]);
+            }
         }
-        em_val[c]
+        em.prepare(x, &mut frame);
+        vals.resize(states.len(), 0.0);
+        em.log_pdf_batch(&states, x, &frame, &mut vals);
+        for (&c, &v) in cols.iter().zip(&vals) {
+            em_val[c] = v;
+        }
     };
     let mut delta = vec![f64::NEG_INFINITY; n];
     let mut frontier = Frontier::new(n);
     let mut alive: Vec<usize> = Vec::new();
     let mut back: Vec<(u32, u32)> = Vec::new();
     let mut back_start: Vec<usize> = Vec::with_capacity(t + 1);
-    for (j, &s0) in g.start.iter().enumerate() {
-        if s0 > f64::NEG_INFINITY {
-            delta[j] = s0 + emission(0, j);
-            alive.push(j);
-        }
+    let starts: Vec<usize> = (0..n).filter(|&j| g.start[j] > f64::NEG_INFINITY).collect();
+    emissions(0, &starts, &mut em_val);
+    for &j in &starts {
+        delta[j] = g.start[j] + em_val[g.col[j] as usize];
+        alive.push(j);
     }
     prune(&mut alive, &mut delta, beam);
     back_start.push(0);
@@ -63,9 +81,9 @@ pub(crate) fn decode(
             delta[i] = f64::NEG_INFINITY;
         }
         alive.clear();
-        for k in 0..frontier.touched.len() {
-            let j = frontier.touched[k];
-            delta[j] = frontier.next[j] + emission(f, j);
+        emissions(f, &frontier.touched, &mut em_val);
+        for &j in &frontier.touched {
+            delta[j] = frontier.next[j] + em_val[g.col[j] as usize];
             if delta[j] > f64::NEG_INFINITY {
                 alive.push(j);
             }

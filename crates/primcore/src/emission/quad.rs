@@ -90,37 +90,41 @@ impl Quad {
         }
         let nf = tri + d;
         let mut coef = Vec::with_capacity(comps * (nf + 1));
-        let mut full = vec![0.0f64; d * d];
+        let (mut full, mut prec) = (vec![0.0f64; d * d], vec![0.0f64; d * d]);
+        let (mut m, mut wm) = (vec![0.0f64; d], vec![0.0f64; d]);
         for c in 0..comps {
             // W unpacked (row i: W_i0 .. W_ii)
-            full.fill(0.0);
             let mut off = 0;
             for i in 0..d {
                 full[i * d..i * d + i + 1]
                     .copy_from_slice(&w[c * tri + off..c * tri + off + i + 1]);
                 off += i + 1;
             }
-            let m: Vec<f64> = (0..d).map(|k| mean[c * d + k] - center[k]).collect();
-            let wm: Vec<f64> = (0..d)
-                .map(|i| (0..=i).map(|k| full[i * d + k] * m[k]).sum())
-                .collect();
+            for (k, v) in m.iter_mut().enumerate() {
+                *v = mean[c * d + k] - center[k];
+            }
+            for (i, v) in wm.iter_mut().enumerate() {
+                *v = (0..=i).map(|k| full[i * d + k] * m[k]).sum();
+            }
             let kappa: f64 = wm.iter().map(|v| v * v).sum();
-            let p = |i: usize, j: usize| -> f64 {
-                (i.max(j)..d)
-                    .map(|k| full[k * d + i] * full[k * d + j])
-                    .sum()
-            };
+            // P = W^T W, upper triangle: P_ij = sum over k >= j of W_ki W_kj (i <= j)
+            prec.fill(0.0);
+            for k in 0..d {
+                let row = &full[k * d..k * d + k + 1];
+                for i in 0..=k {
+                    for j in i..=k {
+                        prec[i * d + j] += row[i] * row[j];
+                    }
+                }
+            }
             let start = coef.len();
             coef.push(bias[c] - 0.5 * kappa);
             for i in 0..d {
-                for j in i..d {
-                    coef.push(if i == j { -0.5 * p(i, i) } else { -p(i, j) });
-                }
+                coef.push(-0.5 * prec[i * d + i]);
+                coef.extend((i + 1..d).map(|j| -prec[i * d + j]));
             }
             // P m = W^T (W m)
-            for i in 0..d {
-                coef.push((i..d).map(|k| full[k * d + i] * wm[k]).sum());
-            }
+            coef.extend((0..d).map(|i| (i..d).map(|k| full[k * d + i] * wm[k]).sum::<f64>()));
             // the terms' magnitude at the mean, where they cancel the most
             let mut spread = 0.5 * kappa;
             features(&m, |k, v| spread += (coef[start + 1 + k] * v).abs());
@@ -140,6 +144,47 @@ impl Quad {
             ok &= v.abs() <= Y_MAX;
         }
         ok
+    }
+
+    /// The features of frame `x` into `phi` (resized to nf), for [`Quad::dot`]; false (and
+    /// `phi` unspecified) when `x` is beyond [`Y_MAX`].
+    pub(super) fn prepare(&self, x: &[f64], phi: &mut Vec<f64>) -> bool {
+        let d = self.center.len();
+        phi.resize(self.nf + d, 0.0);
+        // the centred frame in the spare tail, then its features in front
+        let (front, y) = phi.split_at_mut(self.nf);
+        if !self.centred(x, y) {
+            return false;
+        }
+        features(y, |k, v| front[k] = v);
+        phi.truncate(self.nf);
+        true
+    }
+
+    /// ln N of component `c` from a frame's features ([`Quad::prepare`]): the chain of
+    /// [`Quad::value`], so the same bits.
+    #[inline(always)]
+    pub(super) fn dot(&self, c: usize, phi: &[f64]) -> f64 {
+        let w = &self.coef[c * (self.nf + 1)..(c + 1) * (self.nf + 1)];
+        let mut acc = w[0];
+        for (&wk, &p) in w[1..].iter().zip(phi) {
+            acc = wk.mul_add(p, acc);
+        }
+        acc
+    }
+
+    /// [`Quad::dot`] of four components at once, their chains interleaved: the same bits.
+    #[inline(always)]
+    pub(super) fn dot4(&self, c: [usize; 4], phi: &[f64]) -> [f64; 4] {
+        let k = self.nf + 1;
+        let w = c.map(|c| &self.coef[c * k..(c + 1) * k]);
+        let mut acc = [w[0][0], w[1][0], w[2][0], w[3][0]];
+        for (f, &p) in phi.iter().enumerate().take(self.nf) {
+            for (a, wl) in acc.iter_mut().zip(&w) {
+                *a = wl[1 + f].mul_add(p, *a);
+            }
+        }
+        acc
     }
 
     /// ln N of component `c` at `x` in the expanded form, or `None` when `x` is beyond
