@@ -27,13 +27,16 @@
 //! [`features`]' order), so the bits do not depend on the kernel or the CPU.
 
 /// Smallest dimension computed in the expanded form: at d = 2 the triangular form by state
-/// is faster (0.39 against 0.58 ns per state and frame, 716 states), with 6 multiply-adds
-/// against 5 the tile's loads and stores dominate.
+/// is faster (0.39 against 0.58 ns per state and frame, 716 states: with 5 multiply-adds
+/// per state the tile's loads and stores dominate); with the tile's loop unrolled at
+/// compile time the kernel was 0.34 against 0.41, but the 2-D chess stream did not move
+/// (medians 950 against 862 and 950 against 961 k frames/s in one process).
 pub(super) const QUAD_MIN_D: usize = 3;
 /// Largest spread of a component for which the expanded form is used: the sum of its
 /// terms' magnitudes at its mean (|W m|^2 / 2 plus each weight times its feature of m),
 /// which the sum cancels down to ln N there; its rounding error is a few eps times that
-/// (below 1e-9 nats at this bound; the bench and real-data models are at 1e2-1e4).
+/// (below 1e-9 nats at this bound; the real-data models of `benches/real_data.py` are at
+/// 0-600, the tabletop object stream's 3-D models at 2.5e4).
 pub(super) const SPREAD_MAX: f64 = 1e6;
 /// Frames with a coordinate farther than this from the centre are computed in the
 /// triangular form: the features (up to Y_MAX^2) times weights stay far from overflow.
