@@ -21,6 +21,7 @@
 //! model and the frame only, so the values do not depend on the kernel or the CPU. Cost
 //! O(t N d^2); memory O(N d^2) for the parameters.
 
+use std::borrow::Cow;
 use std::sync::OnceLock;
 
 use crate::hmm::Model;
@@ -57,7 +58,7 @@ pub struct Emissions {
     quad_tiles: OnceLock<quad::QuadTiles>,
 }
 
-/// A frame prepared for [`Emissions::log_pdf_at`] (reused from frame to frame).
+/// A frame prepared for [`Emissions::log_pdf_batch`] (reused from frame to frame).
 #[derive(Debug, Clone, Default)]
 pub struct Frame {
     phi: Vec<f64>,
@@ -84,6 +85,23 @@ enum ByState {
     D2(Lanes<2, 3>),
     D3(Lanes<3, 6>),
     D4(Lanes<4, 10>),
+}
+
+/// The layout of the columns `cols` kept in `cell` when it was made for them (a decoder
+/// asks for the same columns at every call, the first call's layout is kept), else one
+/// made for this call by `build`.
+fn layout<'a, T: Clone>(
+    cell: &'a OnceLock<T>,
+    cols: &[usize],
+    cols_of: impl Fn(&T) -> &[usize],
+    build: impl Fn() -> T,
+) -> Cow<'a, T> {
+    let kept = cell.get_or_init(&build);
+    if cols_of(kept) == cols {
+        Cow::Borrowed(kept)
+    } else {
+        Cow::Owned(build())
+    }
 }
 
 /// Writes the `GROUP x m` tile (row r: state r of a group, BLOCK frames) into the rows of
@@ -306,6 +324,13 @@ impl Emissions {
         self.quad.is_some()
     }
 
+    /// State j's component when it has one, else `None` (a mixture).
+    #[inline]
+    fn single(&self, j: usize) -> Option<usize> {
+        let c = self.comp_start[j];
+        (self.comp_start[j + 1] == c + 1).then_some(c)
+    }
+
     pub fn n_states(&self) -> usize {
         self.n
     }
@@ -391,7 +416,7 @@ impl Emissions {
         best + v.iter().map(|&u| (u - best).exp()).sum::<f64>().ln()
     }
 
-    /// Prepares frame `x` for [`Self::log_pdf_at`]: in the expanded form its features,
+    /// Prepares frame `x` for [`Self::log_pdf_batch`]: in the expanded form its features,
     /// computed once for all the states asked about it (decoders that evaluate only some
     /// states per frame, such as beams). O(d^2).
     pub fn prepare(&self, x: &[f64], frame: &mut Frame) {
@@ -401,26 +426,9 @@ impl Emissions {
             .is_some_and(|q| q.prepare(x, &mut frame.phi));
     }
 
-    /// [`Self::log_pdf`] of state j at the frame `x` prepared in `frame`
-    /// ([`Self::prepare`]): the same bits, a state costing only its dot product.
-    #[inline]
-    pub fn log_pdf_at(&self, j: usize, x: &[f64], frame: &Frame) -> f64 {
-        match (&self.quad, frame.expanded) {
-            (Some(q), true) => {
-                #[cfg(target_arch = "x86_64")]
-                {
-                    if has_avx2_fma() {
-                        // SAFETY: the running CPU supports AVX2 and FMA (checked just above).
-                        return unsafe { self.dot_fma(q, j, &frame.phi) };
-                    }
-                }
-                self.state_of(j, |c| q.dot(c, &frame.phi))
-            }
-            _ => self.log_pdf(j, x),
-        }
-    }
-
-    /// [`Self::log_pdf_at`] of each of `states` into `out` (as long): the same bits. In the
+    /// [`Self::log_pdf`] of each of `states` at the frame `x` prepared in `frame`
+    /// ([`Self::prepare`]), into `out` (as long): the same bits, a state costing only its dot
+    /// product. In the
     /// expanded form, single-Gaussian states go four at a time, their dot products
     /// interleaved (one state's is a chain of d(d+3)/2 dependent multiply-adds: alone it
     /// waits on their latency).
@@ -451,10 +459,7 @@ impl Emissions {
 
     #[inline(always)]
     fn batch_impl(&self, q: &quad::Quad, states: &[usize], phi: &[f64], out: &mut [f64]) {
-        let single = |j: usize| {
-            let c = self.comp_start[j];
-            (self.comp_start[j + 1] == c + 1).then_some(c)
-        };
+        let single = |j| self.single(j);
         let mut k = 0;
         while k < states.len() {
             if k + 4 <= states.len() {
@@ -468,14 +473,6 @@ impl Emissions {
             out[k] = self.state_of(states[k], |c| q.dot(c, phi));
             k += 1;
         }
-    }
-
-    /// The dot products of [`Self::log_pdf_at`] compiled with FMA (see [`Self::log_pdf_fma`]).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    #[inline(never)]
-    unsafe fn dot_fma(&self, q: &quad::Quad, j: usize, phi: &[f64]) -> f64 {
-        self.state_of(j, |c| q.dot(c, phi))
     }
 
     /// Fills `out` (row-major `t x cols.len()`) with ln b_j(x_f) for the states `cols`.
@@ -532,33 +529,16 @@ impl Emissions {
         out: &mut [f64],
     ) {
         if let Some(q) = &self.quad {
-            let single = |j: usize| {
-                let c = self.comp_start[j];
-                (self.comp_start[j + 1] == c + 1).then_some(c)
-            };
-            let cached = self
-                .quad_tiles
-                .get_or_init(|| quad::QuadTiles::new(q, cols, single));
-            let fresh;
-            let tiles = if cached.cols == cols {
-                cached
-            } else {
-                fresh = quad::QuadTiles::new(q, cols, single);
-                &fresh
-            };
-            quad::fill::<AVX2>(q, tiles, data, t, out, |j, x| self.log_pdf(j, x));
+            let build = || quad::QuadTiles::new(q, cols, |j| self.single(j));
+            let tiles = layout(&self.quad_tiles, cols, |l| &l.cols, build);
+            quad::fill::<AVX2>(q, &tiles, data, t, out, |j, x| self.log_pdf(j, x));
             return;
         }
         if self.d <= 4 {
-            let cached = self.by_state.get_or_init(|| self.by_state_of(cols));
-            let fresh;
-            let lanes = if cached.cols() == cols {
-                cached
-            } else {
-                fresh = self.by_state_of(cols);
-                &fresh
-            };
-            match lanes {
+            let lanes = layout(&self.by_state, cols, ByState::cols, || {
+                self.by_state_of(cols)
+            });
+            match &*lanes {
                 ByState::D1(l) => self.fill_by_state::<1, 1, 1>(l, data, t, out),
                 ByState::D2(l) => self.fill_by_state::<2, 3, 4>(l, data, t, out),
                 ByState::D3(l) => self.fill_by_state::<3, 6, 1>(l, data, t, out),
@@ -584,8 +564,8 @@ impl Emissions {
                 for (r, &j) in group.iter().enumerate() {
                     // the whole row of the tile: kernels may fill it in whole lanes
                     let acc = &mut tile[r * BLOCK..(r + 1) * BLOCK];
-                    if self.comp_start[j + 1] == self.comp_start[j] + 1 {
-                        self.block_single::<WIDE>(self.comp_start[j], &soa, m, acc, &mut diff);
+                    if let Some(c) = self.single(j) {
+                        self.block_single::<WIDE>(c, &soa, m, acc, &mut diff);
                     } else {
                         for (f, a) in acc[..m].iter_mut().enumerate() {
                             *a = self.log_pdf(j, &data[(f0 + f) * d..(f0 + f + 1) * d]);
@@ -629,11 +609,10 @@ impl Emissions {
         let mut mixtures = Vec::new();
         for (s, &j) in cols.iter().enumerate() {
             let (g, l) = (s / L, s % L);
-            let c = self.comp_start[j];
-            if self.comp_start[j + 1] != c + 1 {
+            let Some(c) = self.single(j) else {
                 mixtures.push((s, j));
                 continue;
-            }
+            };
             for (lanes, &v) in mu[g].iter_mut().zip(&self.mean[c * D..(c + 1) * D]) {
                 lanes[l] = v;
             }
@@ -1151,8 +1130,10 @@ mod tests {
                     }
                     e.prepare(&x, &mut frame);
                     for j in 0..8 {
-                        let (a, b) = (e.log_pdf_at(j, &x, &frame), e.log_pdf(j, &x));
-                        assert_eq!(a.to_bits(), b.to_bits(), "d={d} f={f} j={j}");
+                        let mut a = [0.0];
+                        e.log_pdf_batch(&[j], &x, &frame, &mut a);
+                        let b = e.log_pdf(j, &x);
+                        assert_eq!(a[0].to_bits(), b.to_bits(), "d={d} f={f} j={j}");
                     }
                     // in a batch: groups of four around the mixture, a tail of one
                     let states = [7, 0, 3, 1, 5, 2, 6, 4, 0];

@@ -286,27 +286,28 @@ unsafe fn tile_sums_avx2(phi: &[[f64; QF]], w: &[[f64; QT]], dst: *mut f64, stri
             *cv = _mm256_loadu_pd(w[0].as_ptr().add(4 * v));
         }
         let mut a = [c; QF];
-        let (w, phi) = (&w[1..], &phi[..(w.len() - 1).min(phi.len())]);
-        const U: usize = 2;
-        let pairs = phi.len() / U;
-        for (w2, p2) in w.chunks_exact(U).zip(phi.chunks_exact(U)).take(pairs) {
-            for h in 0..U {
-                let (wk, pk) = (&w2[h], &p2[h]);
+        // one feature's multiply-adds into every sum (a macro, so that it is compiled in
+        // this AVX2 function for certain)
+        macro_rules! feature {
+            ($wk:expr, $pk:expr) => {{
+                let (wk, pk): (&[f64; QT], &[f64; QF]) = ($wk, $pk);
                 for (r, ar) in a.iter_mut().enumerate() {
                     let p = _mm256_broadcast_sd(&pk[r]);
                     for (v, av) in ar.iter_mut().enumerate() {
                         *av = _mm256_fmadd_pd(_mm256_loadu_pd(wk.as_ptr().add(4 * v)), p, *av);
                     }
                 }
-            }
+            }};
         }
-        for (wk, pk) in w[U * pairs..].iter().zip(&phi[U * pairs..]) {
-            for (r, ar) in a.iter_mut().enumerate() {
-                let p = _mm256_broadcast_sd(&pk[r]);
-                for (v, av) in ar.iter_mut().enumerate() {
-                    *av = _mm256_fmadd_pd(_mm256_loadu_pd(wk.as_ptr().add(4 * v)), p, *av);
-                }
-            }
+        let (w, phi) = (&w[1..], &phi[..(w.len() - 1).min(phi.len())]);
+        // two features per pass (against one: 1.47 against 1.52 ns at d = 6, separate runs)
+        let pairs = phi.len() / 2;
+        for (w2, p2) in w.chunks_exact(2).zip(phi.chunks_exact(2)).take(pairs) {
+            feature!(&w2[0], &p2[0]);
+            feature!(&w2[1], &p2[1]);
+        }
+        for (wk, pk) in w[2 * pairs..].iter().zip(&phi[2 * pairs..]) {
+            feature!(wk, pk);
         }
         for (r, ar) in a.iter().enumerate() {
             for (v, av) in ar.iter().enumerate() {
